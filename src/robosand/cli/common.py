@@ -1,0 +1,122 @@
+"""Shared CLI pieces: quantity options, --json/--out/--config, progress, output."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import click
+
+from ..errors import UnitError
+from ..units import parse_quantity
+
+
+class Quantity(click.ParamType):
+    """A click type for a number with an optional unit, converted to SI."""
+
+    name = "quantity"
+
+    def __init__(self, dimension: str, *, positive: bool = False, nonnegative: bool = False):
+        self.dimension = dimension
+        self.positive = positive
+        self.nonnegative = nonnegative
+
+    def get_metavar(self, param, ctx=None):  # click >= 8.2 passes ctx
+        return self.dimension.upper().replace("_", "-")
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float):
+            x = value
+        else:
+            try:
+                x = parse_quantity(value, self.dimension, name=str(value))
+            except UnitError as exc:
+                self.fail(str(exc).split(": ", 1)[-1] if ": " in str(exc) else str(exc), param, ctx)
+        if self.positive and not x > 0:
+            self.fail(f"{value!r} must be positive", param, ctx)
+        if self.nonnegative and not x >= 0:
+            self.fail(f"{value!r} must not be negative", param, ctx)
+        return x
+
+
+class Rpm(Quantity):
+    """An orbit speed: a bare number is rpm (as on the sander's tachometer); units convert."""
+
+    name = "rpm"
+
+    def __init__(self):
+        super().__init__("angular_velocity", positive=True)
+
+    def get_metavar(self, param, ctx=None):
+        return "RPM"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, str):
+            try:
+                value = f"{float(value)}rpm"
+            except ValueError:
+                pass
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = f"{float(value)}rpm"
+        return super().convert(value, param, ctx)
+
+
+def json_option(f: Callable) -> Callable:
+    return click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")(f)
+
+
+def out_option(f: Callable) -> Callable:
+    return click.option("--out", "out", type=click.Path(path_type=Path), default=None,
+                        help="Folder for figures (PNG and SVG) and outputs.")(f)
+
+
+def config_option(f: Callable) -> Callable:
+    return click.option("--config", "config_path", type=click.Path(path_type=Path), default=None,
+                        help="Cell configuration (TOML); values may carry units.")(f)
+
+
+def load_cfg(path: Path | None):
+    from ..config import load_config
+
+    return load_config(path)
+
+
+def emit(result: dict, as_json: bool, human: Callable[[dict], None] | None = None) -> None:
+    """Print ``result`` as JSON (``--json``) or through ``human`` for a person."""
+    from ..io import dumps
+
+    if as_json or human is None:
+        click.echo(dumps(result))
+    else:
+        human(result)
+
+
+def show_progress(as_json: bool) -> bool:
+    """Progress bars only for a person at a terminal."""
+    return (not as_json) and sys.stderr.isatty()
+
+
+@contextlib.contextmanager
+def progress(enabled: bool, description: str, total: float | None = None) -> Iterator[Callable[[float], None]]:
+    """A rich progress bar on stderr (or nothing); yields ``advance(n)``."""
+    if not enabled:
+        yield lambda n=1: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+                  console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(description, total=total)
+        yield lambda n=1: bar.advance(task, n)
+
+
+def table(rows: list[tuple[str, Any]], title: str | None = None) -> None:
+    """A two-column table for people."""
+    if title:
+        click.echo(title)
+    w = max((len(k) for k, _ in rows), default=0)
+    for k, v in rows:
+        click.echo(f"  {k:<{w}}  {v}")

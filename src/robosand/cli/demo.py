@@ -1,0 +1,36 @@
+"""``robosand demo``: the main job on the twin, written as an HTML report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .common import config_option, emit, json_option, load_cfg, show_progress
+
+
+@click.command(name="demo")
+@click.option("--out", type=click.Path(path_type=Path), default=Path("out/demo"), show_default=True,
+              help="Folder for report.html, figures/ and data/.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the twin's random numbers.")
+@click.option("--quick", is_flag=True, help="Smaller twin data sets (for tests).")
+@config_option
+@json_option
+def demo(out, seed, quick, config_path, as_json):
+    """Run the main job on the digital twin and write report.html (figures embedded).
+
+    \b
+    Example:
+      robosand demo --out out/demo && chromium out/demo/report.html
+    """
+    from ..report.demo import run_demo
+
+    cfg = load_cfg(config_path)
+    say = show_progress(as_json)
+
+    def on_section(title, secs):
+        if say:
+            click.echo(f"  {title}: {secs:.1f} s", err=True)
+
+    res = run_demo(cfg, out, seed=seed, quick=quick, on_section=on_section)
+    emit(res, as_json, lambda r: click.echo(r["report"]))

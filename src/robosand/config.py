@@ -1,0 +1,207 @@
+"""One typed configuration for a sanding cell, with the thesis's defaults.
+
+A configuration is a tree of frozen dataclasses. Each field carries its
+dimension (for unit parsing) and its source (a thesis section, or a note that
+the value is illustrative because the thesis does not give it). A TOML file
+overrides any subset::
+
+    [sander]
+    pad_radius = "63.5mm"
+    orbit_speed = "5946rpm"
+
+    [material]
+    k_p = 1.362e-9
+
+Unknown sections or keys, and values with a bad unit, are errors that name the
+file and the key (:class:`~robosand.errors.InputError`).
+
+Subsystems add their own section here (one dataclass, one field of
+:class:`Config`), so that a single file configures a whole cell.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError, RobosandError
+from .units import parse_quantity
+
+RPM = 2.0 * math.pi / 60.0
+LBF = 4.4482216152605
+INCH = 0.0254
+
+
+def q(default: Any, dimension: str | None, source: str, *, positive: bool = True) -> Any:
+    """A config field: default (SI), dimension for unit parsing, and where it comes from."""
+    kw: dict[str, Any] = {"metadata": {"dimension": dimension, "source": source, "positive": positive}}
+    if isinstance(default, (list, tuple)):
+        kw["default_factory"] = lambda d=tuple(default): tuple(d)
+    else:
+        kw["default"] = default
+    return field(**kw)
+
+
+@dataclass(frozen=True)
+class SanderConfig:
+    """The 5 in random-orbit sander (thesis 2.1, 3.2, 3.7)."""
+
+    pad_radius: float = q(0.0635, "length", "2.1: 5 in random orbit sander, R = 2.5 in")
+    eccentricity: float = q(0.1875 * INCH, "length",
+                            "3.7: 3/16 in orbit; with it Eq. 3.17's error at 600 rad/s and 0.18 m/s is 0.099 % (Fig. 3.2)")
+    orbit_speed: float = q(5946 * RPM, "angular_velocity", "3.2: omega_m = 5946 rpm")
+    pad_speed: float = q(211 * RPM, "angular_velocity", "3.2: omega_p = 211 rpm, neglected (Eq. 3.3)")
+    min_orbit_speed: float = q(600.0, "angular_velocity", "3.7: logged omega_m rarely dips below 600 rad/s")
+
+
+@dataclass(frozen=True)
+class MaterialConfig:
+    """Removal constant and the Bondo being sanded (thesis ch. 4)."""
+
+    k_p: float = q(1.362e-9, "preston", "4.4: k_p = 1.362e-9 m s^2/kg")
+    k_p_sigma: float = q(2.263e-10, "preston", "4.4: sigma = 2.263e-10")
+    density: float = q(1130.0, "density", "4.2: Bondo, 1.13 g/cm^3")
+    grit: int = q(120, "count", "4: 120 grit abrasive")
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Path limits of the robot (thesis 3.7, 4.2)."""
+
+    max_speed: float = q(0.18, "speed", "3.7: 0.18 m/s, the maximum velocity of the robot")
+    max_acceleration: float = q(1.0, "acceleration", "illustrative: the thesis gives no acceleration limit")
+    log_rate: float = q(100.0, "frequency", "4.2: data logged every 0.01 s")
+
+
+@dataclass(frozen=True)
+class StrokeConfig:
+    """The sinusoidal stroke of thesis 6.2 / 7.1: x(t) = A sin(2 pi t / T) on y = 0."""
+
+    amplitude: float = q(0.2, "length",
+                         "illustrative: the thesis does not give the sinusoid's amplitude (6.2, 7.1)")
+    peak_speed: float = q(0.18, "speed", "3.7: the robot's maximum speed")
+    physical_amplitude: float = q(0.08, "length",
+                                  "illustrative: 7.2 reduced the amplitude for the 3-D printed test article")
+    grid: float = q(1e-3, "length", "1 mm removal-map cells")
+    rate: float = q(1000.0, "frequency", "simulation rate of the ideal stroke")
+    depth: float = q(5e-6, "length", "illustrative depth per pass for constant MRR")
+    force: float = q(20.0, "force", "illustrative constant force (between the trials' 3 and 6 lbf)")
+
+
+@dataclass(frozen=True)
+class TrialsConfig:
+    """The k_p estimation trials (thesis ch. 4, App. A)."""
+
+    forces: tuple = q((3.0 * LBF, 4.5 * LBF, 6.0 * LBF), "force", "App. A: 3.0, 4.5 and 6.0 lbf")
+    speeds: tuple = q((0.09, 0.135, 0.18), "speed", "App. A: 0.09, 0.135 and 0.18 m/s")
+    duration: float = q(60.0, "time", "illustrative: the thesis does not give a trial's duration")
+    rpm_pinned: float = q(6e7, None, "4.3: rpm readings pinned at 6e7")
+    rpm_median_window: int = q(7, "count", "4.3: rolling median, 7 samples")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
+
+    sander: SanderConfig = field(default_factory=SanderConfig)
+    material: MaterialConfig = field(default_factory=MaterialConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    stroke: StrokeConfig = field(default_factory=StrokeConfig)
+    trials: TrialsConfig = field(default_factory=TrialsConfig)
+
+    def replace(self, section: str, **values: Any) -> "Config":
+        """A copy with some values of one section replaced (SI floats)."""
+        return dataclasses.replace(self, **{section: dataclasses.replace(getattr(self, section), **values)})
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain nested dict of SI values (for ``--json`` and reports)."""
+        return {f.name: {g.name: _plain(getattr(getattr(self, f.name), g.name))
+                         for g in fields(getattr(self, f.name))}
+                for f in fields(self)}
+
+    def describe(self) -> list[dict[str, Any]]:
+        """Rows ``{key, value, dimension, source}`` for every value (README, ``config show``)."""
+        rows = []
+        for f in fields(self):
+            sec = getattr(self, f.name)
+            for g in fields(sec):
+                rows.append({"key": f"{f.name}.{g.name}", "value": _plain(getattr(sec, g.name)),
+                             "dimension": g.metadata.get("dimension"), "source": g.metadata.get("source", "")})
+        return rows
+
+
+def _plain(v: Any) -> Any:
+    return list(v) if isinstance(v, tuple) else v
+
+
+def _convert(raw: Any, f: dataclasses.Field, where: str) -> Any:
+    dim = f.metadata.get("dimension")
+    positive = f.metadata.get("positive", True)
+    if dim == "count":
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise InputError(f"{where}: expected a whole number, got {raw!r}")
+        if positive and raw <= 0:
+            raise InputError(f"{where}: must be positive, got {raw!r}")
+        return raw
+    if isinstance(f.default, str):
+        if not isinstance(raw, str):
+            raise InputError(f"{where}: expected a string, got {raw!r}")
+        return raw
+    if isinstance(raw, list):
+        vals = tuple(_convert_one(x, dim, f"{where}[{i}]", positive) for i, x in enumerate(raw))
+        if not vals:
+            raise InputError(f"{where}: expected at least one value")
+        return vals
+    return _convert_one(raw, dim, where, positive)
+
+
+def _convert_one(raw: Any, dim: str | None, where: str, positive: bool) -> float:
+    x = parse_quantity(raw, dim, name=where)
+    if positive and not x > 0:
+        raise InputError(f"{where}: must be positive, got {raw!r}")
+    return x
+
+
+def config_from_dict(data: dict[str, Any], source: str = "config") -> Config:
+    """Build a :class:`Config` from a nested dict (as read from TOML)."""
+    cfg = Config()
+    sections = {f.name: f for f in fields(Config)}
+    for sec_name, values in data.items():
+        if sec_name not in sections:
+            raise InputError(f"{source}: unknown section [{sec_name}] (known: {', '.join(sections)})")
+        if not isinstance(values, dict):
+            raise InputError(f"{source}: [{sec_name}] must be a table of key = value")
+        sec = getattr(cfg, sec_name)
+        known = {g.name: g for g in fields(sec)}
+        updates = {}
+        for key, raw in values.items():
+            if key not in known:
+                raise InputError(f"{source}: unknown key '{sec_name}.{key}' (known: {', '.join(known)})")
+            updates[key] = _convert(raw, known[key], f"{source}: {sec_name}.{key}")
+        cfg = cfg.replace(sec_name, **updates)
+    return cfg
+
+
+def load_config(path: str | Path | None) -> Config:
+    """Read a TOML configuration file; ``None`` gives the defaults."""
+    if path is None:
+        return Config()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such config file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: cannot read config file ({exc.__class__.__name__})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{p}: not valid TOML ({exc})") from None
+    try:
+        return config_from_dict(data, str(p))
+    except RobosandError:
+        raise

@@ -1,0 +1,21 @@
+"""Errors that reach the user as one line (CLI exit status 2)."""
+
+from __future__ import annotations
+
+
+class RobosandError(Exception):
+    """A user-facing error: bad input, a bad option, a file that cannot be read.
+
+    The CLI prints ``robosand: error: <message>`` and exits with status 2, with no
+    traceback. The message names the file, row, column or option at fault.
+    """
+
+    exit_code = 2
+
+
+class InputError(RobosandError, ValueError):
+    """Bad input data (a file, a row, a column, a value)."""
+
+
+class UnitError(InputError):
+    """A quantity with a unit that does not parse or has the wrong dimension."""

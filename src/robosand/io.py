@@ -1,0 +1,80 @@
+"""Small file helpers shared by every command: atomic writes and output folders.
+
+Outputs are written to a temporary file beside the target and renamed into
+place, so a failure never leaves a half-written file and never destroys the
+previous one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError
+
+
+def ensure_out_dir(path: str | Path, option: str = "--out") -> Path:
+    """Create (if needed) and return an output folder; an existing file there is an error."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputError(f"{option}: {p} exists and is not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{option}: cannot create folder {p} ({exc.strerror})") from None
+    return p
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent) or ".")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return p
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    return atomic_write_text(path, json.dumps(obj, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o: Any) -> Any:
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def dumps(obj: Any) -> str:
+    """JSON text for ``--json`` output (numpy arrays and scalars become lists and numbers)."""
+    return json.dumps(obj, default=_json_default, allow_nan=True)
+
+
+def check_output_file(path: str | Path, option: str) -> Path:
+    """An output file's folder must exist and the path must not be a folder."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{option}: {p} is a folder, expected a file name")
+    if not p.parent.exists():
+        raise InputError(f"{option}: folder {p.parent} does not exist")
+    return p

@@ -1,0 +1,300 @@
+"""Removal-map simulator: the depth removed at every cell of a grid (thesis ch. 7).
+
+The pad is a flat disk of radius ``R`` with uniform pressure ``f / (pi R^2)``;
+a point under it loses material at Preston's rate (Eq. 3.1) with the mean
+abrasive speed of Eq. 3.8 at the path's speed (Eq. 3.9). Sample ``i`` of a path
+holds from ``t[i]`` to ``t[i+1]``, so it removes
+
+    w_i = k_p * (f_i / (pi R^2)) * v(omega_i, v_l,i) * (t[i+1] - t[i])      (m)
+
+under the whole pad centred at ``xy[i]``. The map is therefore a linear
+superposition of pad footprints, ``depth = disk (*) sum_i w_i delta(x - xy_i)``:
+the samples are deposited onto the grid (bilinear, so volume is conserved
+exactly) and convolved once with the pad's disk by FFT. The cost is
+O(samples) + O(cells log cells), nearly independent of the path's length,
+instead of O(samples x cells) for evaluating the whole grid at every step.
+
+:class:`RemovalMap` is the incremental form for a running loop: it stamps one
+footprint per tick into the cells under the pad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import InputError
+from .model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
+
+__all__ = ["Grid", "removal_map", "sample_weights", "pad_kernel", "RemovalMap", "path_speed"]
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A regular grid: cell centres at ``x0 + i*dx`` (i < nx), ``y0 + j*dx`` (j < ny).
+
+    Maps on the grid are arrays of shape ``(ny, nx)``.
+    """
+
+    x0: float
+    y0: float
+    dx: float
+    nx: int
+    ny: int
+
+    def __post_init__(self):
+        if not (self.dx > 0 and math.isfinite(self.dx)):
+            raise InputError(f"grid: cell size must be positive, got {self.dx!r}")
+        if self.nx < 1 or self.ny < 1:
+            raise InputError(f"grid: needs at least one cell, got {self.nx} x {self.ny}")
+
+    @classmethod
+    def covering(cls, xmin: float, xmax: float, ymin: float, ymax: float, dx: float) -> "Grid":
+        """The grid of cell size ``dx`` whose cells cover the rectangle, centred on it."""
+        nx = max(1, int(math.ceil((xmax - xmin) / dx - 1e-9)))
+        ny = max(1, int(math.ceil((ymax - ymin) / dx - 1e-9)))
+        cx, cy = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
+        return cls(cx - 0.5 * (nx - 1) * dx, cy - 0.5 * (ny - 1) * dx, dx, nx, ny)
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.x0 + self.dx * np.arange(self.nx)
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.y0 + self.dx * np.arange(self.ny)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.ny, self.nx)
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """(left, right, bottom, top) of the cells' edges, for ``imshow``."""
+        h = 0.5 * self.dx
+        return (self.x0 - h, self.x0 + (self.nx - 1) * self.dx + h,
+                self.y0 - h, self.y0 + (self.ny - 1) * self.dx + h)
+
+    def to_dict(self) -> dict:
+        return {"x0": self.x0, "y0": self.y0, "dx": self.dx, "nx": self.nx, "ny": self.ny}
+
+
+@lru_cache(maxsize=32)
+def pad_kernel(R: float, dx: float, subsamples: int = 8) -> np.ndarray:
+    """The pad's footprint on the grid: each cell's area fraction inside the disk.
+
+    Shape ``(2h+1, 2h+1)`` with ``h = ceil(R/dx + 0.5)``; cell (h, h) is the centre.
+    Fractions come from ``subsamples^2`` points per cell and are scaled so that
+    ``kernel.sum() * dx^2 == pi R^2`` exactly (volume conservation). Read-only.
+    """
+    h = int(math.ceil(R / dx + 0.5))
+    s = (np.arange(subsamples) + 0.5) / subsamples - 0.5
+    off = np.arange(-h, h + 1, dtype=float)
+    sub = (off[:, None] + s[None, :]).ravel() * dx  # (2h+1)*subsamples coordinates
+    inside = (sub[:, None] ** 2 + sub[None, :] ** 2) <= R * R
+    n = 2 * h + 1
+    frac = inside.reshape(n, subsamples, n, subsamples).mean(axis=(1, 3))
+    total = frac.sum()
+    if total > 0:
+        frac *= (math.pi * R * R / (dx * dx)) / total
+    frac.setflags(write=False)
+    return frac
+
+
+def path_speed(t: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Speed of each interval ``[t[i], t[i+1]]`` from the positions (N-1 values; 0 where dt = 0)."""
+    dt = np.diff(t)
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(dt > 0, step / np.where(dt > 0, dt, 1.0), 0.0)
+
+
+def _as_samples(name: str, v: ArrayLike, n: int) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    if a.shape != (n,):
+        raise InputError(f"{name}: expected a scalar or {n} samples, got shape {a.shape}")
+    return a
+
+
+def sample_weights(t: ArrayLike, xy: ArrayLike, force: ArrayLike, omega_m: ArrayLike, k_p: float,
+                   R: float, E: float, *, exact: bool = True) -> np.ndarray:
+    """Depth ``w_i`` removed under the pad by each sample while it holds (N-1 values, m).
+
+    ``w_i = k_p (f_i / pi R^2) v_i dt_i`` (Eqs. 3.1, 3.9) with ``v_i`` from Eq. 3.8
+    at the interval's path speed (``exact=True``) or Eq. 3.17.
+    """
+    t = np.asarray(t, dtype=float)
+    xy = np.asarray(xy, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise InputError(f"t: expected at least 2 times, got shape {t.shape}")
+    n = t.size
+    if xy.shape != (n, 2):
+        raise InputError(f"xy: expected shape ({n}, 2), got {xy.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xy))):
+        raise InputError("t, xy: contain NaN or infinite values")
+    dt = np.diff(t)
+    if np.any(dt < 0):
+        i = int(np.argmax(dt < 0))
+        raise InputError(f"t: times must not decrease (t[{i + 1}] < t[{i}])")
+    f = _as_samples("force", force, n)[:-1]
+    w = _as_samples("omega_m", omega_m, n)[:-1]
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(w))):
+        raise InputError("force, omega_m: contain NaN or infinite values")
+    f = np.maximum(f, 0.0)  # a pad pulled off the surface removes nothing
+    v_l = path_speed(t, xy)
+    v = mean_velocity(w, v_l, E) if exact else mean_velocity_simple(w, E)
+    return removal_rate(k_p, f / pad_area(R), v) * dt
+
+
+def _deposit(grid: Grid, pad: int, xy: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Bilinear deposit of weights onto the grid padded by ``pad`` cells on every side."""
+    ny, nx = grid.ny + 2 * pad, grid.nx + 2 * pad
+    fx = (xy[:, 0] - grid.x0) / grid.dx + pad
+    fy = (xy[:, 1] - grid.y0) / grid.dx + pad
+    ix = np.floor(fx)
+    iy = np.floor(fy)
+    ax = fx - ix
+    ay = fy - iy
+    ix = ix.astype(np.int64)
+    iy = iy.astype(np.int64)
+    out = np.zeros(ny * nx)
+    for ddx, ddy, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)),
+                         (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
+        jx = ix + ddx
+        jy = iy + ddy
+        ok = (jx >= 0) & (jx < nx) & (jy >= 0) & (jy < ny) & (w != 0)
+        if np.any(ok):
+            out += np.bincount(jy[ok] * nx + jx[ok], weights=(w * ww)[ok], minlength=ny * nx)
+    return out.reshape(ny, nx)
+
+
+@lru_cache(maxsize=8)
+def _kernel_spectrum(R: float, dx: float, fs: tuple[int, int]) -> np.ndarray:
+    import scipy.fft as sfft
+
+    return sfft.rfft2(pad_kernel(R, dx), fs, workers=-1)
+
+
+def _fft_convolve_valid(D: np.ndarray, K: np.ndarray, R: float, dx: float) -> np.ndarray:
+    import scipy.fft as sfft
+
+    s = (D.shape[0] + K.shape[0] - 1, D.shape[1] + K.shape[1] - 1)
+    fs = (sfft.next_fast_len(s[0], real=True), sfft.next_fast_len(s[1], real=True))
+    FD = sfft.rfft2(D, fs, workers=-1)
+    FD *= _kernel_spectrum(R, dx, fs)  # the pad's spectrum, cached per grid shape
+    full = sfft.irfft2(FD, fs, workers=-1)
+    k0, k1 = K.shape[0] - 1, K.shape[1] - 1
+    return full[k0:D.shape[0], k1:D.shape[1]]
+
+
+def removal_map(grid: Grid, t: ArrayLike, xy: ArrayLike, force: ArrayLike, omega_m: ArrayLike,
+                k_p: float, R: float, E: float, *, exact: bool = True) -> np.ndarray:
+    """Depth removed (m) in every cell of ``grid`` by a sanded path.
+
+    Parameters
+    ----------
+    grid : Grid
+    t : (N,) array
+        Sample times (s), non-decreasing. Sample ``i`` holds from ``t[i]`` to ``t[i+1]``.
+    xy : (N, 2) array
+        Pad centre (m).
+    force : (N,) array or scalar
+        Normal force (N); negative values count as zero.
+    omega_m : (N,) array or scalar
+        Orbit speed (rad/s).
+    k_p, R, E : float
+        Preston's constant (m s^2/kg), pad radius and orbit eccentricity (m).
+    exact : bool
+        Mean speed from Eq. 3.8 (default) or the simplified Eq. 3.17.
+
+    Returns
+    -------
+    (ny, nx) array of depth (m). ``depth.sum() * dx**2`` equals
+    ``sum(k_p f v dt)`` whenever the pad stays on the grid.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = Grid.covering(-0.1, 0.1, -0.1, 0.1, 1e-3)
+    >>> t = np.linspace(0, 1, 101); xy = np.zeros((101, 2))
+    >>> d = removal_map(g, t, xy, 20.0, 600.0, 1.4e-9, 0.0635, 0.0047625)
+    >>> bool(abs(d.sum() * 1e-6 / (1.4e-9 * 20 * 600 * 0.0047625) - 1) < 1e-9)
+    True
+    """
+    w = sample_weights(t, xy, force, omega_m, k_p, R, E, exact=exact)
+    xy = np.asarray(xy, dtype=float)[:-1]
+    K = pad_kernel(float(R), float(grid.dx))
+    h = K.shape[0] // 2
+    D = _deposit(grid, h, xy, w)
+    if not np.any(D):
+        return np.zeros(grid.shape)
+    out = _fft_convolve_valid(D, K, float(R), float(grid.dx))
+    # FFT round-off leaves ~1e-16-relative noise where nothing was sanded; keep the map non-negative.
+    np.maximum(out, 0.0, out=out)
+    return out
+
+
+class RemovalMap:
+    """A removal map that accumulates footprints as a loop sands (one stamp per tick).
+
+    ``add(x, y, w)`` adds depth ``w`` (m) under the pad centred at ``(x, y)``,
+    bilinearly split over the four neighbouring cells exactly as
+    :func:`removal_map` deposits it, so an accumulated map equals the batch map
+    of the same samples (up to round-off). The cost per call is a few
+    ``(2h+1)^2`` window additions (about 16,000 cells for a 5 in pad on 1 mm).
+    """
+
+    def __init__(self, grid: Grid, R: float):
+        self.grid = grid
+        self.R = float(R)
+        self.kernel = pad_kernel(self.R, float(grid.dx))
+        self.h = self.kernel.shape[0] // 2
+        p = self.h + 1
+        self._pad = p
+        self._buf = np.zeros((grid.ny + 2 * p, grid.nx + 2 * p))
+        self.total_weight = 0.0
+
+    @property
+    def depth(self) -> np.ndarray:
+        """The accumulated depth map, shape ``(ny, nx)`` (a view: do not modify)."""
+        p = self._pad
+        return self._buf[p:p + self.grid.ny, p:p + self.grid.nx]
+
+    def add(self, x: float, y: float, w: float) -> None:
+        """Add depth ``w`` under the pad centred at ``(x, y)``; off-grid parts are dropped."""
+        if not w:
+            return
+        g = self.grid
+        fx = (x - g.x0) / g.dx + self._pad
+        fy = (y - g.y0) / g.dx + self._pad
+        ix, iy = math.floor(fx), math.floor(fy)
+        ax, ay = fx - ix, fy - iy
+        K = self.kernel
+        n = K.shape[0]
+        H, W = self._buf.shape
+        for ddx, ddy, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)),
+                             (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
+            if ww == 0.0:
+                continue
+            cx, cy = ix + ddx - self.h, iy + ddy - self.h  # window corner in the buffer
+            x0, y0 = max(cx, 0), max(cy, 0)
+            x1, y1 = min(cx + n, W), min(cy + n, H)
+            if x0 >= x1 or y0 >= y1:
+                continue
+            self._buf[y0:y1, x0:x1] += (w * ww) * K[y0 - cy:y1 - cy, x0 - cx:x1 - cx]
+        self.total_weight += w
+
+    def window(self, x: float, y: float) -> tuple[slice, slice]:
+        """Slices of :attr:`depth` that the pad centred at ``(x, y)`` can touch."""
+        g = self.grid
+        i = int(round((x - g.x0) / g.dx))
+        j = int(round((y - g.y0) / g.dx))
+        h = self.h + 1
+        return (slice(max(j - h, 0), max(min(j + h + 1, g.ny), 0)),
+                slice(max(i - h, 0), max(min(i + h + 1, g.nx), 0)))

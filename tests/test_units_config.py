@@ -1,0 +1,73 @@
+import math
+
+import pytest
+
+from robosand.config import Config, config_from_dict, load_config
+from robosand.errors import InputError, UnitError
+from robosand.units import parse_quantity
+
+
+@pytest.mark.parametrize("text,dim,si", [
+    ("5um", "length", 5e-6), ("0.135m/s", "speed", 0.135), ("5946rpm", "angular_velocity", 5946 * 2 * math.pi / 60),
+    ("6lbf", "force", 6 * 4.4482216152605), ("1.13g/cm^3", "density", 1130.0), ("4.7625mm", "length", 4.7625e-3),
+    ("2.5 in", "length", 0.0635), ("0.25s", "time", 0.25), (" 12 ", "length", 12.0), (3, "force", 3.0),
+    ("1e-9", "preston", 1e-9), ("1kHz", "frequency", 1000.0)])
+def test_parse_quantity(text, dim, si):
+    assert parse_quantity(text, dim) == pytest.approx(si, rel=1e-12)
+
+
+@pytest.mark.parametrize("text,dim", [("5 furlongs", "length"), ("5rpm", "length"), ("abc", "force"),
+                                      ("nan", "force"), (True, "force"), ("", "force"), ("inf", "length")])
+def test_parse_quantity_errors(text, dim):
+    with pytest.raises(UnitError):
+        parse_quantity(text, dim, name="--x")
+
+
+def test_defaults_are_the_thesis_values():
+    c = Config()
+    assert c.sander.pad_radius == pytest.approx(0.0635)  # 2.1: 5 in sander
+    assert c.sander.eccentricity == pytest.approx(3 / 16 * 0.0254)  # 3/16 in
+    assert c.sander.orbit_speed * 60 / (2 * math.pi) == pytest.approx(5946)  # 3.2
+    assert c.material.k_p == 1.362e-9 and c.material.k_p_sigma == 2.263e-10  # 4.4
+    assert c.material.density == pytest.approx(1130.0)  # 4.2
+    assert c.motion.max_speed == 0.18  # 3.7
+    # every value states its source
+    assert all(r["source"] for r in c.describe())
+
+
+def test_toml_with_units(tmp_path):
+    p = tmp_path / "cell.toml"
+    p.write_text('[sander]\npad_radius = "2.5in"\norbit_speed = "5000rpm"\n[material]\nk_p = 1.5e-9\n'
+                 '[trials]\nforces = ["3lbf", 20]\n')
+    c = load_config(p)
+    assert c.sander.pad_radius == pytest.approx(0.0635)
+    assert c.sander.orbit_speed == pytest.approx(5000 * 2 * math.pi / 60)
+    assert c.material.k_p == 1.5e-9
+    assert c.trials.forces == pytest.approx((3 * 4.4482216152605, 20.0))
+    assert c.sander.eccentricity == Config().sander.eccentricity
+
+
+@pytest.mark.parametrize("body,needle", [
+    ('[sander]\npad_radiu = "1mm"\n', "sander.pad_radiu"),
+    ('[sandr]\npad_radius = "1mm"\n', "[sandr]"),
+    ('[sander]\npad_radius = "1rpm"\n', "sander.pad_radius"),
+    ('[sander]\npad_radius = -1\n', "sander.pad_radius"),
+    ('[sander\n', "not valid TOML"),
+    ('[trials]\nrpm_median_window = 2.5\n', "trials.rpm_median_window"),
+])
+def test_toml_errors_name_the_key(tmp_path, body, needle):
+    p = tmp_path / "cell.toml"
+    p.write_text(body)
+    with pytest.raises(InputError) as ei:
+        load_config(p)
+    assert needle in str(ei.value) and "cell.toml" in str(ei.value)
+
+
+def test_missing_config_file(tmp_path):
+    with pytest.raises(InputError, match="no such config file"):
+        load_config(tmp_path / "nope.toml")
+
+
+def test_config_from_dict_unknown_section():
+    with pytest.raises(InputError, match="unknown section"):
+        config_from_dict({"nope": {}})
