@@ -104,6 +104,17 @@ class TrialsConfig:
 
 
 @dataclass(frozen=True)
+class TwinSanderConfig:
+    """The twin's sander: rpm falling linearly with force (thesis 5.2, Fig. 5.4). Illustrative values."""
+
+    free_rpm: float = q(6100.0, None, "illustrative: orbit speed at zero force (Fig. 5.4 gives the fit only as a plot)")
+    rpm_drop_per_n: float = q(12.0, None, "illustrative: rpm lost per newton; keeps omega_m >= ~600 rad/s to 6 lbf (3.7)")
+    rpm_noise: float = q(15.0, None, "illustrative: tachometer noise, rpm (1 sigma)")
+    spike_probability: float = q(0.004, None, "illustrative: fraction of rpm samples that spike (4.3, 5.2)")
+    max_pinned_start: int = q(20, "count", "illustrative: up to this many initial readings pinned at 6e7 (4.3)")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
 
@@ -112,6 +123,7 @@ class Config:
     motion: MotionConfig = field(default_factory=MotionConfig)
     stroke: StrokeConfig = field(default_factory=StrokeConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
+    twin_sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
         """A copy with some values of one section replaced (SI floats)."""

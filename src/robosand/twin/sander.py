@@ -1,0 +1,67 @@
+"""The twin's random-orbit sander: orbit speed falling linearly with force (thesis 5.2).
+
+``omega_m(f) = intercept - slope * f`` (rpm), plus tachometer noise, occasional
+large spikes, and readings pinned at 6e7 rpm at start-up (the artefacts that
+thesis 4.3 and 5.2 clean with median filters). The intercept and slope are
+illustrative (the thesis gives Fig. 5.4's fit only as a plot): they keep
+omega_m above about 600 rad/s up to the trials' 6 lbf, as 3.7 reports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import RPM, Config
+
+
+@dataclass(frozen=True)
+class RpmModel:
+    """Linear orbit speed against normal force: ``rpm = intercept_rpm + slope_rpm_per_n * f``.
+
+    The slope is negative for a sander that slows under load. This is the model
+    that ``identify rpm`` fits (5.2) and that the MRR force law inverts (6.2).
+    """
+
+    intercept_rpm: float
+    slope_rpm_per_n: float
+
+    def rpm(self, force):
+        """Orbit speed (rpm) at normal force ``force`` (N)."""
+        return self.intercept_rpm + self.slope_rpm_per_n * np.asarray(force, dtype=float)
+
+    def omega(self, force):
+        """Orbit speed (rad/s) at normal force ``force`` (N)."""
+        return self.rpm(force) * RPM
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> "RpmModel":
+        s = cfg.twin_sander
+        return cls(s.free_rpm, -s.rpm_drop_per_n)
+
+
+class SanderTwin:
+    """Measured rpm of the twin's sander for a sequence of true forces."""
+
+    def __init__(self, cfg: Config, rng: np.random.Generator):
+        self.cfg = cfg
+        self.model = RpmModel.from_config(cfg)
+        self.rng = rng
+
+    def true_omega(self, force) -> np.ndarray:
+        """The physical orbit speed (rad/s), never below zero."""
+        return np.maximum(self.model.omega(np.maximum(force, 0.0)), 0.0)
+
+    def measure_rpm(self, force, *, pinned_start: bool = True) -> np.ndarray:
+        """Tachometer readings (rpm) for true forces: noise, spikes and start-up pins."""
+        s = self.cfg.twin_sander
+        f = np.asarray(force, dtype=float)
+        rpm = self.true_omega(f) / RPM + s.rpm_noise * self.rng.standard_normal(f.shape)
+        n = f.size
+        spikes = self.rng.random(n) < s.spike_probability
+        rpm = np.where(spikes, rpm * self.rng.uniform(0.0, 3.0, n), rpm)
+        if pinned_start and n:
+            k = int(self.rng.integers(0, s.max_pinned_start + 1))
+            rpm[:k] = self.cfg.trials.rpm_pinned
+        return rpm
