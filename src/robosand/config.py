@@ -115,6 +115,30 @@ class TwinSanderConfig:
 
 
 @dataclass(frozen=True)
+class SafetyConfig:
+    """The safety supervisor's limits (robosand.runtime.safety). Illustrative: the thesis gives none."""
+
+    max_force: float = q(35.0, "force",
+                         "illustrative: force-reference clamp, above the trials' 6 lbf = 26.7 N (App. A)")
+    abort_force: float = q(50.0, "force", "illustrative: measured normal force that aborts a run")
+    contact_force: float = q(2.0, "force", "illustrative: measured force that ends the approach (contact made)")
+    ft_timeout: float = q(0.010, "time", "illustrative: longest gap between fresh F/T samples (10 ms)")
+    ft_stuck_time: float = q(0.010, "time",
+                             "illustrative: identical F/T readings for longer than this while the command moves")
+    ft_stuck_delta: float = q(0.2, "force",
+                              "illustrative: commanded-force change that identical readings must contradict")
+    orbit_speed_min: float = q(300.0, "angular_velocity",
+                               "illustrative: half of 3.7's 'rarely below 600 rad/s'; slower while sanding is a fault")
+    orbit_speed_max: float = q(1000.0, "angular_velocity",
+                               "illustrative: well above the free 5946 rpm (3.2); faster is an implausible reading")
+    rpm_fault_time: float = q(0.010, "time",
+                              "illustrative: rpm bad for this long is a fault (single spikes are filtered, 4.3, 5.2)")
+    stall_time: float = q(0.020, "time", "illustrative: one tick late by more than this is a loop stall")
+    max_overruns: int = q(5, "count", "illustrative: more consecutive late ticks than this is a loop stall")
+    retract_time: float = q(0.3, "time", "illustrative: time allowed to retract along the normal before idle/stop")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
 
@@ -124,6 +148,7 @@ class Config:
     stroke: StrokeConfig = field(default_factory=StrokeConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
     twin_sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
         """A copy with some values of one section replaced (SI floats)."""

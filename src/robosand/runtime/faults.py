@@ -1,0 +1,225 @@
+"""Fault injection for the loop: ``--fault KIND@T[:DURATION]`` specs and the functions that apply them.
+
+A spec names a fault kind (the safety supervisor's kinds, :data:`FAULT_KINDS`), the loop time
+it starts at and how long it lasts: ``ft-dropout@5`` (from 5 s to the end of the run),
+``ft-nan@3.2:0.5`` (from 3.2 s for 0.5 s), ``loop-stall@4:0.05`` (at 4 s the loop stalls
+once, for 50 ms). Times accept units (``ft-nan@3200ms:500ms``).
+
+The appliers are small pure functions of one sample; the loop calls them (or the
+``FaultInjector.apply_*`` helpers, which apply whichever faults are active at ``t``):
+
+==================  =========================================================================
+kind                effect
+==================  =========================================================================
+ft-dropout          :func:`drop_sample`: the F/T read returns the old sample, ``fresh=False``
+ft-nan              :func:`nan_sample`: force and torque NaN
+ft-spike            :func:`spike_sample`: the normal (z) force pushed beyond the abort force
+ft-stuck            :func:`freeze_sample`: the reading held at its value when the fault began
+rpm-pin             :func:`pin_rpm`: the tachometer reads 6e7 (thesis 4.3)
+input-disconnect    :func:`disconnect_input`: the operator's controller is gone
+estop               :func:`press_estop`: the E-stop button is pressed
+ik-fail             :func:`fail_ik`: the IK result is marked not ok
+workspace           :func:`leave_workspace`: the goal is reported outside the workspace
+loop-stall          :meth:`FaultInjector.stall_between`: seconds the loop must stall this tick
+==================  =========================================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from ..errors import InputError
+from ..units import parse_quantity
+from .interfaces import TeleopInput, Wrench
+from .safety import FAULT_KINDS
+
+DEFAULT_STALL = 0.05  # s: a loop-stall spec without a duration stalls the loop this long (illustrative)
+RPM_PINNED = 6e7  # thesis 4.3: the tachometer's pinned reading
+
+
+@dataclass(frozen=True, slots=True)
+class FaultSpec:
+    """One injected fault: ``kind`` active for ``start <= t < start + duration``."""
+
+    kind: str
+    start: float
+    duration: float = math.inf
+
+    def active(self, t: float) -> bool:
+        return self.start <= t < self.start + self.duration
+
+    def __str__(self) -> str:
+        d = "" if math.isinf(self.duration) else f":{self.duration:g}"
+        return f"{self.kind}@{self.start:g}{d}"
+
+
+def parse_fault(text: str, option: str = "--fault") -> FaultSpec:
+    """Parse ``KIND@T[:DURATION]``; raise :class:`InputError` naming the option on bad input."""
+    if not isinstance(text, str):
+        raise InputError(f"{option}: expected KIND@T[:DURATION], got {text!r}")
+    s = text.strip()
+    form = f"{option} {text!r}: expected KIND@T[:DURATION], e.g. ft-nan@3.2:0.5"
+    if s.count("@") != 1:
+        raise InputError(form)
+    kind, _, when = s.partition("@")
+    kind = kind.strip().lower()
+    if kind not in FAULT_KINDS:
+        raise InputError(f"{option} {text!r}: unknown fault kind {kind!r} (known: {', '.join(FAULT_KINDS)})")
+    if when.count(":") > 1 or not when.strip():
+        raise InputError(form)
+    t_txt, sep, d_txt = when.partition(":")
+    start = _time(t_txt, text, option, "start time")
+    if start < 0:
+        raise InputError(f"{option} {text!r}: start time must be >= 0, got {t_txt.strip()!r}")
+    if sep:
+        duration = _time(d_txt, text, option, "duration")
+        if not duration > 0:
+            raise InputError(f"{option} {text!r}: duration must be > 0, got {d_txt.strip()!r}")
+    else:
+        duration = DEFAULT_STALL if kind == "loop-stall" else math.inf
+    return FaultSpec(kind, start, duration)
+
+
+def _time(raw: str, text: str, option: str, what: str) -> float:
+    raw = raw.strip()
+    if not raw:
+        raise InputError(f"{option} {text!r}: missing {what}")
+    v = parse_quantity(raw, "time", name=f"{option} {text!r}: {what}")
+    if not math.isfinite(v):
+        raise InputError(f"{option} {text!r}: {what} must be finite, got {raw!r}")
+    return v
+
+
+# --------------------------------------------------------------------------------------------
+# Pure appliers, one per fault kind
+# --------------------------------------------------------------------------------------------
+
+
+def drop_sample(w: Wrench) -> Wrench:
+    """ft-dropout: no new sample -- the device returns its previous one, marked not fresh."""
+    return dataclasses.replace(w, fresh=False)
+
+
+def nan_sample(w: Wrench) -> Wrench:
+    """ft-nan: a fresh sample whose force and torque are NaN."""
+    nan3 = np.full(3, np.nan)
+    return dataclasses.replace(w, force=nan3, torque=nan3.copy())
+
+
+def spike_sample(w: Wrench, abort_force: float, margin: float = 1.5) -> Wrench:
+    """ft-spike: add ``margin * abort_force`` to the normal force (sensor z), away from zero.
+
+    The result's ``|f_z|`` is at least ``margin * abort_force`` (> the abort force).
+    """
+    f = np.array(w.force, dtype=float)
+    fz = f[2] if math.isfinite(f[2]) else 0.0
+    f[2] = fz + math.copysign(margin * abort_force, fz if fz != 0.0 else 1.0)
+    return dataclasses.replace(w, force=f)
+
+
+def freeze_sample(w: Wrench, held: Wrench) -> Wrench:
+    """ft-stuck: a fresh-looking sample (``w``'s time and sequence) carrying ``held``'s values."""
+    return dataclasses.replace(w, force=np.array(held.force, dtype=float),
+                               torque=np.array(held.torque, dtype=float), fresh=True)
+
+
+def pin_rpm(rpm: float, pinned: float = RPM_PINNED) -> float:
+    """rpm-pin: the tachometer reads its pinned value (6e7, thesis 4.3)."""
+    return float(pinned)
+
+
+def disconnect_input(inp: TeleopInput) -> TeleopInput:
+    """input-disconnect: the controller is gone; its last commands must not be used."""
+    return TeleopInput(t=inp.t, connected=False)
+
+
+def press_estop(inp: TeleopInput) -> TeleopInput:
+    """estop: the E-stop button is pressed."""
+    return dataclasses.replace(inp, buttons=frozenset(inp.buttons) | {"estop"})
+
+
+def fail_ik(result):
+    """ik-fail: the IK result (``robosand.kinematics.IKResult``) is marked not ok; q is kept."""
+    return dataclasses.replace(result, ok=False)
+
+
+def leave_workspace(inside: bool) -> bool:
+    """workspace: the goal position is reported outside the workspace."""
+    return False
+
+
+# --------------------------------------------------------------------------------------------
+# The injector
+# --------------------------------------------------------------------------------------------
+
+
+class FaultInjector:
+    """A set of :class:`FaultSpec`; tells which faults are active at a time and applies them.
+
+    ``FaultInjector.parse(["ft-dropout@5", "loop-stall@4:0.05"])`` or
+    ``FaultInjector([FaultSpec("ft-nan", 3.2, 0.5)])``. An empty injector does nothing.
+    """
+
+    def __init__(self, specs: Iterable[FaultSpec | str] = (), option: str = "--fault"):
+        self.specs: tuple[FaultSpec, ...] = tuple(s if isinstance(s, FaultSpec) else parse_fault(s, option)
+                                                  for s in specs)
+        self._stalls = tuple(s for s in self.specs if s.kind == "loop-stall")
+        self._timed = tuple(s for s in self.specs if s.kind != "loop-stall")
+
+    @classmethod
+    def parse(cls, texts: Iterable[str], option: str = "--fault") -> "FaultInjector":
+        return cls(list(texts), option)
+
+    def __bool__(self) -> bool:
+        return bool(self.specs)
+
+    def active(self, t: float) -> frozenset[str]:
+        """Kinds active at time ``t`` (a loop-stall is active during its stall)."""
+        return frozenset(s.kind for s in self.specs if s.active(t))
+
+    def is_active(self, kind: str, t: float) -> bool:
+        return any(s.kind == kind and s.active(t) for s in self.specs)
+
+    def stall_between(self, t0: float, t1: float) -> float:
+        """Seconds to stall on the tick covering ``[t0, t1)``: loop-stalls starting in it."""
+        return sum(s.duration for s in self._stalls if t0 <= s.start < t1)
+
+    # ---- convenience: apply whatever is active at t --------------------------------------------
+    def apply_wrench(self, t: float, w: Wrench, held: Wrench | None, abort_force: float) -> Wrench:
+        """Apply the active F/T faults, in order stuck, spike, nan, dropout.
+
+        ``held`` is the sample to freeze at (the loop keeps the last sample from before the
+        ft-stuck fault began); without it, ft-stuck holds ``w`` itself.
+        """
+        if not self._timed:
+            return w
+        if self.is_active("ft-stuck", t):
+            w = freeze_sample(w, held if held is not None else w)
+        if self.is_active("ft-spike", t):
+            w = spike_sample(w, abort_force)
+        if self.is_active("ft-nan", t):
+            w = nan_sample(w)
+        if self.is_active("ft-dropout", t):
+            w = drop_sample(w)
+        return w
+
+    def apply_rpm(self, t: float, rpm: float) -> float:
+        return pin_rpm(rpm) if self.is_active("rpm-pin", t) else rpm
+
+    def apply_input(self, t: float, inp: TeleopInput) -> TeleopInput:
+        if self.is_active("input-disconnect", t):
+            inp = disconnect_input(inp)
+        if self.is_active("estop", t):  # the E-stop is its own circuit: it works without the pad
+            inp = press_estop(inp)
+        return inp
+
+    def apply_ik(self, t: float, result):
+        return fail_ik(result) if self.is_active("ik-fail", t) else result
+
+    def apply_workspace(self, t: float, inside: bool) -> bool:
+        return leave_workspace(inside) if self.is_active("workspace", t) else inside
