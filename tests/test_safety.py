@@ -1,0 +1,205 @@
+"""Safety supervisor: every fault kind retracts within 20 ms at 100 Hz, 500 Hz and 1 kHz."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robosand.config import Config
+from robosand.kinematics import IKResult
+from robosand.runtime.faults import FaultInjector, FaultSpec
+from robosand.runtime.interfaces import TeleopInput, Wrench
+from robosand.runtime.safety import FAULT_KINDS, LATCHING, Action, Observation, SafetySupervisor, State
+from robosand.twin.sander import RpmModel
+
+CFG = Config()
+FAULT_AT = 1.0
+
+
+def _run(kind, rate, *, duration=math.inf, t_end=1.6, seed=0, engage_until=math.inf, rpm_fn=None):
+    """A healthy sanding run with one injected fault; returns the supervisor and per-tick records.
+
+    The healthy signals are the twin's: measured force = the commanded force (thesis 6.2's
+    sinusoidal MRR profile, 15 +- 10 N) plus 0.05 N sensor noise once in contact, the rpm of the
+    twin's linear rpm(f) model (5.2) plus tachometer noise.
+    """
+    rng = np.random.default_rng(seed)
+    sup = SafetySupervisor.from_config(CFG)
+    inj = FaultInjector([FaultSpec(kind, FAULT_AT, duration)]) if kind else FaultInjector()
+    rpm_model = RpmModel.from_config(CFG)
+    dt = 1.0 / rate
+    t, k, overrun, stalled = 0.0, 0, 0.0, 0.0
+    sup.stall_end = None  # the harness notes when an injected stall ended
+    held = None
+    ik_res = IKResult(np.zeros(7), True, 0.0, 0.0, 1)
+    rec = []
+    obs = Observation(t=0.0)
+    while t < t_end:
+        f_ref = 15.0 + 10.0 * math.sin(2 * math.pi * t)
+        contact = t >= 0.1
+        f_true = f_ref if contact else 0.0
+        w = Wrench(t=t, force=np.array([0.0, 0.0, f_true + 0.05 * rng.standard_normal()]), torque=np.zeros(3), seq=k)
+        if not inj.is_active("ft-stuck", t):
+            held = w
+        w = inj.apply_wrench(t, w, held, CFG.safety.abort_force)
+        rpm = float(rpm_model.rpm(f_true)) + 15.0 * rng.standard_normal() if rpm_fn is None else rpm_fn(t, rng)
+        rpm = inj.apply_rpm(t, rpm)
+        inp = inj.apply_input(t, TeleopInput(t=t, trigger=1.0 if t >= 0.05 and t < engage_until else 0.0))
+        obs.t = t
+        obs.force = float(w.force[2])
+        obs.ft_fresh = w.fresh
+        obs.ft_age = t - w.t
+        obs.rpm = rpm
+        obs.input_connected = inp.connected
+        obs.estop = "estop" in inp.buttons
+        obs.engage = inp.connected and inp.trigger > 0.5
+        obs.ik_ok = inj.apply_ik(t, ik_res).ok
+        obs.in_workspace = inj.apply_workspace(t, True)
+        obs.overrun = overrun
+        obs.f_ref = f_ref
+        d = sup.update(obs)
+        rec.append((t, d))
+        stall = inj.stall_between(t, t + dt)
+        overrun = stall
+        stalled += stall
+        k += 1
+        t = k * dt + stalled
+        if stall:
+            sup.stall_end = t
+    return sup, rec
+
+
+def _first(rec, pred):
+    for t, d in rec:
+        if pred(d):
+            return t, d
+    return None, None
+
+
+@pytest.mark.parametrize("rate", [100.0, 500.0, 1000.0])
+@pytest.mark.parametrize("kind", FAULT_KINDS)
+def test_each_fault_retracts_within_20ms(kind, rate):
+    duration = 0.05 if kind == "loop-stall" else math.inf
+    sup, rec = _run(kind, rate, duration=duration)
+    # healthy until the fault: sanding, no faults, no retract
+    before = [d for t, d in rec if t < FAULT_AT]
+    assert before[-1].state is State.SANDING
+    assert not any(d.faults for d in before) and all(d.action is Action.NONE for d in before[-50:])
+    t_fault, d = _first(rec, lambda d: d.faults)
+    assert d is not None, kind
+    assert [f.kind for f in d.faults] == [kind]
+    assert d.action is Action.RETRACT and d.state is State.RETRACT and d.f_ref == 0.0
+    # a stall delays the tick itself: latency counts from the end of the stall
+    t0 = sup.stall_end if kind == "loop-stall" else FAULT_AT
+    assert t_fault - t0 <= 0.020 + 1e-9, (kind, rate, t_fault)
+    assert t_fault >= t0 - 1e-9
+    # then: retracting for retract_time, then stopped (latching) or idle (recoverable)
+    t_end, d_end = _first([(t, d) for t, d in rec if t > t_fault], lambda d: d.action is not Action.RETRACT)
+    assert d_end is not None
+    assert t_end - t_fault == pytest.approx(CFG.safety.retract_time, abs=1.5 / rate + 0.05 if kind == "loop-stall" else 1.5 / rate)
+    if kind in LATCHING:
+        assert d_end.state is State.STOPPED and d_end.action is Action.STOP
+    else:
+        assert d_end.state is State.IDLE and d_end.action is Action.NONE
+    assert all(math.isfinite(d.f_ref) for _, d in rec)
+
+
+def test_healthy_run_with_twin_rpm_spikes_has_no_faults():
+    # The twin's tachometer has noise and single-sample spikes (thesis 4.3, 5.2): not faults.
+    from robosand.twin.sander import SanderTwin
+
+    twin = SanderTwin(CFG, np.random.default_rng(3))
+    lo, hi = CFG.safety.orbit_speed_min, CFG.safety.orbit_speed_max
+    for rate, dur in ((100.0, 20.0), (1000.0, 6.0)):
+        n = int(dur * rate)
+        t = np.arange(n) / rate
+        rpms = twin.measure_rpm(15.0 + 10.0 * np.sin(2 * np.pi * t), pinned_start=False)
+        omega = rpms * (2 * np.pi / 60)
+        assert np.sum((omega < lo) | (omega > hi)) >= 3  # the run does contain implausible single spikes
+        sup, rec = _run(None, rate, t_end=dur, rpm_fn=lambda tt, rng: float(rpms[min(int(round(tt * rate)), n - 1)]))
+        assert sup.faults == []
+        assert rec[-1][1].state is State.SANDING
+
+
+def test_force_reference_clamp():
+    sup = SafetySupervisor(CFG.safety)
+    obs = Observation(t=0.0, force=0.0, rpm=5900.0, engage=False)
+    sup.update(obs)
+    obs.t, obs.engage, obs.f_ref = 0.001, True, 80.0
+    d = sup.update(obs)
+    assert d.state is State.APPROACH
+    assert d.f_ref == CFG.safety.max_force == 35.0 and d.clamped
+    for req, want in [(20.0, 20.0), (35.0, 35.0), (35.0001, 35.0), (-3.0, 0.0), (math.nan, 0.0), (math.inf, 35.0)]:
+        obs.t += 0.001
+        obs.f_ref = req
+        d = sup.update(obs)
+        assert d.f_ref == want, req
+    # outside approach/sanding the reference is zero
+    obs.t += 0.001
+    obs.engage = False
+    obs.f_ref = 20.0
+    assert sup.update(obs).f_ref == 0.0
+
+
+def test_recoverable_fault_needs_a_new_engage_press():
+    sup, rec = _run("ft-nan", 1000.0, duration=0.05, t_end=2.0)
+    # the trigger stays held: after the retract the robot idles and does not restart by itself
+    assert rec[-1][1].state is State.IDLE
+    sup.update(Observation(t=2.001, force=0.1, rpm=5900.0, engage=False))
+    d = sup.update(Observation(t=2.002, force=0.1, rpm=5900.0, engage=True))
+    assert d.state is State.APPROACH
+    d = sup.update(Observation(t=2.003, force=5.0, rpm=5900.0, engage=True, f_ref=5.0))
+    assert d.state is State.SANDING and d.f_ref == 5.0
+
+
+def test_fault_present_blocks_engage_and_stopped_needs_reset():
+    sup = SafetySupervisor()
+    sup.update(Observation(t=0.0, force=0.0, input_connected=False))
+    d = sup.update(Observation(t=0.001, force=0.0, input_connected=False, engage=True))
+    assert d.state is State.IDLE  # disconnected: cannot engage
+    d = sup.update(Observation(t=0.002, force=0.0, estop=True))
+    assert d.state is State.STOPPED and d.action is Action.STOP and [f.kind for f in d.faults] == ["estop"]
+    d = sup.update(Observation(t=0.003, force=0.0, engage=False))
+    assert d.state is State.STOPPED
+    sup.reset()
+    d = sup.update(Observation(t=0.004, force=0.0, engage=False))
+    d = sup.update(Observation(t=0.005, force=0.0, engage=True))
+    assert d.state is State.APPROACH
+    assert [f.kind for f in sup.faults] == ["input-disconnect", "estop"]  # history kept across reset
+
+
+def test_engage_release_retracts_without_fault():
+    sup, rec = _run(None, 500.0, engage_until=0.8, t_end=1.5)
+    t_r, d = _first(rec, lambda d: d.state is State.RETRACT)
+    assert t_r == pytest.approx(0.8, abs=2.5e-3) and not d.faults
+    assert rec[-1][1].state is State.IDLE and sup.faults == []
+
+
+def test_loop_overrun_count():
+    sup = SafetySupervisor(CFG.safety)
+    n = CFG.safety.max_overruns
+    faults = []
+    for k in range(n + 2):
+        d = sup.update(Observation(t=k * 1e-3, force=0.0, overrun=1e-4))  # late, but far below a stall
+        faults += [f.kind for f in d.faults]
+        if k < n:
+            assert not d.faults
+    assert faults == ["loop-stall"]
+
+
+_floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(_floats, st.booleans(), _floats, _floats, st.booleans(), st.booleans(), st.booleans(),
+                          st.booleans(), st.booleans(), _floats, _floats), min_size=1, max_size=30))
+def test_never_nan_decision(ticks):
+    sup = SafetySupervisor()
+    for k, (f, fresh, age, rpm, conn, estop, engage, ik, ws, ov, ref) in enumerate(ticks):
+        d = sup.update(Observation(t=k * 1e-3, force=f, ft_fresh=fresh, ft_age=age, rpm=rpm, input_connected=conn,
+                                   estop=estop, engage=engage, ik_ok=ik, in_workspace=ws, overrun=ov, f_ref=ref))
+        assert math.isfinite(d.f_ref) and 0.0 <= d.f_ref <= sup.config.max_force
+        assert isinstance(d.state, State) and isinstance(d.action, Action)
+        assert all(f.kind in FAULT_KINDS and math.isfinite(f.t) for f in d.faults)
