@@ -307,13 +307,18 @@ class Robot:
             is not reached within ``tol`` (unreachable, or bad input).
         """
         lo, hi = self.lower, self.upper
-        q = np.array(q0, dtype=float).reshape(-1)
-        if q.shape[0] != self.nq or not np.all(np.isfinite(q)):
+        try:
+            q = np.array(q0, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            q = self.q_home.copy()
+        # q @ q is finite only if every entry is (cheaper than np.isfinite(...).all())
+        if q.shape[0] != self.nq or not math.isfinite(float(q @ q)):
             q = self.q_home.copy()
         np.minimum(np.maximum(q, lo, out=q), hi, out=q)
         try:
-            px, py, pz = (float(v) for v in position)
-            ax, ay, az = (float(v) for v in axis)
+            px, py, pz = position.tolist() if isinstance(position, np.ndarray) else map(float, position)
+            ax, ay, az = axis.tolist() if isinstance(axis, np.ndarray) else map(float, axis)
+            px, py, pz, ax, ay, az = float(px), float(py), float(pz), float(ax), float(ay), float(az)
         except (TypeError, ValueError):
             return IKResult(q, False, math.inf, math.inf, 0)
         na = math.sqrt(ax * ax + ay * ay + az * az)
