@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robosand.errors import InputError
 from robosand.kinematics import NormalizationFit, Robot, tilt_axis
@@ -191,3 +193,16 @@ def test_load_errors(tmp_path):
     bad.write_text("<robot name='x'><link name='a'/>")
     with pytest.raises(InputError, match="bad.urdf"):
         Robot.load(bad)
+
+
+_big = st.floats(min_value=-1e6, max_value=1e6) | st.sampled_from([math.nan, math.inf, -math.inf, 0.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.tuples(_big, _big, _big), st.tuples(_big, _big, _big), st.lists(_big, min_size=7, max_size=7))
+def test_ik_never_nan_on_any_input(robot, pos, ax, q0):
+    res = robot.ik(pos, ax, np.array(q0))
+    assert np.all(np.isfinite(res.q))
+    assert np.all(res.q >= robot.lower) and np.all(res.q <= robot.upper)
+    assert not math.isnan(res.position_error_m) and not math.isnan(res.axis_error_rad)
+    assert res.iterations <= 50

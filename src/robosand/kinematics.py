@@ -119,9 +119,14 @@ class Robot:
         Damped-least-squares damping lambda (m or rad). Small: the 5-D task is well
         conditioned inside the joint limits; it only matters for unreachable targets.
     posture_gain : float
-        Fraction of the way back to ``q_rest`` taken per iteration in the task's null space
-        (the arm's 2 redundant DOF). ``q_rest`` is the arm's mid-range, so this is the
-        limit-avoidance term; the gantry axes have no posture preference.
+        Fraction of the way back to ``q_rest`` taken in the task's null space (the arm's 2
+        redundant DOF) on the first iteration of each :meth:`ik` call, i.e. once per loop tick.
+        ``q_rest`` is the arm's mid-range, so this is the limit-avoidance term; the gantry
+        axes have no posture preference.
+
+    Notes
+    -----
+    A ``Robot`` holds pinocchio work data: use one instance per thread.
     max_step_position, max_step_angle : float
         Per-iteration clamp on the task error (m, rad): keeps cold starts stable.
     """
