@@ -203,3 +203,26 @@ def test_never_nan_decision(ticks):
         assert math.isfinite(d.f_ref) and 0.0 <= d.f_ref <= sup.config.max_force
         assert isinstance(d.state, State) and isinstance(d.action, Action)
         assert all(f.kind in FAULT_KINDS and math.isfinite(f.t) for f in d.faults)
+
+
+def test_safety_config_from_toml(tmp_path):
+    from robosand.config import load_config
+
+    p = tmp_path / "cell.toml"
+    p.write_text('[safety]\nmax_force = "6lbf"\nft_timeout = "3ms"\nmax_overruns = 2\n')
+    cfg = load_config(p)
+    assert cfg.safety.max_force == pytest.approx(6 * 4.4482216152605)
+    sup = SafetySupervisor.from_config(cfg)
+    obs = Observation(t=0.0, force=1.0, rpm=5900.0, f_ref=100.0)
+    sup.update(obs)
+    obs.t, obs.engage = 0.001, True
+    assert sup.update(obs).f_ref == pytest.approx(cfg.safety.max_force)
+    obs.ft_fresh = False
+    kinds = []
+    for k in range(2, 7):  # 1 kHz ticks without a fresh sample: stale after more than 3 ms
+        obs.t = k * 1e-3
+        kinds += [(obs.t, f.kind) for f in sup.update(obs).faults]
+    assert kinds == [(pytest.approx(0.005), "ft-dropout")]
+    with pytest.raises(Exception, match="safety.max_force"):
+        p.write_text('[safety]\nmax_force = "3m"\n')
+        load_config(p)
