@@ -115,6 +115,26 @@ class TwinSanderConfig:
 
 
 @dataclass(frozen=True)
+class TwinTrialsConfig:
+    """The twin's k_p trials (thesis ch. 4, App. A): panels, operator, sensors, scale. Illustrative values."""
+
+    panel_length: float = q(0.6, "length", "illustrative: test articles' plan size along x (App. A gives none)")
+    panel_width: float = q(0.45, "length", "illustrative: test articles' plan size along y")
+    moose_nose_radius: float = q(0.5, "length", "illustrative: moose-nose panel, a doubly curved cap of this radius")
+    sidewall_radius: float = q(0.8, "length", "illustrative: sidewall panel, a cylinder of this radius about y")
+    lead_in: float = q(0.1, "time", "illustrative: logging starts this long before the pad touches down (so start-up rpm pins, 4.3, overlap contact)")
+    trigger_time_constant: float = q(0.3, "time", "illustrative: force follows the operator's trigger with this lag")
+    trigger_min_fraction: float = q(0.5, None, "illustrative: the trigger is held between this fraction and full")
+    trigger_hold_min: float = q(1.0, "time", "illustrative: shortest time the trigger is held at one level")
+    trigger_hold_max: float = q(6.0, "time", "illustrative: longest time the trigger is held at one level")
+    speed_min_fraction: float = q(0.5, None, "illustrative: the stick is pushed to between this fraction and full speed")
+    ft_noise: float = q(0.1, "force", "illustrative: F/T sensor noise on the normal force (1 sigma, ATI-class)")
+    position_noise: float = q(2e-5, "length", "illustrative: logged position noise (1 sigma), robot forward kinematics")
+    scale_resolution: float = q(1e-5, "mass", "illustrative: scale reads to 0.01 g")
+    panel_mass: float = q(1.2, "mass", "illustrative: mass of a test article with its Bondo, before sanding")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
 
@@ -124,6 +144,7 @@ class Config:
     stroke: StrokeConfig = field(default_factory=StrokeConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
     twin_sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
+    twin_trials: TwinTrialsConfig = field(default_factory=TwinTrialsConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
         """A copy with some values of one section replaced (SI floats)."""

@@ -1,0 +1,321 @@
+"""Reading and validating a sanding-trials folder (thesis 4.2; format in the design notes).
+
+``trials/manifest.csv`` has one row per trial with the columns ``trial, panel, role
+(train|validate), mass_before_g, mass_after_g`` and optionally ``density_g_cm3``
+(default 1.13, thesis 4.2), ``force_max_lbf`` and ``velocity_max_mps``;
+``trials/<trial>.csv`` has ``t_s, x_m, y_m, z_m, rpm, force_n``.
+
+Every problem is an :class:`~robosand.errors.InputError` of one line naming the
+file, the row (the header is row 1, as a spreadsheet shows it) and the column.
+A trial file that the manifest does not list is not an error: it is reported
+with :func:`warnings.warn` (category :class:`UnlistedTrialWarning`).
+
+Trial logs are parsed by a vectorized fast path (``numpy.fromstring`` on the whole
+body, after a vectorized check of the CSV's structure); only when that path
+finds something wrong does a row-by-row parser run, to name the exact cell.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..config import LBF
+from ..errors import InputError
+
+__all__ = ["Trial", "TrialSet", "load_trials", "read_numeric_csv", "UnlistedTrialWarning",
+           "TRIAL_COLUMNS", "MANIFEST_REQUIRED", "MANIFEST_OPTIONAL", "DEFAULT_DENSITY"]
+
+TRIAL_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "rpm", "force_n")
+MANIFEST_REQUIRED = ("trial", "panel", "role", "mass_before_g", "mass_after_g")
+MANIFEST_OPTIONAL = ("density_g_cm3", "force_max_lbf", "velocity_max_mps")
+DEFAULT_DENSITY = 1130.0  # kg/m^3: Bondo, 1.13 g/cm^3 (thesis 4.2)
+ROLES = ("train", "validate")
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+
+
+class UnlistedTrialWarning(UserWarning):
+    """A trial file in the folder that the manifest does not list (it is ignored)."""
+
+
+@dataclass
+class Trial:
+    """One sanding trial: the manifest's row and the logged samples (SI units)."""
+
+    name: str
+    panel: str
+    role: str
+    mass_before: float            # kg
+    mass_after: float             # kg
+    density: float                # kg/m^3
+    force_max_lbf: float | None   # as given in the manifest (group label)
+    velocity_max: float | None    # m/s
+    t: np.ndarray                 # (N,) s
+    xyz: np.ndarray               # (N, 3) m
+    rpm: np.ndarray               # (N,) rpm, as logged
+    force: np.ndarray             # (N,) N
+    path: Path | None = None
+    row: int = 0                  # manifest row (header = 1)
+
+    @property
+    def force_max(self) -> float | None:
+        """Maximum force (N)."""
+        return None if self.force_max_lbf is None else self.force_max_lbf * LBF
+
+    @property
+    def mass_removed(self) -> float:
+        """``dm`` (kg)."""
+        return self.mass_before - self.mass_after
+
+
+@dataclass
+class TrialSet:
+    """What :func:`load_trials` returns: the trials in manifest order and any warnings."""
+
+    directory: Path
+    trials: list[Trial]
+    warnings: list[str] = field(default_factory=list)
+
+    def __iter__(self):
+        return iter(self.trials)
+
+    def __len__(self) -> int:
+        return len(self.trials)
+
+    def role(self, role: str) -> list[Trial]:
+        return [t for t in self.trials if t.role == role]
+
+
+def _read_text(path: Path) -> str:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, expected a CSV file") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise InputError(f"{path}: row {line}: not UTF-8 text") from None
+    if "\x00" in text:
+        line = text[: text.index("\x00")].count("\n") + 1
+        raise InputError(f"{path}: row {line}: binary data (NUL byte) in a CSV file")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
+def _header(path: Path, line: str, required: tuple[str, ...]) -> list[str]:
+    names = [c.strip() for c in next(csv.reader([line]), [])]
+    for i, nm in enumerate(names):
+        if nm == "":
+            raise InputError(f"{path}: row 1, column {i + 1}: empty column name")
+        if nm in names[:i]:
+            raise InputError(f"{path}: row 1, column '{nm}': appears twice")
+    missing = [c for c in required if c not in names]
+    if missing:
+        extra = [c for c in names if c not in required]
+        hint = f" (found unknown column{'s' if len(extra) > 1 else ''} {', '.join(repr(e) for e in extra)})" if extra else ""
+        raise InputError(f"{path}: row 1, column '{missing[0]}': missing required column{hint}")
+    return names
+
+
+def _cell_float(path: Path, row: int, col: str, cell: str) -> float:
+    s = cell.strip()
+    if s == "":
+        raise InputError(f"{path}: row {row}, column '{col}': empty cell")
+    try:
+        x = float(s)
+    except ValueError:
+        raise InputError(f"{path}: row {row}, column '{col}': {s[:40]!r} is not a number") from None
+    if not math.isfinite(x):
+        raise InputError(f"{path}: row {row}, column '{col}': {s[:40]!r} is not a finite number")
+    return x
+
+
+def _slow_numeric(path: Path, names: list[str], lines: list[str]) -> np.ndarray:
+    """Row-by-row parse that names the first bad cell; returns the values if there is none."""
+    out = np.empty((len(lines), len(names)))
+    for i, cells in enumerate(csv.reader(lines)):
+        row = i + 2
+        if len(cells) != len(names):
+            what = "an empty row" if not cells or cells == [""] else f"{len(cells)} cells"
+            col = names[min(len(cells), len(names) - 1)] if cells else names[0]
+            raise InputError(f"{path}: row {row}, column '{col}': {what}, expected {len(names)} cells")
+        for j, (nm, c) in enumerate(zip(names, cells)):
+            out[i, j] = _cell_float(path, row, nm, c)
+    return out
+
+
+def read_numeric_csv(path: str | Path, required: tuple[str, ...] = TRIAL_COLUMNS, min_rows: int = 1) -> dict[str, np.ndarray]:
+    """Read a CSV of numbers with a header into ``{column: array}`` (only the ``required`` columns).
+
+    Fast path: check every line has the header's number of commas and no empty cell
+    (vectorized over the bytes), then parse the whole body with ``numpy.fromstring``.
+    Anything unusual (spaces, quotes, a parse failure) goes to a row-by-row parser that
+    names the exact cell at fault.
+    """
+    path = Path(path)
+    text = _read_text(path)
+    body_text = text.rstrip("\n")
+    if body_text.strip() == "":
+        raise InputError(f"{path}: row 1: empty file (expected a header {', '.join(required)})")
+    head, _, body = body_text.partition("\n")
+    names = _header(path, head, required)
+    if body == "":
+        raise InputError(f"{path}: row 2: no data rows (need at least {min_rows})")
+    ncol = len(names)
+    data = None
+    raw = body.encode("utf-8")
+    b = np.frombuffer(raw, dtype=np.uint8)
+    if not np.any((b == 32) | (b == 9) | (b == 34)):  # no spaces, tabs or quotes: the fast path applies
+        nl = np.flatnonzero(b == 10)
+        sep = (b == 44) | (b == 10)
+        comma_cum = np.cumsum(b == 44)
+        # commas up to each line's end (a newline is not a comma, so its cumulative count is its line's)
+        per_line = np.diff(np.concatenate([[0], comma_cum[np.append(nl, b.size - 1)]]))
+        adjacent = np.any(sep[1:] & sep[:-1]) or sep[0] or sep[-1]
+        if np.all(per_line == ncol - 1) and not adjacent:
+            try:
+                flat = np.fromstring(body.replace("\n", ","), dtype=float, sep=",")
+            except ValueError:
+                flat = None
+            if flat is not None and flat.size == per_line.size * ncol:
+                data = flat.reshape(-1, ncol)
+    if data is None:
+        data = _slow_numeric(path, names, body.split("\n"))
+    if data.shape[0] < min_rows:
+        raise InputError(f"{path}: row {data.shape[0] + 2}: only {data.shape[0]} data rows, need at least {min_rows}")
+    idx = [names.index(c) for c in required]
+    sub = data[:, idx]
+    bad = ~np.isfinite(sub)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise InputError(f"{path}: row {i + 2}, column '{required[j]}': {sub[i, j]!r} is not a finite number")
+    return {c: np.ascontiguousarray(sub[:, k]) for k, c in enumerate(required)}
+
+
+def _read_manifest(path: Path) -> list[dict]:
+    text = _read_text(path)
+    lines = text.rstrip("\n").split("\n")
+    if text.strip() == "":
+        raise InputError(f"{path}: row 1: empty file (expected a header {', '.join(MANIFEST_REQUIRED)})")
+    names = _header(path, lines[0], MANIFEST_REQUIRED)
+    rows = []
+    seen: dict[str, int] = {}
+    for i, cells in enumerate(csv.reader(lines[1:])):
+        row = i + 2
+        if not cells or all(c.strip() == "" for c in cells):
+            raise InputError(f"{path}: row {row}, column 'trial': empty row")
+        if len(cells) != len(names):
+            col = names[min(len(cells), len(names) - 1)]
+            raise InputError(f"{path}: row {row}, column '{col}': {len(cells)} cells, expected {len(names)}")
+        r = {n: c.strip() for n, c in zip(names, cells)}
+        name = r["trial"]
+        if not _SAFE_NAME.match(name):
+            raise InputError(f"{path}: row {row}, column 'trial': {name[:40]!r} is not a trial name "
+                             "(letters, digits, '_', '-', '.')")
+        if name.lower() == "manifest":
+            raise InputError(f"{path}: row {row}, column 'trial': 'manifest' is reserved")
+        if name in seen:
+            raise InputError(f"{path}: row {row}, column 'trial': {name!r} already listed in row {seen[name]}")
+        seen[name] = row
+        if r["panel"] == "":
+            raise InputError(f"{path}: row {row}, column 'panel': empty cell")
+        role = r["role"].lower()
+        if role not in ROLES:
+            raise InputError(f"{path}: row {row}, column 'role': {r['role'][:40]!r} is not train or validate")
+        mb = _cell_float(path, row, "mass_before_g", r["mass_before_g"])
+        ma = _cell_float(path, row, "mass_after_g", r["mass_after_g"])
+        if mb <= 0:
+            raise InputError(f"{path}: row {row}, column 'mass_before_g': {mb:g} g must be positive")
+        if ma < 0:
+            raise InputError(f"{path}: row {row}, column 'mass_after_g': {ma:g} g is negative")
+        if ma > mb:
+            raise InputError(f"{path}: row {row}, column 'mass_after_g': {ma:g} g is more than "
+                             f"mass_before_g {mb:g} g (sanding removes material)")
+        dens = DEFAULT_DENSITY
+        if r.get("density_g_cm3", "") != "":
+            d = _cell_float(path, row, "density_g_cm3", r["density_g_cm3"])
+            if d <= 0:
+                raise InputError(f"{path}: row {row}, column 'density_g_cm3': {d:g} must be positive")
+            dens = d * 1e3
+        opt = {}
+        for col in ("force_max_lbf", "velocity_max_mps"):
+            opt[col] = None
+            if r.get(col, "") != "":
+                x = _cell_float(path, row, col, r[col])
+                if x <= 0:
+                    raise InputError(f"{path}: row {row}, column '{col}': {x:g} must be positive")
+                opt[col] = x
+        rows.append(dict(name=name, panel=r["panel"], role=role, mass_before=mb * 1e-3, mass_after=ma * 1e-3,
+                         density=dens, force_max_lbf=opt["force_max_lbf"], velocity_max=opt["velocity_max_mps"],
+                         row=row))
+    if not rows:
+        raise InputError(f"{path}: row 2, column 'trial': no trials listed")
+    return rows
+
+
+def load_trials(directory: str | Path) -> TrialSet:
+    """Read and validate a trials folder: ``manifest.csv`` and one ``<trial>.csv`` per listed trial.
+
+    Parameters
+    ----------
+    directory : str or Path
+
+    Returns
+    -------
+    TrialSet
+        The trials in manifest order (roles, masses in kg, density in kg/m^3, logs as arrays).
+
+    Raises
+    ------
+    InputError
+        One line naming the file, row and column of the first problem: a missing or
+        misspelt column, a non-numeric, empty or non-finite cell, an empty file, a
+        listed trial without a file, time not increasing, ``mass_after > mass_before``,
+        a density that is not positive, fewer than 2 training trials.
+    """
+    d = Path(directory)
+    if not d.exists():
+        raise InputError(f"{d}: no such trials folder")
+    if not d.is_dir():
+        raise InputError(f"{d}: not a folder (expected a trials folder with manifest.csv)")
+    manifest = d / "manifest.csv"
+    if not manifest.exists():
+        raise InputError(f"{manifest}: no such file (a trials folder needs a manifest)")
+    rows = _read_manifest(manifest)
+    n_train = sum(r["role"] == "train" for r in rows)
+    if n_train < 2:
+        raise InputError(f"{manifest}: row {len(rows) + 1}, column 'role': {n_train} training trial"
+                         f"{'' if n_train == 1 else 's'}, need at least 2 to fit k_p and its sigma")
+    trials = []
+    for r in rows:
+        p = d / f"{r['name']}.csv"
+        if not p.is_file():
+            raise InputError(f"{p}: no such file (listed in {manifest.name} row {r['row']}, column 'trial')")
+        cols = read_numeric_csv(p, TRIAL_COLUMNS, min_rows=3)
+        t = cols["t_s"]
+        dt = np.diff(t)
+        if np.any(dt <= 0):
+            i = int(np.flatnonzero(dt <= 0)[0])
+            raise InputError(f"{p}: row {i + 3}, column 't_s': time {t[i + 1]:g} s does not increase "
+                             f"(previous row {t[i]:g} s)")
+        xyz = np.column_stack([cols["x_m"], cols["y_m"], cols["z_m"]])
+        trials.append(Trial(r["name"], r["panel"], r["role"], r["mass_before"], r["mass_after"], r["density"],
+                            r["force_max_lbf"], r["velocity_max"], t, xyz, cols["rpm"], cols["force_n"], p, r["row"]))
+    listed = {r["name"] for r in rows}
+    notes = []
+    for f in sorted(d.glob("*.csv")):
+        if f.name != "manifest.csv" and f.stem not in listed:
+            msg = f"{f}: trial file not listed in {manifest.name}; ignored"
+            notes.append(msg)
+            warnings.warn(msg, UnlistedTrialWarning, stacklevel=2)
+    return TrialSet(d, trials, notes)

@@ -1,0 +1,67 @@
+"""``robosand calibrate``: estimate k_p and sigma from sanding trials (thesis ch. 4)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .common import Quantity, emit, json_option, out_option, table
+
+
+@click.command(name="calibrate")
+@click.argument("directory", type=click.Path(path_type=Path))
+@click.option("--density", type=Quantity("density", positive=True), default=None,
+              help="Density of the sanded material for every trial, e.g. 1.13g/cm^3 "
+                   "(default: the manifest's density_g_cm3, else 1.13 g/cm^3, thesis 4.2).")
+@json_option
+@out_option
+def calibrate(directory, density, as_json, out):
+    """Estimate k_p (Eq. 4.7 fit through the origin) and sigma from the trials in DIRECTORY.
+
+    DIRECTORY holds manifest.csv (trial, panel, role, mass_before_g, mass_after_g
+    [, density_g_cm3, force_max_lbf, velocity_max_mps]) and one <trial>.csv per trial
+    (t_s, x_m, y_m, z_m, rpm, force_n). --out writes Figs. 4.1-4.6 (PNG and SVG).
+
+    \b
+    Examples:
+      robosand calibrate trials/
+      robosand calibrate trials/ --density 1.13g/cm^3 --json
+      robosand calibrate trials/ --out figs/
+    """
+    import warnings
+
+    from ..calibration import KpCalibration, load_trials
+    from ..io import ensure_out_dir
+
+    if out is not None and out.exists() and not out.is_dir():
+        ensure_out_dir(out)  # raises: --out is a file
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        trials = load_trials(directory)
+    for w in caught:
+        click.echo(f"robosand: warning: {w.message}", err=True)
+    cal = KpCalibration(density=density).fit(trials)
+    res = cal.to_json()
+    if out is not None:
+        from ..report import save_figure
+        from ..report.figures_calibration import calibration_figures
+
+        out = ensure_out_dir(out)
+        for name, fig in calibration_figures(cal):
+            save_figure(fig, out, name)
+
+    def human(d):
+        rows = [("k_p", f"{d['k_p']:.4g} m s^2/kg"), ("sigma", f"{d['sigma']:.4g}"),
+                ("trials", f"{d['n_train']} training, {d['n_validate']} validation")]
+        for kind, g in d["groups"].items():
+            if g:
+                rows.append((f"by {kind}", ", ".join(f"{k}: {v:.4g}" for k, v in g.items())))
+        for v in d["validation"]:
+            rows.append((f"validate {v['trial']}", f"measured {v['measured_m3'] * 1e6:.4g} cm^3, predicted "
+                                                  f"{v['predicted_m3'] * 1e6:.4g} cm^3, z = {v['z']:+.2f}"))
+        if out is not None:
+            rows.append(("figures", str(out)))
+        table(rows)
+
+    emit(res, as_json, human)
