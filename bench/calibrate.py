@@ -26,7 +26,6 @@ def main():
     cfg = Config()
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp) / "trials"
-        t0 = time.perf_counter()
         gen_best, gen_med, tw = best_of(lambda: generate_trials(cfg, seed=0), 3)
         wr_best, wr_med, _ = best_of(lambda: write_trials(tw, d), 3)
         t0 = time.perf_counter()

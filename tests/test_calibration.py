@@ -205,3 +205,28 @@ def test_twin_trials_bad_options(run_cli, tmp_path):
         code, _, err = run_cli("twin", "trials", tmp_path / "x", *args)
         assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
         assert not (tmp_path / "x").exists()  # validated before anything is written
+
+
+def test_generation_is_deterministic_and_seeded():
+    a = generate_trials(Config(), seed=5, duration=2.0)
+    b = generate_trials(Config(), seed=5, duration=2.0)
+    c = generate_trials(Config(), seed=6, duration=2.0)
+    assert np.array_equal(a.rpm, b.rpm) and np.array_equal(a.mass_after_g, b.mass_after_g)
+    assert not np.array_equal(a.xyz, c.xyz)
+    # the tachometer log carries the artefacts of 4.3: start-up pins at 6e7 in some trials
+    assert np.any(a.rpm == 6e7)
+
+
+def test_report_section(tmp_path):
+    from robosand.report.demo import DemoContext
+    from robosand.report.sections_calibration import section_calibration
+
+    ctx = DemoContext(Config(), tmp_path, seed=2, quick=True)
+    ctx.fig_dir.mkdir(parents=True)
+    s = section_calibration(ctx)
+    assert ctx.cache["k_p"] == s.metrics["k_p"] > 0
+    assert abs(s.metrics["relative_to_true_work_fit"]) < 5e-3
+    names = [b.name for b in s.blocks if hasattr(b, "png")]
+    assert names == [f"fig_4_{i}" for i in range(1, 7)]
+    assert all("reproduces thesis Fig. 4." in b.reproduces for b in s.blocks if hasattr(b, "png"))
+    assert (ctx.data_dir / "trials" / "manifest.csv").exists()

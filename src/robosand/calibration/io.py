@@ -115,7 +115,7 @@ def _read_text(path: Path) -> str:
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
-def _header(path: Path, line: str, required: tuple[str, ...]) -> list[str]:
+def _header(path: Path, line: str, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> list[str]:
     names = [c.strip() for c in next(csv.reader([line]), [])]
     for i, nm in enumerate(names):
         if nm == "":
@@ -124,7 +124,7 @@ def _header(path: Path, line: str, required: tuple[str, ...]) -> list[str]:
             raise InputError(f"{path}: row 1, column '{nm}': appears twice")
     missing = [c for c in required if c not in names]
     if missing:
-        extra = [c for c in names if c not in required]
+        extra = [c for c in names if c not in required and c not in optional]
         hint = f" (found unknown column{'s' if len(extra) > 1 else ''} {', '.join(repr(e) for e in extra)})" if extra else ""
         raise InputError(f"{path}: row 1, column '{missing[0]}': missing required column{hint}")
     return names
@@ -199,7 +199,7 @@ def _read_manifest(path: Path) -> list[dict]:
     lines = text.rstrip("\n").split("\n")
     if text.strip() == "":
         raise InputError(f"{path}: row 1: empty file (expected a header {', '.join(MANIFEST_REQUIRED)})")
-    names = _header(path, lines[0], MANIFEST_REQUIRED)
+    names = _header(path, lines[0], MANIFEST_REQUIRED, MANIFEST_OPTIONAL)
     rows = []
     seen: dict[str, int] = {}
     for i, cells in enumerate(csv.reader(lines[1:])):
