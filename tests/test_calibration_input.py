@@ -112,7 +112,7 @@ def test_bad_input_one_line_exit_2(run_cli, tmp_path, case):
     code, out, err = run_cli("calibrate", d, "--json", "--out", tmp_path / "figs")
     assert code == 2, (case, err)
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
-    assert fname in err and row in err and col in err, err
+    assert fname in err and row in err and col in err and "column '" in err, err
     assert out == ""
     assert not (tmp_path / "figs").exists()  # nothing written on bad input
     assert {p.name: p.read_bytes() for p in d.iterdir()} == before
@@ -134,6 +134,19 @@ def test_unlisted_file_is_a_warning(run_cli, tmp_path):
     with pytest.warns(UnlistedTrialWarning, match="Z.csv"):
         ts = load_trials(d)
     assert [t.name for t in ts] == ["A", "B", "C"]
+
+
+def test_config_option(run_cli, tmp_path):
+    d = make_folder(tmp_path / "t")
+    code, out, _ = run_cli("calibrate", d, "--json")
+    k0 = __import__("json").loads(out)["k_p"]
+    cfgfile = tmp_path / "cell.toml"
+    cfgfile.write_text('[sander]\neccentricity = "2mm"\n')
+    code, out, err = run_cli("calibrate", d, "--json", "--config", cfgfile)
+    assert code == 0, err
+    # Eq. 3.8 ~ E omega_m (within ~v_l^2 / (4 E^2 omega_m^2) = 0.2 % here): a smaller orbit does less work,
+    # so the same volumes need a larger k_p
+    assert __import__("json").loads(out)["k_p"] == pytest.approx(k0 * 4.7625 / 2.0, rel=4e-3)
 
 
 def test_missing_folder_and_manifest(run_cli, tmp_path):

@@ -239,8 +239,8 @@ class KpCalibration:
 
     def predict(self, work_over_mu):
         """Volume removed (m^3) for normalized work ``W/mu`` (J): ``k_p W/mu`` (Eq. 4.7)."""
-        return self.k_p_ * np.asarray(work_over_mu, dtype=float) if np.ndim(work_over_mu) else \
-            self.k_p_ * float(work_over_mu)
+        out = self.k_p_ * np.asarray(work_over_mu, dtype=float)
+        return out if out.ndim else float(out)
 
     def to_json(self) -> dict:
         """The ``robosand calibrate --json`` result (stable keys)."""

@@ -40,7 +40,7 @@ MANIFEST_REQUIRED = ("trial", "panel", "role", "mass_before_g", "mass_after_g")
 MANIFEST_OPTIONAL = ("density_g_cm3", "force_max_lbf", "velocity_max_mps")
 DEFAULT_DENSITY = 1130.0  # kg/m^3: Bondo, 1.13 g/cm^3 (thesis 4.2)
 ROLES = ("train", "validate")
-_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\- ]*$")  # a file name in the folder, no path
 
 
 class UnlistedTrialWarning(UserWarning):
@@ -168,11 +168,12 @@ def read_numeric_csv(path: str | Path, required: tuple[str, ...] = TRIAL_COLUMNS
     text = _read_text(path)
     body_text = text.rstrip("\n")
     if body_text.strip() == "":
-        raise InputError(f"{path}: row 1: empty file (expected a header {', '.join(required)})")
+        raise InputError(f"{path}: row 1, column '{required[0]}': empty file (expected a header "
+                         f"{', '.join(required)})")
     head, _, body = body_text.partition("\n")
     names = _header(path, head, required)
-    if body == "":
-        raise InputError(f"{path}: row 2: no data rows (need at least {min_rows})")
+    if body.strip("\n") == "":
+        raise InputError(f"{path}: row 2, column '{required[0]}': no data rows (need at least {min_rows})")
     idx = [names.index(c) for c in required]
     sub = None
     try:
@@ -186,7 +187,8 @@ def read_numeric_csv(path: str | Path, required: tuple[str, ...] = TRIAL_COLUMNS
     if sub is None:
         sub = _slow_numeric(path, names, body.split("\n"), required)
     if sub.shape[0] < min_rows:
-        raise InputError(f"{path}: row {sub.shape[0] + 2}: only {sub.shape[0]} data rows, need at least {min_rows}")
+        raise InputError(f"{path}: row {sub.shape[0] + 2}, column '{required[0]}': only {sub.shape[0]} data rows, "
+                         f"need at least {min_rows}")
     bad = ~np.isfinite(sub)
     if bad.any():
         i, j = np.argwhere(bad)[0]
@@ -198,7 +200,8 @@ def _read_manifest(path: Path) -> list[dict]:
     text = _read_text(path)
     lines = text.rstrip("\n").split("\n")
     if text.strip() == "":
-        raise InputError(f"{path}: row 1: empty file (expected a header {', '.join(MANIFEST_REQUIRED)})")
+        raise InputError(f"{path}: row 1, column 'trial': empty file (expected a header "
+                         f"{', '.join(MANIFEST_REQUIRED)})")
     names = _header(path, lines[0], MANIFEST_REQUIRED, MANIFEST_OPTIONAL)
     rows = []
     seen: dict[str, int] = {}
@@ -213,7 +216,7 @@ def _read_manifest(path: Path) -> list[dict]:
         name = r["trial"]
         if not _SAFE_NAME.match(name):
             raise InputError(f"{path}: row {row}, column 'trial': {name[:40]!r} is not a trial name "
-                             "(letters, digits, '_', '-', '.')")
+                             "(letters, digits, '_', '-', '.', spaces)")
         if name.lower() == "manifest":
             raise InputError(f"{path}: row {row}, column 'trial': 'manifest' is reserved")
         if name in seen:

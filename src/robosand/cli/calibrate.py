@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .common import Quantity, emit, json_option, out_option, table
+from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
 
 
 @click.command(name="calibrate")
@@ -14,14 +14,17 @@ from .common import Quantity, emit, json_option, out_option, table
 @click.option("--density", type=Quantity("density", positive=True), default=None,
               help="Density of the sanded material for every trial, e.g. 1.13g/cm^3 "
                    "(default: the manifest's density_g_cm3, else 1.13 g/cm^3, thesis 4.2).")
+@config_option
 @json_option
 @out_option
-def calibrate(directory, density, as_json, out):
+def calibrate(directory, density, config_path, as_json, out):
     """Estimate k_p (Eq. 4.7 fit through the origin) and sigma from the trials in DIRECTORY.
 
     DIRECTORY holds manifest.csv (trial, panel, role, mass_before_g, mass_after_g
     [, density_g_cm3, force_max_lbf, velocity_max_mps]) and one <trial>.csv per trial
     (t_s, x_m, y_m, z_m, rpm, force_n). --out writes Figs. 4.1-4.6 (PNG and SVG).
+    --config gives the sander's eccentricity (Eq. 3.8) and the rpm cleaning (4.3:
+    trials.rpm_pinned, trials.rpm_median_window).
 
     \b
     Examples:
@@ -34,6 +37,7 @@ def calibrate(directory, density, as_json, out):
     from ..calibration import KpCalibration, load_trials
     from ..io import ensure_out_dir
 
+    cfg = load_cfg(config_path)
     if out is not None and out.exists() and not out.is_dir():
         ensure_out_dir(out)  # raises: --out is a file
     with warnings.catch_warnings(record=True) as caught:
@@ -41,7 +45,8 @@ def calibrate(directory, density, as_json, out):
         trials = load_trials(directory)
     for w in caught:
         click.echo(f"robosand: warning: {w.message}", err=True)
-    cal = KpCalibration(density=density).fit(trials)
+    cal = KpCalibration(density=density, rpm_median_window=cfg.trials.rpm_median_window,
+                        pinned_rpm=cfg.trials.rpm_pinned, eccentricity=cfg.sander.eccentricity).fit(trials)
     res = cal.to_json()
     if out is not None:
         from ..report import save_figure

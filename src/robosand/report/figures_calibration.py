@@ -115,7 +115,7 @@ def fig_4_6(cal):
     lo, hi = min(min(ks), k - 3.5 * s), max(max(ks), k + 3.5 * s)
     x = np.linspace(lo, hi, 400)
     pdf = lambda q: np.exp(-0.5 * ((np.asarray(q) - k) / s) ** 2) / (s * np.sqrt(2 * np.pi))  # noqa: E731
-    ax.plot(x, pdf(x), color="k", lw=1.2, label=f"N({k:.4g}, {s:.3g}$^2$)")
+    ax.plot(x, pdf(x), color="k", lw=1.2, label=f"normal PDF, k_p = {k:.4g}, sigma = {s:.3g}")
     ax.axvspan(k - s, k + s, color="0.5", alpha=0.12, lw=0)
     for i, (v, match) in enumerate(_pairs(cal)):
         c = f"C{i}"
@@ -124,7 +124,8 @@ def fig_4_6(cal):
     ax.set_xlabel("k_p (m s$^2$/kg)")
     ax.set_ylabel("probability density")
     ax.set_title("PDF of k_p with the validation trials")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.set_ylim(0, 1.35 * pdf(k))
+    ax.legend(loc="upper left", fontsize=7, ncol=2)
     return fig
 
 
