@@ -218,3 +218,17 @@ def test_folder_property_never_traceback(tmp_path, mrows, junk):
             KpCalibration().fit(load_trials(d))
     except InputError as exc:
         assert "\n" not in str(exc)
+
+
+def test_identical_constants_give_null_z(run_cli, tmp_path):
+    # two training trials with the same work and mass loss: sigma = 0, z undefined -> null in JSON
+    d = make_folder(tmp_path / "t", manifest_rows=["A,flat,train,1000,999,1.13,3,0.09",
+                                                   "B,flat,train,1000,999,1.13,3,0.09",
+                                                   "C,flat,validate,1000,999.5,1.13,3,0.09"],
+                    logs={"B": _log()})
+    code, out, err = run_cli("calibrate", d, "--json")
+    assert code == 0, err
+    import json
+    assert "NaN" not in out  # strict JSON
+    res = json.loads(out)
+    assert res["sigma"] == 0.0 and res["validation"][0]["z"] is None

@@ -118,7 +118,9 @@ class ValidationResult:
     training_match: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        d["z"] = _finite_or_none(d["z"])
+        return d
 
 
 def _group_key(kind: str, r: TrialResult) -> str | None:
@@ -245,11 +247,16 @@ class KpCalibration:
     def to_json(self) -> dict:
         """The ``robosand calibrate --json`` result (stable keys)."""
         return {
-            "k_p": self.k_p_, "sigma": self.sigma_, "n_train": self.n_train_, "n_validate": self.n_validate_,
+            "k_p": self.k_p_, "sigma": _finite_or_none(self.sigma_), "n_train": self.n_train_, "n_validate": self.n_validate_,
             "trials": [r.to_json() for r in self.per_trial_],
             "groups": {kind: {k: g.k_p for k, g in gs.items()} for kind, gs in self.groups_.items()},
             "validation": [v.to_json() for v in self.validation_],
         }
+
+
+def _finite_or_none(x: float):
+    """NaN is not JSON: an undefined value (e.g. z when sigma = 0) is ``null``."""
+    return float(x) if np.isfinite(x) else None
 
 
 def _sort_key(key: str):
