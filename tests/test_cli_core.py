@@ -72,3 +72,15 @@ def test_config_show(run_cli):
     code, out, _ = run_cli("config", "show", "--json")
     rows = {r["key"]: r for r in json.loads(out)["values"]}
     assert rows["material.k_p"]["value"] == 1.362e-9 and "4.4" in rows["material.k_p"]["source"]
+
+
+def test_outputs_get_normal_file_modes(tmp_path):
+    import os
+    import stat
+
+    from robosand.io import atomic_write_text
+
+    p = atomic_write_text(tmp_path / "a.txt", "x")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask

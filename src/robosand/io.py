@@ -15,6 +15,9 @@ from typing import Any
 
 from .errors import InputError
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 
 def ensure_out_dir(path: str | Path, option: str = "--out") -> Path:
     """Create (if needed) and return an output folder; an existing file there is an error."""
@@ -35,6 +38,8 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        # mkstemp makes the file 0600; give it the mode a plain open() would (0666 less the umask)
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, p)
     except BaseException:
         try:
