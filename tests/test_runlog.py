@@ -1,0 +1,181 @@
+"""Run logs (MCAP): round trip, Foxglove schemas, truncation, kill -9."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+from robosand.errors import InputError
+from robosand.removal import Grid
+from robosand.runtime.interfaces import TeleopInput
+from robosand.runtime.runlog import RunLogger, TruncatedLogWarning, read_run
+from robosand.runtime import topics as T
+
+
+def _full_log(path, n=300, chunk_bytes=4096):
+    g = Grid.covering(-0.1, 0.1, -0.05, 0.05, 5e-3)
+    rng = np.random.default_rng(1)
+    with RunLogger(path, chunk_bytes=chunk_bytes, metadata={"k_p": "1.362e-9"}) as log:
+        log.log_scan(0.0, rng.normal(size=(50, 3)), rng.normal(size=(50, 3)))
+        for i in range(n):
+            t = i * 0.01
+            log.log_force(t, 20.0 + i, 19.0 + i, 1e-4 * i)
+            log.log_rpm(t, 5900.0 - i)
+            log.log_pose(t, (0.001 * i, 0.0, 0.1), (0.0, 0.0, 0.0, 1.0))
+            log.log_joints(t, ["x", "y", "z", "j1"], [0.1 * i, 0.0, 0.0, -0.5])
+            log.log_input(t, TeleopInput(t, stick_x=0.5, trigger=0.25, buttons=frozenset({"a"})))
+            log.log_safety(t, "running" if i < n // 2 else "estop", [] if i < n // 2 else ["estop_button"])
+            if i % 50 == 0:
+                log.log_depth(t, g, np.full(g.shape, 1e-6 * i))
+            log.log("/custom/thing", t, {"i": i, "arr": np.arange(3)})
+    return g
+
+
+def test_round_trip_all_topics(tmp_path):
+    p = tmp_path / "run.mcap"
+    g = _full_log(p)
+    run = read_run(p)
+    assert not run.truncated and run.problem is None and run.bad_messages == 0
+    n = 300
+    np.testing.assert_allclose(run.force.t, np.arange(n) * 0.01, atol=1e-9)
+    np.testing.assert_array_equal(run.force.reference_n, 20.0 + np.arange(n))
+    np.testing.assert_array_equal(run.force.measured_n, 19.0 + np.arange(n))
+    np.testing.assert_allclose(run.force.push_depth_m, 1e-4 * np.arange(n))
+    np.testing.assert_array_equal(run.rpm.rpm, 5900.0 - np.arange(n))
+    assert run.pose.position.shape == (n, 3) and run.pose.quaternion[0].tolist() == [0, 0, 0, 1]
+    assert run.joints.names == ["x", "y", "z", "j1"] and run.joints.q.shape == (n, 4)
+    assert run.input.buttons[0] == frozenset({"a"}) and run.input.connected.all()
+    assert run.input.trigger[0] == 0.25
+    # two events: the first state, then the change to estop
+    assert [e["state"] for e in run.safety_events] == ["running", "estop"]
+    assert run.safety_events[1]["faults"] == ["estop_button"]
+    assert run.safety_events[1]["t"] == pytest.approx(1.5)
+    assert len(run.depth) == 6 and run.depth[0].grid == g
+    np.testing.assert_allclose(run.depth[-1].depth, 250e-6, rtol=1e-6)  # float32
+    assert run.scan.points.shape == (50, 3) and run.scan.normals.shape == (50, 3)
+    assert run.other["/custom/thing"][3][1] == {"i": 3, "arr": [0, 1, 2]}
+    assert run.metadata["robosand"]["k_p"] == "1.362e-9"
+    assert run.messages == 1 + 7 * n + 6  # scan + 7 topics per tick + 6 grids
+    assert run.duration_s == pytest.approx(2.99)
+
+
+def test_schemas_are_foxglove_json(tmp_path):
+    """Channels are JSON with JSON Schemas; well-known topics carry Foxglove's schema names."""
+    from mcap.reader import make_reader
+
+    p = tmp_path / "run.mcap"
+    _full_log(p, n=60)
+    with open(p, "rb") as fh:
+        summ = make_reader(fh).get_summary()
+    by_topic = {c.topic: (c, summ.schemas[c.schema_id]) for c in summ.channels.values()}
+    assert by_topic[T.DEPTH][1].name == "foxglove.Grid"
+    assert by_topic[T.SCAN][1].name == "foxglove.PointCloud"
+    assert by_topic[T.POSE][1].name == "foxglove.PoseInFrame"
+    for topic, (ch, sc) in by_topic.items():
+        assert ch.message_encoding == "json" and sc.encoding == "jsonschema"
+        schema = json.loads(sc.data)
+        assert schema["type"] == "object"
+    force = json.loads(by_topic[T.FORCE][1].data)
+    assert {"reference_n", "measured_n", "push_depth_m"} <= set(force["required"])
+
+
+def test_truncated_at_many_offsets_never_raises(tmp_path):
+    """Every prefix of a log reads without error: complete chunks survive, a warning says why."""
+    p = tmp_path / "run.mcap"
+    _full_log(p, n=200, chunk_bytes=2048)
+    data = p.read_bytes()
+    full = read_run(p)
+    q = tmp_path / "cut.mcap"
+    counts = []
+    for cut in np.unique(np.linspace(8, len(data) - 1, 120).astype(int)):
+        q.write_bytes(data[:cut])
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            run = read_run(q)
+        warned = any(issubclass(x.category, TruncatedLogWarning) for x in w)
+        if run.truncated:
+            assert warned and run.messages <= full.messages
+            assert "ends early" in run.problem or "no end record" in run.problem
+        else:  # cut inside the summary section, after the data's end record: nothing lost
+            assert not warned and run.messages == full.messages
+        # what was read is exactly a prefix of the full log
+        k = run.force.t.size
+        np.testing.assert_array_equal(run.force.measured_n, full.force.measured_n[:k])
+        counts.append(run.messages)
+    assert counts == sorted(counts) and counts[-1] > 0.9 * full.messages
+
+
+def test_corrupt_bytes_read_up_to_the_damage(tmp_path):
+    p = tmp_path / "run.mcap"
+    _full_log(p, n=200, chunk_bytes=2048)
+    data = bytearray(p.read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 16] = b"\xff" * 16
+    p.write_bytes(bytes(data))
+    with pytest.warns(TruncatedLogWarning):
+        run = read_run(p)
+    assert run.truncated and 0 < run.force.t.size < 200
+
+
+def test_not_an_mcap(tmp_path):
+    p = tmp_path / "x.mcap"
+    p.write_bytes(b"hello world, not mcap")
+    with pytest.raises(InputError, match="not an MCAP"):
+        read_run(p)
+    with pytest.raises(InputError, match="cannot read"):
+        read_run(tmp_path / "missing.mcap")
+
+
+def test_logger_bad_args(tmp_path):
+    with pytest.raises(InputError):
+        RunLogger(tmp_path / "nofolder" / "x.mcap")
+    with pytest.raises(InputError):
+        RunLogger(tmp_path / "x.mcap", compression="gzip")
+
+
+_CHILD = textwrap.dedent("""
+    import sys, time
+    from robosand.runtime.runlog import RunLogger
+    log = RunLogger(sys.argv[1], chunk_seconds=0.25)
+    t0 = time.monotonic()
+    i = 0
+    print("ready", flush=True)
+    while True:
+        t = time.monotonic() - t0
+        log.log_force(t, 20.0, 19.0, 1e-3)
+        log.log_rpm(t, 5900.0)
+        i += 1
+        time.sleep(0.004)   # ~200 Hz
+""")
+
+
+def test_kill_minus_9_loses_at_most_about_a_second(tmp_path):
+    """A SIGKILLed logger leaves a readable log with everything up to <= ~1 s before the kill."""
+    p = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(p)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        t_start = time.monotonic()
+        time.sleep(2.0)
+        t_kill = time.monotonic() - t_start
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    with pytest.warns(TruncatedLogWarning):
+        run = read_run(p)
+    assert run.truncated
+    assert run.force.t.size > 100  # the loop ran at ~200 Hz for 2 s
+    last = run.force.t[-1]
+    # the child's clock starts just before "ready"; the gap to the kill is the loss
+    assert last > t_kill - 1.0, (last, t_kill)
+    assert np.all(np.diff(run.force.t) > 0)
