@@ -1,0 +1,96 @@
+"""The live view, checked by a real Foxglove WebSocket client on loopback."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import struct
+
+import pytest
+
+from robosand.runtime import topics as T
+from robosand.runtime.liveview import LiveView, layout_path
+
+websockets = pytest.importorskip("websockets")
+
+# The Foxglove WebSocket protocol; foxglove-sdk >= 0.2x names it "foxglove.sdk.v1" (same v1 messages).
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+async def _client(view: LiveView, n_wanted: int) -> tuple[dict, dict, list[tuple[int, dict]]]:
+    """Connect, read serverInfo + advertise, subscribe to /sander/force, collect messages."""
+    from websockets.asyncio.client import connect
+
+    async with connect(view.url, subprotocols=SUBPROTOCOLS, open_timeout=5) as ws:
+        assert ws.subprotocol in SUBPROTOCOLS
+        info, channels = None, {}
+        while info is None or T.FORCE not in channels:
+            msg = json.loads(await asyncio.wait_for(ws.recv(), 5))
+            if msg["op"] == "serverInfo":
+                info = msg
+            elif msg["op"] == "advertise":
+                channels.update({c["topic"]: c for c in msg["channels"]})
+        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channels[T.FORCE]["id"]}]}))
+        got = []
+        t = 0.0
+        while len(got) < n_wanted:
+            # publish from the loop's side until the subscription is live, then read frames
+            view.log_force(t, 20.0 + t, 19.0 + t, 1e-3)
+            view.log_rpm(t, 5900.0)  # not subscribed: must not arrive
+            t += 0.01
+            try:
+                frame = await asyncio.wait_for(ws.recv(), 0.05)
+            except asyncio.TimeoutError:
+                continue
+            if isinstance(frame, bytes):
+                assert frame[0] == 0x01  # opcode: message data
+                sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
+                assert sub_id == 7
+                got.append((log_time, json.loads(frame[13:])))
+            if t > 20:
+                break
+        return info, channels, got
+
+
+def test_client_receives_force_messages():
+    with LiveView(port=0) as view:
+        assert view.port > 0
+        info, channels, got = asyncio.run(asyncio.wait_for(_client(view, 5), 30))
+    assert info["name"] == "robosand"
+    # every topic is advertised with the log's JSON Schema
+    assert set(T.TOPICS) <= set(channels)
+    ch = channels[T.FORCE]
+    assert ch["encoding"] == "json" and ch["schemaEncoding"] == "jsonschema"
+    assert ch["schemaName"] == "robosand.SanderForce"
+    assert json.loads(ch["schema"])["required"] == ["reference_n", "measured_n", "push_depth_m"]
+    assert channels[T.DEPTH]["schemaName"] == "foxglove.Grid"
+    assert len(got) >= 5
+    for log_time, msg in got:
+        t = log_time * 1e-9
+        assert msg["reference_n"] == pytest.approx(20.0 + t, abs=1e-6)
+        assert msg["measured_n"] == pytest.approx(19.0 + t, abs=1e-6)
+        assert set(msg) == {"reference_n", "measured_n", "push_depth_m"}
+
+
+def test_no_subscriber_is_cheap_and_close_twice():
+    view = LiveView(port=0)
+    assert not view._wants(T.FORCE)  # no client: nothing is encoded
+    view.publish("/anything/new", 0.0, {"a": 1})
+    view.close()
+    view.close()
+
+
+def test_port_in_use_is_a_clear_error():
+    from robosand.errors import InputError
+
+    with LiveView(port=0) as a:
+        with pytest.raises(InputError, match="cannot listen"):
+            LiveView(port=a.port)
+
+
+def test_layout_refers_to_the_topics():
+    layout = json.loads(layout_path().read_text())
+    text = json.dumps(layout)
+    for topic in (T.FORCE, T.RPM, T.DEPTH, T.SCAN, T.POSE, T.SAFETY):
+        assert topic in text, topic
+    assert "reference_n" in text and "measured_n" in text
