@@ -115,6 +115,21 @@ class TwinSanderConfig:
 
 
 @dataclass(frozen=True)
+class DevicesConfig:
+    """Run logs and devices: the F/T sensor (ATI Net F/T, RDT), the controller, the log's chunking."""
+
+    netft_port: int = q(49152, "count", "ATI Net F/T manual: RDT listens on UDP port 49152")
+    counts_per_force: float = q(1e6, None, "ATI Net F/T default calibration: 1,000,000 counts per N")
+    counts_per_torque: float = q(1e6, None, "ATI Net F/T default calibration: 1,000,000 counts per N m")
+    netft_timeout: float = q(0.5, "time", "illustrative: 0.5 s without a sample is a sensor fault")
+    tare_samples: int = q(100, "count", "illustrative: software bias = mean of 100 samples")
+    stick_deadband: float = q(0.12, None, "illustrative: Xbox stick drift stays under ~0.1 of full scale")
+    trigger_deadband: float = q(0.03, None, "illustrative: a released trigger reads ~0")
+    log_chunk_seconds: float = q(0.5, "time", "illustrative: a kill loses at most 0.5 s of the run log")
+    force_average_window: float = q(0.5, "time", "illustrative: Fig. 7.8's moving average (window not given)")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
 
@@ -124,6 +139,7 @@ class Config:
     stroke: StrokeConfig = field(default_factory=StrokeConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
     twin_sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
+    devices: DevicesConfig = field(default_factory=DevicesConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
         """A copy with some values of one section replaced (SI floats)."""

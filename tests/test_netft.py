@@ -1,0 +1,211 @@
+"""The Net F/T driver against an RDT responder on loopback (a UDP server thread written here)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from robosand.devices import DeviceError, SensorTimeout
+from robosand.devices.netft import (CMD_SET_BIAS, CMD_START_REALTIME, CMD_STOP, HEADER, NetFT, parse_address,
+                                    parse_record, parse_records)
+from robosand.errors import InputError
+
+CPF = 1_000_000  # the Net F/T's default counts per force / torque
+
+
+class RdtResponder:
+    """A fake Net F/T: answers RDT requests on 127.0.0.1 with 36-byte records at ``rate`` Hz.
+
+    ``gap_every``: skip one RDT sequence number every that many records (a lost datagram);
+    ``malformed_every``: send a 20-byte datagram every that many records; ``silent``: never answer.
+    Bounded: it stops by itself after ``max_seconds``.
+    """
+
+    def __init__(self, rate=1000.0, wrench=(1.0, -2.0, 30.0, 0.1, 0.2, -0.3), noise=0.0, gap_every=0,
+                 malformed_every=0, silent=False, max_seconds=10.0):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.01)
+        self.port = self.sock.getsockname()[1]
+        self.rate, self.wrench, self.noise = rate, np.array(wrench), noise
+        self.gap_every, self.malformed_every, self.silent = gap_every, malformed_every, silent
+        self.max_seconds = max_seconds
+        self.commands: list[tuple[int, int, int]] = []
+        self.sent = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        rng = np.random.default_rng(0)
+        t_end = time.monotonic() + self.max_seconds
+        peer, streaming, t0, n, seq, remaining = None, False, 0.0, 0, 0, 0
+        while not self._stop.is_set() and time.monotonic() < t_end:
+            try:
+                data, addr = self.sock.recvfrom(64)
+                cmd = struct.unpack("!HHI", data)
+                self.commands.append(cmd)
+                if cmd[0] == HEADER and cmd[1] == CMD_START_REALTIME and not self.silent:
+                    peer, streaming, t0, n, remaining = addr, True, time.monotonic(), 0, cmd[2]
+                elif cmd[1] == CMD_STOP:
+                    streaming = False
+            except socket.timeout:
+                pass
+            if not streaming:
+                continue
+            due = int((time.monotonic() - t0) * self.rate) - n
+            for _ in range(max(due, 0)):
+                n += 1
+                seq += 1
+                if self.gap_every and n % self.gap_every == 0:
+                    seq += 1  # a datagram lost on the wire
+                if self.malformed_every and n % self.malformed_every == 0:
+                    self.sock.sendto(b"\x00" * 20, peer)
+                    continue
+                w = self.wrench + self.noise * rng.standard_normal(6)
+                counts = np.rint(w * CPF).astype(np.int64).tolist()
+                self.sock.sendto(struct.pack("!IIIiiiiii", seq, 10 * seq, 0, *counts), peer)
+                self.sent += 1
+                if remaining and self.sent >= remaining:
+                    streaming = False
+                    break
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(2)
+        self.sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def test_records_and_requests():
+    raw = struct.pack("!IIIiiiiii", 7, 70, 0, 1_000_000, -2_000_000, 3, 4, 5, -6)
+    assert parse_record(raw) == (7, 70, 0, 1_000_000, -2_000_000, 3, 4, 5, -6)
+    arr = parse_records(raw * 3)
+    assert arr["rdt_seq"].tolist() == [7, 7, 7] and arr["ft"][0, 1] == -2_000_000
+    with pytest.raises(ValueError):
+        parse_record(raw[:20])
+    with pytest.raises(ValueError):
+        parse_records(raw + b"x")
+
+
+def test_streams_scales_and_reads_latest():
+    with RdtResponder(rate=1000) as srv, NetFT("127.0.0.1", srv.port, timeout=1.0) as ft:
+        data = ft.collect(200)
+        # counts / counts-per-force: the responder's wrench in N and N m
+        np.testing.assert_allclose(data[:, 1:].mean(axis=0), srv.wrench, atol=1e-6)
+        w = ft.read()
+        assert w.fresh and w.seq > 0
+        np.testing.assert_allclose(w.force, srv.wrench[:3], atol=1e-6)
+        np.testing.assert_allclose(w.torque, srv.wrench[3:], atol=1e-6)
+        w2 = ft.read()  # immediately again: most likely the same sample
+        if w2.seq == w.seq:
+            assert not w2.fresh and ft.stats.stale_reads >= 1
+        assert ft.stats.dropped == 0 and ft.stats.malformed == 0
+        assert 500 < ft.stats.rate_hz < 1500
+        assert srv.commands[0] == (HEADER, CMD_START_REALTIME, 0)
+    assert srv.commands[-1][1] == CMD_STOP  # close() stops streaming
+
+
+def test_counts_per_force_and_torque_are_configurable():
+    with RdtResponder(rate=500) as srv, NetFT(f"127.0.0.1:{srv.port}", counts_per_force=2e6,
+                                               counts_per_torque=5e5) as ft:
+        m = ft.collect(50)[:, 1:].mean(axis=0)
+    np.testing.assert_allclose(m[:3], srv.wrench[:3] / 2, atol=1e-6)
+    np.testing.assert_allclose(m[3:], srv.wrench[3:] * 2, atol=1e-6)
+
+
+def test_tare_software_and_sensor_bias():
+    with RdtResponder(rate=1000, noise=0.05) as srv, NetFT("127.0.0.1", srv.port) as ft:
+        bias = ft.tare(200, sensor=True)
+        np.testing.assert_allclose(bias, srv.wrench, atol=0.02)  # mean of 200 samples, sigma 0.05
+        after = ft.collect(300)[:, 1:].mean(axis=0)
+        np.testing.assert_allclose(after, 0.0, atol=0.02)
+        assert (HEADER, CMD_SET_BIAS, 0) in srv.commands
+
+
+def test_gaps_and_malformed_are_counted():
+    with RdtResponder(rate=1000, gap_every=10, malformed_every=25) as srv, NetFT("127.0.0.1", srv.port) as ft:
+        ft.collect(300)
+        st = ft.stats
+        total = st.received + st.dropped  # sequence numbers seen or missed
+        # one sequence number lost per 10 records, and one per malformed datagram (every 25th)
+        assert st.dropped / total == pytest.approx(1 / 10 + 1 / 25, abs=0.02)
+        assert st.malformed / total == pytest.approx(1 / 25, abs=0.01)
+        assert ft.read().fresh in (True, False)  # still readable
+
+
+def test_silent_sensor_times_out_quickly():
+    with RdtResponder(silent=True) as srv, NetFT("127.0.0.1", srv.port, timeout=0.3) as ft:
+        t0 = time.monotonic()
+        w = ft.read()  # before the timeout: not fresh, no exception
+        assert not w.fresh
+        with pytest.raises(SensorTimeout, match="timeout"):
+            ft.collect(10)
+        time.sleep(0.05)
+        with pytest.raises(SensorTimeout, match="timeout"):
+            ft.read()
+        assert time.monotonic() - t0 < 2.0
+
+
+def test_sensor_that_stops_is_a_timeout():
+    with RdtResponder(rate=1000) as srv, NetFT("127.0.0.1", srv.port, timeout=0.2) as ft:
+        ft.collect(20)
+        ft.stop()
+        time.sleep(0.4)
+        with pytest.raises(SensorTimeout, match="no new data"):
+            ft.read()
+
+
+def test_nobody_listening_says_so():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # a free port: the kernel answers with port unreachable
+    with NetFT("127.0.0.1", port, timeout=0.3) as ft:
+        with pytest.raises(SensorTimeout, match="timeout"):
+            ft.collect(5)
+
+
+def test_addresses():
+    assert parse_address("10.0.0.5") == ("10.0.0.5", 49152)
+    assert parse_address("10.0.0.5:1234") == ("10.0.0.5", 1234)
+    assert parse_address("[::1]:99") == ("::1", 99)
+    assert parse_address("::1") == ("::1", 49152)
+    for bad in ("", "host:", "host:abc", "host:70000", "[::1", ":49152", "[::1]x"):
+        with pytest.raises(InputError):
+            parse_address(bad)
+
+
+def test_cli_read_json(run_cli):
+    with RdtResponder(rate=1000) as srv:
+        code, out, err = run_cli("ft", "read", "--address", f"127.0.0.1:{srv.port}", "--samples", "100", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["samples"] == 100 and d["dropped"] == 0
+    np.testing.assert_allclose(d["mean"], srv.wrench, atol=1e-6)
+    assert 300 < d["rate_hz"] < 3000
+
+
+def test_cli_silent_sensor_exit_1(run_cli):
+    with RdtResponder(silent=True) as srv:
+        t0 = time.monotonic()
+        code, out, err = run_cli("ft", "read", "--address", f"127.0.0.1:{srv.port}", "--timeout", "0.2", "--json")
+    assert code == 1 and "timeout" in err and out == ""
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert time.monotonic() - t0 < 3.0
+
+
+def test_cli_bad_address_exit_2(run_cli):
+    code, out, err = run_cli("ft", "read", "--address", "127.0.0.1:notaport")
+    assert code == 2 and "--address" in err
