@@ -1,0 +1,171 @@
+"""The gamepad and keyboard drivers through SDL's real input path, without hardware.
+
+SDL virtual joysticks (SDL_JoystickAttachVirtual, through ctypes on the SDL
+library that pygame bundles) of type game controller get SDL's Xbox mapping;
+setting their axes and buttons produces the same SDL events a USB pad does.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+
+import pytest
+
+pygame = pytest.importorskip("pygame")
+
+from robosand.devices.gamepad import Gamepad, radial_deadband, trigger_deadband  # noqa: E402
+from robosand.devices.keyboard import Keyboard  # noqa: E402
+from robosand.runtime.interfaces import InputDevice  # noqa: E402
+
+SDL_JOYSTICK_TYPE_GAMECONTROLLER = 1
+# SDL_GameControllerAxis / SDL_GameControllerButton order (the virtual pad's mapping follows it)
+LEFTX, LEFTY, RIGHTX, RIGHTY, TRIGGERLEFT, TRIGGERRIGHT = range(6)
+A, B, X, Y, BACK, GUIDE, START = range(7)
+
+
+def _sdl():
+    base = os.path.dirname(pygame.__file__)
+    cands = glob.glob(os.path.join(base, "..", "pygame.libs", "libSDL2-2*.so*")) + \
+        glob.glob(os.path.join(base, ".dylibs", "libSDL2*.dylib")) + glob.glob(os.path.join(base, "SDL2.dll"))
+    if not cands:
+        pytest.skip("pygame's bundled SDL library not found")
+    lib = ctypes.CDLL(cands[0])
+    lib.SDL_JoystickAttachVirtual.argtypes = [ctypes.c_int] * 4
+    lib.SDL_JoystickDetachVirtual.argtypes = [ctypes.c_int]
+    lib.SDL_JoystickOpen.argtypes = [ctypes.c_int]
+    lib.SDL_JoystickOpen.restype = ctypes.c_void_p
+    lib.SDL_JoystickClose.argtypes = [ctypes.c_void_p]
+    lib.SDL_JoystickSetVirtualAxis.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int16]
+    lib.SDL_JoystickSetVirtualButton.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint8]
+    lib.SDL_JoystickInstanceID.argtypes = [ctypes.c_void_p]
+    lib.SDL_JoystickGetDeviceInstanceID.argtypes = [ctypes.c_int]
+    lib.SDL_NumJoysticks.restype = ctypes.c_int
+    lib.SDL_GetError.restype = ctypes.c_char_p
+    return lib
+
+
+class VirtualPad:
+    """An SDL virtual game controller (Xbox layout: 6 axes, 15 buttons)."""
+
+    def __init__(self, sdl):
+        self.sdl = sdl
+        idx = sdl.SDL_JoystickAttachVirtual(SDL_JOYSTICK_TYPE_GAMECONTROLLER, 6, 15, 0)
+        if idx < 0:
+            pytest.skip(f"SDL virtual joystick unavailable: {sdl.SDL_GetError()}")
+        self.js = sdl.SDL_JoystickOpen(idx)
+        self.instance = sdl.SDL_JoystickInstanceID(self.js)
+        self.attached = True
+
+    def axis(self, a, v):
+        assert self.sdl.SDL_JoystickSetVirtualAxis(self.js, a, int(v)) == 0
+
+    def button(self, b, down=True):
+        assert self.sdl.SDL_JoystickSetVirtualButton(self.js, b, 1 if down else 0) == 0
+
+    def detach(self):
+        if self.attached:
+            # the device index of our instance, as SDL counts now
+            for i in range(self.sdl.SDL_NumJoysticks()):
+                if self.sdl.SDL_JoystickGetDeviceInstanceID(i) == self.instance:
+                    self.sdl.SDL_JoystickClose(self.js)
+                    assert self.sdl.SDL_JoystickDetachVirtual(i) == 0
+                    break
+            self.attached = False
+
+
+@pytest.fixture
+def sdl():
+    import pygame._sdl2.controller as gc
+
+    pygame.display.init()
+    gc.init()
+    lib = _sdl()
+    yield lib
+    pygame.event.clear()
+
+
+def test_deadbands():
+    assert radial_deadband(0.1, 0.05, 0.12) == (0.0, 0.0)
+    x, y = radial_deadband(1.0, 0.0, 0.12)
+    assert (x, y) == (1.0, 0.0)
+    x, y = radial_deadband(0.56, 0.0, 0.12)  # halfway between the deadband and the rim
+    assert x == pytest.approx(0.5)
+    x, y = radial_deadband(1.0, 1.0, 0.12)  # a square pad's corner stays on the unit disk
+    assert x * x + y * y == pytest.approx(1.0)
+    assert trigger_deadband(0.02, 0.03) == 0.0 and trigger_deadband(1.0, 0.03) == 1.0
+
+
+def test_virtual_pad_sticks_trigger_buttons_and_unplug(sdl):
+    pad = VirtualPad(sdl)
+    try:
+        gp = Gamepad(deadband=0.12, trigger_deadband=0.03)
+        assert isinstance(gp, InputDevice)
+        inp = gp.poll(0.0)
+        assert inp.connected and inp.stick_x == 0.0 and inp.trigger == 0.0 and inp.buttons == frozenset()
+        pad.axis(LEFTX, 32767)
+        pad.axis(LEFTY, -32767)  # stick pushed up: SDL reports negative y
+        pad.axis(TRIGGERRIGHT, 0)  # a virtual axis spans -32768..32767; SDL maps it to a half-pulled trigger
+        pad.button(B)
+        pad.button(X)
+        inp = gp.poll(0.01)
+        assert inp.t == 0.01
+        # full deflection on both axes: clipped to the unit disk, up = +y
+        assert inp.stick_x == pytest.approx(2 ** -0.5, abs=1e-3)
+        assert inp.stick_y == pytest.approx(2 ** -0.5, abs=1e-3)
+        assert inp.trigger == pytest.approx((16384 / 32767 - 0.03) / 0.97, abs=2e-3)
+        assert inp.buttons == frozenset({"b", "estop", "x"})
+        pad.axis(LEFTX, 2000)  # inside the deadband
+        pad.axis(LEFTY, 0)
+        pad.button(B, False)
+        pad.button(X, False)
+        pad.button(BACK)
+        inp = gp.poll(0.02)
+        assert inp.stick_x == 0.0 and inp.buttons == frozenset({"back", "stop"})
+        # unplugging the pad is the loop's input-disconnect fault
+        pad.detach()
+        inp = gp.poll(0.03)
+        assert inp.connected is False and gp.disconnects == 1
+        assert gp.poll(0.04).connected is False
+        # hot-plug: a new pad is picked up on the next poll
+        pad2 = VirtualPad(sdl)
+        try:
+            pad2.button(START)
+            inp = gp.poll(0.05)
+            if inp.connected and "start" not in inp.buttons:
+                inp = gp.poll(0.06)  # the state arrives with the next SDL update
+            assert inp.connected and "start" in inp.buttons
+        finally:
+            pad2.detach()
+        gp.close()
+    finally:
+        pad.detach()
+
+
+def test_no_controller_is_disconnected(sdl):
+    gp = Gamepad()
+    assert gp.poll(1.0).connected is False
+    gp.close()
+
+
+def test_keyboard_with_posted_events(sdl):
+    kb = Keyboard(window=True)
+    assert isinstance(kb, InputDevice)
+    post = lambda t, k: pygame.event.post(pygame.event.Event(t, key=k, mod=0, unicode="", scancode=0))  # noqa: E731
+    post(pygame.KEYDOWN, pygame.K_w)
+    post(pygame.KEYDOWN, pygame.K_d)
+    post(pygame.KEYDOWN, pygame.K_SPACE)
+    post(pygame.KEYDOWN, pygame.K_RIGHTBRACKET)  # level 0.5 -> 0.6
+    inp = kb.poll(0.0)
+    assert inp.stick_x == pytest.approx(2 ** -0.5) and inp.stick_y == pytest.approx(2 ** -0.5)
+    assert inp.trigger == pytest.approx(0.6)
+    post(pygame.KEYUP, pygame.K_w)
+    post(pygame.KEYUP, pygame.K_SPACE)
+    post(pygame.KEYDOWN, pygame.K_ESCAPE)
+    inp = kb.poll(0.1)
+    assert (inp.stick_x, inp.stick_y, inp.trigger) == (1.0, 0.0, 0.0)
+    assert "estop" in inp.buttons and inp.connected
+    pygame.event.post(pygame.event.Event(pygame.QUIT))
+    assert kb.poll(0.2).connected is False
+    kb.close()
