@@ -11,8 +11,9 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
 
 @click.command(name="analyze")
 @click.argument("run_path", metavar="RUN.mcap", type=click.Path(path_type=Path))
-@click.option("--window", type=Quantity("time", positive=True), default="0.5s", show_default=True,
-              help="Moving-average window of the measured force (Fig. 7.8).")
+@click.option("--window", type=Quantity("time", positive=True), default=None,
+              help="Moving-average window of the measured force, Fig. 7.8 (default 0.5s, "
+                   "config devices.force_average_window).")
 @click.option("--grid", "dx", type=Quantity("length", positive=True), default=None,
               help="Removal-map cell size (default: config stroke.grid, 1mm).")
 @click.option("--contact-force", type=Quantity("force", nonnegative=True), default="0N", show_default=True,
@@ -46,6 +47,7 @@ def analyze(run_path, window, dx, contact_force, config_path, as_json, out):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # reported in the result instead
         run = read_run(run_path)
+    window = cfg.devices.force_average_window if window is None else window
     res = analyze_run(run, cfg, window=window, dx=dx, contact_force=contact_force)
     d = res.to_json()
     if out is not None:
