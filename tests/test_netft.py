@@ -209,3 +209,17 @@ def test_cli_silent_sensor_exit_1(run_cli):
 def test_cli_bad_address_exit_2(run_cli):
     code, out, err = run_cli("ft", "read", "--address", "127.0.0.1:notaport")
     assert code == 2 and "--address" in err
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(max_size=40))
+def test_parse_address_never_crashes(text):
+    try:
+        host, port = parse_address(text)
+    except InputError as exc:
+        assert str(exc).startswith("--address")
+        return
+    assert host and 0 < port < 65536

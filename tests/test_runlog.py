@@ -179,3 +179,30 @@ def test_kill_minus_9_loses_at_most_about_a_second(tmp_path):
     # the child's clock starts just before "ready"; the gap to the kill is the loss
     assert last > t_kill - 1.0, (last, t_kill)
     assert np.all(np.diff(run.force.t) > 0)
+
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(junk=st.binary(max_size=400), keep=st.integers(min_value=0, max_value=4000), flip=st.integers(0, 4000))
+def test_any_bytes_read_without_traceback(tmp_path_factory, junk, keep, flip):
+    """Random tails, cuts and flipped bytes after a valid start: a Run or an InputError, never a crash."""
+    base = tmp_path_factory.getbasetemp() / "hyp_base.mcap"
+    if not base.exists():
+        _full_log(base, n=20, chunk_bytes=512)
+    data = bytearray(base.read_bytes()[:keep])
+    if 8 < flip < len(data):
+        data[flip] ^= 0xFF
+    p = tmp_path_factory.getbasetemp() / "hyp.mcap"
+    p.write_bytes(bytes(data) + junk)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            run = read_run(p)
+        except InputError:
+            assert not bytes(data + junk).startswith(_MAGIC)
+            return
+    assert run.messages >= 0 and run.force.t.size == run.force.measured_n.size
