@@ -71,7 +71,8 @@ class RunLogger(TopicSink):
     Every ``log_*`` call costs a few microseconds (the message's JSON text and
     an append to the open chunk); every ``chunk_seconds`` one call also
     compresses and writes the chunk. Times are the loop's clock in seconds,
-    stored as integer nanoseconds (log time = publish time).
+    stored as integer nanoseconds (log time = publish time). Not thread-safe:
+    call it from the loop's thread (or guard it with a lock).
     """
 
     def __init__(self, path: str | Path, *, chunk_seconds: float = 0.5, chunk_bytes: int = 1 << 20,
