@@ -44,7 +44,7 @@ def clean_rpm(rpm, window: int = 7, pinned: float = 6e7) -> np.ndarray:
     ``window <= 1`` skips it.
     """
     r = np.array(rpm, dtype=float)
-    r[np.abs(r - pinned) <= 1e-9 * abs(pinned)] = 0.0
+    r[~np.isfinite(r) | (np.abs(r - pinned) <= 1e-9 * abs(pinned))] = 0.0  # a lost reading counts as a pin
     if window > 1 and r.size:
         from scipy.ndimage import median_filter
 
