@@ -115,6 +115,28 @@ class TwinSanderConfig:
 
 
 @dataclass(frozen=True)
+class TargetConfig:
+    """Sanding toward a target depth map (beyond the thesis: the map-aware force law)."""
+
+    max_force: float = q(35.0, "force", "illustrative: about 8 lbf, above the trials' 6 lbf (App. A)")
+    force_rate: float = q(300.0, "force_rate", "illustrative: the force reference's slew limit")
+    loop_tau: float = q(0.0625, "time", "6.1: 0.25 s settling (2 %) = 4 time constants of a first-order lag")
+    tolerance: float = q(1e-6, "length", "measured (docs/target.md): over-sand accepted below the target; 1 um gave the lowest RMS")
+    share: float = q(1.0, None, "measured (docs/target.md): fraction of the remaining removed per visit")
+    horizon: float = q(0.5, "time", "illustrative: longest look-ahead of the per-tick force choice")
+    rate: float = q(100.0, "frequency", "4.2: the cell's 100 Hz loop")
+    uniform_depth: float = q(25e-6, "length", "illustrative: the stroke scenario's uniform target")
+    periods: float = q(4.0, None, "illustrative: stroke periods of the stroke scenario")
+    bump_height: float = q(50e-6, "length", "illustrative: a Bondo bump's excess over the contour")
+    bump_sigma: float = q(0.06, "length", "illustrative: the bump's Gaussian width")
+    lane: float = q(0.03, "length", "illustrative: an operator's raster lane spacing")
+    raster_speed: float = q(0.15, "speed", "illustrative: below the robot's 0.18 m/s (3.7)")
+    coverages: int = q(2, "count", "illustrative: the raster covers the area twice (x lanes, then y lanes)")
+    fit_order: int = q(2, "count", "illustrative: order of the nominal surface's 2-D polynomial")
+    segment: float = q(0.05, "time", "illustrative: the optimum's force is constant over 50 ms segments")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
 
@@ -124,6 +146,7 @@ class Config:
     stroke: StrokeConfig = field(default_factory=StrokeConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
     twin_sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
         """A copy with some values of one section replaced (SI floats)."""

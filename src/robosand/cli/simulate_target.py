@@ -1,0 +1,110 @@
+"""``robosand simulate target``: sand toward a target depth map (beyond the thesis)."""
+
+from __future__ import annotations
+
+import click
+
+from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+
+MODE_CHOICES = ["constant-force", "constant-mrr", "map-aware", "optimum"]
+
+
+def _xy(value: str) -> tuple[float, float]:
+    from ..errors import InputError
+    from ..units import parse_quantity
+
+    parts = value.split(",")
+    if len(parts) != 2:
+        raise InputError(f"--bump-at: expected X,Y (e.g. 0,0 or 20mm,-10mm), got {value!r}")
+    return tuple(parse_quantity(p.strip(), "length", name="--bump-at") for p in parts)
+
+
+@click.command(name="target")
+@click.option("--scenario", type=click.Choice(["stroke", "bump"]), default="bump", show_default=True)
+@click.option("--mode", "modes", type=click.Choice(MODE_CHOICES + ["all"]), multiple=True, default=("all",),
+              show_default=True, help="Force law(s); repeat, or 'all'.")
+@click.option("--ideal", is_flag=True, help="Force exactly as commanded, rpm constant (IdealForceLoop).")
+@click.option("--max-force", type=Quantity("force", positive=True), default=None, help="Force bound (default 35N).")
+@click.option("--target", "target_depth", type=Quantity("length", positive=True), default=None,
+              help="stroke: uniform depth over the swept band (default 25um).")
+@click.option("--periods", type=click.FloatRange(min=0, min_open=True), default=None, help="stroke: periods (default 4).")
+@click.option("--bump-height", type=Quantity("length", positive=True), default=None, help="bump: height (default 50um).")
+@click.option("--bump-sigma", type=Quantity("length", positive=True), default=None, help="bump: Gaussian sigma (default 60mm).")
+@click.option("--bump-at", default="0,0", show_default=True, help="bump: centre X,Y (m, or with units).")
+@click.option("--passes", type=click.IntRange(min=1), default=None, help="bump: raster coverages (default 2).")
+@click.option("--lane", type=Quantity("length", positive=True), default=None, help="bump: lane spacing (default 30mm).")
+@click.option("--speed", type=Quantity("speed", positive=True), default=None,
+              help="Path speed (stroke peak default 0.18m/s; raster default 0.15m/s).")
+@click.option("--grid", "dx", type=Quantity("length", positive=True), default=None, help="Cell size (default 1mm).")
+@click.option("--save-maps", type=click.Path(dir_okay=False), default=None, help="Write x, y, depth, target (.npz).")
+@config_option
+@json_option
+@out_option
+def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height, bump_sigma, bump_at, passes, lane,
+           speed, dx, save_maps, config_path, as_json, out):
+    """Sand toward a target depth map: constant force, constant MRR, the map-aware law, the optimum.
+
+    \b
+    Examples:
+      robosand simulate target --scenario bump --ideal --json
+      robosand simulate target --scenario stroke --target 25um --mode map-aware --mode optimum
+      robosand simulate target --scenario bump --bump-height 30um --bump-at 20mm,0 --out figs/ --save-maps m.npz
+    """
+    from pathlib import Path
+
+    from ..errors import InputError
+    from ..io import ensure_out_dir
+    from ..target.scenarios import MODES, bump_scenario, run_modes, stroke_scenario
+
+    cfg = load_cfg(config_path)
+    if save_maps is not None and not str(save_maps).endswith(".npz"):
+        raise InputError(f"--save-maps: expected a .npz file name, got {save_maps!r}")
+    if scenario == "stroke":
+        sc = stroke_scenario(cfg, depth=target_depth, periods=periods, speed=speed, dx=dx)
+    else:
+        if target_depth is not None:
+            raise InputError("--target: applies to --scenario stroke; the bump's target is the bump")
+        sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
+                           passes=passes, dx=dx)
+    chosen = MODES if "all" in modes else tuple(m for m in MODES if m in modes)
+    if out is not None:
+        out = ensure_out_dir(out)
+    res = run_modes(cfg, sc, chosen, ideal=ideal, max_force=max_force)
+    if save_maps is not None:
+        import io as _io
+
+        import numpy as np
+
+        from ..io import atomic_write_bytes
+
+        buf = _io.BytesIO()
+        arrays = {"x": sc.grid.x, "y": sc.grid.y, "target": sc.target.depth,
+                  "depth": res["map-aware" if "map-aware" in res else chosen[0]].depth}
+        arrays.update({f"depth_{m.replace('-', '_')}": r.depth for m, r in res.items()})
+        np.savez_compressed(buf, **arrays)
+        atomic_write_bytes(Path(save_maps), buf.getvalue())
+    if out is not None:
+        from ..report import save_figure
+        from ..report.sections_target import fig_target_centerlines, fig_target_forces, fig_target_maps
+
+        save_figure(fig_target_maps(sc, res), out, f"target_{scenario}_maps")
+        save_figure(fig_target_centerlines(sc, res), out, f"target_{scenario}_centerlines")
+        save_figure(fig_target_forces(sc, res), out, f"target_{scenario}_forces")
+    result = {"scenario": scenario, "ideal": bool(ideal), "grid": sc.grid.to_dict(), "info": sc.info,
+              "modes": {m: r.to_json() for m, r in res.items()}}
+    if len(res) == 1:
+        result["metrics"] = next(iter(res.values())).metrics
+    else:
+        result["metrics"] = {m: r.metrics for m, r in res.items()}
+
+    def human(d):
+        rows = []
+        for m, r in d["modes"].items():
+            mm = r["metrics"]
+            rel = mm.get("rms_over_optimum")
+            rows.append((m, f"rms {mm['rms_error_m'] * 1e6:.3g} um, left {mm['residual_max_m'] * 1e6:.3g} um, "
+                            f"over {mm['oversand_max_m'] * 1e6:.3g} um, max {mm['max_force_n']:.3g} N"
+                            + (f", x{rel:.2f} optimum" if rel is not None else "") + f" ({r['elapsed_s']:.2f} s)"))
+        table(rows, f"{d['scenario']} ({'ideal' if d['ideal'] else 'first-order force loop'})")
+
+    emit(result, as_json, human)

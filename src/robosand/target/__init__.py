@@ -1,0 +1,15 @@
+"""Sanding toward a target depth map (beyond the thesis).
+
+* :mod:`.maps`: the target ``T = max(scan - nominal, 0)`` with a robust nominal fit;
+* :mod:`.forceloop`: the :class:`ForceLoop` protocol and its stand-ins;
+* :mod:`.law`: the map-aware per-tick force law;
+* :mod:`.optimum`: the bounded least-squares yardstick for a known path;
+* :mod:`.paths`, :mod:`.scenarios`: the stroke and bump scenarios and the tick loop.
+"""
+
+from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop
+from .law import MapAwareLaw
+from .maps import RobustPolySurface, TargetMap, target_from_heights, uniform_target
+
+__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "MapAwareLaw", "TargetMap",
+           "RobustPolySurface", "target_from_heights", "uniform_target"]

@@ -1,0 +1,111 @@
+"""The yardstick: the best force profile for a path known in advance (bounded least squares).
+
+The removal map is linear in the force (Eqs. 3.1, 3.9 at a fixed orbit speed):
+with the force held constant over segments of the path (``segment`` seconds),
+``depth = M f`` where column ``j`` of ``M`` is the footprint, per newton, of the
+samples of segment ``j`` (``removal.sample_weights`` at unit force, deposited
+bilinearly and convolved with the pad, as :func:`robosand.removal.removal_map`
+does). The best any force profile within ``0 <= f <= f_max`` can do against a
+target ``T`` over the swept cells is
+
+    min_f || M f - T ||^2   subject to 0 <= f <= f_max,
+
+solved by ``scipy.optimize.lsq_linear`` on a sparse ``M``. ``M`` is built on a grid
+coarsened so that it stays small (a few 10^4 rows); the resulting force profile is
+then evaluated on the full grid by :func:`~robosand.removal.removal_map`, so the
+optimum's metrics come from the same map as every other mode's. The optimum has no
+force-rate or bandwidth limit and an ideal force loop: it bounds every causal law.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..removal import Grid, pad_kernel, sample_weights
+
+__all__ = ["optimum_forces", "coarse_grid"]
+
+
+def coarse_grid(grid: Grid, max_cells: int = 40_000) -> tuple[Grid, int]:
+    """A grid whose cells are every ``k``-th cell of ``grid`` (k >= 1), with at most ``max_cells``."""
+    k = max(1, int(math.ceil(math.sqrt(grid.nx * grid.ny / max_cells))))
+    return Grid(grid.x0, grid.y0, grid.dx * k, (grid.nx - 1) // k + 1, (grid.ny - 1) // k + 1), k
+
+
+def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
+                   R: float, E: float, max_force: float, segment: float = 0.05, *, exact: bool = True,
+                   max_cells: int = 20_000) -> tuple[np.ndarray, dict]:
+    """Per-sample force (N samples, piecewise constant over segments) minimising the squared error.
+
+    Returns ``(force, info)``; ``info`` has the coarse grid, the segment count and the solver's status.
+    """
+    import scipy.sparse as sp
+    from scipy.optimize import lsq_linear
+    from scipy.signal import oaconvolve
+
+    t = np.asarray(t, dtype=float)
+    xy = np.asarray(xy, dtype=float)
+    cg, k = coarse_grid(grid, max_cells)
+    Tc = np.asarray(target)[::k, ::k]
+    Sc = np.asarray(swept)[::k, ::k]
+    w = sample_weights(t, xy, 1.0, omega_m, k_p, R, E, exact=exact)  # depth per newton of each sample
+    n = w.size
+    dt_mean = float(np.mean(np.diff(t))) if n else 1.0
+    per = max(1, int(round(segment / dt_mean)))
+    seg = np.arange(n) // per
+    nseg = int(seg[-1]) + 1 if n else 0
+    K = pad_kernel(float(R), float(cg.dx))
+    h = K.shape[0] // 2
+    fx = (xy[:-1, 0] - cg.x0) / cg.dx
+    fy = (xy[:-1, 1] - cg.y0) / cg.dx
+    rows, cols, vals = [], [], []
+    for j in range(nseg):
+        idx = slice(j * per, min((j + 1) * per, n))
+        ax, ay, ww = fx[idx], fy[idx], w[idx]
+        ix0, iy0 = int(math.floor(ax.min())), int(math.floor(ay.min()))
+        ix1, iy1 = int(math.floor(ax.max())) + 1, int(math.floor(ay.max())) + 1
+        patch = np.zeros((iy1 - iy0 + 1, ix1 - ix0 + 1))
+        ix, iy = np.floor(ax).astype(int), np.floor(ay).astype(int)
+        bx, by = ax - ix, ay - iy
+        for dx_, dy_, f in ((0, 0, (1 - bx) * (1 - by)), (1, 0, bx * (1 - by)), (0, 1, (1 - bx) * by), (1, 1, bx * by)):
+            np.add.at(patch, (iy + dy_ - iy0, ix + dx_ - ix0), ww * f)
+        foot = oaconvolve(patch, K)  # footprint of the segment per newton
+        foot[foot < 1e-12 * foot.max()] = 0.0  # FFT round-off outside the footprint
+        jj, ii = np.nonzero(foot)
+        gy, gx = jj + iy0 - h, ii + ix0 - h
+        ok = (gx >= 0) & (gx < cg.nx) & (gy >= 0) & (gy < cg.ny)
+        gy, gx = gy[ok], gx[ok]
+        keep = Sc[gy, gx]
+        rows.append(gy[keep] * cg.nx + gx[keep])
+        cols.append(np.full(int(keep.sum()), j))
+        vals.append(foot[jj[ok][keep], ii[ok][keep]])
+    cells = np.flatnonzero(Sc.ravel())
+    remap = -np.ones(cg.nx * cg.ny, dtype=np.int64)
+    remap[cells] = np.arange(cells.size)
+    r = remap[np.concatenate(rows)] if rows else np.zeros(0, int)
+    M = sp.csr_matrix((np.concatenate(vals) if vals else np.zeros(0), (r, np.concatenate(cols) if cols else r)),
+                      shape=(cells.size, nseg))
+    b = Tc.ravel()[cells]
+    # Reduce to the n x n problem with the same minimiser: with G = M^T M = L L^T (Cholesky),
+    # ||M f - b||^2 = ||L^T f - L^-1 M^T b||^2 + const, so lsq_linear runs on a small dense matrix.
+    from scipy.linalg import cho_factor, solve_triangular
+
+    G = (M.T @ M).toarray()
+    cs = np.sqrt(np.maximum(np.diag(G), 0.0))
+    cs[cs == 0] = 1.0
+    Gs = G / cs[:, None] / cs[None, :]  # columns scaled to unit norm: depths are ~1e-6 m per N
+    Gs[np.diag_indices_from(Gs)] += 1e-9  # tiny ridge: neighbouring segments' footprints are nearly equal
+    L, _ = cho_factor(Gs, lower=True)
+    L = np.tril(L)
+    c = solve_triangular(L, (M.T @ b) / cs, lower=True)
+    res = lsq_linear(L.T, c, bounds=(np.zeros(nseg), max_force * cs), method="trf", lsmr_tol="auto",
+                     max_iter=300, tol=1e-12)
+    fseg = np.clip(res.x / cs, 0.0, max_force)
+    force = np.empty(n + 1)
+    force[:n] = fseg[seg]
+    force[n] = force[n - 1] if n else 0.0
+    info = {"coarse_dx_m": cg.dx, "segments": nseg, "rows": int(cells.size), "nnz": int(M.nnz),
+            "status": int(res.status), "iterations": int(res.nit)}
+    return force, info

@@ -1,0 +1,268 @@
+"""Target scenarios (the thesis's stroke, a Bondo bump under a raster) and the tick loop.
+
+Every mode runs through the same tick loop at the cell's rate: each tick the force
+law picks a reference from the pad's state, the :class:`~.forceloop.ForceLoop`
+turns it into an actual force and orbit speed, and the removal of that tick is
+what the actual force did. The same actuator limits (``max_force``, ``force_rate``)
+apply to every mode. The final map of every mode is the batch
+:func:`~robosand.removal.removal_map` of the actual forces (the map-aware law's own
+incremental map equals it to round-off).
+
+How the constant laws are set, as a sensible operator would: both are planned on
+the ideal loop, where the map is linear in the setting, so a unit run scales
+exactly. *Constant force*: the least force that takes the peak off, i.e. whose
+removal reaches the target's maximum over the target's peak (the cells within 2 %
+of its maximum). *Constant MRR* (Eq. 3.19 x pad area at every tick, with the
+measured orbit speed): the depth per pass whose removal after all the passes
+reaches the target's maximum over the same cells.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import Config
+from ..errors import InputError
+from ..model import force_for_depth
+from ..removal import Grid, removal_map
+from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop
+from .law import MapAwareLaw
+from .maps import TargetMap, target_from_heights, uniform_target
+from .optimum import optimum_forces
+from .paths import Path, raster_path, stroke_target_path
+
+__all__ = ["MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario", "run_mode",
+           "run_modes", "target_metrics", "make_loop"]
+
+MODES = ("constant-force", "constant-mrr", "map-aware", "optimum")
+PEAK_FRACTION = 0.98  # "the peak": cells within 2 % of the target's maximum
+
+
+@dataclass
+class TargetScenario:
+    """A path over a part with a target depth map, and the cells the pad sweeps."""
+
+    name: str
+    grid: Grid
+    path: Path
+    target: TargetMap
+    swept: np.ndarray
+    heights: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.path.velocity
+
+
+@dataclass
+class TargetResult:
+    """One mode on one scenario: the map, the forces and the metrics."""
+
+    mode: str
+    ideal: bool
+    depth: np.ndarray
+    force: np.ndarray
+    force_ref: np.ndarray
+    omega: np.ndarray
+    metrics: dict
+    elapsed_s: float
+    info: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {"mode": self.mode, "ideal": self.ideal, "metrics": self.metrics, "elapsed_s": self.elapsed_s,
+                "info": self.info}
+
+
+def _swept(grid: Grid, path: Path, cfg: Config) -> np.ndarray:
+    d1 = removal_map(grid, path.t, path.xy, 1.0, cfg.sander.orbit_speed, cfg.material.k_p, cfg.sander.pad_radius,
+                     cfg.sander.eccentricity)
+    return d1 > 1e-6 * float(d1.max()) if d1.max() > 0 else np.zeros(grid.shape, bool)
+
+
+def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float | None = None,
+                    amplitude: float | None = None, speed: float | None = None, dx: float | None = None,
+                    rate: float | None = None) -> TargetScenario:
+    """The thesis's stroke (6.2, 7.1) repeated ``periods`` times; a uniform target over its band.
+
+    The target is ``depth`` over the whole swept band: every cell within ``R`` of the
+    pad centre's segment ``|x| <= A, y = 0`` (a stadium, the pad's full width and its
+    end caps). Cells near its rim are barely reached by a disk, whatever the force.
+    """
+    tc, sc, R = cfg.target, cfg.stroke, cfg.sander.pad_radius
+    A = sc.amplitude if amplitude is None else amplitude
+    depth = tc.uniform_depth if depth is None else depth
+    dx = sc.grid if dx is None else dx
+    if not dx > 0:
+        raise InputError(f"--grid: must be positive, got {dx!r}")
+    path = stroke_target_path(A, sc.peak_speed if speed is None else speed, tc.periods if periods is None else periods,
+                              tc.rate if rate is None else rate)
+    grid = Grid.covering(-A - R - 0.01, A + R + 0.01, -R - 0.01, R + 0.01, dx)
+    X, Y = np.meshgrid(grid.x, grid.y)
+    # the swept band: cells within R of the centre's segment [-A, A] x {0}
+    band = np.hypot(np.maximum(np.abs(X) - A, 0.0), Y) <= R
+    target = uniform_target(grid, depth, band)
+    return TargetScenario("stroke", grid, path, target, _swept(grid, path, cfg),
+                          info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]})
+
+
+def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | None = None, at=(0.0, 0.0),
+                  lane: float | None = None, speed: float | None = None, passes: int | None = None,
+                  dx: float | None = None, rate: float | None = None, half: float | None = None,
+                  order: int | None = None) -> TargetScenario:
+    """A flat panel with a Gaussian Bondo bump, swept by an operator's raster.
+
+    The raster covers the square of half-size ``half`` (default 3 sigma) around the
+    bump; the target is the bump, recovered from the bumped heights by
+    :func:`target_from_heights` with a robustly fitted nominal surface.
+    """
+    tc = cfg.target
+    H = tc.bump_height if height is None else height
+    s = tc.bump_sigma if sigma is None else sigma
+    if not H > 0:
+        raise InputError(f"--bump-height: must be positive, got {H!r}")
+    if not s > 0:
+        raise InputError(f"--bump-sigma: must be positive, got {s!r}")
+    dx = cfg.stroke.grid if dx is None else dx
+    if not dx > 0:
+        raise InputError(f"--grid: must be positive, got {dx!r}")
+    half = 3.0 * s if half is None else half
+    R = cfg.sander.pad_radius
+    cx, cy = float(at[0]), float(at[1])
+    path = raster_path((cx, cy), half, tc.lane if lane is None else lane, tc.raster_speed if speed is None else speed,
+                       cfg.motion.max_acceleration, tc.rate if rate is None else rate,
+                       tc.coverages if passes is None else passes)
+    m = half + R + 0.01
+    grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
+    X, Y = np.meshgrid(grid.x, grid.y)
+    heights = H * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * s * s))  # flat panel at z = 0 plus the bump
+    target = target_from_heights(grid, heights, order=tc.fit_order if order is None else order)
+    return TargetScenario("bump", grid, path, target, _swept(grid, path, cfg), heights,
+                          info={"bump_height_m": H, "bump_sigma_m": s, "bump_at_m": [cx, cy],
+                                "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
+                                "coverages": path.info["coverages"], "lanes": path.info["lanes"]})
+
+
+def target_metrics(depth: np.ndarray, target: np.ndarray, swept: np.ndarray, force) -> dict:
+    """RMS error, target left, over-sand (over the swept cells) and the largest force."""
+    e = (depth - target)[swept]
+    return {"rms_error_m": float(np.sqrt(np.mean(e * e))) if e.size else 0.0,
+            "residual_max_m": float(max(-e.min(), 0.0)) if e.size else 0.0,
+            "oversand_max_m": float(max(e.max(), 0.0)) if e.size else 0.0,
+            "max_force_n": float(np.max(force)) if np.size(force) else 0.0}
+
+
+def make_loop(cfg: Config, ideal: bool, dt: float) -> ForceLoop:
+    """The ideal loop (``--ideal``) or the first-order stand-in with the twin's rpm model."""
+    if ideal:
+        return IdealForceLoop(cfg.sander.orbit_speed)
+    from ..twin.sander import RpmModel
+
+    rpm = RpmModel.from_config(cfg)
+    return FirstOrderForceLoop(cfg.target.loop_tau, lambda f: float(rpm.omega(f)), dt)
+
+
+def _peak_scale(sc: TargetScenario, unit_depth: np.ndarray) -> float:
+    """The setting (per unit) whose map reaches the target's maximum over the target's peak."""
+    T = sc.target.depth
+    peak = T >= PEAK_FRACTION * T.max()
+    reach = float(unit_depth[peak].max())
+    return T.max() / reach if reach > 0 else 0.0
+
+
+def _plan(cfg: Config, sc: TargetScenario, mode: str, exact: bool) -> float:
+    sd, k_p = cfg.sander, cfg.material.k_p
+    p = sc.path
+    if mode == "constant-force":
+        d1 = removal_map(sc.grid, p.t, p.xy, 1.0, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
+    else:
+        v = np.append(np.hypot(*p.velocity.T), 0.0)
+        f1 = force_for_depth(1.0, v, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
+        d1 = removal_map(sc.grid, p.t, p.xy, f1, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
+    return _peak_scale(sc, d1)
+
+
+def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, loop: ForceLoop | None = None,
+             max_force: float | None = None, share: float | None = None, tolerance: float | None = None,
+             exact: bool = True) -> TargetResult:
+    """Run one force law on a scenario through the tick loop (or solve the optimum)."""
+    if mode not in MODES:
+        raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
+    tc, sd, k_p = cfg.target, cfg.sander, cfg.material.k_p
+    R, E = sd.pad_radius, sd.eccentricity
+    fmax = tc.max_force if max_force is None else max_force
+    if not fmax > 0:
+        raise InputError(f"--max-force: must be positive, got {fmax!r}")
+    p = sc.path
+    t0 = time.perf_counter()
+    n = p.t.size
+    dts = np.diff(p.t)
+    if mode == "optimum":
+        f, info = optimum_forces(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E, fmax,
+                                 tc.segment, exact=exact)
+        om = np.full(n, sd.orbit_speed)
+        d = removal_map(sc.grid, p.t, p.xy, f, om, k_p, R, E, exact=exact)
+        return TargetResult(mode, True, d, f, f.copy(), om, target_metrics(d, sc.target.depth, sc.swept, f),
+                            time.perf_counter() - t0, info)
+    dt0 = float(np.median(dts))
+    loop = loop if loop is not None else make_loop(cfg, ideal, dt0)
+    tau = float(getattr(loop, "tau", 0.0))
+    vel = p.velocity
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    info: dict = {"loop": type(loop).__name__, "tau_s": tau}
+    law = None
+    if mode == "map-aware":
+        law = MapAwareLaw(sc.target, k_p=k_p, R=R, E=E, max_force=fmax, force_rate=tc.force_rate, tau=tau,
+                          tolerance=tc.tolerance if tolerance is None else tolerance,
+                          share=tc.share if share is None else share, horizon=tc.horizon, exact=exact)
+    else:
+        setting = _plan(cfg, sc, mode, exact)
+        info["force_n" if mode == "constant-force" else "depth_per_pass_m"] = setting
+    loop.reset()
+    f_ref = np.zeros(n)
+    f_act = np.zeros(n)
+    om = np.zeros(n)
+    f_now, w_now = 0.0, float(sd.orbit_speed)
+    f_prev = 0.0
+    tick = np.zeros(n - 1)
+    for i in range(n - 1):
+        a = time.perf_counter()
+        x, y = p.xy[i]
+        dt = dts[i]
+        if law is not None:
+            fr = law.command(x, y, vel[i, 0], vel[i, 1], f_now, w_now, dt)
+        else:
+            if mode == "constant-force":
+                fr = setting
+            else:  # Eq. 3.19 x pad area at the measured orbit speed
+                fr = float(force_for_depth(setting, speed[i], w_now, k_p, R, E, exact=exact))
+            step = tc.force_rate * dt
+            fr = min(max(min(max(fr, 0.0), fmax), f_prev - step), f_prev + step)
+            f_prev = fr
+        f_now, w_now = loop.step(fr)
+        if law is not None:
+            law.record(x, y, speed[i], f_now, w_now, dt)
+        tick[i] = time.perf_counter() - a
+        f_ref[i], f_act[i], om[i] = fr, f_now, w_now
+    f_ref[-1], f_act[-1], om[-1] = f_ref[-2], f_act[-2], om[-2]
+    d = removal_map(sc.grid, p.t, p.xy, f_act, om, k_p, R, E, exact=exact)
+    info["tick_mean_s"] = float(tick.mean())
+    info["tick_p99_s"] = float(np.quantile(tick, 0.99))
+    if law is not None:
+        info["incremental_vs_batch_max_m"] = float(np.max(np.abs(law.depth - d)))
+    return TargetResult(mode, ideal, d, f_act, f_ref, om, target_metrics(d, sc.target.depth, sc.swept, f_act),
+                        time.perf_counter() - t0, info)
+
+
+def run_modes(cfg: Config, sc: TargetScenario, modes=MODES, **kw) -> dict[str, TargetResult]:
+    """Every mode on one scenario; adds ``rms_over_optimum`` to each when the optimum is among them."""
+    out = {m: run_mode(cfg, sc, m, **kw) for m in modes}
+    if "optimum" in out:
+        ref = out["optimum"].metrics["rms_error_m"]
+        for r in out.values():
+            r.metrics["rms_over_optimum"] = r.metrics["rms_error_m"] / ref if ref > 0 else math.nan
+    return out
