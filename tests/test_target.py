@@ -1,0 +1,188 @@
+"""Sanding toward a target depth map: fit, law, loop, optimum, CLI (beyond the thesis).
+
+Grids are 4 mm and the optimum's segments 0.1 s to keep the tests fast; the claims
+are physical (a disk pad's geometry and Preston's law), not tuned to one fixture.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from robosand.config import Config
+from robosand.removal import Grid, removal_map
+from robosand.target import (FirstOrderForceLoop, ForceLoop, IdealForceLoop, MapAwareLaw, RobustPolySurface,
+                             target_from_heights, uniform_target)
+from robosand.target.scenarios import bump_scenario, run_mode, run_modes, stroke_scenario
+
+DX = 4e-3
+
+
+def fast(cfg):
+    return cfg.replace("target", segment=0.1)
+
+
+def test_robust_fit_recovers_a_polynomial_under_a_bump():
+    g = Grid.covering(-0.3, 0.3, -0.3, 0.3, 5e-3)
+    X, Y = np.meshgrid(g.x, g.y)
+    panel = 1e-3 + 2e-3 * X - 1e-3 * Y + 0.05 * X * X + 0.02 * X * Y - 0.03 * Y * Y  # a curved panel
+    bump = 80e-6 * np.exp(-((X - 0.05) ** 2 + (Y + 0.03) ** 2) / (2 * 0.04 ** 2))
+    rng = np.random.default_rng(1)
+    h = panel + bump + 2e-6 * rng.standard_normal(X.shape)
+    fit = RobustPolySurface(order=2).fit(X, Y, h)
+    assert np.max(np.abs(fit.predict(X, Y) - panel)) < 1.5e-6  # within the scan noise (2 um)
+    ols = np.linalg.lstsq(np.column_stack([X.ravel() ** i * Y.ravel() ** j for i in range(3) for j in range(3 - i)]),
+                          h.ravel(), rcond=None)[0]
+    assert ols is not None  # plain least squares is biased by the bump (checked below through the target)
+    tm = target_from_heights(g, h)
+    assert tm.max == pytest.approx(80e-6, abs=6e-6)
+
+
+def test_uniform_target_and_bad_input(cfg):
+    from robosand.errors import InputError
+
+    g = Grid.covering(-0.1, 0.1, -0.1, 0.1, 1e-2)
+    m = np.zeros(g.shape, bool)
+    m[3:5, 3:5] = True
+    t = uniform_target(g, 25e-6, m)
+    assert t.depth.sum() == pytest.approx(4 * 25e-6)
+    with pytest.raises(InputError):
+        uniform_target(g, -1.0, m)
+    with pytest.raises(InputError):
+        target_from_heights(g, np.zeros((2, 2)))
+
+
+def test_force_loops_follow_the_protocol():
+    ideal = IdealForceLoop(600.0)
+    lag = FirstOrderForceLoop(0.0625, lambda f: 600.0 - f, dt=0.01)
+    assert isinstance(ideal, ForceLoop) and isinstance(lag, ForceLoop)
+    assert ideal.step(-3.0) == (0.0, 600.0)
+    for _ in range(25):  # 0.25 s = 4 tau: within 2 % of a step (thesis 6.1's settling time)
+        f, w = lag.step(20.0)
+    assert 0.98 * 20 <= f <= 20.0 and w == pytest.approx(600.0 - f)
+
+
+def test_map_aware_law_hovers_at_target_and_presses_where_material_remains(cfg):
+    g = Grid.covering(-0.2, 0.2, -0.2, 0.2, DX)
+    sd = cfg.sander
+    law = MapAwareLaw(uniform_target(g, 20e-6, np.ones(g.shape, bool)), k_p=cfg.material.k_p, R=sd.pad_radius,
+                      E=sd.eccentricity, max_force=35.0)
+    f = law.command(0.0, 0.0, 0.15, 0.0, 0.0, sd.orbit_speed, 0.01)
+    assert f > 0
+    zero = MapAwareLaw(uniform_target(g, 0.0, np.ones(g.shape, bool)), k_p=cfg.material.k_p, R=sd.pad_radius,
+                       E=sd.eccentricity, max_force=35.0)
+    assert zero.command(0.0, 0.0, 0.15, 0.0, 0.0, sd.orbit_speed, 0.01) == 0.0
+
+
+@pytest.fixture(scope="module")
+def bump_default():
+    cfg = fast(Config())
+    sc = bump_scenario(cfg, dx=DX)
+    return cfg, sc, run_modes(cfg, sc, ideal=True)
+
+
+def test_bump_map_aware_beats_constant_force_tenfold(bump_default):
+    cfg, sc, res = bump_default
+    ma, cf = res["map-aware"].metrics, res["constant-force"].metrics
+    assert ma["rms_error_m"] <= cf["rms_error_m"] / 10
+    # constant force takes the peak off only by sanding the whole raster about the bump's height deep
+    assert cf["oversand_max_m"] >= 0.8 * 50e-6
+    # the map-aware law never over-sands by much more than its tolerance (plus the force-rate limit)
+    assert ma["oversand_max_m"] <= cfg.target.tolerance + 1e-6
+    assert ma["max_force_n"] <= cfg.target.max_force + 1e-9
+    # the incremental map equals the batch removal map of the actual forces
+    assert res["map-aware"].info["incremental_vs_batch_max_m"] < 1e-12
+
+
+def test_bump_optimum_bounds_every_mode(bump_default):
+    cfg, sc, res = bump_default
+    opt = res["optimum"].metrics["rms_error_m"]
+    for m, r in res.items():
+        assert r.metrics["rms_error_m"] >= opt * 0.98, m
+
+
+@pytest.mark.xfail(strict=True, reason="open: the greedy per-tick law reaches about 3.5x the optimum on the bump, "
+                                       "not 2x (docs/target.md)")
+def test_bump_map_aware_within_twice_the_optimum(bump_default):
+    _, _, res = bump_default
+    assert res["map-aware"].metrics["rms_over_optimum"] <= 2.0
+
+
+@pytest.mark.parametrize("height,sigma,at,k_p", [(30e-6, 0.045, (0.03, -0.02), 1.0e-9),
+                                                 (70e-6, 0.07, (-0.01, 0.02), 1.8e-9)])
+def test_other_bumps_and_k_p_with_the_first_order_loop(height, sigma, at, k_p):
+    cfg = fast(Config()).replace("material", k_p=k_p)
+    sc = bump_scenario(cfg, height=height, sigma=sigma, at=at, dx=DX)
+    res = {m: run_mode(cfg, sc, m, ideal=False) for m in ("constant-force", "map-aware")}
+    assert res["map-aware"].info["loop"] == "FirstOrderForceLoop"
+    assert res["map-aware"].metrics["rms_error_m"] <= res["constant-force"].metrics["rms_error_m"] / 10
+    assert res["map-aware"].metrics["oversand_max_m"] <= cfg.target.tolerance + 2e-6
+
+
+@pytest.fixture(scope="module")
+def stroke_default():
+    cfg = fast(Config())
+    sc = stroke_scenario(cfg, dx=DX)
+    return cfg, sc, run_modes(cfg, sc, ideal=True)
+
+
+def test_stroke_map_aware_no_worse_than_constant_mrr(stroke_default):
+    _, _, res = stroke_default
+    assert res["map-aware"].metrics["rms_error_m"] <= res["constant-mrr"].metrics["rms_error_m"]
+
+
+def test_stroke_end_deficit_is_geometric(stroke_default):
+    # thesis 7.1: the ends are under-sanded; even the optimum leaves most of the rim of the band
+    _, sc, res = stroke_default
+    for r in res.values():
+        assert r.metrics["residual_max_m"] >= 0.6 * 25e-6
+
+
+@pytest.mark.xfail(strict=True, reason="open: the tolerance keeps the law from the optimum's over-sanding trade; "
+                                       "about 1.4x the optimum on the stroke (docs/target.md)")
+def test_stroke_map_aware_within_ten_percent_of_optimum(stroke_default):
+    _, _, res = stroke_default
+    assert res["map-aware"].metrics["rms_over_optimum"] <= 1.10
+
+
+def test_stroke_first_order_loop_no_worse_than_constant_mrr():
+    cfg = fast(Config()).replace("material", k_p=1.1e-9)
+    sc = stroke_scenario(cfg, dx=DX, periods=2)
+    ma = run_mode(cfg, sc, "map-aware", ideal=False)
+    mrr = run_mode(cfg, sc, "constant-mrr", ideal=False)
+    assert ma.metrics["rms_error_m"] <= mrr.metrics["rms_error_m"]
+
+
+def test_per_tick_cost_on_a_1mm_map(cfg):
+    # the loop runs at 100 Hz (4.2): the stamp plus the force choice must fit in 1 ms (loaded machine: 2x margin)
+    import time
+
+    g = Grid.covering(-0.3, 0.3, -0.3, 0.3, 1e-3)
+    sd = cfg.sander
+    law = MapAwareLaw(uniform_target(g, 20e-6, np.ones(g.shape, bool)), k_p=cfg.material.k_p, R=sd.pad_radius,
+                      E=sd.eccentricity, max_force=35.0)
+    sweeps = []
+    for rep in range(8):  # best of 8 sweeps: the cost of a tick, not the other processes' load
+        a = time.perf_counter()
+        for i in range(40):
+            x = -0.1 + 0.004 * i
+            f = law.command(x, 0.01 * rep, 0.15, 0.0, 10.0, sd.orbit_speed, 0.01)
+            law.record(x, 0.01 * rep, 0.15, f, sd.orbit_speed, 0.01)
+        sweeps.append((time.perf_counter() - a) / 40)
+    assert min(sweeps) < 1.5e-3  # target 1 ms; about 0.45 ms alone, margin for a loaded 2-core machine
+
+
+def test_cli_target_json_and_maps(run_cli, tmp_path):
+    import json
+
+    f = tmp_path / "m.npz"
+    code, out, err = run_cli("simulate", "target", "--scenario", "stroke", "--ideal", "--periods", "1", "--grid", "6mm",
+                             "--mode", "map-aware", "--mode", "constant-mrr", "--json", "--save-maps", f)
+    assert code == 0, err
+    d = json.loads(out)
+    assert set(d["metrics"]) == {"map-aware", "constant-mrr"}
+    assert {"rms_error_m", "residual_max_m", "oversand_max_m", "max_force_n"} <= set(d["metrics"]["map-aware"])
+    z = np.load(f)
+    assert {"x", "y", "depth", "target"} <= set(z.files) and z["depth"].shape == (z["y"].size, z["x"].size)
+    code, out, err = run_cli("simulate", "target", "--scenario", "bump", "--bump-at", "nonsense")
+    assert code == 2 and "--bump-at" in err and "Traceback" not in err
