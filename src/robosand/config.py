@@ -115,6 +115,59 @@ class TwinSanderConfig:
 
 
 @dataclass(frozen=True)
+class PlantConfig:
+    """The twin's series-elastic arm, F/T sensor and identification data (thesis 5.1, 6.3). Illustrative values.
+
+    The plant G from push depth d (m) to normal force f (N) is
+    ``stiffness / ((tau_1 s + 1)(tau_2 s + 1)(tau_3 s + 1))``: a spring preloaded through
+    position-controlled series elastic actuators, one slow real pole (the SEA preload) and two fast
+    ones (the joint servos). With it the thesis's procedure (6.1) gives K_P ~ 18 K_ff for ~0.25 s
+    and a closed loop with PI that is fourth order with real poles, as the thesis reports.
+    """
+
+    stiffness: float = q(4000.0, "stiffness", "illustrative: DC gain of G (the thesis shows G only as plots, 5.1)")
+    tau_1: float = q(1.8, "time", "illustrative: slow SEA pole; feed-forward alone settles in ~5 s (Fig. 6.1)")
+    tau_2: float = q(0.01, "time", "illustrative: fast servo pole")
+    tau_3: float = q(0.004, "time", "illustrative: fast servo pole")
+    ft_noise: float = q(0.05, "force", "illustrative: F/T sensor noise on the normal force (1 sigma)")
+    sanding_force_noise: float = q(1.5, "force", "illustrative: force noise while sanding (vibration), as in Fig. 5.3")
+    sweep_f0: float = q(0.01, "frequency", "illustrative: start of the sinusoidal sweep of Fig. 5.1")
+    sweep_f1: float = q(20.0, "frequency", "illustrative: end of the sinusoidal sweep of Fig. 5.1")
+    sweep_duration: float = q(120.0, "time", "illustrative: duration of the sweep of Fig. 5.1")
+    sweep_rate: float = q(500.0, "frequency", "illustrative: sample rate of the sweep (the F/T sensor's log rate)")
+    sweep_offset: float = q(0.005, "length", "illustrative: mean push depth of the sweep (keeps contact)")
+    sweep_amplitude: float = q(0.002, "length", "illustrative: push-depth amplitude of the sweep")
+    norm_slope_x: float = q(1.2e-3, None, "illustrative: normalization angle offset about x per newton, rad/N (6.3)",
+                            positive=False)
+    norm_slope_y: float = q(-0.7e-3, None, "illustrative: normalization angle offset about y per newton, rad/N (6.3)",
+                            positive=False)
+    norm_intercept_x: float = q(2.0e-3, "angle", "illustrative: angle offset about x at zero force", positive=False)
+    norm_intercept_y: float = q(-1.0e-3, "angle", "illustrative: angle offset about y at zero force", positive=False)
+    norm_scatter: float = q(1.0e-3, "angle", "illustrative: scatter of the manual normalization (1 sigma)")
+    norm_force_min: float = q(5.0, "force", "illustrative: lowest force of the normalization data")
+    norm_force_max: float = q(35.0, "force", "illustrative: highest force of the normalization data")
+    norm_points: int = q(15, "count", "illustrative: number of manual normalizations")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The FF + PI force controller and its design targets (thesis 5.2, 6.1, 6.2)."""
+
+    rate: float = q(1000.0, "frequency", "illustrative: control rate of the force loop (the thesis does not give it)")
+    settling_target: float = q(0.25, "time", "6.1: K_P chosen for a settling time of about a quarter second")
+    settling_band: float = q(0.05, None, "illustrative: settling band (fraction of the step); the thesis does not "
+                             "state it; 5 % matches 'close to a quarter second in most cases' (6.1)")
+    scales: tuple = q((0.5, 0.75, 1.0, 1.5, 2.0), None, "6.1, Fig. 6.5: plants multiplied by constants; range illustrative")
+    d_min: float = q(-0.01, "length", "illustrative: push-depth command floor (pull away from the panel)", positive=False)
+    d_max: float = q(0.03, "length", "illustrative: push-depth command ceiling")
+    f_max: float = q(60.0, "force", "illustrative: ceiling of the MRR force reference")
+    rpm_force_tau: float = q(0.15, "time", "5.2: force low-pass time constant 0.15 s")
+    rpm_median_window: int = q(31, "count", "5.2: rpm median filter, 31 samples")
+    rpm_log_duration: float = q(60.0, "time", "illustrative: duration of the twin's force/rpm log (Fig. 5.3)")
+    rpm_log_rate: float = q(100.0, "frequency", "4.2: logs every 0.01 s")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
 
@@ -124,6 +177,8 @@ class Config:
     stroke: StrokeConfig = field(default_factory=StrokeConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
     twin_sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
         """A copy with some values of one section replaced (SI floats)."""

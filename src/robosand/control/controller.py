@@ -1,0 +1,94 @@
+"""The discrete FF + PI force controller of thesis Fig. 6.2."""
+
+from __future__ import annotations
+
+import math
+
+
+class ForceController:
+    """``d = K_ff f_ref + K_P e + K_I sum(e) dt``, ``e = f_ref - f`` (Fig. 6.2, Eq. 6.1).
+
+    Parameters
+    ----------
+    k_ff : float
+        Feed-forward gain, 1/dcgain(G) (Eq. 6.1), m/N.
+    k_p : float
+        Proportional gain, m/N (the thesis's K_P = 18 is ``k_p / k_ff``).
+    k_i : float
+        Integral gain, m/(N s) (the thesis's K_I = 15 is ``k_i / k_ff``).
+    dt : float
+        Control period (s).
+    d_min, d_max : float
+        Limits of the push-depth command (m).
+    antiwindup : {"conditional", "backcalc"}
+        Conditional integration (the integrator stops while the output is saturated
+        and the error drives it further into saturation) or back-calculation with
+        tracking gain ``k_aw`` (1/s).
+    k_aw : float, optional
+        Back-calculation tracking gain (default ``1 / dt / 10``).
+
+    Notes
+    -----
+    ``step`` works on plain Python floats (no numpy) so that it is cheap enough for a
+    1 kHz loop in Python.
+
+    Examples
+    --------
+    >>> c = ForceController(k_ff=2.5e-4, k_p=4.5e-3, k_i=3.75e-3, dt=1e-3, d_min=0.0, d_max=0.03)
+    >>> d = c.step(20.0, 0.0)
+    """
+
+    __slots__ = ("k_ff", "k_p", "k_i", "dt", "d_min", "d_max", "antiwindup", "k_aw", "integral", "saturated",
+                 "_kidt")
+
+    def __init__(self, k_ff: float, k_p: float, k_i: float, dt: float, d_min: float = -math.inf,
+                 d_max: float = math.inf, antiwindup: str = "conditional", k_aw: float | None = None):
+        if not dt > 0:
+            raise ValueError("dt must be positive")
+        if not d_min < d_max:
+            raise ValueError("need d_min < d_max")
+        if antiwindup not in ("conditional", "backcalc"):
+            raise ValueError(f"antiwindup must be 'conditional' or 'backcalc', got {antiwindup!r}")
+        self.k_ff = float(k_ff)
+        self.k_p = float(k_p)
+        self.k_i = float(k_i)
+        self.dt = float(dt)
+        self.d_min = float(d_min)
+        self.d_max = float(d_max)
+        self.antiwindup = antiwindup
+        self.k_aw = float(k_aw) if k_aw is not None else 0.1 / self.dt
+        self._kidt = self.k_i * self.dt
+        self.reset()
+
+    def reset(self, integral: float = 0.0) -> None:
+        """Clear the integrator (sum(e) dt, in N s) and the saturation flag."""
+        self.integral = float(integral)
+        self.saturated = False
+
+    def step(self, f_ref: float, f_measured: float) -> float:
+        """One control period: the push depth d (m) for a reference and a measured force (N)."""
+        e = f_ref - f_measured
+        base = self.k_ff * f_ref + self.k_p * e
+        integ = self.integral + e * self.dt  # backward Euler: the current error counts
+        u = base + self.k_i * integ
+        lo, hi = self.d_min, self.d_max
+        if u > hi:
+            d = hi
+        elif u < lo:
+            d = lo
+        else:
+            self.integral = integ
+            self.saturated = False
+            return u
+        self.saturated = True
+        if self.antiwindup == "conditional":
+            # integrate only if the error pulls the output back out of saturation
+            if (u > hi and e < 0.0) or (u < lo and e > 0.0):
+                self.integral = integ
+        elif self.k_i != 0.0:
+            self.integral = integ + self.k_aw * (d - u) / self.k_i * self.dt
+        return d
+
+    def __repr__(self) -> str:
+        return (f"ForceController(k_ff={self.k_ff:.6g}, k_p={self.k_p:.6g}, k_i={self.k_i:.6g}, dt={self.dt:g}, "
+                f"d_min={self.d_min:g}, d_max={self.d_max:g}, antiwindup={self.antiwindup!r})")
