@@ -1,0 +1,88 @@
+"""``robosand design``: the FF + PI force controller for a plant (thesis 6.1)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+
+
+@click.command(name="design")
+@click.option("--plant", "plant_path", type=click.Path(path_type=Path), default=None,
+              help="Plant JSON (from identify plant); default: the twin's plant from the configuration.")
+@click.option("--settling", type=Quantity("time", positive=True), default=None,
+              help="Settling target of FF + P (default 0.25s, thesis 6.1).")
+@click.option("--band", type=click.FloatRange(0, 0.5, min_open=True), default=None,
+              help="Settling band as a fraction (default 0.05).")
+@click.option("--k-p", "k_p", type=click.FloatRange(min=0), default=None,
+              help="Use this K_P in units of K_ff (the thesis's 18) instead of designing it.")
+@click.option("--k-i", "k_i", type=click.FloatRange(min=0), default=None,
+              help="Use this K_I in units of K_ff per second (the thesis's 15) instead of designing it.")
+@config_option
+@json_option
+@out_option
+def design(plant_path, settling, band, k_p, k_i, config_path, as_json, out):
+    """Design K_ff (Eq. 6.1), K_P (settling target, Fig. 6.3) and K_I (Fig. 6.5) for a plant.
+
+    \b
+    Gains are SI: d = K_ff f_ref + K_P e + K_I sum(e) dt, d in m, e in N.
+    With --out: gains.json and Figs. 6.1, 6.3, 6.4, 6.5.
+    Examples:
+      robosand design --plant plant.json --json
+      robosand design --plant plant.json --settling 0.25s --out design/
+      robosand design --k-p 18 --k-i 15        # the thesis's gains on the twin's plant
+    """
+    from ..control.design import design_controller, feedforward_gain
+    from ..errors import InputError
+    from ..io import ensure_out_dir, write_json
+
+    cfg = load_cfg(config_path)
+    if plant_path is not None:
+        from ..identification.readers import read_plant_json
+
+        pl = read_plant_json(plant_path)["continuous"]
+        num, den = pl["num"], pl["den"]
+        src = str(plant_path)
+    else:
+        from ..twin.plant import SeaPlant
+
+        p = SeaPlant(cfg)
+        num, den = p.num.tolist(), p.den.tolist()
+        src = "twin plant (config)"
+    if out is not None:
+        out = ensure_out_dir(out)
+    c = cfg.controller
+    try:
+        kff = feedforward_gain(num, den)
+        d = design_controller(num, den, settling=c.settling_target if settling is None else settling,
+                              band=c.settling_band if band is None else band, scales=tuple(c.scales),
+                              k_p=None if k_p is None else k_p * kff, k_i=None if k_i is None else k_i * kff)
+    except ValueError as exc:
+        raise InputError(f"{plant_path or 'plant'}: cannot design: {exc}") from None
+    res = d.to_json()
+    res["plant_source"] = src
+    if out is not None:
+        from ..report import save_figure
+        from ..report.figures_control import fig_6_1, fig_6_3, fig_6_4, fig_6_5
+
+        write_json(out / "gains.json", res)
+        save_figure(fig_6_1(d), out, "fig_6_1")
+        save_figure(fig_6_3(d), out, "fig_6_3")
+        save_figure(fig_6_4(d), out, "fig_6_4")
+        save_figure(fig_6_5(d), out, "fig_6_5")
+
+    def human(x):
+        rows = [("plant", x["plant_source"]),
+                ("K_ff", f"{x['k_ff']:.6g} m/N"),
+                ("K_P", f"{x['k_p']:.6g} m/N  ({x['k_p_normalized']:.2f} K_ff)"),
+                ("K_I", f"{x['k_i']:.6g} m/(N s)  ({x['k_i_normalized']:.2f} K_ff /s)"),
+                ("FF only settling", f"{x['ff_only']['settling_time_s']:.3f} s"),
+                ("FF + P settling", f"{x['p_only']['settling_time_s']:.3f} s"),
+                ("FF + PI settling", f"{x['settling_time_s']:.3f} s, overshoot {x['overshoot_percent']:.1f} %")]
+        rows += [(f"  {r['scale']:g} x G", f"{r['settling_time_s']:.3f} s, {r['overshoot_percent']:.1f} %"
+                  + ("" if r["stable"] else " UNSTABLE")) for r in x["robustness"]]
+        table(rows, f"force controller (settling band {x['settling_band'] * 100:g} %)")
+
+    emit(res, as_json, human)

@@ -1,0 +1,206 @@
+"""The closed MRR loop of thesis Fig. 6.6, as blocks driven by a time-varying path speed.
+
+Blocks (each a plain object with no hidden coupling, testable alone):
+
+* MRR law (:class:`~robosand.control.MrrLaw`): depth per pass and v_l -> f_ref, at the
+  orbit speed the rpm model gives at f_ref (Eq. 3.19 x pad area, 5.2);
+* force controller (:class:`~robosand.control.ForceController`): f_ref, measured f -> d;
+* plant (:class:`~robosand.twin.plant.DiscretePlant`): d -> f (the SEA arm, 5.1);
+* F/T sensor: f -> f + noise;
+* sander: f -> omega_m (the rpm model, 5.2).
+
+:func:`run_force_loop` steps controller and plant in one tight loop of Python floats (the
+plant in modal form: a few multiply-adds per step). :func:`simulate_mrr` is Figs. 6.7-6.8;
+importing this module registers :func:`stroke_closed_loop` with
+:func:`robosand.scenarios.register_closed_loop`, so ``robosand simulate stroke`` without
+``--ideal`` runs the stroke under these dynamics (Figs. 7.1-7.5).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .control import ForceController, MrrLaw
+from .control.design import Design, design_controller
+from .model import depth_per_pass
+from .scenarios import register_closed_loop
+from .twin.plant import DiscretePlant, SeaPlant
+from .twin.sander import RpmModel
+
+
+def run_force_loop(controller: ForceController, plant: DiscretePlant, f_ref, noise=None,
+                   f0: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step controller and plant once per sample of ``f_ref`` (both at ``controller.dt``).
+
+    Parameters
+    ----------
+    controller : ForceController
+        Its ``step`` is called once per sample (the same code as the runtime loop).
+    plant : DiscretePlant
+        Sampled at the controller's period; reset here to steady state at ``f0``.
+    f_ref : array_like
+        Force reference per sample (N).
+    noise : array_like, optional
+        F/T sensor noise per sample (N), added to the measured force.
+    f0 : float, optional
+        Initial force (N), the plant at rest there (default ``f_ref[0]``); the controller's
+        integrator starts at zero.
+
+    Returns
+    -------
+    force, force_measured, d : ndarray
+    """
+    f_ref = np.asarray(f_ref, dtype=float)
+    n = f_ref.size
+    noise = np.zeros(n) if noise is None else np.asarray(noise, dtype=float)
+    if f0 is None:
+        f0 = float(f_ref[0]) if n else 0.0
+    g0 = sum(b / (1.0 - a) for a, b in zip(*plant.modal()[:2])).real + plant.modal()[2]
+    plant.reset(u0=f0 / g0 if g0 else 0.0)
+    controller.reset()
+    a_s, b_s, D = plant.modal()
+    x = list(plant._x)
+    real = all(abs(complex(v).imag) < 1e-14 for v in a_s + b_s + x)
+    if real:
+        a_s = [complex(v).real for v in a_s]
+        b_s = [complex(v).real for v in b_s]
+        x = [complex(v).real for v in x]
+    step = controller.step
+    fr = f_ref.tolist()
+    nz = noise.tolist()
+    f_out = [0.0] * n
+    fm_out = [0.0] * n
+    d_out = [0.0] * n
+    d_prev = 0.0
+    if len(x) == 3 and real:  # the twin's third-order plant, unrolled
+        a1, a2, a3 = a_s
+        b1, b2, b3 = b_s
+        x1, x2, x3 = x
+        for k in range(n):
+            f = x1 + x2 + x3 + D * d_prev
+            fm = f + nz[k]
+            d = step(fr[k], fm)
+            x1 = a1 * x1 + b1 * d
+            x2 = a2 * x2 + b2 * d
+            x3 = a3 * x3 + b3 * d
+            f_out[k] = f
+            fm_out[k] = fm
+            d_out[k] = d
+            d_prev = d
+        plant._x = [complex(x1), complex(x2), complex(x3)]
+    else:
+        ab = list(zip(a_s, b_s))
+        for k in range(n):
+            f = (sum(x).real if not real else sum(x)) + D * d_prev
+            fm = f + nz[k]
+            d = step(fr[k], fm)
+            x = [a * xi + b * d for (a, b), xi in zip(ab, x)]
+            f_out[k] = f
+            fm_out[k] = fm
+            d_out[k] = d
+            d_prev = d
+        plant._x = [complex(v) for v in x]
+    return np.array(f_out), np.array(fm_out), np.array(d_out)
+
+
+@functools.lru_cache(maxsize=16)
+def _design_for(num: tuple, den: tuple, settling: float, band: float, scales: tuple) -> Design:
+    return design_controller(np.array(num), np.array(den), settling=settling, band=band, scales=scales)
+
+
+def twin_design(cfg: Config) -> Design:
+    """The FF + PI design (6.1) on the twin's plant from ``cfg`` (cached per plant)."""
+    p = SeaPlant(cfg)
+    c = cfg.controller
+    return _design_for(tuple(p.num.tolist()), tuple(p.den.tolist()), c.settling_target, c.settling_band,
+                       tuple(c.scales))
+
+
+@dataclass
+class LoopResult:
+    """A closed-loop run (Fig. 6.7): all arrays at the control rate."""
+
+    t: np.ndarray
+    v_l: np.ndarray
+    f_ref: np.ndarray
+    force: np.ndarray
+    force_measured: np.ndarray
+    d: np.ndarray
+    omega_m: np.ndarray
+    depth_ref: float | None = None
+
+    def depth_per_pass(self, cfg: Config, exact: bool = False) -> np.ndarray:
+        """The depth per pass the loop achieves (Eq. 3.18 / 3.16), Fig. 6.8."""
+        sd = cfg.sander
+        return depth_per_pass(self.force, self.v_l, self.omega_m, cfg.material.k_p, sd.pad_radius, sd.eccentricity,
+                              exact=exact)
+
+
+def _parts(cfg: Config, design: Design | None, rpm_model: RpmModel | None, plant_scale: float):
+    c = cfg.controller
+    design = twin_design(cfg) if design is None else design
+    rpm_model = RpmModel.from_config(cfg) if rpm_model is None else rpm_model
+    dt = 1.0 / c.rate
+    ctrl = design.controller(dt, d_min=c.d_min, d_max=c.d_max)
+    plant = SeaPlant(cfg, plant_scale).discrete(dt)
+    return design, rpm_model, ctrl, plant, dt
+
+
+def simulate_loop(cfg: Config, t, v_l, f_ref, *, design: Design | None = None, rpm_model: RpmModel | None = None,
+                  true_rpm: RpmModel | None = None, noise: float | None = None, seed: int = 0,
+                  plant_scale: float = 1.0) -> LoopResult:
+    """Run the force loop on a force reference sampled at times ``t``; resampled to the control rate.
+
+    The plant is the twin's true plant (``plant_scale`` times it); the gains are ``design``
+    (default: designed on the twin's plant); the orbit speed is the sander's at the true
+    force (``true_rpm``, default the twin's sander).
+    """
+    design, rpm_model, ctrl, plant, dt = _parts(cfg, design, rpm_model, plant_scale)
+    t = np.asarray(t, dtype=float)
+    tc = np.arange(0.0, t[-1] + 0.5 * dt, dt) if t.size > 1 else t
+    same = tc.size == t.size and np.allclose(tc, t, atol=1e-9, rtol=0)
+    fr = np.asarray(f_ref, dtype=float) if same else np.interp(tc, t, f_ref)
+    vl = np.asarray(v_l, dtype=float) if same else np.interp(tc, t, v_l)
+    sigma = cfg.plant.ft_noise if noise is None else noise
+    nz = sigma * np.random.default_rng(seed).standard_normal(tc.size) if sigma > 0 else None
+    f, fm, d = run_force_loop(ctrl, plant, fr, nz)
+    true_rpm = RpmModel.from_config(cfg) if true_rpm is None else true_rpm
+    omega = np.maximum(true_rpm.omega(np.maximum(f, 0.0)), 0.0)
+    return LoopResult(tc, vl, fr, f, fm, d, omega)
+
+
+def simulate_mrr(cfg: Config, t, v_l, depth: float | None = None, *, rpm_model: RpmModel | None = None,
+                 design: Design | None = None, **kw) -> LoopResult:
+    """Fig. 6.6: constant depth per pass along a path with speed ``v_l(t)`` (Figs. 6.7-6.8)."""
+    rpm_model = RpmModel.from_config(cfg) if rpm_model is None else rpm_model
+    h = cfg.stroke.depth if depth is None else depth
+    sd = cfg.sander
+    law = MrrLaw(rpm_model, cfg.material.k_p, sd.pad_radius, sd.eccentricity, cfg.controller.f_max)
+    f_ref = law.force(h, v_l)
+    r = simulate_loop(cfg, t, v_l, f_ref, design=design, rpm_model=rpm_model, **kw)
+    r.depth_ref = h
+    return r
+
+
+def stroke_closed_loop(cfg: Config, path, mode: str, f_ref_ideal, depth):
+    """The hook of :func:`robosand.scenarios.simulate_stroke` (``ideal=False``).
+
+    Constant force: the loop tracks the constant reference. Constant MRR: the reference is
+    the MRR law at the rpm model (not Eq. 3.19 at the nominal rpm). Returns
+    ``(force, omega_m, f_ref)`` at the path's samples.
+    """
+    if mode == "constant-mrr":
+        r = simulate_mrr(cfg, path.t, path.v_l, depth)
+    else:
+        r = simulate_loop(cfg, path.t, path.v_l, f_ref_ideal)
+    if r.t.size == path.t.size:
+        return r.force, r.omega_m, r.f_ref
+    return (np.interp(path.t, r.t, r.force), np.interp(path.t, r.t, r.omega_m), np.interp(path.t, r.t, r.f_ref))
+
+
+register_closed_loop(stroke_closed_loop)

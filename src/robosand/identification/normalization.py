@@ -1,0 +1,51 @@
+"""Sander normalization offsets against force (thesis 6.3, Fig. 6.9).
+
+The series elastic arm deflects under load and tilts the sander; the thesis normalized it
+by hand at a range of forces and used a linear fit of the angle offsets to normalize at any
+force (replacing a slow integral torque controller).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _line(x, y):
+    slope, intercept = np.polyfit(x, y, 1)
+    pred = intercept + slope * x
+    ss = float(np.sum((y - y.mean()) ** 2))
+    r2 = 1.0 - float(np.sum((y - pred) ** 2)) / ss if ss > 0 else float("nan")
+    return float(slope), float(intercept), r2
+
+
+@dataclass
+class NormalizationFit:
+    """Linear angle offsets ``angle = intercept + slope * f`` about x and y (rad, rad/N)."""
+
+    slope_x: float
+    intercept_x: float
+    r2_x: float
+    slope_y: float
+    intercept_y: float
+    r2_y: float
+
+    def offsets(self, force):
+        """(angle_x, angle_y) offsets (rad) that normalize the sander at ``force`` (N)."""
+        f = np.asarray(force, dtype=float)
+        return self.intercept_x + self.slope_x * f, self.intercept_y + self.slope_y * f
+
+    def to_json(self) -> dict:
+        return {"x": {"slope_rad_per_n": self.slope_x, "intercept_rad": self.intercept_x, "r2": self.r2_x},
+                "y": {"slope_rad_per_n": self.slope_y, "intercept_rad": self.intercept_y, "r2": self.r2_y}}
+
+
+def fit_normalization(force, angle_x, angle_y) -> NormalizationFit:
+    """Least-squares lines of the manual normalization angles against force (6.3)."""
+    f = np.asarray(force, dtype=float)
+    if f.size < 2 or np.ptp(f) == 0.0:
+        raise ValueError("need at least two different forces")
+    sx, ix, rx = _line(f, np.asarray(angle_x, dtype=float))
+    sy, iy, ry = _line(f, np.asarray(angle_y, dtype=float))
+    return NormalizationFit(sx, ix, rx, sy, iy, ry)
