@@ -160,13 +160,15 @@ class Design:
 
 
 def choose_k_p(num, den, k_ff: float, target: float, band: float, k_max: float = 1000.0) -> float:
-    """Smallest normalized gain ``K_P / K_ff`` with theoretical settling within ``target`` (Fig. 6.3)."""
+    """Smallest ``K_P`` with theoretical settling within ``target`` (Fig. 6.3); else the fastest one."""
     grid = np.geomspace(0.01, k_max, 600)
     ts = settling_curve(num, den, grid * k_ff, band)
     ok = np.flatnonzero(ts <= target)
     if ok.size == 0:
-        raise ValueError(f"no proportional gain reaches a settling time of {target:g} s "
-                         f"(best {np.nanmin(ts):.3g} s)")
+        if not np.any(np.isfinite(ts)):
+            raise ValueError("no proportional gain gives a stable loop")
+        # the target is out of reach: the fastest gain the curve of Fig. 6.3 offers
+        return float(grid[int(np.argmin(ts))] * k_ff)
     i = ok[0]
     if i == 0:
         return float(grid[0] * k_ff)

@@ -68,6 +68,12 @@ class ArxModel:
         Subtract the means of u and y before fitting (thesis 5.1).
     iv_iterations : int
         Number of IV refinements.
+    strictly_proper : bool
+        Constrain ``B(z = -1) = 0`` (needs ``nb >= 2``): the model has no gain at the Nyquist
+        frequency, so its bilinear transform is strictly proper. A physical arm has no direct
+        feedthrough from push depth to force; without the constraint the unexcited band near
+        Nyquist leaves a spurious high-frequency gain in the continuous model, which can make
+        a high-gain force loop unstable.
 
     Attributes
     ----------
@@ -80,7 +86,8 @@ class ArxModel:
     """
 
     def __init__(self, na: int = 3, nb: int = 3, nk: int = 1, *, method: str = "oe", center: bool = True,
-                 iv_iterations: int = 4):
+                 iv_iterations: int = 4, strictly_proper: bool = True):
+        self.strictly_proper = strictly_proper
         self.na = na
         self.nb = nb
         self.nk = nk
@@ -109,7 +116,8 @@ class ArxModel:
         su = float(uc.std()) or 1.0
         sy = float(yc.std()) or 1.0
         un, yn = uc / su, yc / sy
-        Phi, Y, n0 = _regressors(un, yn, self.na, self.nb, self.nk)
+        self._cons = bool(self.strictly_proper and self.nb >= 2)
+        Phi, Y, n0 = self._regs(un, yn)
         theta = np.linalg.lstsq(Phi, Y, rcond=None)[0]
         if self.method == "iv":
             for _ in range(self.iv_iterations):
@@ -117,7 +125,7 @@ class ArxModel:
                 x = _lfilter(num, den, un)
                 if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > 1e6 * (np.max(np.abs(yn)) + 1):
                     break  # an unstable intermediate model: keep the last estimate
-                Z, _, _ = _regressors(un, x, self.na, self.nb, self.nk)
+                Z, _, _ = self._regs(un, x)
                 try:
                     new = np.linalg.solve(Z.T @ Phi, Z.T @ Y)
                 except np.linalg.LinAlgError:
@@ -131,9 +139,31 @@ class ArxModel:
         self.num_ = num * (sy / su)
         self.den_ = den
         self.dt_ = float(dt)
-        self.theta_ = theta
+        self.theta_ = self._full(theta)
         self.fit_percent_ = fit_percent(yc, self.simulate(uc))
         return self
+
+    def _regs(self, u, y):
+        """Regressors; with the Nyquist constraint the last b is eliminated (b_L = -sum c_j b_j / c_L)."""
+        Phi, Y, n0 = _regressors(u, y, self.na, self.nb, self.nk)
+        if self._cons:
+            L = self.na + self.nb - 1
+            c = self._nyq()
+            red = Phi[:, :L].copy()
+            red[:, self.na:] -= np.outer(Phi[:, L], c[:-1] / c[-1])
+            Phi = red
+        return Phi, Y, n0
+
+    def _nyq(self) -> np.ndarray:
+        # B(q = -1) = sum_j b_j (-1)^(nk + j); the common sign (-1)^nk drops out
+        return np.array([(-1.0) ** j for j in range(self.nb)])
+
+    def _full(self, theta: np.ndarray) -> np.ndarray:
+        if not getattr(self, "_cons", False) or theta.size == self.na + self.nb:
+            return theta
+        c = self._nyq()
+        b = theta[self.na:]
+        return np.r_[theta, -np.dot(c[:-1], b) / c[-1]]
 
     def _refine_oe(self, theta: np.ndarray, un: np.ndarray, yn: np.ndarray) -> np.ndarray:
         """Minimize ``|y - B/A u|`` from the least-squares start (Levenberg-Marquardt)."""
@@ -159,6 +189,7 @@ class ArxModel:
 
     def _polys(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(num, den) in positive powers of z, padded to one length."""
+        theta = self._full(np.asarray(theta, dtype=float))
         na, nb, nk = self.na, self.nb, self.nk
         n = max(na, nk + nb - 1)
         den = np.zeros(n + 1)

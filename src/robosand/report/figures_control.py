@@ -7,9 +7,17 @@ import numpy as np
 from . import mpl
 
 
+def _thin(*arrays, n_max: int = 4000):
+    """Every k-th sample so that a line plot has at most ``n_max`` points (keeps figures light)."""
+    n = len(arrays[0])
+    k = max(1, -(-n // n_max))
+    return [np.asarray(a)[::k] for a in arrays]
+
+
 def fig_5_1(t, d, force):
     """The sweep: push depth and the measured force (Fig. 5.1)."""
     plt = mpl()
+    t, d, force = _thin(t, d, force)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.0, 4.2), sharex=True)
     a1.plot(t, np.asarray(d) * 1e3, lw=0.6)
     a1.set_ylabel("push depth d (mm)")
@@ -23,6 +31,7 @@ def fig_5_1(t, d, force):
 def fig_5_2(t, y, y_sim, fit: float):
     """Measured (centred) force and the continuous model's simulation (Fig. 5.2)."""
     plt = mpl()
+    t, y, y_sim = _thin(t, y, y_sim)
     fig, ax = plt.subplots(figsize=(7.0, 3.2))
     ax.plot(t, y, lw=0.6, label="measured (centred)")
     ax.plot(t, y_sim, lw=0.8, label=f"continuous model (fit {fit:.1f} %)")
@@ -38,13 +47,15 @@ def fig_5_3(fit):
     plt = mpl()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.0, 4.4), sharex=True)
     k = fit.kept
-    a1.plot(fit.t, fit.force, lw=0.4, color="0.6", label="measured")
-    a1.plot(fit.t[k], fit.force_filtered, lw=0.9, label="low-pass, 0.15 s")
+    t, fr = _thin(fit.t, fit.force)
+    a1.plot(t, fr, lw=0.4, color="0.6", label="measured")
+    tk, ffil, rk, rfil = _thin(fit.t[k], fit.force_filtered, fit.rpm[k], fit.rpm_filtered)
+    a1.plot(tk, ffil, lw=0.9, label="low-pass, 0.15 s")
     a1.set_ylabel("normal force (N)")
     a1.legend(loc="upper right")
-    a2.plot(fit.t[k], np.clip(fit.rpm[k], 0, None), lw=0.4, color="0.6", label="measured")
-    a2.plot(fit.t[k], fit.rpm_filtered, lw=0.9, label="median, 31 samples")
-    a2.plot(fit.t[k], fit.model.rpm(fit.force_filtered), lw=0.9, ls="--", label="estimated from force")
+    a2.plot(tk, np.clip(rk, 0, None), lw=0.4, color="0.6", label="measured")
+    a2.plot(tk, rfil, lw=0.9, label="median, 31 samples")
+    a2.plot(tk, fit.model.rpm(ffil), lw=0.9, ls="--", label="estimated from force")
     lo, hi = np.percentile(fit.rpm_filtered, [0.5, 99.5])
     a2.set_ylim(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo))
     a2.set_ylabel("orbit speed (rpm)")
@@ -57,7 +68,8 @@ def fig_5_4(fit):
     """Median-filtered rpm against low-passed force with the linear fit (Fig. 5.4)."""
     plt = mpl()
     fig, ax = plt.subplots(figsize=(5.6, 3.8))
-    ax.plot(fit.force_filtered, fit.rpm_filtered, ".", ms=1.5, alpha=0.5, label="filtered data")
+    ff, rf = _thin(fit.force_filtered, fit.rpm_filtered)
+    ax.plot(ff, rf, ".", ms=1.5, alpha=0.5, label="filtered data")
     f = np.linspace(fit.force_filtered.min(), fit.force_filtered.max(), 50)
     m = fit.model
     ax.plot(f, m.rpm(f), "C3", label=f"rpm = {m.intercept_rpm:.0f} {m.slope_rpm_per_n:+.2f} f  (R² {fit.r2:.3f})")
@@ -165,15 +177,16 @@ def fig_6_7(res, x):
     """Position, speed, commanded and controlled force, orbit speed against time (Fig. 6.7)."""
     plt = mpl()
     fig, axs = plt.subplots(4, 1, figsize=(7.0, 6.4), sharex=True)
-    axs[0].plot(res.t, np.asarray(x) * 1e3)
+    t, x, v_l, f_ref, force, omega = _thin(res.t, x, res.v_l, res.f_ref, res.force, res.omega_m)
+    axs[0].plot(t, np.asarray(x) * 1e3)
     axs[0].set_ylabel("x (mm)")
-    axs[1].plot(res.t, res.v_l)
+    axs[1].plot(t, v_l)
     axs[1].set_ylabel("v_l (m/s)")
-    axs[2].plot(res.t, res.f_ref, label="commanded f_ref")
-    axs[2].plot(res.t, res.force, lw=0.8, label="controlled f")
+    axs[2].plot(t, f_ref, label="commanded f_ref")
+    axs[2].plot(t, force, lw=0.8, label="controlled f")
     axs[2].set_ylabel("force (N)")
     axs[2].legend(loc="upper right", fontsize=7)
-    axs[3].plot(res.t, res.omega_m)
+    axs[3].plot(t, omega)
     axs[3].set_ylabel("omega_m (rad/s)")
     axs[3].set_xlabel("time (s)")
     return fig
@@ -182,9 +195,9 @@ def fig_6_7(res, x):
 def fig_6_8(res, cfg):
     """Desired and simulated depth per pass (Fig. 6.8)."""
     plt = mpl()
-    h = res.depth_per_pass(cfg)
+    t, h = _thin(res.t, res.depth_per_pass(cfg))
     fig, ax = plt.subplots(figsize=(7.0, 3.2))
-    ax.plot(res.t, h * 1e6, lw=0.8, label="simulated")
+    ax.plot(t, h * 1e6, lw=0.8, label="simulated")
     ax.axhline(res.depth_ref * 1e6, color="C3", ls="--", lw=0.9, label="desired")
     ax.set_ylim(0, 3 * res.depth_ref * 1e6)
     ax.set_xlabel("time (s)")

@@ -1,0 +1,153 @@
+"""Thesis 6.1-6.2: FF + PI design, the discrete controller, the MRR force law, the closed loop."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from robosand.config import Config
+from robosand.control import ForceController, MrrLaw, mrr_force
+from robosand.control.design import closed_loop, design_controller, settling_overshoot, step_metrics
+from robosand.model import depth_per_pass, force_for_depth
+from robosand.twin.plant import SeaPlant, sweep_data
+from robosand.twin.sander import RpmModel
+
+
+@pytest.fixture(scope="module")
+def twin_design():
+    cfg = Config()
+    p = SeaPlant(cfg)
+    return cfg, p, design_controller(p.num, p.den, settling=0.25, band=cfg.controller.settling_band)
+
+
+def test_feedforward_only_is_slow_and_p_gain_reaches_a_quarter_second(twin_design):
+    cfg, p, d = twin_design
+    assert d.k_ff == pytest.approx(1 / p.dcgain)           # Eq. 6.1
+    assert d.ff_settling_time_s > 4 * 0.25                   # Fig. 6.1: "much slower than desired"
+    assert 0.2 <= d.p_settling_time_s <= 0.3                 # Fig. 6.4: "about a quarter of a second"
+    assert d.p_overshoot_percent < 0.5                       # 6.1: all poles real, no overshoot
+    num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p, 0.0)
+    assert np.all(np.abs(np.roots(den).imag) < 1e-9)         # "all poles are on the real axis"
+    assert 12 <= d.k_p_normalized <= 25                      # the thesis's K_P = 18 (in units of K_ff)
+    num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p, d.k_i)
+    assert len(den) - 1 == 4                                 # "the resulting system is fourth order"
+
+
+def test_integral_removes_the_steady_state_error_of_mis_scaled_plants(twin_design):
+    cfg, p, d = twin_design
+    band = cfg.controller.settling_band
+    for a in (0.5, 2.0):
+        num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p, 0.0, a)
+        assert abs(num[-1] / den[-1] - 1) > 0.02             # FF + P alone leaves an error on a scaled plant
+        ts, os_, t, y = step_metrics(*closed_loop(p.num, p.den, d.k_ff, d.k_p, d.k_i, a), band, t_end=6.0)
+        assert ts <= 1.5                                      # 6.1: errors corrected within about 1.5 s
+        assert abs(y[-1] - 1) < 0.01                          # and the integral drives them to zero
+        assert os_ < 30
+    worst = max(r["settling_time_s"] for r in d.robustness)
+    assert worst <= 1.2                                       # 6.1: worst case about one second
+    assert all(r["stable"] for r in d.robustness)
+
+
+def _true_plant_step(cfg, design, t_end=3.0, limits=True, f0=15.0, f1=20.0):
+    """The designed gains in the discrete controller on the twin's true plant: a force step f0 -> f1.
+
+    Returns the settling time and the overshoot in percent of the step.
+    """
+    from robosand.closedloop import run_force_loop
+
+    dt = 1.0 / cfg.controller.rate
+    kw = dict(d_min=cfg.controller.d_min, d_max=cfg.controller.d_max) if limits else {}
+    ctrl = design.controller(dt, **kw)
+    plant = SeaPlant(cfg).discrete(dt)
+    n = int(t_end / dt)
+    f, _, _ = run_force_loop(ctrl, plant, np.full(n, f1), f0=f0)
+    return settling_overshoot(np.arange(n) * dt, f - f0, f1 - f0, cfg.controller.settling_band)
+
+
+@pytest.mark.parametrize("plant_values,seeds", [
+    ({}, (0, 1, 2)),
+    ({"stiffness": 9000.0, "tau_1": 1.1}, (3,)),   # a stiffer, faster arm
+    ({"stiffness": 2000.0, "tau_1": 2.6}, (4,)),   # a softer, slower arm
+])
+def test_gains_from_an_identified_model_hold_on_the_true_plant(plant_values, seeds):
+    from robosand.identification.plant import identify_plant
+
+    cfg = Config().replace("plant", **plant_values) if plant_values else Config()
+    for seed in seeds:
+        s = sweep_data(cfg, np.random.default_rng(seed), duration=60.0)
+        r = identify_plant(s.t, s.d, s.force, s.t[1] - s.t[0])
+        assert r.fit_percent >= 90
+        d = design_controller(r.num, r.den, settling=0.25, band=cfg.controller.settling_band)
+        ts, os_ = _true_plant_step(cfg, d)
+        assert ts <= 1.2 and os_ <= 30, (plant_values, seed, ts, os_)   # task: <= 1.2 s, <= 30 %
+        ts, os_ = _true_plant_step(cfg, d, f0=0.0, f1=20.0)            # from contact: saturates d_max
+        assert ts <= 1.2 and os_ <= 30, (plant_values, seed, ts, os_)
+
+
+def test_discrete_controller_matches_the_continuous_design(twin_design):
+    cfg, p, d = twin_design
+    ts, os_ = _true_plant_step(cfg, d, limits=False, f0=0.0, f1=20.0)
+    assert ts == pytest.approx(d.settling_time_s, rel=0.1, abs=0.02)
+    assert os_ == pytest.approx(d.overshoot_percent, abs=1.0)
+
+
+def test_controller_law_limits_and_antiwindup():
+    c = ForceController(k_ff=1e-3, k_p=2e-3, k_i=1e-2, dt=1e-3, d_min=0.0, d_max=0.01)
+    # the law of Fig. 6.2, one step: K_ff f_ref + K_P e + K_I e dt
+    assert c.step(5.0, 3.0) == pytest.approx(1e-3 * 5 + 2e-3 * 2 + 1e-2 * 2 * 1e-3)
+    c.reset()
+    for _ in range(5000):  # a force that never comes: saturated at d_max
+        d = c.step(100.0, 0.0)
+    assert d == 0.01 and c.saturated
+    assert c.integral == 0.0  # conditional integration: nothing wound up while saturated
+    # no windup: as soon as the force is reached the output leaves the limit
+    assert c.step(100.0, 100.0) < 0.01 * 1.0001 and c.step(8.0, 8.0) == pytest.approx(8e-3, rel=1e-6)
+    b = ForceController(1e-3, 2e-3, 1e-2, 1e-3, d_min=0.0, d_max=0.01, antiwindup="backcalc")
+    for _ in range(5000):
+        b.step(100.0, 0.0)
+    plain = 100.0 * 5.0  # what sum(e) dt would be without anti-windup
+    assert b.integral < 0.1 * plain
+
+
+def test_controller_step_is_cheap():
+    c = ForceController(2.5e-4, 4e-3, 2.5e-3, 1e-3, d_min=-0.01, d_max=0.03)
+    step = c.step
+    n = 100_000
+    t0 = time.perf_counter()
+    for k in range(n):
+        step(20.0, 19.5)
+    per = (time.perf_counter() - t0) / n
+    assert per < 20e-6  # task: well under 20 us per step (a 1 kHz loop in Python)
+
+
+def test_mrr_force_is_the_fixed_point_of_eq_3_19_at_the_model_rpm(cfg):
+    sd, kp = cfg.sander, cfg.material.k_p
+    rpm = RpmModel(6100.0, -12.0)
+    v = np.linspace(0.0, 0.18, 19)
+    h = 5e-6
+    f = mrr_force(h, v, rpm, cfg, f_max=1e3)
+    # Eq. 3.18 (simple speed) at omega_m = rpm(f) gives back the depth per pass
+    got = depth_per_pass(f[1:], v[1:], rpm.omega(f[1:]), kp, sd.pad_radius, sd.eccentricity, exact=False)
+    assert np.allclose(got, h, rtol=1e-10)
+    assert f[0] == 0.0  # v_l -> 0: no force keeps a depth per pass
+    assert mrr_force(h, 1e-12, rpm, cfg) == pytest.approx(0.0, abs=1e-6)
+    # a sander that slows under load needs more force than Eq. 3.19 at its free speed
+    free = force_for_depth(h, v[1:], rpm.omega(0.0), kp, sd.pad_radius, sd.eccentricity, exact=False)
+    assert np.all(f[1:] > free)
+    # scalar path agrees with the vectorized one
+    assert mrr_force(h, 0.09, rpm, cfg, f_max=1e3) == pytest.approx(float(f[9]), rel=1e-12)
+
+
+def test_mrr_force_clamps_and_handles_a_stalling_sander(cfg):
+    rpm = RpmModel(6100.0, -12.0)
+    assert mrr_force(5e-6, 0.18, rpm, cfg, f_max=10.0) == 10.0
+    stall = RpmModel(300.0, -100.0)  # stalls at 3 N: no equilibrium for a large depth
+    assert mrr_force(1e-3, 0.18, stall, cfg, f_max=50.0) == 50.0
+    flat = RpmModel(5946.0, 0.0)     # constant rpm: exactly Eq. 3.19 x area
+    sd = cfg.sander
+    assert mrr_force(5e-6, 0.1, flat, cfg) == pytest.approx(
+        float(force_for_depth(5e-6, 0.1, 5946 * math.pi / 30, cfg.material.k_p, sd.pad_radius, sd.eccentricity,
+                              exact=False)), rel=1e-12)
+    law = MrrLaw(rpm, cfg.material.k_p, sd.pad_radius, sd.eccentricity, f_max=60.0)
+    assert law(5e-6, -0.1) == law(5e-6, 0.1)  # speed, not velocity
