@@ -50,3 +50,17 @@ def test_loop_speed_60_s_at_1_khz(cfg):
     t0 = time.perf_counter()
     simulate_mrr(cfg, p.t, p.v_l)
     assert time.perf_counter() - t0 < 2.0  # task: 60 s of stroke in <= 1 s (loose here: a loaded test machine)
+
+
+@pytest.mark.parametrize("num,den", [([2.0], [1.0, 3.0, 2.0]), ([5.0, 1.0], [1.0, 0.4, 4.0])])  # real, complex poles
+def test_generic_loop_path_matches_the_vectorized_plant(num, den):
+    from robosand.closedloop import run_force_loop
+    from robosand.control import ForceController
+    from robosand.twin.plant import DiscretePlant
+
+    dt = 1e-3
+    u = np.sin(np.arange(3000) * dt * 2.0)
+    ctrl = ForceController(1.0, 0.0, 0.0, dt)  # d = f_ref: the loop is open, the plant alone
+    f, fm, d = run_force_loop(ctrl, DiscretePlant(num, den, dt), u, f0=0.0)
+    ref = DiscretePlant(num, den, dt).simulate(u)
+    assert np.allclose(f, ref, atol=1e-10) and np.allclose(d, u)
