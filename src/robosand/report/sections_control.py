@@ -91,6 +91,7 @@ def section_stroke_closed_loop(ctx) -> Section:
     from . import Section as _S
     from .sections import stroke_section
 
+    ctx = _SubdirContext(ctx, "closed_loop")  # keep the ideal section's fig_7_*.png beside these
     a = stroke_section(ctx, ideal=False, title="Chapter 7.1: constant force vs constant MRR (closed loop)",
                        anchor="stroke-closed-loop",
                        intro="The stroke of 7.1 with the forces from the closed loop of Fig. 6.6 (FF + PI at 1 kHz on the "
@@ -104,3 +105,20 @@ def section_stroke_closed_loop(ctx) -> Section:
     out.blocks += b.blocks
     out.metrics = {"full": a.metrics, "physical_amplitude": b.metrics}
     return out
+
+
+class _SubdirContext:
+    """``ctx`` with figures in a subfolder (the closed-loop Figs. 7.x share names with the ideal ones)."""
+
+    def __init__(self, ctx, sub: str):
+        self._ctx = ctx
+        self._sub = sub
+
+    def __getattr__(self, name):
+        return getattr(self._ctx, name)
+
+    @property
+    def fig_dir(self):
+        from ..io import ensure_out_dir
+
+        return ensure_out_dir(self._ctx.fig_dir / self._sub)
