@@ -115,6 +115,32 @@ class TwinSanderConfig:
 
 
 @dataclass(frozen=True)
+class ScanConfig:
+    """The LIDAR scan of the part and its processing (thesis 2.2.1). The thesis gives no LIDAR
+    specification: the scanner values are illustrative."""
+
+    scanner_height: float = q(0.9, "length", "illustrative: spinning head 0.9 m above the table on the gantry")
+    half_fov: float = q(0.5235987755982988, "angle", "illustrative: the head scans +-30 deg about straight down")
+    scanner_y: float = q(0.0, "length", "illustrative: the head's offset across the gantry travel", positive=False)
+    margin: float = q(0.1, "length", "illustrative: gantry travel beyond the panel's ends at each side")
+    lines: int = q(1000, "count", "illustrative: gantry positions along the travel (2.2.1: the gantry moves along its travel)")
+    beams: int = q(1000, "count", "illustrative: ranges per revolution across the field of view")
+    range_noise: float = q(0.5e-3, "length", "illustrative: 1-sigma range noise along the ray")
+    dropout_base: float = q(0.002, None, "illustrative: fraction of returns lost at any incidence")
+    dropout_onset: float = q(1.0471975511965976, "angle", "illustrative: incidence (60 deg) above which returns "
+                             "are lost, with probability rising quadratically to 1 at 90 deg")
+    table_threshold: float = q(3e-3, "length", "illustrative: points within 3 mm (6 sigma of the range noise) of the "
+                               "RANSAC table plane are the table (2.2.1: RANSAC removes the points near the table)")
+    ransac_iterations: int = q(512, "count", "bound on RANSAC hypotheses (a degenerate cloud can never hang it)")
+    ransac_time: float = q(0.25, "time", "bound on RANSAC wall time")
+    min_table_fraction: float = q(0.1, None, "a plane holding fewer points than this is not a table (no table in view)")
+    normal_window: int = q(15, "count", "k x k line/beam window for normals of an organized scan: the smallest odd k "
+                           "that gives a median error <= 0.5 deg at 0.5 mm noise and ~1 mm spacing (bench/scan.py)")
+    normal_knn: int = q(50, "count", "neighbours for normals of an unorganized cloud (KD-tree)")
+    surface_cell: float = q(2e-3, "length", "cell of the surface map's regular xy grid")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
 
@@ -124,6 +150,7 @@ class Config:
     stroke: StrokeConfig = field(default_factory=StrokeConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
     twin_sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
+    scan: ScanConfig = field(default_factory=ScanConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
         """A copy with some values of one section replaced (SI floats)."""
