@@ -1,0 +1,110 @@
+"""The scan processing of thesis 2.2.1 as one call: read, drop the table, estimate normals, write."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .io import Cloud, read_cloud, write_cloud
+from .normals import normals_knn, normals_organized
+from .table import TablePlane, fit_table_plane, remove_table
+
+
+@dataclass
+class ProcessParams:
+    """Processing parameters (SI); defaults from config section ``scan``."""
+
+    threshold: float = 3e-3
+    ransac_iterations: int = 512
+    ransac_time: float = 0.25
+    min_table_fraction: float = 0.1
+    window: int = 19
+    knn: int = 50
+    min_points: int = 6
+    seed: int = 0
+
+    @classmethod
+    def from_config(cls, cfg, **over) -> "ProcessParams":
+        s = cfg.scan
+        p = cls(threshold=s.table_threshold, ransac_iterations=s.ransac_iterations, ransac_time=s.ransac_time,
+                min_table_fraction=s.min_table_fraction, window=s.normal_window, knn=s.normal_knn)
+        for k, v in over.items():
+            if v is not None:
+                setattr(p, k, v)
+        return p
+
+
+@dataclass
+class ProcessResult:
+    """The part's points with normals, the table plane and the timings."""
+
+    cloud: Cloud
+    plane: TablePlane
+    points_in: int
+    kept: np.ndarray          # mask over the input's finite points: kept in the output
+    method: str
+    timings: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {"points_in": self.points_in, "points_out": len(self.cloud),
+                "table_plane": None if self.plane.coef is None else [float(c) for c in self.plane.coef],
+                "table_found": bool(self.plane.found), "table_points": int(self.plane.inliers.sum()),
+                "normals": self.method, "timings_s": self.timings,
+                "elapsed_s": float(sum(self.timings.values()))}
+
+
+def process_cloud(cloud: Cloud, params: ProcessParams | None = None) -> ProcessResult:
+    """Drop the table and estimate the normals of what remains (thesis 2.2.1).
+
+    Points whose normal cannot be fitted (fewer than ``min_points`` valid neighbours, or a
+    degenerate neighbourhood such as all points on a line) are dropped from the output.
+    An empty cloud gives an empty result (no table found).
+    """
+    p = params or ProcessParams()
+    if p.threshold <= 0 or not np.isfinite(p.threshold):
+        raise InputError(f"--threshold: must be positive, got {p.threshold}")
+    if p.window < 3:
+        raise InputError(f"--window: must be at least 3, got {p.window}")
+    t = {}
+    t0 = time.perf_counter()
+    pts = cloud.points
+    plane = fit_table_plane(pts, threshold=p.threshold, max_iterations=p.ransac_iterations, max_time=p.ransac_time,
+                            min_fraction=p.min_table_fraction, seed=p.seed)
+    keep = remove_table(pts, plane, p.threshold)
+    t["table_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if cloud.organized:
+        L, B = cloud.shape
+        grid = np.full((L, B, 3), np.nan)
+        li, be = cloud.line[keep], cloud.beam[keep]
+        grid[li, be] = pts[keep]
+        nrm_grid, _ = normals_organized(grid, p.window, p.min_points)
+        nrm = nrm_grid[li, be]
+        method = f"organized {p.window}x{p.window} window"
+    else:
+        nrm = normals_knn(pts[keep], p.knn) if keep.any() else np.empty((0, 3))
+        method = f"kd-tree {p.knn} nearest"
+    ok = np.isfinite(nrm).all(axis=1)
+    idx = np.flatnonzero(keep)[ok]
+    kept = np.zeros(len(pts), bool)
+    kept[idx] = True
+    out = Cloud(pts[idx], nrm[ok], None if cloud.line is None else cloud.line[idx],
+                None if cloud.beam is None else cloud.beam[idx], cloud.shape)
+    t["normals_s"] = time.perf_counter() - t0
+    return ProcessResult(out, plane, len(pts), kept, method, t)
+
+
+def process_file(src: str | Path, dst: str | Path, params: ProcessParams | None = None) -> ProcessResult:
+    """Read ``src``, process it, write ``dst`` (PLY with x y z nx ny nz [line beam], or .pcd/.npy)."""
+    t0 = time.perf_counter()
+    cloud = read_cloud(src)
+    t_read = time.perf_counter() - t0
+    res = process_cloud(cloud, params)
+    t0 = time.perf_counter()
+    write_cloud(dst, res.cloud)
+    res.timings = {"read_s": t_read, **res.timings, "write_s": time.perf_counter() - t0}
+    return res
