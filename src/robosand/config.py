@@ -134,8 +134,9 @@ class ScanConfig:
     ransac_iterations: int = q(512, "count", "bound on RANSAC hypotheses (a degenerate cloud can never hang it)")
     ransac_time: float = q(0.25, "time", "bound on RANSAC wall time")
     min_table_fraction: float = q(0.1, None, "a plane holding fewer points than this is not a table (no table in view)")
-    normal_window: int = q(19, "count", "k x k line/beam window for normals of an organized scan: the odd k "
-                           "that gives a median error <= 0.5 deg at 0.5 mm noise and ~1 mm spacing (bench/scan.py)")
+    normal_window: int = q(19, "count", "k x k line/beam window for normals of an organized scan: at 0.5 mm "
+                           "noise and ~1 mm spacing 19 gives a median error ~0.35 deg, p95 ~0.7 deg (17 is the "
+                           "smallest that meets <= 0.5 deg; bench/scan.py)")
     normal_knn: int = q(50, "count", "neighbours for normals of an unorganized cloud (KD-tree)")
     surface_cell: float = q(2e-3, "length", "cell of the surface map's regular xy grid")
 

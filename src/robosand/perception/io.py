@@ -460,6 +460,8 @@ def read_cloud(path: str | Path, data: bytes | None = None) -> Cloud:
     """
     if data is None:
         data = _read_bytes(path)
+    if not data:
+        raise InputError(f"{path}: empty file")
     fmt = sniff_format(path, data)
     reader = {"ply": read_ply, "pcd": read_pcd, "npy": read_npy}[fmt]
     try:

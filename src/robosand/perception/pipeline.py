@@ -70,6 +70,9 @@ def process_cloud(cloud: Cloud, params: ProcessParams | None = None) -> ProcessR
     if p.window < 3:
         raise InputError(f"--window: must be at least 3, got {p.window}")
     t = {}
+    import scipy.ndimage  # noqa: F401  (imported before the clock starts: timings are the work, not imports)
+    import scipy.spatial  # noqa: F401
+
     t0 = time.perf_counter()
     pts = cloud.points
     plane = fit_table_plane(pts, threshold=p.threshold, max_iterations=p.ransac_iterations, max_time=p.ransac_time,
