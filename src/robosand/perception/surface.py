@@ -43,9 +43,14 @@ class SurfaceMap:
         self.near = (jj * self.nx + ii).astype(np.int64)
         have = np.isfinite(z)
         if not have.all():
+            # Fill from the nearest cell with data, along that cell's tangent plane (first order).
             _, (fj, fi) = ndimage.distance_transform_edt(~have, return_indices=True)
-            z = z[fj, fi]
+            jj0, ii0 = np.indices(z.shape)
             n = n[fj, fi]
+            dx = (ii0 - fi) * self.cell
+            dy = (jj0 - fj) * self.cell
+            nz = np.maximum(n[..., 2], 0.2)
+            z = z[fj, fi] - (n[..., 0] * dx + n[..., 1] * dy) / nz
         self.z = z
         self.n = n
         self.on = on

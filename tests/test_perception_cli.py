@@ -1,0 +1,66 @@
+"""``robosand scan simulate`` and ``robosand scan process``."""
+
+import json
+
+import numpy as np
+import pytest
+
+from robosand.perception import read_cloud
+
+
+def test_simulate_then_process(run_cli, tmp_path):
+    scan = tmp_path / "scan.ply"
+    code, out, err = run_cli("scan", "simulate", "--panel", "moose-nose", "--lines", "150", "--beams", "160",
+                             "--noise", "0.5mm", "--seed", "2", "--out", scan, "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["rays"] == 150 * 160 and d["points"] + d["dropouts"] == d["rays"]
+    assert scan.read_bytes().startswith(b"ply\nformat binary_little_endian 1.0")
+    c = read_cloud(scan)
+    assert c.organized and c.shape == (150, 160)
+    part = tmp_path / "part.ply"
+    code, out, err = run_cli("scan", "process", scan, "--out", part, "--json")
+    assert code == 0, err
+    r = json.loads(out)
+    assert {"points_in", "points_out", "table_plane", "elapsed_s"} <= set(r)
+    a, b, c_, dd = r["table_plane"]
+    assert c_ > 0 and np.hypot(np.hypot(a, b), c_) == pytest.approx(1.0)
+    assert 0 < r["points_out"] < r["points_in"]
+    o = read_cloud(part)
+    assert o.normals is not None and o.organized and len(o) == r["points_out"]
+    code, out, err = run_cli("scan", "process", scan, "--out", tmp_path / "part.npy")
+    assert code == 0 and "table plane" in out
+    assert np.load(tmp_path / "part.npy").shape == (r["points_out"], 6)
+
+
+def test_bump_and_ascii(run_cli, tmp_path):
+    f = tmp_path / "b.ply"
+    code, out, err = run_cli("scan", "simulate", "--panel", "flat", "--lines", "40", "--beams", "40", "--ascii",
+                             "--bump", "3mm", "30mm", "0", "0", "--out", f)
+    assert code == 0, err
+    assert b"format ascii" in f.read_bytes()[:60]
+
+
+@pytest.mark.parametrize("args,needle", [
+    (("scan", "process", "missing.ply", "--out", "o.ply"), "no such file"),
+    (("scan", "simulate", "--panel", "round", "--out", "o.ply"), "--panel"),
+    (("scan", "simulate", "--out", "o.txt"), "--out"),
+    (("scan", "simulate", "--lines", "0", "--out", "o.ply"), "--lines"),
+    (("scan", "simulate", "--noise", "-1mm", "--out", "o.ply"), "--noise"),
+    (("scan", "process", "bad.ply", "--out", "o.ply", "--threshold", "0"), "--threshold"),
+])
+def test_cli_errors(run_cli, tmp_path, monkeypatch, args, needle):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.ply").write_bytes(b"ply\nformat ascii 1.0\n")
+    code, out, err = run_cli(*args)
+    assert code == 2 and needle in err and "Traceback" not in err
+
+
+def test_bad_input_keeps_existing_output(run_cli, tmp_path):
+    dst = tmp_path / "o.ply"
+    dst.write_bytes(b"precious")
+    (tmp_path / "bad.ply").write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\n"
+                                       b"property float y\nproperty float z\nend_header\n" + bytes(7))
+    code, out, err = run_cli("scan", "process", tmp_path / "bad.ply", "--out", dst)
+    assert code == 2 and "truncated" in err
+    assert dst.read_bytes() == b"precious"
