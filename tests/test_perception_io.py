@@ -154,3 +154,10 @@ def test_fuzz_truncations_and_flips(which, cut, flip, byte):
         except InputError:
             continue
         assert c.points.shape[1] == 3 and np.isfinite(c.points).all()
+
+
+def test_crlf_ascii_ply(tmp_path):
+    f = tmp_path / "crlf.ply"
+    f.write_bytes(b"ply\r\nformat ascii 1.0\r\ncomment end_header is not this\r\nelement vertex 2\r\nproperty float x\r\n"
+                  b"property float y\r\nproperty float z\r\nend_header\r\n1 2 3\r\n4 5 6\r\n")
+    assert read_cloud(f).points.tolist() == [[1, 2, 3], [4, 5, 6]]

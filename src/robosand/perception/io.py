@@ -106,13 +106,13 @@ def _finish(name: str, pts: np.ndarray, nrm: np.ndarray | None, line, beam, shap
 def _ply_header(name: str, data: bytes):
     if not data.startswith(b"ply"):
         raise InputError(f"{name}: not a PLY file (it must start with 'ply')")
-    end = data.find(b"end_header", 0, MAX_HEADER)
+    end = -1
+    for m in (b"\nend_header\n", b"\nend_header\r\n", b"\rend_header\r"):
+        e = data.find(m, 0, MAX_HEADER)
+        if e >= 0 and (end < 0 or e < end):
+            end, body = e + 1, e + len(m)
     if end < 0:
         raise InputError(f"{name}: PLY header has no 'end_header' line (truncated or wrong header)")
-    nl = data.find(b"\n", end)
-    if nl < 0:
-        raise InputError(f"{name}: PLY header ends without a newline after 'end_header'")
-    body = nl + 1
     try:
         text = data[:end].decode("ascii")
     except UnicodeDecodeError:

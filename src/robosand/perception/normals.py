@@ -161,13 +161,12 @@ def normals_knn(points: np.ndarray, k: int = 50, workers: int = -1):
     q = pts - c
     tree = cKDTree(q)
     out = np.empty((N, 3))
-    step = 200_000  # bounded memory: (step, k, 3) neighbours at a time
+    step = 65_536  # bounded memory, cache-sized: (step, k, 3) neighbours at a time
     for s in range(0, N, step):
         _, idx = tree.query(q[s:s + step], k=k, workers=workers)
         nb = q[idx]
-        m = nb.mean(axis=1, keepdims=True)
-        d = nb - m
-        C = np.einsum("nki,nkj->nij", d, d) / k
+        nb -= nb.mean(axis=1, keepdims=True)
+        C = np.matmul(nb.transpose(0, 2, 1), nb)  # batched 3 x 3 scatter matrices (matmul, not einsum: faster)
         v, _ = smallest_eigvec(C[:, 0, 0], C[:, 0, 1], C[:, 0, 2], C[:, 1, 1], C[:, 1, 2], C[:, 2, 2])
         out[s:s + step] = v
     return _up(out)
