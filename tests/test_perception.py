@@ -144,3 +144,16 @@ def test_noisy_scan_spec():
     res = process_cloud(cloud, ProcessParams(threshold=6e-3))
     lab = s.label[cloud.line, cloud.beam]
     assert 1 - res.kept[lab == TABLE].mean() >= 0.995 and res.kept[lab == TOP].mean() >= 0.99
+
+
+def test_nonfinite_points_in_code_built_clouds():
+    s = simulate_scan(get_panel("flat"), lines=120, beams=120, seed=2)
+    c = s.to_cloud()
+    pts = c.points.copy()
+    pts[::50] = np.nan
+    pts[1::97, 2] = np.inf
+    for cloud in (Cloud(pts, line=c.line, beam=c.beam, shape=c.shape), Cloud(pts)):
+        res = process_cloud(cloud, ProcessParams(knn=20))
+        assert res.points_in == len(pts) and res.plane.found and len(res.plane.inliers) == len(pts)
+        assert not res.kept[::50].any() and np.isfinite(res.cloud.points).all()
+        assert np.isfinite(res.cloud.normals).all() and len(res.cloud) == res.kept.sum()

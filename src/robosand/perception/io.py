@@ -68,7 +68,7 @@ class Cloud:
 def _finish(name: str, pts: np.ndarray, nrm: np.ndarray | None, line, beam, shape=None) -> Cloud:
     """Drop non-finite points, check the organization, build the Cloud."""
     pts = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
-    ok = np.isfinite(pts).all(axis=1)
+    ok = np.isfinite(pts[:, 0] + pts[:, 1] + pts[:, 2])  # (faster than isfinite(pts).all(axis=1))
     nbad = int((~ok).sum())
     if nrm is not None:
         nrm = np.asarray(nrm, dtype=np.float64).reshape(-1, 3)
@@ -93,8 +93,8 @@ def _finish(name: str, pts: np.ndarray, nrm: np.ndarray | None, line, beam, shap
             # So sparse a grid is no organization worth keeping: treat the cloud as unorganized.
             line = beam = shape = None
         else:
-            key = np.sort(line.astype(np.int64) * shape[1] + beam)
-            if key.size > 1 and not (np.diff(key) > 0).all():
+            key = line.astype(np.int64) * shape[1] + beam   # grid of at most 8 cells per point: bincount
+            if key.size > 1 and np.bincount(key, minlength=shape[0] * shape[1]).max() > 1:
                 raise InputError(f"{name}: two points share the same (line, beam) cell")
     elif line is not None:
         line = beam = None

@@ -67,8 +67,10 @@ def window_sums(grid: np.ndarray, k: int):
     """
     from scipy.ndimage import uniform_filter1d
 
-    valid = np.isfinite(grid).all(axis=-1)
-    centre = grid[valid].mean(axis=0) if valid.any() else np.zeros(3)
+    valid = _valid(grid)
+    idx = np.flatnonzero(valid.ravel())
+    # Any central point will do as the origin: the mean of a sparse subsample.
+    centre = grid.reshape(-1, 3)[idx[::50]].mean(axis=0) if idx.size else np.zeros(3)
     L, B = valid.shape
     S = np.empty((10, L, B))
     S[0] = valid
@@ -109,7 +111,7 @@ def normals_organized(grid: np.ndarray, k: int = 19, min_points: int = 6):
     L, B, _ = grid.shape
     normals = np.full(grid.shape, np.nan)
     count = np.zeros((L, B), int)
-    valid = np.isfinite(grid).all(axis=-1)
+    valid = _valid(grid)
     if not valid.any():
         return normals, count
     # Work on the bounding box of the valid cells (plus the window) only: after table removal the part
@@ -120,8 +122,9 @@ def normals_organized(grid: np.ndarray, k: int = 19, min_points: int = 6):
     r0, r1 = max(rows[0] - h, 0), min(rows[-1] + h + 1, L)
     c0, c1 = max(cols[0] - h, 0), min(cols[-1] + h + 1, B)
     W, v, _ = window_sums(grid[r0:r1, c0:c1], k)
-    li, be = np.nonzero(v)
-    w = W[:, li, be]                      # only at the points themselves
+    flat = np.flatnonzero(v.ravel())
+    li, be = np.divmod(flat, v.shape[1])
+    w = np.take(W.reshape(10, -1), flat, axis=1)    # only at the points themselves
     n = w[0] * (k * k)
     inv = 1.0 / w[0]
     m = w[1:4] * inv
@@ -170,6 +173,11 @@ def normals_knn(points: np.ndarray, k: int = 50, workers: int = -1):
         v, _ = smallest_eigvec(C[:, 0, 0], C[:, 0, 1], C[:, 0, 2], C[:, 1, 1], C[:, 1, 2], C[:, 2, 2])
         out[s:s + step] = v
     return _up(out)
+
+
+def _valid(grid: np.ndarray) -> np.ndarray:
+    """Cells holding a finite point (a sum is non-finite if any coordinate is: faster than all(axis=-1))."""
+    return np.isfinite(grid[..., 0] + grid[..., 1] + grid[..., 2])
 
 
 def _up(n: np.ndarray) -> np.ndarray:

@@ -45,7 +45,7 @@ class ProcessResult:
     cloud: Cloud
     plane: TablePlane
     points_in: int
-    kept: np.ndarray          # mask over the input's finite points: kept in the output
+    kept: np.ndarray          # mask over the input's points: kept in the output
     method: str
     timings: dict = field(default_factory=dict)
 
@@ -74,6 +74,12 @@ def process_cloud(cloud: Cloud, params: ProcessParams | None = None) -> ProcessR
     import scipy.spatial  # noqa: F401
 
     t0 = time.perf_counter()
+    n_in = len(cloud)
+    P = cloud.points
+    finite = np.isfinite(P[:, 0] + P[:, 1] + P[:, 2])
+    full = cloud
+    if not finite.all():  # a Cloud built in code may hold NaN/Inf points: they are dropouts
+        cloud = cloud.subset(finite)
     pts = cloud.points
     plane = fit_table_plane(pts, threshold=p.threshold, max_iterations=p.ransac_iterations, max_time=p.ransac_time,
                             min_fraction=p.min_table_fraction, seed=p.seed)
@@ -81,24 +87,34 @@ def process_cloud(cloud: Cloud, params: ProcessParams | None = None) -> ProcessR
     t["table_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     if cloud.organized:
-        L, B = cloud.shape
-        grid = np.full((L, B, 3), np.nan)
         li, be = cloud.line[keep], cloud.beam[keep]
-        grid[li, be] = pts[keep]
-        nrm_grid, _ = normals_organized(grid, p.window, p.min_points)
-        nrm = nrm_grid[li, be]
+        if li.size:
+            # The grid of the kept points' bounding box (plus the window) is all the normals need.
+            h = p.window // 2
+            r0, c0 = max(int(li.min()) - h, 0), max(int(be.min()) - h, 0)
+            r1, c1 = int(li.max()) + h + 1, int(be.max()) + h + 1
+            grid = np.full((r1 - r0, c1 - c0, 3), np.nan)
+            grid[li - r0, be - c0] = pts[keep]
+            nrm_grid, _ = normals_organized(grid, p.window, p.min_points)
+            nrm = nrm_grid[li - r0, be - c0]
+        else:
+            nrm = np.empty((0, 3))
         method = f"organized {p.window}x{p.window} window"
     else:
         nrm = normals_knn(pts[keep], p.knn) if keep.any() else np.empty((0, 3))
         method = f"kd-tree {p.knn} nearest"
-    ok = np.isfinite(nrm).all(axis=1)
+    ok = np.isfinite(nrm[:, 0] + nrm[:, 1] + nrm[:, 2])
     idx = np.flatnonzero(keep)[ok]
-    kept = np.zeros(len(pts), bool)
-    kept[idx] = True
+    kept = np.zeros(n_in, bool)
+    kept[np.flatnonzero(finite)[idx]] = True
+    if full is not cloud:  # the plane's inlier mask over the caller's points
+        inl = np.zeros(n_in, bool)
+        inl[finite] = plane.inliers
+        plane.inliers = inl
     out = Cloud(pts[idx], nrm[ok], None if cloud.line is None else cloud.line[idx],
                 None if cloud.beam is None else cloud.beam[idx], cloud.shape)
     t["normals_s"] = time.perf_counter() - t0
-    return ProcessResult(out, plane, len(pts), kept, method, t)
+    return ProcessResult(out, plane, n_in, kept, method, t)
 
 
 def process_file(src: str | Path, dst: str | Path, params: ProcessParams | None = None) -> ProcessResult:
