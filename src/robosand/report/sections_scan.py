@@ -21,17 +21,18 @@ def _scan_figure(scan, res, err_pts, err_deg):
     ax.set_title("Raw organized scan (white: dropouts)")
     ax.grid(False)
     ax = axes[1]
-    sub = slice(None, None, max(len(err_pts) // 20000, 1))  # a light figure: at most ~20k dots
+    sub = np.random.default_rng(0).permutation(len(err_pts))[:20000]  # a light figure: at most 20k dots
     sc = ax.scatter(err_pts[sub, 0], err_pts[sub, 1], c=err_deg[sub], s=2, cmap="magma", vmin=0,
                     vmax=max(float(np.percentile(err_deg, 99)), 0.5), rasterized=True)
     fig.colorbar(sc, ax=ax, label="normal error (deg)")
-    P, N = res.cloud.points, res.cloud.normals
-    step = max(len(P) // 250, 1)
-    ax.quiver(P[::step, 0], P[::step, 1], N[::step, 0], N[::step, 1], color="tab:cyan", scale=1.5, width=0.003)
+    P, N, li, be = res.cloud.points, res.cloud.normals, res.cloud.line, res.cloud.beam
+    m = max(scan.shape[0] // 14, 1), max(scan.shape[1] // 16, 1)
+    q = (li % m[0] == 0) & (be % m[1] == 0)                 # a coarse grid of arrows
+    ax.quiver(P[q, 0], P[q, 1], N[q, 0], N[q, 1], color="tab:cyan", scale=4.0, width=0.004)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title("Part after table removal: normal error, (nx, ny) arrows")
+    ax.set_title("Part: normal error; arrows (nx, ny)")
     fig.tight_layout()
     return fig
 
