@@ -107,7 +107,7 @@ print_table(f"Sidewall scan, {len(cloud)} points (1000 x 1000 rays, 0.5 mm noise
             rows, ("pipeline", "best (s)", "median (s)", "normal err median (deg)", "p95 (deg)",
                    "table removed (%)", "panel kept (%)"))
 print(o3d_note)
-print("robosand stages (s): " + ", ".join(f"{k_}={v:.3f}" for k_, v in timings.items()))
+print("robosand stages, last run (s): " + ", ".join(f"{k_}={v:.3f}" for k_, v in timings.items()))
 print(f"table plane: {np.round(plane, 7).tolist()}; twin scan of 1e6 rays: {t_sim:.3f} s")
 sm = SurfaceMap.from_cloud(res.cloud.points, res.cloud.normals, cfg.scan.surface_cell)
 xs = np.random.default_rng(0).uniform(x0, x1, 20000).tolist()
