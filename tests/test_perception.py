@@ -157,3 +157,17 @@ def test_nonfinite_points_in_code_built_clouds():
         assert res.points_in == len(pts) and res.plane.found and len(res.plane.inliers) == len(pts)
         assert not res.kept[::50].any() and np.isfinite(res.cloud.points).all()
         assert np.isfinite(res.cloud.normals).all() and len(res.cloud) == res.kept.sum()
+
+
+def test_row_blocks_equal_one_block(scans, monkeypatch):
+    # Bounded memory: normals computed in row blocks (with window context) equal the one-block result.
+    import robosand.perception.normals as nm
+
+    s = scans["moose-nose"]
+    grid = s.points.copy()
+    one, c1 = normals_organized(grid, 9)
+    monkeypatch.setattr(nm, "BLOCK_CELLS", 4000)
+    many, c2 = normals_organized(grid, 9)
+    assert np.array_equal(c1, c2)
+    # (single-precision eigen solution: equal to ~1e-5 where two eigenvalues are close)
+    assert np.allclose(np.nan_to_num(one, nan=9.0), np.nan_to_num(many, nan=9.0), atol=1e-4)

@@ -121,7 +121,26 @@ def normals_organized(grid: np.ndarray, k: int = 19, min_points: int = 6):
     h = k // 2
     r0, r1 = max(rows[0] - h, 0), min(rows[-1] + h + 1, L)
     c0, c1 = max(cols[0] - h, 0), min(cols[-1] + h + 1, B)
-    W, v, _ = window_sums(grid[r0:r1, c0:c1], k)
+    # Row blocks (each with h rows of context either side) bound the memory of the ten window sums.
+    rows_per_block = max(4 * k, BLOCK_CELLS // max(c1 - c0, 1))
+    for b0 in range(r0, r1, rows_per_block):
+        b1 = min(b0 + rows_per_block, r1)
+        g0, g1 = max(b0 - h, r0), min(b1 + h, r1)
+        li, be, nv, cnt = _block_normals(grid[g0:g1, c0:c1], k, b0 - g0, b1 - g0, min_points)
+        normals[li + g0, be + c0] = nv
+        count[li + g0, be + c0] = cnt
+    return normals, count
+
+
+BLOCK_CELLS = 1 << 21  # grid cells per block: 10 float64 window sums of 2e6 cells = 170 MB at most
+
+
+def _block_normals(sub: np.ndarray, k: int, a: int, b: int, min_points: int):
+    """Normals at the valid points of rows a:b of ``sub`` (rows outside a:b are the windows' context)."""
+    W, v, _ = window_sums(sub, k)
+    v = v.copy()
+    v[:a] = False
+    v[b:] = False
     flat = np.flatnonzero(v.ravel())
     li, be = np.divmod(flat, v.shape[1])
     w = np.take(W.reshape(10, -1), flat, axis=1)    # only at the points themselves
@@ -146,9 +165,7 @@ def normals_organized(grid: np.ndarray, k: int = 19, min_points: int = 6):
     nv = _up(nv)
     cnt = np.rint(n).astype(int)
     nv[cnt < min_points] = np.nan
-    normals[li + r0, be + c0] = nv
-    count[li + r0, be + c0] = cnt
-    return normals, count
+    return li, be, nv, cnt
 
 
 def normals_knn(points: np.ndarray, k: int = 50, workers: int = -1):
