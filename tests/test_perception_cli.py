@@ -30,7 +30,8 @@ def test_simulate_then_process(run_cli, tmp_path):
     assert o.normals is not None and o.organized and len(o) == r["points_out"]
     code, out, err = run_cli("scan", "process", scan, "--out", tmp_path / "part.npy")
     assert code == 0 and "table plane" in out
-    assert np.load(tmp_path / "part.npy").shape == (r["points_out"], 6)
+    a = np.load(tmp_path / "part.npy")          # organized: (lines, beams, 6), NaN where no point
+    assert a.shape == (150, 160, 6) and np.isfinite(a[..., 0]).sum() == r["points_out"]
 
 
 def test_bump_and_ascii(run_cli, tmp_path):

@@ -23,17 +23,18 @@ def _cloud(n=50, organized=True, normals=False, seed=0):
                                            (".npy", True)])
 @pytest.mark.parametrize("normals", [False, True])
 def test_round_trip(tmp_path, suffix, binary, normals):
-    c = _cloud(normals=normals, organized=suffix == ".ply")
+    c = _cloud(normals=normals, organized=True)
     f = write_cloud(tmp_path / f"c{suffix}", c, binary=binary)
     r = read_cloud(f)
-    assert np.allclose(r.points, c.points, atol=1e-6)          # float32 on disk
+    order = np.lexsort((c.beam, c.line)) if suffix != ".ply" else np.arange(len(c))
+    assert np.allclose(r.points, c.points[order], atol=1e-6)          # float32 on disk
     if normals:
-        assert np.allclose(r.normals, c.normals, atol=1e-6)
+        assert np.allclose(r.normals, c.normals[order], atol=1e-6)
     else:
         assert r.normals is None
-    if suffix == ".ply":
-        assert r.organized and r.shape == (10, 10)
-        assert (r.line == c.line).all() and (r.beam == c.beam).all()
+    # Every format keeps the organization (PCD: WIDTH x HEIGHT with NaN points; NPY: (H, W, 3|6)).
+    assert r.organized and r.shape == (10, 10)
+    assert (r.line == c.line[order]).all() and (r.beam == c.beam[order]).all()
 
 
 def test_big_endian_ply_and_extra_elements(tmp_path):

@@ -80,7 +80,8 @@ def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, a
 @click.command(name="process")
 @click.argument("src", type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True,
-              help="Output cloud: .ply (x y z nx ny nz [line beam]), .pcd or .npy (N x 6).")
+              help="Output cloud: .ply (x y z nx ny nz [line beam]), .pcd or .npy (N x 6; lines x beams x 6 "
+                   "with NaN for an organized scan).")
 @click.option("--threshold", type=Quantity("length", positive=True), default=None,
               help="Distance to the table plane below which points are the table (default 3mm).")
 @click.option("--window", type=click.IntRange(min=3, max=201), default=None,

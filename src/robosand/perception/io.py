@@ -366,18 +366,31 @@ def read_pcd(path: str | Path, data: bytes | None = None) -> Cloud:
     return _finish(name, pts, nrm, line, beam, shape)
 
 
+def _dense(cloud: Cloud) -> np.ndarray:
+    """(N, 3|6) rows, or for an organized cloud (lines, beams, 3|6) with NaN where a point is missing."""
+    cols = [cloud.points] + ([cloud.normals] if cloud.normals is not None else [])
+    arr = np.column_stack(cols) if len(cloud.points) else np.empty((0, 3 * len(cols)))
+    if not cloud.organized:
+        return arr
+    g = np.full((*cloud.shape, arr.shape[1]), np.nan)
+    g[cloud.line, cloud.beam] = arr
+    return g
+
+
 def write_pcd(path: str | Path, cloud: Cloud, *, binary: bool = True) -> Path:
-    """Write a PCD (unorganized; normals as normal_x/y/z when present)."""
-    cols = [cloud.points]
-    fields = ["x", "y", "z"]
-    if cloud.normals is not None:
-        cols.append(cloud.normals)
-        fields += ["normal_x", "normal_y", "normal_z"]
-    arr = np.column_stack(cols).astype("<f4") if len(cloud.points) else np.empty((0, len(fields)), "<f4")
+    """Write a PCD (normals as normal_x/y/z when present); an organized cloud as WIDTH beams x HEIGHT lines
+    with NaN points for the dropouts (the PCD convention)."""
+    fields = ["x", "y", "z"] + (["normal_x", "normal_y", "normal_z"] if cloud.normals is not None else [])
+    dense = _dense(cloud)
+    if dense.ndim == 3:
+        height, width = dense.shape[:2]
+    else:
+        height, width = 1, len(dense)
+    arr = dense.reshape(-1, len(fields)).astype("<f4")
     n = len(arr)
     head = ("# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n"
             f"FIELDS {' '.join(fields)}\nSIZE {' '.join(['4'] * len(fields))}\nTYPE {' '.join(['F'] * len(fields))}\n"
-            f"COUNT {' '.join(['1'] * len(fields))}\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\n"
+            f"COUNT {' '.join(['1'] * len(fields))}\nWIDTH {width}\nHEIGHT {height}\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\n"
             f"DATA {'binary' if binary else 'ascii'}\n").encode("ascii")
     if binary:
         return atomic_write_bytes(path, head + arr.tobytes())
@@ -413,10 +426,10 @@ def read_npy(path: str | Path, data: bytes | None = None) -> Cloud:
 
 
 def write_npy(path: str | Path, cloud: Cloud) -> Path:
-    """Write (N, 3) or, with normals, (N, 6) float64."""
+    """Write (N, 3) or, with normals, (N, 6) float64; an organized cloud as (lines, beams, 3|6), NaN for dropouts."""
     import io
 
-    arr = cloud.points if cloud.normals is None else np.column_stack([cloud.points, cloud.normals])
+    arr = _dense(cloud)
     buf = io.BytesIO()
     np.save(buf, np.ascontiguousarray(arr, dtype=np.float64))
     return atomic_write_bytes(path, buf.getvalue())
