@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _common import best_of, print_table  # noqa: E402
 
 from robosand.config import Config  # noqa: E402
-from robosand.perception import Cloud, ProcessParams, SurfaceMap, process_cloud, process_file, read_cloud  # noqa: E402
+from robosand.perception import Cloud, ProcessParams, SurfaceMap, process_cloud, process_file  # noqa: E402
 from robosand.perception.io import write_ply  # noqa: E402
 from robosand.twin.lidar import TABLE, TOP, LidarSpec, simulate_scan  # noqa: E402
 from robosand.twin.panels import get_panel  # noqa: E402
@@ -116,4 +116,3 @@ t0 = time.perf_counter()
 for a_, b_ in zip(xs, ys):
     sm.query1(a_, b_)
 print(f"SurfaceMap.query1: {(time.perf_counter() - t0) / len(xs) * 1e6:.2f} us per call ({sm})")
-_ = read_cloud

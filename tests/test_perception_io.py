@@ -115,7 +115,6 @@ def test_missing_file(tmp_path):
 
 def _valid_files():
     c = _cloud(20, normals=True)
-    import io as _io
     import tempfile
     from pathlib import Path
 
@@ -125,7 +124,6 @@ def _valid_files():
             cc = c if suf == ".ply" else Cloud(c.points, c.normals)
             p = write_cloud(Path(d) / f"v{suf}", cc, binary=b)
             out.append((suf, p.read_bytes()))
-    _ = _io
     return out
 
 
