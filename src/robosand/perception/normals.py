@@ -17,6 +17,8 @@ product of two rows of ``C - lambda I``), vectorized over all points.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 
@@ -121,15 +123,32 @@ def normals_organized(grid: np.ndarray, k: int = 19, min_points: int = 6):
     h = k // 2
     r0, r1 = max(rows[0] - h, 0), min(rows[-1] + h + 1, L)
     c0, c1 = max(cols[0] - h, 0), min(cols[-1] + h + 1, B)
-    # Row blocks (each with h rows of context either side) bound the memory of the ten window sums.
-    rows_per_block = max(4 * k, BLOCK_CELLS // max(c1 - c0, 1))
-    for b0 in range(r0, r1, rows_per_block):
+    # Row blocks (each with h rows of context either side) bound the memory of the ten window sums, and
+    # run on all cores (the sliding sums and numpy's array arithmetic release the GIL).
+    nrows = r1 - r0
+    threads = max(1, min(os.cpu_count() or 1, MAX_THREADS, nrows // (8 * k)))
+    rows_per_block = max(4 * k, min(BLOCK_CELLS // max(c1 - c0, 1), -(-nrows // threads)))
+    starts = list(range(r0, r1, rows_per_block))
+
+    def run(b0):
         b1 = min(b0 + rows_per_block, r1)
         g0, g1 = max(b0 - h, r0), min(b1 + h, r1)
         li, be, nv, cnt = _block_normals(grid[g0:g1, c0:c1], k, b0 - g0, b1 - g0, min_points)
-        normals[li + g0, be + c0] = nv
+        normals[li + g0, be + c0] = nv     # blocks write disjoint rows
         count[li + g0, be + c0] = cnt
+
+    if threads > 1 and len(starts) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(threads) as ex:
+            list(ex.map(run, starts))
+    else:
+        for b0 in starts:
+            run(b0)
     return normals, count
+
+
+MAX_THREADS = 8
 
 
 BLOCK_CELLS = 1 << 21  # grid cells per block: 10 float64 window sums of 2e6 cells = 170 MB at most
