@@ -99,6 +99,20 @@ try:
     rows.append((f"Open3D {o3d.__version__} (segment_plane + KNN 30)", f"{b3:.3f}", f"{m3:.3f}", f"{a:.3f}",
                  f"{c:.3f}", f"{t_:.3f}", f"{p_:.3f}"))
     o3d_note = f"speed-up over Open3D (best times): {b3 / best:.1f}x"
+
+    # Open3D with a neighbourhood as large as robosand's window (k^2 points): accuracy at equal support.
+    def run_o3d_big():
+        pc = o3d.io.read_point_cloud(str(src))
+        _, inl = pc.segment_plane(distance_threshold=cfg.scan.table_threshold, ransac_n=3, num_iterations=1000)
+        part = pc.select_by_index(inl, invert=True)
+        part.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(k * k))
+        part.orient_normals_to_align_with_direction(np.array([0.0, 0.0, 1.0]))
+        return inl, part
+
+    b4, m4, (inl, part) = best_of(run_o3d_big, repeat=1)
+    a, c, _, _ = errors(ki, np.asarray(part.normals))
+    rows.append((f"Open3D, KNN {k * k} (= window's points; no write)", f"{b4:.3f}", f"{m4:.3f}", f"{a:.3f}",
+                 f"{c:.3f}", f"{t_:.3f}", f"{p_:.3f}"))
 except ImportError as exc:
     o3d_note = f"Open3D not installed ({exc}); only robosand measured"
 

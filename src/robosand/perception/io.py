@@ -254,13 +254,34 @@ def write_ply(path: str | Path, cloud: Cloud, *, binary: bool = True) -> Path:
         rec = np.empty(len(pts), dtype=fields)
         for (n, _), c in zip(fields, cols):
             rec[n] = c
-        return atomic_write_bytes(path, header + rec.tobytes())
+        return _atomic_write_parts(path, header, rec)
     fmt = " ".join("%.9g" if t == "<f4" else "%d" for _, t in fields)
     import io
 
     buf = io.StringIO()
     np.savetxt(buf, np.column_stack(cols) if len(pts) else np.empty((0, len(fields))), fmt=fmt)
     return atomic_write_bytes(path, header + buf.getvalue().encode("ascii"))
+
+
+def _atomic_write_parts(path: str | Path, header: bytes, body: np.ndarray) -> Path:
+    """Like :func:`robosand.io.atomic_write_bytes` for header + array, without concatenating copies."""
+    import os
+    import tempfile
+
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent) or ".")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(header)
+            fh.write(memoryview(np.ascontiguousarray(body)).cast("B"))
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return p
 
 
 # ---------------------------------------------------------------------------------------------- PCD

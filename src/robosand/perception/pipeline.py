@@ -87,14 +87,15 @@ def process_cloud(cloud: Cloud, params: ProcessParams | None = None) -> ProcessR
     t["table_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     if cloud.organized:
-        li, be = cloud.line[keep], cloud.beam[keep]
+        kidx = np.flatnonzero(keep)
+        li, be = np.take(cloud.line, kidx), np.take(cloud.beam, kidx)
         if li.size:
             # The grid of the kept points' bounding box (plus the window) is all the normals need.
             h = p.window // 2
             r0, c0 = max(int(li.min()) - h, 0), max(int(be.min()) - h, 0)
             r1, c1 = int(li.max()) + h + 1, int(be.max()) + h + 1
             grid = np.full((r1 - r0, c1 - c0, 3), np.nan)
-            grid[li - r0, be - c0] = pts[keep]
+            grid[li - r0, be - c0] = np.take(pts, kidx, axis=0)
             nrm_grid, _ = normals_organized(grid, p.window, p.min_points)
             nrm = nrm_grid[li - r0, be - c0]
         else:
@@ -111,8 +112,9 @@ def process_cloud(cloud: Cloud, params: ProcessParams | None = None) -> ProcessR
         inl = np.zeros(n_in, bool)
         inl[finite] = plane.inliers
         plane.inliers = inl
-    out = Cloud(pts[idx], nrm[ok], None if cloud.line is None else cloud.line[idx],
-                None if cloud.beam is None else cloud.beam[idx], cloud.shape)
+    out = Cloud(np.take(pts, idx, axis=0), nrm if ok.all() else nrm[ok],
+                None if cloud.line is None else np.take(cloud.line, idx),
+                None if cloud.beam is None else np.take(cloud.beam, idx), cloud.shape)
     t["normals_s"] = time.perf_counter() - t0
     return ProcessResult(out, plane, n_in, kept, method, t)
 

@@ -32,6 +32,7 @@ class TablePlane:
     found: bool
     iterations: int
     rms: float = float("nan")
+    distances: np.ndarray | None = None   # signed distances of the fitted points (positive above)
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """Signed distance of points to the plane (positive above, on the part's side)."""
@@ -136,20 +137,24 @@ def fit_table_plane(points: np.ndarray, *, threshold: float = 3e-3, max_iteratio
         if np.all(np.isfinite(n2)):
             n, d = n2, d2
     d = d - n @ centre
-    inl = np.abs(pts @ n + d) <= threshold
+    dist = pts @ n + d
+    inl = np.abs(dist) <= threshold
     rms = float("nan")
     if inl.sum() >= 3:
-        n2, d2, rms = _lsq_plane(pts[inl])
+        n2, d2, rms = _lsq_plane(np.take(pts, np.flatnonzero(inl), axis=0))
         if np.all(np.isfinite(n2)):
             n, d = n2, d2
-            inl = np.abs(pts @ n + d) <= threshold
+            dist = pts @ n + d
+            inl = np.abs(dist) <= threshold
     if inl.sum() < max(3, min_fraction * n_all):
         return TablePlane(None, np.zeros(n_all, bool), False, it)
-    return TablePlane(np.array([n[0], n[1], n[2], d]), inl, True, it, rms)
+    return TablePlane(np.array([n[0], n[1], n[2], d]), inl, True, it, rms, dist)
 
 
 def remove_table(points: np.ndarray, plane: TablePlane, threshold: float = 3e-3) -> np.ndarray:
     """Mask of the points to keep: above the table by more than ``threshold`` (all, if no table)."""
     if not plane.found:
         return np.ones(len(points), bool)
-    return plane.distance(points) > threshold
+    dist = plane.distances if plane.distances is not None and len(plane.distances) == len(points) \
+        else plane.distance(points)
+    return dist > threshold
