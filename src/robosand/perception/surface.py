@@ -23,6 +23,13 @@ import numpy as np
 from ..errors import InputError
 
 
+def _buf(code: str, a: np.ndarray) -> array:
+    """A flat ``array`` copy of ``a`` (no per-element Python objects on the way)."""
+    out = array(code)
+    out.frombytes(np.ascontiguousarray(a, dtype=np.float64 if code == "d" else np.int64).ravel().tobytes())
+    return out
+
+
 class SurfaceMap:
     """Heights and normals of the part on a regular xy grid (cell centres ``x0 + i cell``, ``y0 + j cell``).
 
@@ -55,12 +62,12 @@ class SurfaceMap:
         self.n = n
         self.on = on
         # Flat buffers for the scalar path (indexing array('d') yields Python floats without numpy overhead).
-        self._z = array("d", z.ravel().tolist())
-        self._nx = array("d", n[..., 0].ravel().tolist())
-        self._ny = array("d", n[..., 1].ravel().tolist())
-        self._nz = array("d", n[..., 2].ravel().tolist())
+        self._z = _buf("d", z)
+        self._nx = _buf("d", n[..., 0])
+        self._ny = _buf("d", n[..., 1])
+        self._nz = _buf("d", n[..., 2])
         self._on = bytes(on.ravel().astype(np.uint8))
-        self._near = array("q", self.near.ravel().tolist())
+        self._near = _buf("q", self.near)
         xs = self.x0 + self.cell * np.arange(self.nx)
         ys = self.y0 + self.cell * np.arange(self.ny)
         jo, io = np.nonzero(on)
@@ -99,7 +106,7 @@ class SurfaceMap:
         hi = P[:, :2].max(axis=0)
         nx = max(int(np.floor((hi[0] - lo[0]) / cell)) + 1, 2)
         ny = max(int(np.floor((hi[1] - lo[1]) / cell)) + 1, 2)
-        if nx * ny > 5e7:
+        if nx * ny > 1e7:
             raise InputError(f"surface map: {nx} x {ny} cells of {cell * 1e3:g} mm is too many; use a larger cell")
         ix = np.minimum(((P[:, 0] - lo[0]) / cell).astype(np.int64), nx - 1)
         iy = np.minimum(((P[:, 1] - lo[1]) / cell).astype(np.int64), ny - 1)
