@@ -133,7 +133,8 @@ class SafetyConfig:
                                "illustrative: well above the free 5946 rpm (3.2); faster is an implausible reading")
     rpm_fault_time: float = q(0.010, "time",
                               "illustrative: rpm bad for this long is a fault (single spikes are filtered, 4.3, 5.2)")
-    stall_time: float = q(0.020, "time", "illustrative: one tick late by more than this is a loop stall")
+    stall_time: float = q(0.015, "time", "illustrative: no tick for this long is a loop stall (the watchdog then "
+                          "lifts the pad, so a stall is acted on within 20 ms)")
     max_overruns: int = q(5, "count", "illustrative: more consecutive late ticks than this is a loop stall")
     retract_time: float = q(0.3, "time", "illustrative: time allowed to retract along the normal before idle/stop")
 
@@ -276,6 +277,32 @@ class ScanConfig:
 
 
 @dataclass(frozen=True)
+class TeleopConfig:
+    """The operator loop (thesis 2.2.2, Fig. 2.1) and the twin cell it drives."""
+
+    rate: float = q(100.0, "frequency", "4.2: the cell logged every 0.01 s; the loop also runs at 500 Hz and 1 kHz")
+    max_acceleration: float = q(1.0, "acceleration", "illustrative: path acceleration limit (not in the thesis)")
+    trigger_force: float = q(30.0, "force", "illustrative: full trigger in constant-force mode (trials reach 6 lbf)")
+    trigger_depth: float = q(10e-6, "length", "illustrative: full trigger in constant-mrr mode, depth per pass")
+    engage_threshold: float = q(0.05, None, "illustrative: trigger travel that engages sanding")
+    hover_gap: float = q(5e-3, "length", "illustrative: the pad hovers this far above the surface when released")
+    approach_speed: float = q(0.05, "speed", "illustrative: fastest press-in along the normal")
+    max_push_depth: float = q(25e-3, "length",
+                              "illustrative: push-depth command limit (+-), the SEA springs' travel; 100 N at the "
+                              "twin's 4000 N/m, used only transiently to relieve or build the slow preload")
+    rate_feedforward: bool = q(True, None, "beyond the thesis: rate feed-forward through the plant's slow pole "
+                               "(ForceController.tau_ff); false gives the thesis's FF + PI")
+    depth_log_rate: float = q(2.0, "frequency", "about 2 Hz removal-map messages in the run log")
+    part_origin_x: float = q(1.0, "length", "illustrative: the part frame's origin on the gantry's table, x")
+    part_origin_y: float = q(0.5, "length", "illustrative: the part frame's origin on the gantry's table, y")
+    panel: str = q("flat", None, "App. A: the flat panel (the thesis's MRR test used flat test articles, 7.2)")
+    scan_lines: int = q(300, "count", "illustrative: the twin's pre-run LIDAR scan, gantry positions")
+    scan_beams: int = q(300, "count", "illustrative: the twin's pre-run LIDAR scan, beams per line")
+    surface_cell: float = q(2e-3, "length", "illustrative: SurfaceMap cell")
+    removal_cell: float = q(1e-3, "length", "1 mm removal-map cells, as the simulations")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole cell's configuration. ``Config()`` is the thesis's defaults."""
 
@@ -292,6 +319,7 @@ class Config:
     plant: PlantConfig = field(default_factory=PlantConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     scan: ScanConfig = field(default_factory=ScanConfig)
+    teleop: TeleopConfig = field(default_factory=TeleopConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
         """A copy with some values of one section replaced (SI floats)."""
@@ -326,6 +354,10 @@ def _convert(raw: Any, f: dataclasses.Field, where: str) -> Any:
             raise InputError(f"{where}: expected a whole number, got {raw!r}")
         if positive and raw <= 0:
             raise InputError(f"{where}: must be positive, got {raw!r}")
+        return raw
+    if isinstance(f.default, bool):
+        if not isinstance(raw, bool):
+            raise InputError(f"{where}: expected true or false, got {raw!r}")
         return raw
     if isinstance(f.default, str):
         if not isinstance(raw, str):

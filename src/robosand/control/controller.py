@@ -26,6 +26,13 @@ class ForceController:
         tracking gain ``k_aw`` (1/s).
     k_aw : float, optional
         Back-calculation tracking gain (default ``1 / dt / 10``).
+    tau_ff : float
+        Rate feed-forward time constant (s), beyond the thesis: the feed-forward becomes
+        ``K_ff (f_ref + tau_ff d f_ref / dt)``, the inverse of the plant's slowest pole
+        ``1 / (tau s + 1)`` applied to the reference. With ``tau_ff`` = that pole's time
+        constant a moving reference (the MRR law's, which follows v_l) is tracked with the
+        fast poles' lag instead of the slow one's, and the feedback only corrects model
+        error. 0 (the default) is the thesis's controller.
 
     Notes
     -----
@@ -39,10 +46,11 @@ class ForceController:
     """
 
     __slots__ = ("k_ff", "k_p", "k_i", "dt", "d_min", "d_max", "antiwindup", "k_aw", "integral", "saturated",
-                 "_kidt")
+                 "_kidt", "tau_ff", "_f_prev")
 
     def __init__(self, k_ff: float, k_p: float, k_i: float, dt: float, d_min: float = -math.inf,
-                 d_max: float = math.inf, antiwindup: str = "conditional", k_aw: float | None = None):
+                 d_max: float = math.inf, antiwindup: str = "conditional", k_aw: float | None = None,
+                 tau_ff: float = 0.0):
         if not dt > 0:
             raise ValueError("dt must be positive")
         if not d_min < d_max:
@@ -58,17 +66,27 @@ class ForceController:
         self.antiwindup = antiwindup
         self.k_aw = float(k_aw) if k_aw is not None else 0.1 / self.dt
         self._kidt = self.k_i * self.dt
+        if not (tau_ff >= 0.0 and math.isfinite(tau_ff)):
+            raise ValueError("tau_ff must be a finite, non-negative time constant")
+        self.tau_ff = float(tau_ff)
         self.reset()
 
     def reset(self, integral: float = 0.0) -> None:
         """Clear the integrator (sum(e) dt, in N s) and the saturation flag."""
         self.integral = float(integral)
         self.saturated = False
+        self._f_prev = None
 
     def step(self, f_ref: float, f_measured: float) -> float:
         """One control period: the push depth d (m) for a reference and a measured force (N)."""
         e = f_ref - f_measured
-        base = self.k_ff * f_ref + self.k_p * e
+        ff = f_ref
+        if self.tau_ff:
+            prev = self._f_prev
+            self._f_prev = f_ref
+            if prev is not None:
+                ff += self.tau_ff * (f_ref - prev) / self.dt
+        base = self.k_ff * ff + self.k_p * e
         integ = self.integral + e * self.dt  # backward Euler: the current error counts
         u = base + self.k_i * integ
         lo, hi = self.d_min, self.d_max
@@ -91,4 +109,4 @@ class ForceController:
 
     def __repr__(self) -> str:
         return (f"ForceController(k_ff={self.k_ff:.6g}, k_p={self.k_p:.6g}, k_i={self.k_i:.6g}, dt={self.dt:g}, "
-                f"d_min={self.d_min:g}, d_max={self.d_max:g}, antiwindup={self.antiwindup!r})")
+                f"d_min={self.d_min:g}, d_max={self.d_max:g}, antiwindup={self.antiwindup!r}, tau_ff={self.tau_ff:g})")

@@ -34,6 +34,13 @@ def _polys(num, den) -> tuple[np.ndarray, np.ndarray]:
     return num, den
 
 
+def slowest_time_constant(num, den) -> float:
+    """``1 / min |Re p|`` over the poles of ``num/den`` (s); inf for a pole at the origin."""
+    _, d = _polys(num, den)
+    re = np.abs(np.roots(d).real)
+    return float(1.0 / re.min()) if re.size and re.min() > 0 else float("inf")
+
+
 def feedforward_gain(num, den) -> float:
     """``K_ff = 1 / dcgain(G)`` (Eq. 6.1), m/N."""
     num, den = _polys(num, den)
@@ -142,6 +149,12 @@ class Design:
     @property
     def k_i_normalized(self) -> float:
         return self.k_i / self.k_ff
+
+    @property
+    def slowest_time_constant(self) -> float:
+        """Time constant (s) of the designed-on plant's slowest pole, ``1 / min |Re p|``: the
+        ``tau_ff`` of :class:`~robosand.control.ForceController`'s rate feed-forward."""
+        return slowest_time_constant(self.plant["num"], self.plant["den"])
 
     def controller(self, dt: float, **kw):
         """A :class:`~robosand.control.ForceController` with these gains."""

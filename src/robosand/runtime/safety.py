@@ -29,8 +29,10 @@ Checks (limits in config section ``safety``, :class:`robosand.config.SafetyConfi
 - ``ft-spike``: ``|measured force| > abort_force``;
 - ``ft-dropout``: no fresh F/T sample for more than ``ft_timeout``;
 - ``ft-nan``: a fresh sample that is NaN/inf;
-- ``ft-stuck``: identical readings for more than ``ft_stuck_time`` while the commanded force
-  moved by more than ``ft_stuck_delta`` (a live sensor's noise never repeats that long);
+- ``ft-stuck``: identical readings for more than ``ft_stuck_time`` while sanding or approaching
+  (a live sensor on a running sander never repeats a reading that long: its noise and the
+  sander's vibration see to it), or, at rest, while the commanded force moved by more than
+  ``ft_stuck_delta``;
 - ``rpm-pin``: a reading pinned at 6e7 (thesis 4.3) while APPROACH/SANDING, or outside
   ``[orbit_speed_min, orbit_speed_max]`` while SANDING, for at least ``rpm_fault_time``
   (isolated spikes are normal, thesis 5.2, and are not faults);
@@ -206,10 +208,11 @@ class SafetySupervisor:
                         self._ref_lo = ref
                     elif ref > self._ref_hi:
                         self._ref_hi = ref
-                    if t - self._stuck_t0 > self._stuck_time and self._ref_hi - self._ref_lo > self._stuck_delta:
+                    if t - self._stuck_t0 > self._stuck_time and (
+                            active or self._ref_hi - self._ref_lo > self._stuck_delta):
                         found = found or []
                         found.append(("ft-stuck", f"F/T reading frozen at {f:.3f} N for "
-                                                  f"{(t - self._stuck_t0) * 1e3:.0f} ms while the command moved"))
+                                                  f"{(t - self._stuck_t0) * 1e3:.0f} ms"))
                 else:
                     self._stuck_val = f
                     self._stuck_t0 = t

@@ -1,0 +1,147 @@
+"""``robosand teleop``: the operator loop of Fig. 2.1 on the twin (or hardware)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+
+
+@click.command(name="teleop")
+@click.option("--backend", type=click.Choice(["twin", "hardware"]), default="twin", show_default=True,
+              help="The digital twin, or the real cell through its drivers.")
+@click.option("--input", "input_spec", default="script:stroke", show_default=True,
+              help="script:stroke | script:FILE.csv | gamepad | keyboard.")
+@click.option("--mode", type=click.Choice(["constant-force", "constant-mrr", "map-aware"]), default="constant-mrr",
+              show_default=True, help="Force law: constant force, constant depth per pass (Eq. 3.19), or map-aware.")
+@click.option("--duration", type=Quantity("time", positive=True), default=None,
+              help="Run length (default: the scripted stroke plus a second, or 20 s).")
+@click.option("--rate", type=Quantity("frequency", positive=True), default=None, help="Loop rate (default 100Hz).")
+@click.option("--fast", is_flag=True, help="Run the twin on simulated time (batch work), not real time.")
+@click.option("--headless", is_flag=True, help="No window (the twin never opens one; for the keyboard input).")
+@click.option("--log", "log_path", type=click.Path(path_type=Path), default=None, help="Write the run log (MCAP).")
+@click.option("--fault", "faults", multiple=True, metavar="KIND@T[:DURATION]",
+              help="Inject a fault: ft-dropout, ft-nan, ft-spike, ft-stuck, rpm-pin, input-disconnect, loop-stall, ik-fail.")
+@click.option("--viz", is_flag=True, help="Serve a live Foxglove view (WebSocket) while running.")
+@click.option("--viz-host", default="127.0.0.1", show_default=True, help="Address of the live view (loopback by default).")
+@click.option("--viz-port", type=int, default=8765, show_default=True, help="Port of the live view.")
+@click.option("--panel", type=click.Choice(["flat", "moose-nose", "sidewall"]), default=None,
+              help="The twin's part (default: config teleop.panel, flat).")
+@click.option("--periods", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+              help="Periods of the scripted stroke.")
+@click.option("--trigger", type=click.FloatRange(0, 1), default=None,
+              help="Scripted trigger (default: the stroke's force or depth from config).")
+@click.option("--target", "target_depth", type=Quantity("length", positive=True), default=None,
+              help="map-aware: a uniform target depth over the part.")
+@click.option("--bump-height", type=Quantity("length", positive=True), default=None, help="Add a Bondo bump to the twin's part.")
+@click.option("--bump-sigma", type=Quantity("length", positive=True), default=None, help="The bump's sigma (default 60mm).")
+@click.option("--bump-at", default="0,0", show_default=True, help="The bump's centre X,Y (m).")
+@click.option("--thesis-controller", is_flag=True,
+              help="The thesis's FF + PI only, without the rate feed-forward through the plant's slow pole.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@config_option
+@json_option
+@out_option
+def teleop(backend, input_spec, mode, duration, rate, fast, headless, log_path, faults, viz, viz_host, viz_port,
+           panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, seed, config_path,
+           as_json, out):
+    """Run the operator loop: input -> path -> f_ref -> force control -> pose -> IK -> joints.
+
+    \b
+    Examples:
+      robosand teleop --backend twin --input script:stroke --mode constant-mrr --fast --json
+      robosand teleop --mode constant-force --rate 500 --log run.mcap
+      robosand teleop --fast --fault ft-dropout@3 --fault rpm-pin@5:0.2 --json
+      robosand teleop --mode map-aware --target 25um --input script:stroke --periods 4 --fast
+    """
+    from ..errors import InputError
+    from ..io import check_output_file, ensure_out_dir
+    from ..runtime.faults import FaultInjector
+
+    cfg = load_cfg(config_path)
+    if backend == "hardware":
+        raise InputError("--backend hardware: no arm driver is installed in this build (the interfaces are in "
+                         "robosand.runtime.interfaces; see docs/devices.md)")
+    FaultInjector.parse(faults)  # validate before anything is written
+    if log_path is not None:
+        check_output_file(log_path, "--log")
+    if out is not None:
+        out = ensure_out_dir(out)
+    bump = None
+    if bump_height is not None:
+        try:
+            bx, by = (float(v) for v in bump_at.split(","))
+        except ValueError:
+            raise InputError(f"--bump-at: expected X,Y in metres, got {bump_at!r}") from None
+        bump = (bump_height, bump_sigma if bump_sigma is not None else 0.06, bx, by)
+    if mode == "map-aware" and target_depth is None and bump is None:
+        raise InputError("--mode map-aware: give --target DEPTH or a bump (--bump-height ...)")
+    from ..runtime.session import build_twin_run
+
+    logger = view = None
+    try:
+        if log_path is not None:
+            from ..runtime.runlog import RunLogger
+
+            logger = RunLogger(log_path, metadata={"mode": mode, "input": input_spec, "backend": backend})
+        if viz:
+            from ..runtime.liveview import LiveView
+
+            view = LiveView(viz_host, viz_port)
+            if not as_json:
+                click.echo(f"live view: {view.url} (Foxglove: open connection)", err=True)
+        run = build_twin_run(cfg, mode=mode, input_spec=input_spec, rate=rate, faults=faults,
+                             logger=_tee(logger, view), viz=None, seed=seed, panel=panel, target_depth=target_depth,
+                             bump=bump, stroke_periods=periods, trigger=trigger,
+                             rate_feedforward=False if thesis_controller else None)
+        if duration is None:
+            duration = getattr(run.loop.input, "t_end", 19.0) + 1.0
+        summary = run.loop.run(duration, realtime=not fast)
+    finally:
+        if logger is not None:
+            logger.close()
+        if view is not None:
+            view.close()
+    if log_path is not None:
+        summary["log"] = str(log_path)
+    summary["removal"] = _removal_metrics(run)
+    if out is not None:
+        _figures(run, out, cfg)
+        summary["figures"] = str(out)
+
+    def human(s):
+        rows = [("ticks", f"{s['ticks']} at {s['rate_hz']:g} Hz ({'real time' if s['realtime'] else 'simulated time'})"),
+                ("mode", s["mode"]), ("sanding", f"{s['sanding_s']:.2f} s"),
+                ("force tracking RMSE", "-" if s["force_tracking_rmse_n"] is None else f"{s['force_tracking_rmse_n']:.3f} N"),
+                ("max force", f"{s['max_force_n']:.2f} N"),
+                ("tick compute p99", f"{s['tick_compute_p99_ms']:.3f} ms"),
+                ("period jitter p99", f"{s['period_jitter_p99_ms']:.3f} ms"),
+                ("removed (max)", f"{s['removal']['max_depth_m'] * 1e6:.2f} um"),
+                ("final state", s["final_state"])]
+        rows += [(f"fault {f['kind']}", f"at {f['t_s']:.3f} s -> {f['action']}") for f in s["faults"]]
+        table(rows)
+
+    emit(summary, as_json, human)
+
+
+def _tee(logger, view):
+    if logger is not None and view is not None:
+        from ..runtime.topics import Tee
+
+        return Tee(logger, view)
+    return logger if logger is not None else view
+
+
+def _removal_metrics(run) -> dict:
+    d = run.backend.removal.depth
+    return {"max_depth_m": float(d.max()), "volume_m3": float(d.sum() * run.backend.grid.dx ** 2)}
+
+
+def _figures(run, out, cfg) -> None:
+    from ..report import save_figure
+    from ..report.figures_teleop import fig_force_tracking, fig_run_heatmap
+
+    save_figure(fig_run_heatmap(run, run.loop.s.mode), out, "run_removal")
+    save_figure(fig_force_tracking(run.loop.record.arrays(), cfg.devices.force_average_window), out, "run_force")

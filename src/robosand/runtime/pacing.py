@@ -1,0 +1,73 @@
+"""Loop pacing: real time on monotonic deadlines, or simulated time for batch work.
+
+Real-time pacing sleeps until shortly before each deadline and spins the last
+fraction of a millisecond, which keeps the period jitter well below the
+scheduler's sleep granularity. A tick that finishes after its deadline is an
+overrun: it is counted, and the schedule restarts from now instead of firing a
+burst of late ticks to catch up.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+class Pacer:
+    """Ticks at ``rate`` Hz. ``realtime=False`` runs on simulated time (no sleeping)."""
+
+    def __init__(self, rate: float, realtime: bool = True, spin_s: float = 3e-4):
+        if not rate > 0:
+            raise ValueError("rate must be positive")
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+        self.realtime = realtime
+        self.spin_s = spin_s
+        self.ticks = 0
+        self.overruns = 0
+        self.stall_s = 0.0  # extra time injected by a loop-stall fault
+        self._t0 = None
+        self._deadline = None
+        self._last = None
+
+    def start(self) -> float:
+        self.ticks = 0
+        self.overruns = 0
+        if self.realtime:
+            self._t0 = time.perf_counter()
+            self._deadline = self._t0
+            self._last = self._t0
+        return 0.0
+
+    def now(self) -> float:
+        """Seconds since start: wall clock in real time, ticks x period on simulated time."""
+        if self.realtime:
+            return time.perf_counter() - self._t0
+        return self.ticks * self.period + self.stall_s
+
+    def wait(self) -> tuple[float, float]:
+        """Wait for the next tick; returns (loop time, the period actually elapsed)."""
+        self.ticks += 1
+        if not self.realtime:
+            return self.now(), self.period
+        self._deadline += self.period
+        now = time.perf_counter()
+        if now > self._deadline + self.period:
+            self.overruns += 1
+            self._deadline = now
+        else:
+            rest = self._deadline - now - self.spin_s
+            if rest > 0:
+                time.sleep(rest)
+            while time.perf_counter() < self._deadline:
+                pass
+            now = time.perf_counter()
+        dt = now - self._last
+        self._last = now
+        return now - self._t0, dt
+
+    def stall(self, seconds: float) -> None:
+        """A loop-stall fault: the loop does not tick for ``seconds``."""
+        if self.realtime:
+            time.sleep(seconds)
+        else:
+            self.stall_s += seconds

@@ -1,0 +1,167 @@
+"""Scripted operator input for tests and demos (``--input script:stroke``, ``script:FILE.csv``).
+
+A script is an :class:`~robosand.runtime.interfaces.InputDevice` whose readings
+are a function of the loop's time, so a scripted run is repeatable on the twin
+and on hardware alike.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .interfaces import TeleopInput
+
+BUTTON_NAMES = frozenset({"a", "b", "x", "y", "start", "back", "estop", "lb", "rb", "guide"})
+
+
+@dataclass
+class StrokeScript:
+    """The thesis's sinusoidal stroke (6.2, 7.1) as stick input.
+
+    A lead-in first moves the pad, hovering, from the start point to ``x = -A`` along a
+    smooth velocity bump (no step in speed the acceleration limit would smear). From
+    ``t0`` on the stroke is ``x = -A cos(w (t - t0))`` with ``w = v_peak / A``: the
+    thesis's ``A sin(w t)`` started at a turnaround, so the pad is at rest when it
+    touches down. The trigger is held at ``trigger`` during ``periods`` periods, then
+    released. The stick is the path velocity over the loop's max speed (the loop maps
+    the stick linearly; deadbands belong to physical controllers).
+    """
+
+    amplitude: float = 0.2
+    peak_speed: float = 0.18
+    max_speed: float = 0.18
+    trigger: float = 1.0
+    periods: float = 1.0
+    lead_in: float = 3.0
+    settle: float = 0.3
+
+    @property
+    def period(self) -> float:
+        return 2.0 * math.pi * self.amplitude / self.peak_speed
+
+    @property
+    def t0(self) -> float:
+        return self.lead_in + self.settle
+
+    @property
+    def t_end(self) -> float:
+        return self.t0 + self.periods * self.period
+
+    def poll(self, t: float) -> TeleopInput:
+        A = self.amplitude
+        if t < self.lead_in:
+            # displacement -A over lead_in: v = -(A / T)(1 - cos(2 pi t / T))
+            v = -(A / self.lead_in) * (1.0 - math.cos(2.0 * math.pi * t / self.lead_in))
+            return TeleopInput(t, v / self.max_speed, 0.0, 0.0)
+        if t < self.t0 or t >= self.t_end:
+            return TeleopInput(t, 0.0, 0.0, 0.0)
+        w = self.peak_speed / A
+        v = self.peak_speed * math.sin(w * (t - self.t0))
+        return TeleopInput(t, v / self.max_speed, 0.0, self.trigger)
+
+    def close(self) -> None:
+        pass
+
+
+class CsvScript:
+    """Input from a CSV file with columns ``t_s, stick_x, stick_y, trigger, buttons``.
+
+    Rows hold until the next row's time (zero-order hold). ``buttons`` lists the
+    pressed buttons' names separated by spaces or ``+`` (empty: none). After the
+    last row the input stays at the last row; a column ``connected`` (0/1) is
+    optional and simulates unplugging the controller.
+    """
+
+    REQUIRED = ("t_s", "stick_x", "stick_y", "trigger", "buttons")
+
+    def __init__(self, path: str | Path):
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise InputError(f"{p}: no such input script") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"{p}: cannot read input script ({exc.__class__.__name__})") from None
+        rows = list(csv.reader(text.splitlines()))
+        if not rows:
+            raise InputError(f"{p}: empty input script (expected a header {', '.join(self.REQUIRED)})")
+        header = [h.strip() for h in rows[0]]
+        missing = [c for c in self.REQUIRED if c not in header]
+        if missing:
+            raise InputError(f"{p}: row 1: missing column '{missing[0]}' (expected {', '.join(self.REQUIRED)})")
+        idx = {h: i for i, h in enumerate(header)}
+        t, sx, sy, tr, bt, cn = [], [], [], [], [], []
+        for r, row in enumerate(rows[1:], start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) < len(header):
+                raise InputError(f"{p}: row {r}: expected {len(header)} columns, got {len(row)}")
+            vals = {}
+            for col, lo, hi in (("t_s", None, None), ("stick_x", -1, 1), ("stick_y", -1, 1), ("trigger", 0, 1)):
+                cell = row[idx[col]].strip()
+                try:
+                    v = float(cell)
+                except ValueError:
+                    raise InputError(f"{p}: row {r}, column '{col}': not a number: {cell!r}") from None
+                if not math.isfinite(v) or (lo is not None and not lo <= v <= hi):
+                    raise InputError(f"{p}: row {r}, column '{col}': {cell!r} is outside [{lo}, {hi}]"
+                                     if lo is not None else f"{p}: row {r}, column '{col}': not finite: {cell!r}")
+                vals[col] = v
+            if t and vals["t_s"] <= t[-1]:
+                raise InputError(f"{p}: row {r}, column 't_s': time must increase ({vals['t_s']} after {t[-1]})")
+            names = frozenset(b for b in row[idx["buttons"]].replace("+", " ").lower().split() if b)
+            bad = names - BUTTON_NAMES
+            if bad:
+                raise InputError(f"{p}: row {r}, column 'buttons': unknown button {sorted(bad)[0]!r} "
+                                 f"(known: {', '.join(sorted(BUTTON_NAMES))})")
+            conn = True
+            if "connected" in idx:
+                c = row[idx["connected"]].strip()
+                if c not in ("0", "1", ""):
+                    raise InputError(f"{p}: row {r}, column 'connected': expected 0 or 1, got {c!r}")
+                conn = c != "0"
+            t.append(vals["t_s"]); sx.append(vals["stick_x"]); sy.append(vals["stick_y"])
+            tr.append(vals["trigger"]); bt.append(names); cn.append(conn)
+        if not t:
+            raise InputError(f"{p}: no data rows")
+        self.path = p
+        self._t = np.asarray(t)
+        self._rows = list(zip(sx, sy, tr, bt, cn))
+
+    @property
+    def t_end(self) -> float:
+        return float(self._t[-1])
+
+    def poll(self, t: float) -> TeleopInput:
+        i = int(np.searchsorted(self._t, t, side="right")) - 1
+        if i < 0:
+            return TeleopInput(t)
+        sx, sy, tr, bt, cn = self._rows[i]
+        return TeleopInput(t, sx, sy, tr, bt, cn)
+
+    def close(self) -> None:
+        pass
+
+
+def open_input(spec: str, **stroke_kw):
+    """``script:stroke`` | ``script:FILE.csv`` | ``gamepad`` | ``keyboard`` -> an InputDevice."""
+    if spec.startswith("script:"):
+        what = spec[len("script:"):]
+        if what == "stroke":
+            return StrokeScript(**stroke_kw)
+        return CsvScript(what)
+    if spec == "gamepad":
+        from ..devices.gamepad import Gamepad
+
+        return Gamepad()
+    if spec == "keyboard":
+        from ..devices.keyboard import KeyboardInput
+
+        return KeyboardInput()
+    raise InputError(f"--input: expected script:stroke, script:FILE.csv, gamepad or keyboard, got {spec!r}")

@@ -1,0 +1,165 @@
+"""Assemble an operator-loop run from a configuration: the twin cell or hardware.
+
+:func:`build_twin_run` scans the twin's panel with the LIDAR twin, removes the table
+and estimates normals (2.2.1), builds the :class:`~robosand.perception.SurfaceMap`,
+designs the force controller on the twin's plant (6.1), and wires input, safety,
+faults, logging and the twin backend into one :class:`~robosand.runtime.loop.OperatorLoop`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..errors import InputError
+
+
+class PartFrameRobot:
+    """The robot seen from the part frame (the scan's frame): a translation of the gantry's world.
+
+    The loop works in the part frame (where the SurfaceMap and the removal map live); the
+    robot's kinematics live in the gantry frame. The part lies on the table at ``origin``.
+    """
+
+    def __init__(self, robot, origin):
+        self.robot = robot
+        self.origin = np.asarray(origin, dtype=float)
+        self.joint_names = robot.joint_names
+        self.q_home = robot.q_home
+        self._z = list(robot.joint_names).index("gantry_z")
+
+    def pose_for_contact(self, point, normal, push_depth, offsets=(0.0, 0.0)):
+        pos, axis = self.robot.pose_for_contact(point, normal, push_depth, offsets)
+        return pos + self.origin, axis
+
+    def ik(self, position, axis, q0):
+        return self.robot.ik(position, axis, q0)
+
+    def in_workspace(self, position) -> bool:
+        return self.robot.in_workspace(position)
+
+    def lift_joints(self, q, dz: float):
+        """``q`` with the gantry's z axis raised by ``dz`` (clamped to its limit)."""
+        out = np.array(q, dtype=float)
+        i = self._z
+        out[i] = min(out[i] + dz, float(self.robot.upper[i]))
+        return out
+
+    def fk(self, q):
+        """Pad position in the part frame and orientation."""
+        p, R = self.robot.fk(q)
+        return p - self.origin, R
+
+
+@dataclass
+class TwinRun:
+    loop: object
+    backend: object
+    surface: object
+    panel: object
+    scan_points: np.ndarray
+    scan_normals: np.ndarray
+    design: object
+
+
+def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str = "script:stroke",
+                   rate: float | None = None, faults=(), logger=None, viz=None, seed: int = 0,
+                   panel: str | None = None, target_depth: float | None = None, bump=None,
+                   stroke_periods: float = 1.0, trigger: float | None = None,
+                   rate_feedforward: bool | None = None) -> TwinRun:
+    """Everything for one twin run of the operator loop (see the module docstring)."""
+    from ..closedloop import twin_design
+    from ..control import MrrLaw
+    from ..kinematics import NormalizationFit, Robot
+    from ..perception import SurfaceMap
+    from ..perception.pipeline import ProcessParams, process_cloud
+    from ..twin.backend import TwinBackend
+    from ..twin.lidar import LidarSpec, simulate_scan
+    from ..twin.panels import get_panel
+    from ..twin.sander import RpmModel
+    from .faults import FaultInjector
+    from .loop import LoopSettings, OperatorLoop
+    from .safety import SafetySupervisor
+    from .scripted import open_input
+
+    tc = cfg.teleop
+    rate = tc.rate if rate is None else rate
+    if not rate > 0:
+        raise InputError(f"--rate: must be positive, got {rate!r}")
+    part = get_panel(panel or tc.panel)
+    if bump is not None:
+        part = part.with_bump(*bump)
+    # 2.2.1: scan the part, drop the table, normals, surface map
+    scan = simulate_scan(part, lines=tc.scan_lines, beams=tc.scan_beams, spec=LidarSpec.from_config(cfg), seed=seed)
+    proc = process_cloud(scan.to_cloud(), ProcessParams.from_config(cfg))
+    pts, nrm = proc.cloud.points, proc.cloud.normals
+    surface = SurfaceMap.from_cloud(pts, nrm, cell=tc.surface_cell)
+    # 6.1: the controller designed on the (twin's) plant, at the loop's rate
+    design = twin_design(cfg)
+    dt = 1.0 / rate
+    # push depth limits along the normal, both ways: the series-elastic springs' travel
+    d_lim = tc.max_push_depth
+    # beyond the thesis: the rate feed-forward cancels the plant's slow SEA pole (see ForceController)
+    rff = tc.rate_feedforward if rate_feedforward is None else rate_feedforward
+    tau_ff = design.slowest_time_constant if rff else 0.0
+    controller = design.controller(dt, d_min=-d_lim, d_max=d_lim, tau_ff=tau_ff)
+    rpm_model = RpmModel.from_config(cfg)
+    sd = cfg.sander
+    mrr_law = MrrLaw(rpm_model, cfg.material.k_p, sd.pad_radius, sd.eccentricity, f_max=cfg.safety.max_force)
+    robot = PartFrameRobot(Robot.load(), (tc.part_origin_x, tc.part_origin_y, 0.0))
+    rng = np.random.default_rng(seed)
+    backend = TwinBackend(cfg, part, robot, dt, rng, grid_dx=tc.removal_cell)
+    # start over the part centre, hovering
+    x0, y0 = 0.5 * (surface.bounds[0] + surface.bounds[1]), 0.5 * (surface.bounds[2] + surface.bounds[3])
+    px, py, pz, nx, ny, nz, _ = surface.query1(x0, y0)
+    pos, axis = robot.pose_for_contact((px, py, pz), (nx, ny, nz), -tc.hover_gap)
+    res = robot.ik(pos, axis, robot.q_home)
+    backend.command(res.q)
+    backend.step()
+    sc = cfg.stroke
+    if trigger is None:
+        trigger = (sc.force / tc.trigger_force) if mode == "constant-force" else (
+            sc.depth / tc.trigger_depth if mode == "constant-mrr" else 1.0)
+    if not 0.0 <= trigger <= 1.0:
+        raise InputError(f"trigger: {trigger:g} is outside [0, 1] (check teleop.trigger_force / trigger_depth)")
+    device = open_input(input_spec, amplitude=sc.amplitude, peak_speed=sc.peak_speed, max_speed=cfg.motion.max_speed,
+                        trigger=trigger, periods=stroke_periods)
+    map_law = None
+    if mode == "map-aware":
+        map_law = _map_law(cfg, backend, part, target_depth)
+    settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
+                            deadband=0.0,  # physical controllers apply their own deadband (devices.stick_deadband)
+                             trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
+                            engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
+                            approach_speed=tc.approach_speed, max_push_depth=tc.max_push_depth,
+                            depth_log_rate=tc.depth_log_rate)
+    p = cfg.plant
+    normalization = NormalizationFit(p.norm_slope_x, p.norm_intercept_x, p.norm_slope_y, p.norm_intercept_y)
+    loop = OperatorLoop(settings=settings, surface=surface, robot=robot, controller=controller,
+                        supervisor=SafetySupervisor.from_config(cfg), input_device=device, manipulator=backend,
+                        force_sensor=backend, sander=backend, mrr_law=mrr_law, normalization=normalization,
+                        world=backend, faults=FaultInjector.parse(faults) if faults else None, logger=logger, viz=viz,
+                        map_law=map_law, start_xy=(x0, y0), abort_force=cfg.safety.abort_force)
+    if logger is not None:
+        logger.log_scan(0.0, pts, nrm)
+    return TwinRun(loop, backend, surface, part, pts, nrm, design)
+
+
+def _map_law(cfg: Config, backend, part, target_depth):
+    from ..target import MapAwareLaw, target_from_heights, uniform_target
+
+    g = backend.grid
+    X, Y = np.meshgrid(g.x, g.y)
+    inside = part.contains(X, Y)
+    if target_depth is not None:
+        target = uniform_target(g, target_depth, inside)
+    elif part.bumps:
+        h = np.where(inside, part.height(X, Y), np.nan)
+        target = target_from_heights(g, h)
+    else:
+        raise InputError("--mode map-aware: give --target DEPTH or a bump (--bump-height ...)")
+    sd = cfg.sander
+    return MapAwareLaw(target, k_p=cfg.material.k_p, R=sd.pad_radius, E=sd.eccentricity,
+                       max_force=cfg.safety.max_force)

@@ -1,0 +1,138 @@
+"""The twin backend of the operator loop: arm, sander, F/T sensor and panel in one.
+
+It implements the loop's device protocols (:class:`~robosand.runtime.interfaces.Manipulator`,
+``ForceSensor``, ``SanderDevice``). Each tick the loop commands joint angles; the twin
+puts the pad where forward kinematics says those angles put it, measures how far the pad
+is pressed into the panel along the panel's true normal, and drives the series-elastic
+plant G (thesis 5.1) with that penetration: the contact force is the plant's output, and
+contact is one-sided (no pull). The sander slows with force (5.2), the F/T sensor adds
+noise, and the removal map accumulates from the true force, orbit speed and path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..config import Config
+from ..model import mean_velocity, pad_area
+from ..removal import Grid, RemovalMap
+from ..runtime.interfaces import Wrench
+
+
+class _Noise:
+    """Standard normal draws in blocks (one numpy call per 4096 ticks, not one per tick)."""
+
+    def __init__(self, rng: np.random.Generator, block: int = 4096):
+        self.rng, self.block = rng, block
+        self._buf = rng.standard_normal(block).tolist()
+        self._i = 0
+
+    def __call__(self) -> float:
+        if self._i >= self.block:
+            self._buf = self.rng.standard_normal(self.block).tolist()
+            self._i = 0
+        v = self._buf[self._i]
+        self._i += 1
+        return v
+
+
+class TwinBackend:
+    """The digital twin of the cell for the operator loop.
+
+    Parameters
+    ----------
+    cfg : Config
+    panel : robosand.twin.panels.Panel
+        The true part (the loop itself only knows the scanned surface).
+    robot : robosand.kinematics.Robot
+    dt : float
+        Tick period (s); the plant is sampled at it.
+    rng : numpy.random.Generator
+    grid_dx : float
+        Cell size of the twin's removal map.
+    """
+
+    def __init__(self, cfg: Config, panel, robot, dt: float, rng: np.random.Generator, grid_dx: float = 1e-3,
+                 plant_scale: float = 1.0):
+        from .plant import SeaPlant
+        from .sander import SanderTwin
+
+        self.cfg, self.panel, self.robot, self.dt = cfg, panel, robot, float(dt)
+        self.plant = SeaPlant(cfg, plant_scale).discrete(dt)
+        self.sander = SanderTwin(cfg, rng)
+        self.noise = _Noise(rng)
+        self.q = np.array(robot.q_home, dtype=float)
+        self.t = 0.0
+        self.clock = None  # set by a real-time loop to its clock
+        self.seq = 0
+        self.force_true = 0.0
+        self.omega_true = float(self.sander.true_omega(0.0))
+        self.pad = np.zeros(3)
+        self.penetration = 0.0
+        self._prev_xy = None
+        xmin, xmax, ymin, ymax = panel.bounds
+        R = cfg.sander.pad_radius
+        self.grid = Grid.covering(xmin - R, xmax + R, ymin - R, ymax + R, grid_dx)
+        self.removal = RemovalMap(self.grid, R)
+        self._area = float(pad_area(R))
+        self._ft_sigma = cfg.plant.ft_noise
+        self._rpm_sigma = cfg.twin_sander.rpm_noise
+        self._model = self.sander.model
+
+    # Manipulator
+    def command(self, q: np.ndarray) -> None:
+        self.q = np.asarray(q, dtype=float)
+
+    def joints(self) -> np.ndarray:
+        return self.q
+
+    # ForceSensor
+    def read(self) -> Wrench:
+        fz = self.force_true + self._ft_sigma * self.noise()
+        # stamped on the loop's clock when it runs in real time (the twin's sensor is always fresh)
+        t = self.clock() if self.clock is not None else self.t
+        return Wrench(t, np.array([0.0, 0.0, fz]), np.zeros(3), self.seq, True, 0)
+
+    def tare(self) -> None:
+        pass
+
+    # SanderDevice
+    def rpm(self) -> float:
+        return self.omega_true * 60.0 / (2.0 * math.pi) + self._rpm_sigma * self.noise()
+
+    def step(self, dt: float | None = None) -> None:
+        """Advance the world by one tick under the last joint command."""
+        dt = self.dt if dt is None else dt
+        pos, rot = self.robot.fk(self.q)
+        self.pad = pos
+        x, y = float(pos[0]), float(pos[1])
+        if self.panel.contains(x, y):
+            z = float(self.panel.height(x, y))
+            n = self.panel.normal(x, y)
+            # penetration along the true normal: positive when the pad is pressed into the part
+            pen = (z - float(pos[2])) * float(n[2]) + 0.0
+        else:
+            pen = -1.0
+        self.penetration = pen
+        # The plant G (5.1) maps the commanded push along the normal to the springs' preload, i.e. the
+        # contact force. Contact is one-sided: the preload never goes below zero (a pad lifted off
+        # the part has relaxed springs, so the plant restarts from rest when it touches again).
+        u = max(pen, -0.05)
+        f = self.plant.output(u)
+        self.plant.update(u)
+        if self.plant.output(u) < 0.0:
+            self.plant.reset()
+        self.force_true = f if f > 0.0 else 0.0
+        self.omega_true = float(max(self._model.omega(self.force_true), 0.0))
+        # removal under the pad while it is in contact (Eq. 3.1 with Eq. 3.8's speed, as removal_map)
+        if self._prev_xy is not None and self.force_true > 0.0:
+            px, py = self._prev_xy
+            v_l = math.hypot(x - px, y - py) / dt
+            w = self.cfg.material.k_p * (self.force_true / self._area) * float(
+                mean_velocity(self.omega_true, v_l, self.cfg.sander.eccentricity)) * dt
+            self.removal.add(x, y, w)
+        self._prev_xy = (x, y)
+        self.t += dt
+        self.seq += 1

@@ -1,0 +1,169 @@
+"""The operator loop (thesis Fig. 2.1) on the twin: tracking, faults, limits, logs."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from robosand.config import Config
+from robosand.runtime.session import build_twin_run
+
+FAULT_KINDS = ["ft-dropout", "ft-nan", "ft-spike", "ft-stuck", "rpm-pin", "input-disconnect", "loop-stall", "ik-fail"]
+
+
+def run_twin(mode="constant-mrr", duration=None, rate=100.0, faults=(), cfg=None, **kw):
+    run = build_twin_run(cfg or Config(), mode=mode, rate=rate, faults=faults, **kw)
+    if duration is None:
+        duration = run.loop.input.t_end + 0.5
+    return run, run.loop.run(duration, realtime=False)
+
+
+def test_constant_mrr_stroke_tracks_force_within_1n():
+    run, s = run_twin("constant-mrr")
+    assert s["sanding_s"] > 6.0  # one period of the stroke, T = 2 pi 0.2 / 0.18 = 6.98 s, in contact
+    assert s["force_tracking_rmse_n"] <= 1.0  # issue target, measured vs reference while sanding
+    assert s["faults"] == [] and s["final_state"] == "idle"
+    r = run.loop.record.arrays()
+    # the stroke swept x = -A .. A on the part (thesis 6.2)
+    assert r["x"].min() == pytest.approx(-0.2, abs=2e-3) and r["x"].max() == pytest.approx(0.2, abs=2e-3)
+    # the force is the MRR law's: peak near Eq. 3.19 x area at 0.18 m/s for 5 um per pass (~28-30 N)
+    assert 26.0 < s["max_force_n"] < 32.0
+
+
+def test_the_thesis_controller_alone_tracks_worse_than_with_rate_feedforward():
+    _, s_thesis = run_twin("constant-mrr", rate_feedforward=False)
+    _, s_ff = run_twin("constant-mrr", rate_feedforward=True)
+    assert s_ff["force_tracking_rmse_n"] < 0.6 * s_thesis["force_tracking_rmse_n"]
+
+
+def test_constant_mrr_removal_is_even_in_the_interior():
+    """Eq. 3.19 in the live loop: the twin's map is flat where the pad crossed its whole diameter."""
+    cfg = Config()
+    run, _ = run_twin("constant-mrr", cfg=cfg)
+    g, d = run.backend.grid, run.backend.removal.depth
+    j = int(np.argmin(np.abs(g.y)))
+    inner = np.abs(g.x) <= 0.2 - cfg.sander.pad_radius - 0.01
+    line = d[j, inner]
+    assert line.std() / line.mean() < 0.05
+    # two passes of 5 um per pass, on y = 0 the chord is 4/pi of the band's mean (Eq. 3.15)
+    assert line.mean() == pytest.approx(2 * 5e-6 * 4 / math.pi, rel=0.08)
+    runf, _ = run_twin("constant-force", cfg=cfg)
+    df = runf.backend.removal.depth[j]
+    assert df.max() / df[inner].mean() > 1.3  # constant force: deeper at the stroke ends (7.1)
+
+
+@pytest.mark.parametrize("kind", FAULT_KINDS)
+def test_each_fault_is_detected_and_retracts_within_20ms(kind):
+    spec = f"{kind}@4.5:0.05" if kind == "loop-stall" else f"{kind}@4.5:0.3"
+    run, s = run_twin("constant-mrr", duration=5.2, faults=[spec])
+    ev = [f for f in s["faults"] if f["kind"] == kind]
+    assert ev, s["faults"]
+    assert ev[0]["detected_after_ms"] <= 20.0 + 1e-6
+    assert ev[0]["action"] in ("retract", "stop")
+    r = run.loop.record.arrays()
+    # within 2 ticks of the detection the push depth is the retract (hover) command, along the normal
+    k = int(np.searchsorted(r["t"], ev[0]["t_s"] - 1e-9))
+    assert np.all(r["d"][k:k + 3] <= -run.loop.s.hover_gap + 1e-12) or kind == "loop-stall"
+    assert s["final_state"] in ("idle", "retract", "stopped")
+
+
+@pytest.mark.parametrize("rate", [500.0, 1000.0])
+@pytest.mark.parametrize("kind", ["ft-dropout", "rpm-pin", "ft-nan"])
+def test_faults_at_higher_rates(rate, kind):
+    _, s = run_twin("constant-mrr", duration=4.7, rate=rate, faults=[f"{kind}@4.5:0.1"])
+    ev = [f for f in s["faults"] if f["kind"] == kind]
+    assert ev and ev[0]["detected_after_ms"] <= 20.0
+
+
+def test_force_reference_is_clamped_and_joints_stay_finite_and_in_limits():
+    cfg = Config().replace("safety", max_force=15.0)
+    run, s = run_twin("constant-mrr", cfg=cfg)
+    r = run.loop.record.arrays()
+    assert r["f_ref"].max() <= 15.0 + 1e-9
+    q = run.backend.q
+    rob = run.loop.robot.robot
+    assert np.all(np.isfinite(q)) and np.all(q >= rob.lower - 1e-12) and np.all(q <= rob.upper + 1e-12)
+
+
+def test_csv_script_input(tmp_path):
+    p = tmp_path / "in.csv"
+    rows = ["t_s,stick_x,stick_y,trigger,buttons", "0,0,0,0,", "0.5,0.5,0,0.5,", "2.5,-0.5,0,0.5,", "4.5,0,0,0,"]
+    p.write_text("\n".join(rows) + "\n")
+    run, s = run_twin("constant-force", duration=5.0, input_spec=f"script:{p}")
+    assert s["sanding_s"] > 3.0
+    # a constant-force trigger of 0.5 is half the config's full-trigger force
+    r = run.loop.record.arrays()
+    sand = r["state"] == "sanding"
+    assert np.median(r["f_ref"][sand]) == pytest.approx(0.5 * Config().teleop.trigger_force)
+
+
+@pytest.mark.parametrize("body,needle", [
+    ("t_s,stick_x\n0,0\n", "missing column 'stick_y'"),
+    ("t_s,stick_x,stick_y,trigger,buttons\n0,2,0,0,\n", "row 2, column 'stick_x'"),
+    ("t_s,stick_x,stick_y,trigger,buttons\n0,0,0,0,\n0,0,0,0,\n", "row 3, column 't_s'"),
+    ("t_s,stick_x,stick_y,trigger,buttons\n0,0,0,0,jump\n", "unknown button"),
+    ("", "empty input script"),
+])
+def test_bad_scripts_one_line_exit_2(run_cli, tmp_path, body, needle):
+    p = tmp_path / "in.csv"
+    p.write_text(body)
+    code, out, err = run_cli("teleop", "--fast", "--input", f"script:{p}", "--json")
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_json_keys_and_log(run_cli, tmp_path):
+    log = tmp_path / "run.mcap"
+    code, out, err = run_cli("teleop", "--backend", "twin", "--input", "script:stroke", "--mode", "constant-mrr",
+                             "--fast", "--duration", "5", "--log", log, "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    for k in ("ticks", "rate_hz", "duration_s", "tick_compute_p99_ms", "period_jitter_p99_ms",
+              "force_tracking_rmse_n", "max_force_n", "faults", "final_state"):
+        assert k in d
+    assert d["ticks"] == 500
+    from robosand.runtime.runlog import read_run
+
+    run = read_run(log)
+    assert run.force.t.size == 500 and len(run.depth) >= 5 and run.scan is not None
+
+
+def test_bad_fault_spec_writes_nothing(run_cli, tmp_path):
+    log = tmp_path / "run.mcap"
+    log.write_bytes(b"precious")
+    code, _, err = run_cli("teleop", "--fast", "--fault", "ft-melt@3", "--log", log)
+    assert code == 2 and "--fault" in err
+    assert log.read_bytes() == b"precious"
+
+
+def test_kill_9_during_a_run_leaves_a_readable_log(tmp_path):
+    log = tmp_path / "run.mcap"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "robosand.cli", "teleop", "--duration", "30", "--log", str(log)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and (not log.exists() or log.stat().st_size < 20000):
+            time.sleep(0.1)
+        time.sleep(2.0)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    from robosand.runtime.runlog import read_run
+
+    run = read_run(log, warn=False)
+    assert run.force.t.size > 100  # real time at 100 Hz: seconds of data survived
+    assert run.truncated
+
+
+def test_map_aware_mode_runs_and_stops_at_the_target():
+    run, s = run_twin("map-aware", target_depth=4e-6, stroke_periods=2)
+    d = run.backend.removal.depth
+    assert s["sanding_s"] > 1.0
+    # it hovers where the target is reached: no cell far past it
+    assert d.max() < 4e-6 * 1.6
