@@ -44,6 +44,7 @@ class LoopSettings:
     approach_speed: float = 0.05
     max_push_depth: float = 25e-3
     depth_log_rate: float = 2.0
+    depth_log_factor: int = 4
 
 
 @dataclass
@@ -266,8 +267,10 @@ class OperatorLoop:
             lg.log_joints(t, self.robot.joint_names, q)
             lg.log_input(t, inp)
             lg.log_safety(t, dec.state.value, [f.kind for f in dec.faults])
-            if depth_now and self.world is not None and hasattr(self.world, "removal"):
-                lg.log_depth(t, self.world.grid, self.world.removal.depth)
+            if depth_now and self.world is not None and hasattr(self.world, "depth_preview"):
+                # a block-averaged preview while running (a full map costs milliseconds to encode: a missed
+                # tick at 1 kHz); the full-resolution map is logged once at the end
+                lg.log_depth(t, *self.world.depth_preview(self.s.depth_log_factor))
         if self.viz is not None:
             self.viz.publish("/sander/force", t, {"reference_n": dec.f_ref, "measured_n": f_meas, "push_depth_m": d})
 

@@ -15,13 +15,13 @@ import time
 class Pacer:
     """Ticks at ``rate`` Hz. ``realtime=False`` runs on simulated time (no sleeping)."""
 
-    def __init__(self, rate: float, realtime: bool = True, spin_s: float = 3e-4):
+    def __init__(self, rate: float, realtime: bool = True, spin_s: float = 5e-4):
         if not rate > 0:
             raise ValueError("rate must be positive")
         self.rate = float(rate)
         self.period = 1.0 / self.rate
         self.realtime = realtime
-        self.spin_s = spin_s
+        self.spin_s = min(spin_s, self.period / 3.0)
         self.ticks = 0
         self.overruns = 0
         self.stall_s = 0.0  # extra time injected by a loop-stall fault

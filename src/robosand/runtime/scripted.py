@@ -161,7 +161,7 @@ def open_input(spec: str, **stroke_kw):
 
         return Gamepad()
     if spec == "keyboard":
-        from ..devices.keyboard import KeyboardInput
+        from ..devices.keyboard import Keyboard
 
-        return KeyboardInput()
+        return Keyboard()
     raise InputError(f"--input: expected script:stroke, script:FILE.csv, gamepad or keyboard, got {spec!r}")

@@ -81,6 +81,17 @@ class TwinBackend:
         self._rpm_sigma = cfg.twin_sander.rpm_noise
         self._model = self.sander.model
 
+    def depth_preview(self, factor: int):
+        """The removal map averaged over ``factor x factor`` blocks, and its grid (for live logs at ~2 Hz)."""
+        d = self.removal.depth
+        if factor <= 1:
+            return self.grid, d
+        ny, nx = (d.shape[0] // factor) * factor, (d.shape[1] // factor) * factor
+        blk = d[:ny, :nx].reshape(ny // factor, factor, nx // factor, factor).mean(axis=(1, 3))
+        g = self.grid
+        h = 0.5 * (factor - 1) * g.dx
+        return Grid(g.x0 + h, g.y0 + h, g.dx * factor, nx // factor, ny // factor), blk
+
     # Manipulator
     def command(self, q: np.ndarray) -> None:
         self.q = np.asarray(q, dtype=float)
