@@ -65,8 +65,10 @@ def test_pipeline_matches_the_fit_on_true_work(folder):
     truth = {r["trial"]: r for r in json.loads((folder / "truth.json").read_text())["trials"]}
     for r in cal.per_trial_:
         assert r.work_over_mu_j == pytest.approx(truth[r.trial]["work_over_mu_j"], rel=5e-3)
-        # Masses to 0.01 g on grams removed: each trial's volume within 1 % of the truth.
-        assert r.volume_m3 == pytest.approx(truth[r.trial]["volume_m3"], rel=1e-2)
+        # Both masses are read to the scale's 0.01 g, so the volume is within 0.01 g / rho of the truth.
+        cfg = Config()
+        bound = cfg.twin_trials.scale_resolution / cfg.material.density
+        assert abs(r.volume_m3 - truth[r.trial]["volume_m3"]) <= bound * (1 + 1e-9)
 
 
 def test_skipping_rpm_cleaning_breaks_it(folder):
@@ -148,13 +150,15 @@ def test_path_speed_of_a_circle():
 def test_operator_path_stays_on_panel_within_limits():
     cfg = Config()
     tw = generate_trials(cfg, seed=11, duration=30.0)
+    from robosand.twin.panels import get_panel
+
     R = cfg.sander.pad_radius
-    hx, hy = cfg.twin_trials.panel_length / 2 - R, cfg.twin_trials.panel_width / 2 - R
     noise = 5 * cfg.twin_trials.position_noise
-    assert np.abs(tw.xyz[..., 0]).max() <= hx + noise  # the whole pad stays on the panel
-    assert np.abs(tw.xyz[..., 1]).max() <= hy + noise
     t = tw.t
     for b, s in enumerate(tw.specs):
+        p = get_panel(s.panel)
+        assert np.abs(tw.xyz[b, :, 0]).max() <= p.half_length - R + noise  # the whole pad stays on the panel
+        assert np.abs(tw.xyz[b, :, 1]).max() <= p.half_width - R + noise
         # noise-free plan velocity from the recorded truth: regenerate the path without sensor noise
         xy = tw.xyz[b, :, :2]
         v = np.gradient(xy, t, axis=0)

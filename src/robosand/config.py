@@ -143,10 +143,6 @@ class SafetyConfig:
 class TwinTrialsConfig:
     """The twin's k_p trials (thesis ch. 4, App. A): panels, operator, sensors, scale. Illustrative values."""
 
-    panel_length: float = q(0.6, "length", "illustrative: test articles' plan size along x (App. A gives none)")
-    panel_width: float = q(0.45, "length", "illustrative: test articles' plan size along y")
-    moose_nose_radius: float = q(0.5, "length", "illustrative: moose-nose panel, a doubly curved cap of this radius")
-    sidewall_radius: float = q(0.8, "length", "illustrative: sidewall panel, a cylinder of this radius about y")
     lead_in: float = q(0.1, "time", "illustrative: logging starts this long before the pad touches down (so start-up rpm pins, 4.3, overlap contact)")
     trigger_time_constant: float = q(0.3, "time", "illustrative: force follows the operator's trigger with this lag")
     trigger_min_fraction: float = q(0.5, None, "illustrative: the trigger is held between this fraction and full")

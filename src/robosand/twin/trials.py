@@ -19,13 +19,8 @@ panel's mass before and after sanding. The physics is the thesis's own:
 The twin's truth (each trial's ``k_p`` and true ``W/mu``) goes to ``truth.json``
 beside the manifest, so that tests can compare the calibration with it.
 
-Panels (App. A: "flat", "moose nose", "sidewall") are height functions over a
-rectangle, chosen to be plausible aircraft-interior shapes (illustrative sizes
-in config section ``twin_trials``):
-
-* ``flat``: ``z = 0``;
-* ``moose-nose``: a doubly curved spherical cap, ``z = sqrt(Rm^2 - x^2 - y^2) - Rm``;
-* ``sidewall``: a cylinder about the y axis, ``z = sqrt(Rs^2 - x^2) - Rs``.
+Panels (App. A: "flat", "moose nose", "sidewall") are the twin's panels of
+:mod:`robosand.twin.panels`, the same geometry the LIDAR scan and the operator loop use.
 """
 
 from __future__ import annotations
@@ -39,6 +34,7 @@ import numpy as np
 from ..config import LBF, Config
 from ..errors import InputError
 from .operator import operator_paths, trigger_profiles
+from .panels import get_panel
 
 __all__ = ["APPENDIX_A", "PANELS", "TrialSpec", "appendix_a", "panel_height", "panel_gradient",
            "generate_trials", "write_trials", "TwinTrials"]
@@ -93,45 +89,15 @@ def appendix_a(order=APPENDIX_A) -> list[TrialSpec]:
     return out
 
 
-def _check_panels(cfg: Config) -> None:
-    t = cfg.twin_trials
-    hx, hy = t.panel_length / 2, t.panel_width / 2
-    if t.moose_nose_radius <= np.hypot(hx, hy):
-        raise InputError(f"config: twin_trials.moose_nose_radius ({t.moose_nose_radius:g} m) must exceed the "
-                         f"panel's half diagonal ({np.hypot(hx, hy):.4g} m)")
-    if t.sidewall_radius <= hx:
-        raise InputError(f"config: twin_trials.sidewall_radius ({t.sidewall_radius:g} m) must exceed half the "
-                         f"panel length ({hx:g} m)")
+def panel_height(panel: str, x, y, cfg: Config | None = None) -> np.ndarray:
+    """Height ``z`` (m) of a panel's top surface at plan point ``(x, y)``: :mod:`robosand.twin.panels`."""
+    return get_panel(panel).surface(x, y)[0]
 
 
-def panel_height(panel: str, x, y, cfg: Config) -> np.ndarray:
-    """Height ``z`` (m) of a panel's surface above its plan point ``(x, y)`` (module docstring)."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    t = cfg.twin_trials
-    if panel == "flat":
-        return np.zeros(np.broadcast(x, y).shape)
-    if panel == "moose-nose":
-        R = t.moose_nose_radius
-        return np.sqrt(R**2 - x**2 - y**2) - R
-    if panel == "sidewall":
-        R = t.sidewall_radius
-        return np.sqrt(R**2 - x**2) - R + 0.0 * y
-    raise InputError(f"unknown panel {panel!r} (known: {', '.join(PANELS)})")
-
-
-def panel_gradient(panel: str, x, y, cfg: Config) -> np.ndarray:
-    """Slope ``(dz/dx, dz/dy)`` of :func:`panel_height`, shape ``x.shape + (2,)``."""
-    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    t = cfg.twin_trials
-    if panel == "flat":
-        return np.zeros(x.shape + (2,))
-    if panel == "moose-nose":
-        s = np.sqrt(t.moose_nose_radius**2 - x**2 - y**2)
-        return np.stack([-x / s, -y / s], axis=-1)
-    if panel == "sidewall":
-        s = np.sqrt(t.sidewall_radius**2 - x**2)
-        return np.stack([-x / s, np.zeros_like(y)], axis=-1)
-    raise InputError(f"unknown panel {panel!r} (known: {', '.join(PANELS)})")
+def panel_gradient(panel: str, x, y, cfg: Config | None = None) -> np.ndarray:
+    """Slope ``(dz/dx, dz/dy)`` of the panel's top surface, shape ``x.shape + (2,)``."""
+    _, hx, hy = get_panel(panel).surface(x, y)
+    return np.stack(np.broadcast_arrays(hx, hy), axis=-1)
 
 
 @dataclass
@@ -180,30 +146,28 @@ def generate_trials(cfg: Config, *, k_p: float | None = None, sigma: float | Non
     n = int(round(duration / dt))
     if n < 50 or duration < 4 * tt.lead_in:
         raise InputError(f"--duration: {duration:g} s is too short (at least {max(50 * dt, 4 * tt.lead_in):g} s)")
-    _check_panels(cfg)
     specs = appendix_a(order)
     B = len(specs)
     rng = np.random.default_rng(seed)
     R, E = cfg.sander.pad_radius, cfg.sander.eccentricity
-    half = np.array([tt.panel_length / 2 - R, tt.panel_width / 2 - R])
+    geoms = {name: get_panel(name) for name in {sp.panel for sp in specs}}
+    # the whole pad stays on the panel: the centre keeps R from every edge
+    half = np.array([[geoms[sp.panel].half_length - R, geoms[sp.panel].half_width - R] for sp in specs])
     if np.any(half <= 0):
-        raise InputError("config: twin_trials panel is smaller than the pad")
+        raise InputError("twin trials: a panel is smaller than the pad")
     panels = [s.panel for s in specs]
     v_max = np.array([s.velocity_max_mps for s in specs])
     f_max = np.array([s.force_max_lbf for s in specs]) * LBF
+    masks = {name: np.array([p == name for p in panels]) for name in geoms}
 
-    moose = np.array([p == "moose-nose" for p in panels])
-    side = np.array([p == "sidewall" for p in panels])
-    Rm2, Rs2 = tt.moose_nose_radius**2, tt.sidewall_radius**2
+    def gradient(xy):  # the panels' slopes for the whole batch at once (called every step)
+        g = np.zeros_like(xy)
+        for name, m in masks.items():
+            _, hx, hy = geoms[name].surface(xy[m, 0], xy[m, 1])
+            g[m, 0], g[m, 1] = hx, hy
+        return g
 
-    def gradient(xy):  # panel_gradient for the whole batch at once (called every step)
-        x, y = xy[:, 0], xy[:, 1]
-        sm = np.sqrt(Rm2 - x * x - y * y)
-        gx = np.where(moose, -x / sm, np.where(side, -x / np.sqrt(Rs2 - x * x), 0.0))
-        gy = np.where(moose, -y / sm, 0.0)
-        return np.column_stack([gx, gy])
-
-    xy, vxy = operator_paths(n, dt, v_max, cfg.motion.max_acceleration, np.tile(half, (B, 1)), rng,
+    xy, vxy = operator_paths(n, dt, v_max, cfg.motion.max_acceleration, half, rng,
                              speed_min_fraction=tt.speed_min_fraction, gradient=gradient)
     u = trigger_profiles(B, n, dt, rng, lead_in=tt.lead_in, time_constant=tt.trigger_time_constant,
                          min_fraction=tt.trigger_min_fraction, hold_min=tt.trigger_hold_min,
