@@ -84,3 +84,12 @@ def test_outputs_get_normal_file_modes(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask
+
+
+def test_docs_defaults_table_is_current(run_cli):
+    from pathlib import Path
+
+    code, out, _ = run_cli("config", "show", "--markdown")
+    assert code == 0
+    doc = (Path(__file__).parent.parent / "docs" / "defaults.md").read_text()
+    assert out in doc, "docs/defaults.md is stale: regenerate it with `robosand config show --markdown`"

@@ -283,9 +283,6 @@ class TeleopConfig:
     engage_threshold: float = q(0.05, None, "illustrative: trigger travel that engages sanding")
     hover_gap: float = q(5e-3, "length", "illustrative: the pad hovers this far above the surface when released")
     approach_speed: float = q(0.05, "speed", "illustrative: fastest press-in along the normal")
-    max_push_depth: float = q(25e-3, "length",
-                              "illustrative: push-depth command limit (+-), the SEA springs' travel; 100 N at the "
-                              "twin's 4000 N/m, used only transiently to relieve or build the slow preload")
     rate_feedforward: bool = q(True, None, "beyond the thesis: rate feed-forward through the plant's slow pole "
                                "(ForceController.tau_ff); false gives the thesis's FF + PI")
     depth_log_rate: float = q(2.0, "frequency", "about 2 Hz removal-map messages in the run log")

@@ -13,10 +13,21 @@ def config():
     pass
 
 
+def markdown(rows) -> str:
+    """The configuration as a Markdown table (docs/defaults.md is this, for the defaults)."""
+    out = ["| key | default (SI) | source |", "| --- | --- | --- |"]
+    for x in rows:
+        v = x["value"]
+        v = ", ".join(f"{e:g}" for e in v) if isinstance(v, list) else (f"{v:g}" if isinstance(v, float) else str(v))
+        out.append(f"| `{x['key']}` | {v} | {x['source'].replace('|', '/')} |")
+    return "\n".join(out) + "\n"
+
+
 @config.command(name="show")
+@click.option("--markdown", "as_markdown", is_flag=True, help="Print a Markdown table (as in docs/defaults.md).")
 @config_option
 @json_option
-def show(config_path, as_json):
+def show(config_path, as_json, as_markdown):
     """Every configuration value (SI) with its source (thesis section or 'illustrative').
 
     \b
@@ -25,6 +36,9 @@ def show(config_path, as_json):
     """
     cfg = load_cfg(config_path)
     rows = cfg.describe()
+    if as_markdown:
+        click.echo(markdown(rows), nl=False)
+        return
 
     def human(r):
         w = max(len(x["key"]) for x in r["values"])

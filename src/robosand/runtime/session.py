@@ -99,12 +99,10 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     # 6.1: the controller designed on the (twin's) plant, at the loop's rate
     design = twin_design(cfg)
     dt = 1.0 / rate
-    # push depth limits along the normal, both ways: the series-elastic springs' travel
-    d_lim = tc.max_push_depth
     # beyond the thesis: the rate feed-forward cancels the plant's slow SEA pole (see ForceController)
     rff = tc.rate_feedforward if rate_feedforward is None else rate_feedforward
     tau_ff = design.slowest_time_constant if rff else 0.0
-    controller = design.controller(dt, d_min=-d_lim, d_max=d_lim, tau_ff=tau_ff)
+    controller = design.controller(dt, d_min=cfg.controller.d_min, d_max=cfg.controller.d_max, tau_ff=tau_ff)
     rpm_model = RpmModel.from_config(cfg)
     sd = cfg.sander
     mrr_law = MrrLaw(rpm_model, cfg.material.k_p, sd.pad_radius, sd.eccentricity, f_max=cfg.safety.max_force)
@@ -133,7 +131,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                             deadband=0.0,  # physical controllers apply their own deadband (devices.stick_deadband)
                              trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
-                            approach_speed=tc.approach_speed, max_push_depth=tc.max_push_depth,
+                            approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
                             depth_log_rate=tc.depth_log_rate)
     p = cfg.plant
     normalization = NormalizationFit(p.norm_slope_x, p.norm_intercept_x, p.norm_slope_y, p.norm_intercept_y)
