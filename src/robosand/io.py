@@ -31,13 +31,16 @@ def ensure_out_dir(path: str | Path, option: str = "--out") -> Path:
     return p
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and a rename."""
+def atomic_write_bytes(path: str | Path, data) -> Path:
+    """Write ``data`` (bytes, or an iterable of bytes-like chunks) to ``path`` through a temporary file
+    and a rename: a failure never leaves a half-written file or destroys the old one."""
     p = Path(path)
+    chunks = (data,) if isinstance(data, (bytes, bytearray, memoryview)) else data
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent) or ".")
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            for c in chunks:
+                fh.write(c)
         # mkstemp makes the file 0600; give it the mode a plain open() would (0666 less the umask)
         os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, p)

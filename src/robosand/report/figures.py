@@ -28,19 +28,23 @@ def fig_3_2(E: float, omega_range=(400.0, 700.0), vl_max: float = 0.18, n: int =
     return fig
 
 
-def fig_removal_heatmap(result, title: str):
-    """Heatmap of depth removed (um) over the swept band (Figs. 7.1, 7.2, 7.4, 7.5)."""
+def depth_heatmap(grid, depth, title: str, figsize=(7.0, 2.6)):
+    """A depth-removed map (um) on its grid: the one heatmap of Figs. 7.1-7.2, 7.4-7.7."""
     plt = mpl()
-    g = result.grid
-    fig, ax = plt.subplots(figsize=(7.0, 2.6))
-    im = ax.imshow(result.depth * 1e6, origin="lower", extent=[e * 1e3 for e in g.extent], cmap="magma",
+    fig, ax = plt.subplots(figsize=figsize)
+    im = ax.imshow(depth * 1e6, origin="lower", extent=[e * 1e3 for e in grid.extent], cmap="magma",
                    aspect="equal", interpolation="nearest")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_title(title)
     ax.grid(False)
     fig.colorbar(im, ax=ax, label="depth removed (um)", shrink=0.9)
-    return fig
+    return fig, ax
+
+
+def fig_removal_heatmap(result, title: str):
+    """Heatmap of depth removed (um) over the swept band (Figs. 7.1, 7.2, 7.4, 7.5)."""
+    return depth_heatmap(result.grid, result.depth, title)[0]
 
 
 def fig_centerlines(results: dict, title: str = "Normalized depth on y = 0"):

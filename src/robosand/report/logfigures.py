@@ -5,21 +5,28 @@ from __future__ import annotations
 from . import mpl
 
 
-def fig_force_tracking(res):
+def plot_force_tracking(t, reference_n, measured_n, smoothed_n, window: float, title: str | None = None):
     """Desired and measured force with the measured force's moving average (Fig. 7.8)."""
     plt = mpl()
     fig, ax = plt.subplots(figsize=(7.0, 3.2))
-    t0 = res.t[0] if res.t.size else 0.0
-    ax.plot(res.t - t0, res.measured_n, lw=0.6, alpha=0.45, color="tab:gray", label="f measured (raw)")
-    ax.plot(res.t - t0, res.reference_n, lw=1.4, color="tab:blue", label="f_ref desired")
-    ax.plot(res.t - t0, res.smoothed_n, lw=1.4, color="tab:orange",
-            label=f"f moving average ({res.summary['moving_average_window_s']:g} s)")
+    t0 = t[0] if t.size else 0.0
+    ax.plot(t - t0, measured_n, lw=0.6, alpha=0.45, color="tab:gray", label="f measured (raw)")
+    ax.plot(t - t0, reference_n, lw=1.4, color="tab:blue", label="f_ref desired")
+    ax.plot(t - t0, smoothed_n, lw=1.4, color="tab:orange", label=f"f moving average ({window:g} s)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("normal force (N)")
-    ax.set_title(f"Force tracking, RMSE {res.summary['force_tracking_rmse_n']:.3g} N")
+    if title:
+        ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def fig_force_tracking(res):
+    """Fig. 7.8 from a run log's analysis."""
+    return plot_force_tracking(res.t, res.reference_n, res.measured_n, res.smoothed_n,
+                               res.summary["moving_average_window_s"],
+                               f"Force tracking, RMSE {res.summary['force_tracking_rmse_n']:.3g} N")
 
 
 def fig_rpm(res):
@@ -36,18 +43,13 @@ def fig_rpm(res):
 
 def fig_run_removal(res):
     """Depth removed predicted from the logged path, force and rpm (analogue of Figs. 7.6-7.7)."""
-    plt = mpl()
+    from .figures import depth_heatmap
+
     g = res.grid
     w = g.extent[1] - g.extent[0]
     h = g.extent[3] - g.extent[2]
-    fig, ax = plt.subplots(figsize=(7.0, max(2.4, min(7.0, 7.0 * h / max(w, 1e-9) + 0.8))))
-    im = ax.imshow(res.depth * 1e6, origin="lower", extent=[e * 1e3 for e in g.extent], cmap="magma",
-                   aspect="equal", interpolation="nearest")
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
     r = res.summary["removal"]
-    ax.set_title(f"Predicted depth removed (interior CoV {r['interior_cov']:.3g})")
-    ax.grid(False)
-    fig.colorbar(im, ax=ax, label="depth removed (um)", shrink=0.9)
+    fig, _ = depth_heatmap(g, res.depth, f"Predicted depth removed (interior CoV {r['interior_cov']:.3g})",
+                           figsize=(7.0, max(2.4, min(7.0, 7.0 * h / max(w, 1e-9) + 0.8))))
     fig.tight_layout()
     return fig

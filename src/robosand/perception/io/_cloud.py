@@ -93,24 +93,10 @@ def _read_bytes(path: str | Path) -> bytes:
 
 
 def _atomic_write_parts(path: str | Path, header: bytes, body: np.ndarray) -> Path:
-    """Like :func:`robosand.io.atomic_write_bytes` for header + array, without concatenating copies."""
-    import os
-    import tempfile
+    """:func:`robosand.io.atomic_write_bytes` for header + array, without concatenating copies."""
+    from ...io import atomic_write_bytes
 
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent) or ".")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(header)
-            fh.write(memoryview(np.ascontiguousarray(body)).cast("B"))
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return p
+    return atomic_write_bytes(path, (header, memoryview(np.ascontiguousarray(body)).cast("B")))
 
 
 def _dense(cloud: Cloud) -> np.ndarray:
