@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from robosand.devices import DeviceError, SensorTimeout
+from robosand.devices import SensorTimeout
 from robosand.devices.netft import (CMD_SET_BIAS, CMD_START_REALTIME, CMD_STOP, HEADER, NetFT, parse_address,
                                     parse_record, parse_records)
 from robosand.errors import InputError

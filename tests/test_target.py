@@ -4,13 +4,12 @@ Grids are 4 mm and the optimum's segments 0.1 s to keep the tests fast; the clai
 are physical (a disk pad's geometry and Preston's law), not tuned to one fixture.
 """
 
-import math
 
 import numpy as np
 import pytest
 
 from robosand.config import Config
-from robosand.removal import Grid, removal_map
+from robosand.removal import Grid
 from robosand.target import (FirstOrderForceLoop, ForceLoop, IdealForceLoop, MapAwareLaw, RobustPolySurface,
                              target_from_heights, uniform_target)
 from robosand.target.scenarios import bump_scenario, run_mode, run_modes, stroke_scenario

@@ -19,7 +19,6 @@ importing this module registers :func:`stroke_closed_loop` with
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -8,6 +8,7 @@ previous one.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -17,6 +18,20 @@ from .errors import InputError
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
+
+
+def parse_cell(path, row: int, col: str, cell: str) -> float:
+    """A CSV cell as a finite float, or an InputError naming the file, row and column."""
+    s = cell.strip()
+    if s == "":
+        raise InputError(f"{path}: row {row}, column '{col}': empty cell")
+    try:
+        x = float(s)
+    except ValueError:
+        raise InputError(f"{path}: row {row}, column '{col}': {s[:40]!r} is not a number") from None
+    if not math.isfinite(x):
+        raise InputError(f"{path}: row {row}, column '{col}': {s[:40]!r} is not a finite number")
+    return x
 
 
 def ensure_out_dir(path: str | Path, option: str = "--out") -> Path:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 import re
 import warnings
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ import numpy as np
 
 from ..config import LBF
 from ..errors import InputError
+from ..io import parse_cell
 
 __all__ = ["Trial", "TrialSet", "load_trials", "read_numeric_csv", "UnlistedTrialWarning",
            "TRIAL_COLUMNS", "MANIFEST_REQUIRED", "MANIFEST_OPTIONAL", "DEFAULT_DENSITY"]
@@ -130,17 +130,7 @@ def _header(path: Path, line: str, required: tuple[str, ...], optional: tuple[st
     return names
 
 
-def _cell_float(path: Path, row: int, col: str, cell: str) -> float:
-    s = cell.strip()
-    if s == "":
-        raise InputError(f"{path}: row {row}, column '{col}': empty cell")
-    try:
-        x = float(s)
-    except ValueError:
-        raise InputError(f"{path}: row {row}, column '{col}': {s[:40]!r} is not a number") from None
-    if not math.isfinite(x):
-        raise InputError(f"{path}: row {row}, column '{col}': {s[:40]!r} is not a finite number")
-    return x
+_cell_float = parse_cell  # one CSV cell parser for every reader (robosand.io)
 
 
 def _slow_numeric(path: Path, names: list[str], lines: list[str], required: tuple[str, ...]) -> np.ndarray:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..io import parse_cell
 
 SWEEP_COLUMNS = ("t_s", "d_m", "force_n")
 RPM_LOG_COLUMNS = ("t_s", "force_n", "rpm")
@@ -72,14 +73,7 @@ def read_columns(path: str | Path, columns: tuple[str, ...], *, min_rows: int = 
             j = idx[c]
             if j >= len(row) or not row[j].strip():
                 raise InputError(f"{p}: row {r}, column '{c}': missing value")
-            s = row[j].strip()
-            try:
-                x = float(s)
-            except ValueError:
-                raise InputError(f"{p}: row {r}, column '{c}': not a number: {s[:40]!r}") from None
-            if not math.isfinite(x):
-                raise InputError(f"{p}: row {r}, column '{c}': not a finite number: {s[:40]!r}")
-            data[c].append(x)
+            data[c].append(parse_cell(p, r, c, row[j]))
         if increasing is not None:
             t = data[increasing][-1]
             if prev is not None and not t > prev:
