@@ -98,7 +98,9 @@ class MapAwareLaw:
 
     def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, max_force: float,
                  force_rate: float = math.inf, tau: float = 0.0, tolerance: float = 0.0,
-                 share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest"):
+                 share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest",
+                 forecast: np.ndarray | None = None, plan_cell: float | None = None, plan_iterations: int = 300,
+                 tick_iterations: int = 1, cap="tick", lead: bool = True, smooth: float = 1e-3):
         if not share > 0:
             raise ValueError(f"share must be positive, got {share!r}")
         self.target = target
@@ -117,12 +119,39 @@ class MapAwareLaw:
         self._gy = g.y
         self._T = np.asarray(target.depth, dtype=float)
         self._area = float(pad_area(self.R))
+        self.forecast = None if forecast is None else np.asarray(forecast, dtype=float)
+        if self.forecast is not None and self.forecast.shape != g.shape:
+            raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.shape}")
+        self.plan_cell = self.R / 4 if plan_cell is None else float(plan_cell)
+        self.plan_iterations = int(plan_iterations)
+        self.tick_iterations = int(tick_iterations)
+        self.cap = cap
+        self.lead = lead
+        self.smooth = smooth
+        self.allow_spread = 1
         self.reset()
 
     def reset(self) -> None:
         """Forget the removal so far (a fresh part)."""
         self.removal = RemovalMap(self.target.grid, self.R)
         self.f_prev = 0.0
+        self.field = None
+        if self.forecast is not None:
+            from .plan import ForceField, block_mean, coarse_of
+
+            cg, k = coarse_of(self.target.grid, self.plan_cell)
+            ny, nx = self.forecast.shape
+            fc = block_mean(self.forecast, k, cg.shape) * (k * k)  # time per coarse cell (s)
+            fc = np.nan_to_num(fc)
+            self._Tc = np.nan_to_num(block_mean(self._T, k, cg.shape))
+            field = ForceField(cg, fc, np.zeros(cg.shape, bool), self.R, self.max_force, self.smooth)
+            reach = field.conv(fc) > 1e-9 * max(float(fc.max()), 1e-300)
+            field.reach = reach
+            self.field = field
+            self._coarse = RemovalMap(cg, self.R)
+            self._planned = False
+            self._k = k
+        self._allow = None
 
     @property
     def depth(self) -> np.ndarray:
@@ -141,6 +170,27 @@ class MapAwareLaw:
         """
         R = self.R
         v_l = math.hypot(vx, vy)
+        if self.field is not None:
+            rho0 = float(removal_rate(self.k_p, 1.0 / self._area, self._speed(omega, v_l)))
+            rc = self._Tc - self._coarse.depth
+            if self._planned:
+                self.field.iterate(rc, rho0, self.tick_iterations, momentum=False)
+            else:  # plan before the pad does anything: the field for the whole job
+                F = self.field
+                F.iterate(rc, rho0, self.plan_iterations)
+                # the over-sand the plan accepts (where it pays, as the optimum does): the guard's allowance
+                pred = rho0 * F.conv(F._mass(F.tau_tot, F.g))
+                over = np.maximum(pred - self._Tc, 0.0)
+                if self.allow_spread:
+                    from scipy.ndimage import maximum_filter
+
+                    over = maximum_filter(over, size=2 * self.allow_spread + 1, mode="nearest")
+                k = self._k
+                big = np.repeat(np.repeat(over, k, axis=0), k, axis=1)
+                self._allow = big[:self._T.shape[0], :self._T.shape[1]]
+            self._planned = True
+            lead = self.tau if self.lead else 0.0
+            ff = self.field.at(x + vx * lead, y + vy * lead)
         sy, sx = self.removal.window(x, y)
         X = self._gx[sx] - x
         Y = self._gy[sy] - y
@@ -178,10 +228,19 @@ class MapAwareLaw:
                 aim = self.share * np.maximum(r, 0.0) - B
             AA = float(np.dot(Af, Af))
             f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
+            if self.field is not None:
+                f = ff
             pos = A > 0
-            if np.any(pos):
+            if np.any(pos) and (self.cap is True or self.field is None):
                 cap = float(np.min((r[pos] + self.tolerance - (B[pos] if np.ndim(B) else B)) / A[pos]))
                 f = min(f, cap)
+            elif self.cap == "tick":
+                # over-sand guard on what this tick alone delivers: binds only on cells past target - tol
+                a1 = rho * (1.0 - math.exp(-dt / self.tau)) * self.tau if self.tau > 0 else rho * dt
+                b1 = rho * max(force, 0.0) * (dt - a1 / rho) if self.tau > 0 else 0.0
+                allow = self._allow[sy, sx][under] if self._allow is not None else 0.0
+                lim = (float(np.min(r + allow)) + self.tolerance - b1) / a1
+                f = min(f, lim)
         f = min(max(f, 0.0), self.max_force)
         step = self.force_rate * dt
         f = min(max(f, self.f_prev - step), self.f_prev + step)
@@ -192,4 +251,9 @@ class MapAwareLaw:
         """Stamp the tick just done (pad at ``(x, y)``, speed ``v_l``, actual force and rpm); returns its depth w."""
         w = float(removal_rate(self.k_p, max(force, 0.0) / self._area, self._speed(omega, v_l))) * dt
         self.removal.add(x, y, w)
+        if self.field is not None:
+            self._coarse.add(x, y, w)
+            from .plan import deposit
+
+            deposit(self.field.grid, self.field.tau_past, x, y, dt)
         return w

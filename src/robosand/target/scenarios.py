@@ -34,6 +34,7 @@ from .law import MapAwareLaw
 from .maps import TargetMap, target_from_heights, uniform_target
 from .optimum import optimum_forces
 from .paths import Path, raster_path, stroke_target_path
+from .plan import raster_forecast, stroke_forecast
 
 __all__ = ["MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario", "run_mode",
            "run_modes", "target_metrics", "make_loop"]
@@ -53,6 +54,7 @@ class TargetScenario:
     swept: np.ndarray
     heights: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    forecast: np.ndarray | None = None
 
     @property
     def velocity(self) -> np.ndarray:
@@ -106,8 +108,9 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
     # the swept band: cells within R of the centre's segment [-A, A] x {0}
     band = np.hypot(np.maximum(np.abs(X) - A, 0.0), Y) <= R
     target = uniform_target(grid, depth, band)
+    fc = stroke_forecast(grid, A, path.info["peak_speed"], path.info["periods"])
     return TargetScenario("stroke", grid, path, target, _swept(grid, path, cfg),
-                          info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]})
+                          info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]}, forecast=fc)
 
 
 def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | None = None, at=(0.0, 0.0),
@@ -144,7 +147,9 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     return TargetScenario("bump", grid, path, target, _swept(grid, path, cfg), heights,
                           info={"bump_height_m": H, "bump_sigma_m": s, "bump_at_m": [cx, cy],
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
-                                "coverages": path.info["coverages"], "lanes": path.info["lanes"]})
+                                "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
+                          forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
+                                                   path.info["coverages"]))
 
 
 def target_metrics(depth: np.ndarray, target: np.ndarray, swept: np.ndarray, force) -> dict:
@@ -188,7 +193,7 @@ def _plan(cfg: Config, sc: TargetScenario, mode: str, exact: bool) -> float:
 
 def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, loop: ForceLoop | None = None,
              max_force: float | None = None, share: float | None = None, tolerance: float | None = None,
-             exact: bool = True) -> TargetResult:
+             exact: bool = True, law_kw: dict | None = None) -> TargetResult:
     """Run one force law on a scenario through the tick loop (or solve the optimum)."""
     if mode not in MODES:
         raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -218,7 +223,8 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     if mode == "map-aware":
         law = MapAwareLaw(sc.target, k_p=k_p, R=R, E=E, max_force=fmax, force_rate=tc.force_rate, tau=tau,
                           tolerance=tc.tolerance if tolerance is None else tolerance,
-                          share=tc.share if share is None else share, horizon=tc.horizon, exact=exact)
+                          share=tc.share if share is None else share, horizon=tc.horizon, exact=exact,
+                          forecast=sc.forecast, **(law_kw or {}))
     else:
         setting = _plan(cfg, sc, mode, exact)
         info["force_n" if mode == "constant-force" else "depth_per_pass_m"] = setting
