@@ -101,8 +101,9 @@ def test_bump_optimum_bounds_every_mode(bump_default):
         assert r.metrics["rms_error_m"] >= opt * 0.98, m
 
 
-@pytest.mark.xfail(strict=True, reason="open: the greedy per-tick law reaches about 3.5x the optimum on the bump, "
-                                       "not 2x (docs/target.md)")
+@pytest.mark.xfail(strict=True, reason="open: the planned field law reaches about 2.1x the optimum on the bump "
+                                       "(4 mm cells; 2.0x on the first-order loop), not 2x: the raster's lane-end "
+                                       "stops are not in the coverage forecast (docs/target.md)")
 def test_bump_map_aware_within_twice_the_optimum(bump_default):
     _, _, res = bump_default
     assert res["map-aware"].metrics["rms_over_optimum"] <= 2.0
@@ -138,8 +139,6 @@ def test_stroke_end_deficit_is_geometric(stroke_default):
         assert r.metrics["residual_max_m"] >= 0.6 * 25e-6
 
 
-@pytest.mark.xfail(strict=True, reason="open: the tolerance keeps the law from the optimum's over-sanding trade; "
-                                       "about 1.4x the optimum on the stroke (docs/target.md)")
 def test_stroke_map_aware_within_ten_percent_of_optimum(stroke_default):
     _, _, res = stroke_default
     assert res["map-aware"].metrics["rms_over_optimum"] <= 1.10

@@ -6,53 +6,57 @@ false and the ends are under-sanded (7.1). The job, though, is a depth *map*: br
 the part down to its contour and no further. This law knows, every tick, the
 removal accumulated so far ``D`` (a :class:`~robosand.removal.RemovalMap` stamped
 with the actual force, orbit speed and position of every tick) and the target
-``T``, and chooses the force for what is still to remove under the pad.
+``T``, and chooses the force for what is still to remove.
 
-Derivation (a receding-horizon choice over the pad's footprint)
----------------------------------------------------------------
-Let the pad be centred at ``p`` moving at velocity ``u`` (speed ``v_l = |u|``).
-Assume, for this tick's choice only, that it keeps that velocity. A cell ``c`` now
-under the pad, at ``s`` along ``u`` and ``q`` across it from ``p``, leaves the pad
-when ``s - v_l tau = -a`` with ``a = sqrt(R^2 - q^2)`` (the chord of Eq. 3.11), i.e.
-after
+With a coverage forecast (the default in the scenarios): a planned force field
+------------------------------------------------------------------------------
+A choice that sees only the pad's footprint must assume that a cell's remaining
+``r = T - D`` is delivered on this visit, or at this tick's force on every later
+one. On a raster each point is crossed by some ``2R / lane`` lanes per coverage,
+at forces chosen elsewhere, so either the first lane over-sands the flanks or (with
+a hard over-sand cap) the pad stalls as soon as any cell under it is at target, and
+the peak is never finished (measured: 3.5x the optimum). Instead the law plans over
+*where* the pad will still go, never *when*: a forecast ``tau_tot`` of the time the
+pad centre spends over each cell in the whole job, from the operator's plan (a
+raster's area, lane spacing, speed and coverages; a stroke's amplitude, speed and
+periods: :mod:`~robosand.target.plan`), less the share already used (measured at
+the pad's scale). The rest of the job then adds ``Phi g = rho K * (M(tau_rem) g)``
+for a force field ``g`` over the pad centre's positions (``K`` the pad footprint,
+``M`` the time-weighted mass matrix of the bilinear interpolation the law reads
+``g`` with, ``rho`` the removal per newton-second of Eqs. 3.1, 3.9 at the measured
+orbit speed), and the field solves the yardstick's bounded least squares causally:
 
-    tau_c = min((s + a) / v_l, H),
+    min_g || Phi g - r ||^2 + lambda ||grad g||^2 over the reachable cells,  0 <= g <= f_max.
 
-capped at the horizon ``H`` (at a turnaround ``v_l -> 0`` and the prediction stops
-being useful). This is Eq. 3.12's dwell, counted from now. While under the pad the
-cell loses depth at Preston's rate (Eqs. 3.1, 3.9)
+It is solved on a grid of ``R/4`` cells (the pad cannot shape finer detail; finer
+cells make the deconvolution ill-posed and the field ripple between lanes), with a
+small smoothness term (``lambda = 1e-3`` of ``||Phi||^2``, which leaves the fit
+alone and removes the ripple), by accelerated projected gradient: 300 iterations
+before the pad touches the part, then one warm-started iteration per tick with the
+measured ``r``, so the field follows the map as it comes. The reference is the field
+at the point the pad reaches one force-loop time constant ahead (``p + u tau_f``,
+lag compensation). Like the optimum, the plan accepts over-sanding where it pays
+(the stroke's centre line, trading the band's unreachable rim); to keep forecast
+errors (a raster's lane-end stops are not in the forecast) from over-sanding
+elsewhere, a guard holds every cell under the pad to ``T + allowance + tol``
+over the loop's memory (this tick plus ``tau_f``), the allowance being the plan's
+own predicted over-sand there (spread by one plan cell).
 
-    dh/dt = rho f(t),   rho = k_p v(omega_m, v_l) / (pi R^2),
+Without a forecast: the footprint law
+-------------------------------------
+Let the pad be centred at ``p`` moving at velocity ``u`` (speed ``v_l = |u|``),
+assumed to keep it. A cell now under the pad, at ``s`` along ``u`` and ``q``
+across, leaves the pad after ``tau_c = min((s + a) / v_l, H)`` with
+``a = sqrt(R^2 - q^2)`` (Eq. 3.12's dwell from now, capped at the horizon ``H``).
+With a first-order loop ``tau_f df/dt = f_ref - f`` from the actual force ``f0``,
+the depth this visit still delivers is affine in the reference,
+``d_c = A_c f + B_c``, ``A_c = rho (tau_c - phi_c)``, ``B_c = rho f0 phi_c``,
+``phi_c = tau_f (1 - exp(-tau_c / tau_f))``, and ``f`` minimises
+``sum (beta r_c^+ - d_c)^2`` subject to ``d_c <= r_c + tol`` (closed form, clipped).
 
-with ``v`` from Eq. 3.8. If the force loop lags like ``tau_f df/dt = f_ref - f``
-(its bandwidth; ``tau_f = 0`` for an ideal loop), from the actual force ``f0``
-toward a held reference ``f``, then ``int_0^tau_c f(t) dt = f (tau_c - phi_c) + f0 phi_c``
-with ``phi_c = tau_f (1 - exp(-tau_c / tau_f))``, so the depth this pass will still
-deliver to the cell is affine in the reference:
-
-    d_c(f) = A_c f + B_c,   A_c = rho (tau_c - phi_c),   B_c = rho f0 phi_c.
-
-With the remaining ``r_c = T_c - D_c``, the force minimises the predicted squared
-residual over the footprint
-
-    J(f) = sum_c (beta r_c^+ - B_c - A_c f)^2
-    subject to  A_c f + B_c <= r_c + tol  for every cell under the pad,
-                0 <= f <= f_max,  |f - f_prev| <= rate * dt.
-
-``J`` is a 1-D quadratic, so the unconstrained minimiser is the closed form
-``f* = sum A (beta r^+ - B) / sum A^2``; every constraint is an upper bound
-``f <= (r_c + tol - B_c) / A_c``, so the answer is ``f* `` clipped to the smallest
-bound, then to the force and rate limits (a clipped convex 1-D quadratic is the
-exact constrained optimum). Where much remains the pad presses hard; where little
-does, lightly; where any cell under it is at its target (``r_c <= 0``) the bound
-is ``tol / A_c`` and the pad hovers. ``beta`` (``share``) is the fraction of the
-remaining aimed for on this visit: a raster passes every point several times, so
-``beta < 1`` spreads the work over the expected future passes, ``beta = 1`` takes
-all it can now and leaves the later passes to clean up (measured in docs/target.md:
-``beta = 1`` is best, because a later pass can only add depth, never undo it).
-
-Cost: one ``(2h+3)^2`` window (about 17,000 cells for a 5 in pad on a 1 mm map) of
-a few vector operations per tick plus the removal stamp.
+Both end with the force and rate limits. Cost per tick (1 mm map): one coarse
+gradient step (two small FFT convolutions), the guard's min over the footprint,
+and the removal stamps.
 """
 
 from __future__ import annotations
@@ -87,20 +91,32 @@ class MapAwareLaw:
     tau : float
         Time constant of the force loop (s), 0 for an ideal loop.
     tolerance : float
-        Over-sand accepted below the target (m).
+        Over-sand accepted below the target (m), beyond what the plan accepts.
     share : float
-        Fraction of the remaining aimed for per visit (``beta``), in (0, 1].
+        Footprint law only: fraction of the remaining aimed for per visit (``beta``), in (0, 1].
     horizon : float
-        Longest look-ahead (s).
+        Footprint law only: longest look-ahead (s).
     exact : bool
         Mean speed from Eq. 3.8 (default) or Eq. 3.17.
+    visit : {"rest", "crossing"}
+        Footprint law only: aim over the rest of this visit or over a whole crossing.
+    forecast : ndarray, optional
+        Expected pad-centre time per cell of the target's grid over the whole job (s), from
+        the plan (:func:`~robosand.target.plan.raster_forecast`, ``stroke_forecast``).
+        Without it, the footprint law.
+    plan_cell : float, optional
+        Cell of the force field (m); default ``R / 4``.
+    plan_iterations, tick_iterations : int
+        Gradient iterations before the job (300) and per tick (1).
+    smooth : float
+        Smoothness weight of the field, relative to ``||Phi||^2`` (1e-3).
     """
 
     def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, max_force: float,
                  force_rate: float = math.inf, tau: float = 0.0, tolerance: float = 0.0,
                  share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest",
                  forecast: np.ndarray | None = None, plan_cell: float | None = None, plan_iterations: int = 300,
-                 tick_iterations: int = 1, cap="tick", lead: bool = True, smooth: float = 1e-3):
+                 tick_iterations: int = 1, smooth: float = 1e-3):
         if not share > 0:
             raise ValueError(f"share must be positive, got {share!r}")
         self.target = target
@@ -113,7 +129,6 @@ class MapAwareLaw:
         self.horizon = float(horizon)
         self.exact = exact
         self.visit = visit
-        self.removal = RemovalMap(target.grid, self.R)
         g = target.grid
         self._gx = g.x
         self._gy = g.y
@@ -123,35 +138,29 @@ class MapAwareLaw:
         if self.forecast is not None and self.forecast.shape != g.shape:
             raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.shape}")
         self.plan_cell = self.R / 4 if plan_cell is None else float(plan_cell)
+        if not self.plan_cell > 0:
+            raise ValueError(f"plan_cell must be positive, got {plan_cell!r}")
         self.plan_iterations = int(plan_iterations)
         self.tick_iterations = int(tick_iterations)
-        self.cap = cap
-        self.lead = lead
-        self.smooth = smooth
-        self.allow_spread = 1
+        self.smooth = float(smooth)
         self.reset()
 
     def reset(self) -> None:
-        """Forget the removal so far (a fresh part)."""
+        """Forget the removal so far (a fresh part); the field is planned again at the next tick."""
         self.removal = RemovalMap(self.target.grid, self.R)
         self.f_prev = 0.0
         self.field = None
+        self.allowance = None
         if self.forecast is not None:
             from .plan import ForceField, block_mean, coarse_of
 
             cg, k = coarse_of(self.target.grid, self.plan_cell)
-            ny, nx = self.forecast.shape
-            fc = block_mean(self.forecast, k, cg.shape) * (k * k)  # time per coarse cell (s)
-            fc = np.nan_to_num(fc)
-            self._Tc = np.nan_to_num(block_mean(self._T, k, cg.shape))
-            field = ForceField(cg, fc, np.zeros(cg.shape, bool), self.R, self.max_force, self.smooth)
-            reach = field.conv(fc) > 1e-9 * max(float(fc.max()), 1e-300)
-            field.reach = reach
-            self.field = field
-            self._coarse = RemovalMap(cg, self.R)
-            self._planned = False
+            fc = np.nan_to_num(block_mean(self.forecast, k, cg.shape)) * (k * k)  # time per plan cell (s)
             self._k = k
-        self._allow = None
+            self._Tc = np.nan_to_num(block_mean(self._T, k, cg.shape))
+            self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth)
+            self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
+            self._planned = False
 
     @property
     def depth(self) -> np.ndarray:
@@ -161,6 +170,10 @@ class MapAwareLaw:
     def _speed(self, omega: float, v_l: float) -> float:
         return float(mean_velocity(omega, v_l, self.E) if self.exact else mean_velocity_simple(omega, self.E))
 
+    def _rho(self, omega: float, v_l: float) -> float:
+        """Depth rate per newton under the pad (Eqs. 3.1, 3.9), m/(N s)."""
+        return float(removal_rate(self.k_p, 1.0 / self._area, self._speed(omega, v_l)))
+
     def command(self, x: float, y: float, vx: float, vy: float, force: float, omega: float, dt: float) -> float:
         """The force reference (N) for the coming tick.
 
@@ -168,92 +181,96 @@ class MapAwareLaw:
         ``force`` and ``omega``: the actual normal force (N) and orbit speed (rad/s)
         now; ``dt``: the tick (s).
         """
-        R = self.R
         v_l = math.hypot(vx, vy)
-        if self.field is not None:
-            rho0 = float(removal_rate(self.k_p, 1.0 / self._area, self._speed(omega, v_l)))
-            rc = self._Tc - self._coarse.depth
-            if self._planned:
-                self.field.iterate(rc, rho0, self.tick_iterations, momentum=False)
-            else:  # plan before the pad does anything: the field for the whole job
-                F = self.field
-                F.iterate(rc, rho0, self.plan_iterations)
-                # the over-sand the plan accepts (where it pays, as the optimum does): the guard's allowance
-                pred = rho0 * F.conv(F._mass(F.tau_tot, F.g))
-                over = np.maximum(pred - self._Tc, 0.0)
-                if self.allow_spread:
-                    from scipy.ndimage import maximum_filter
-
-                    over = maximum_filter(over, size=2 * self.allow_spread + 1, mode="nearest")
-                k = self._k
-                big = np.repeat(np.repeat(over, k, axis=0), k, axis=1)
-                self._allow = big[:self._T.shape[0], :self._T.shape[1]]
-            self._planned = True
-            lead = self.tau if self.lead else 0.0
-            ff = self.field.at(x + vx * lead, y + vy * lead)
+        rho = self._rho(omega, v_l)
         sy, sx = self.removal.window(x, y)
         X = self._gx[sx] - x
         Y = self._gy[sy] - y
-        if X.size == 0 or Y.size == 0:  # off the map: nothing to sand here
+        if self.field is not None:
+            f = self._field_force(x, y, vx, vy, force, rho, dt, sy, sx, X, Y)
+        elif X.size == 0 or Y.size == 0:  # off the map: nothing to sand here
             f = 0.0
         else:
-            if v_l > 1e-9:
-                ux, uy = vx / v_l, vy / v_l
-            else:
-                ux, uy = 1.0, 0.0
-            s = X[None, :] * ux + Y[:, None] * uy          # along the motion
-            qq = -X[None, :] * uy + Y[:, None] * ux        # across it
-            a2 = R * R - qq * qq
-            under = (s * s + qq * qq) <= R * R
-            a = np.sqrt(np.maximum(a2, 0.0))
-            if v_l > 1e-9:
-                tc = np.minimum((s + a) / v_l, self.horizon)[under]  # Eq. 3.12 from now, capped
-                tfull = np.minimum(2.0 * a / v_l, self.horizon)[under]  # Eq. 3.13: a whole crossing
-            else:
-                tc = np.full(int(under.sum()), self.horizon)
-                tfull = tc
-            rho = float(removal_rate(self.k_p, 1.0 / self._area, self._speed(omega, v_l)))
-            if self.tau > 0:
-                phi = self.tau * (1.0 - np.exp(-tc / self.tau))
-            else:
-                phi = 0.0
-            A = rho * (tc - phi)
-            B = rho * max(force, 0.0) * phi
-            r = (self._T[sy, sx] - self.removal.depth[sy, sx])[under]
-            if self.visit == "crossing":
-                Af = rho * tfull  # aim: remove share * r over a whole crossing at this force
-                aim = self.share * np.maximum(r, 0.0)
-            else:
-                Af = A
-                aim = self.share * np.maximum(r, 0.0) - B
-            AA = float(np.dot(Af, Af))
-            f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
-            if self.field is not None:
-                f = ff
-            pos = A > 0
-            if np.any(pos) and (self.cap is True or self.field is None):
-                cap = float(np.min((r[pos] + self.tolerance - (B[pos] if np.ndim(B) else B)) / A[pos]))
-                f = min(f, cap)
-            elif self.cap == "tick":
-                # over-sand guard on what this tick alone delivers: binds only on cells past target - tol
-                a1 = rho * (1.0 - math.exp(-dt / self.tau)) * self.tau if self.tau > 0 else rho * dt
-                b1 = rho * max(force, 0.0) * (dt - a1 / rho) if self.tau > 0 else 0.0
-                allow = self._allow[sy, sx][under] if self._allow is not None else 0.0
-                lim = (float(np.min(r + allow)) + self.tolerance - b1) / a1
-                f = min(f, lim)
+            f = self._footprint_force(vx, vy, v_l, force, rho, sy, sx, X, Y)
         f = min(max(f, 0.0), self.max_force)
         step = self.force_rate * dt
         f = min(max(f, self.f_prev - step), self.f_prev + step)
         self.f_prev = f
         return f
 
+    def _plan(self, rho: float) -> None:
+        """Solve the field for the whole job, and the over-sand the plan accepts (the guard's allowance)."""
+        from scipy.ndimage import maximum_filter
+
+        F = self.field
+        F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
+        over = np.maximum(F.predicted(rho) - self._Tc, 0.0)
+        over = maximum_filter(over, size=3, mode="nearest")  # the plan's cells are coarse: spread by one
+        k = self._k
+        big = np.repeat(np.repeat(over, k, axis=0), k, axis=1)
+        self.allowance = big[:self._T.shape[0], :self._T.shape[1]]
+        self._planned = True
+
+    def _field_force(self, x, y, vx, vy, force, rho, dt, sy, sx, X, Y) -> float:
+        if not self._planned:
+            self._plan(rho)
+        else:
+            self.field.iterate(self._Tc - self._coarse.depth, rho, self.tick_iterations, momentum=False)
+        f = self.field.at(x + vx * self.tau, y + vy * self.tau)  # lag compensation: where the force lands
+        if X.size == 0 or Y.size == 0:
+            return f
+        # guard over the loop's memory h = dt + tau_f: delivered per newton of reference A1 = rho (h - phi),
+        # plus the decaying actual force's B1 = rho f0 phi, phi = tau_f (1 - exp(-h / tau_f))
+        h = dt + self.tau
+        phi = self.tau * (1.0 - math.exp(-h / self.tau)) if self.tau > 0 else 0.0
+        a1 = rho * (h - phi)
+        b1 = rho * max(force, 0.0) * phi
+        under = (X[None, :] ** 2 + Y[:, None] ** 2) <= self.R * self.R
+        room = (self._T[sy, sx] + self.allowance[sy, sx] - self.removal.depth[sy, sx])[under]
+        if room.size and a1 > 0:
+            f = min(f, (float(room.min()) + self.tolerance - b1) / a1)
+        return f
+
+    def _footprint_force(self, vx, vy, v_l, force, rho, sy, sx, X, Y) -> float:
+        R = self.R
+        if v_l > 1e-9:
+            ux, uy = vx / v_l, vy / v_l
+        else:
+            ux, uy = 1.0, 0.0
+        s = X[None, :] * ux + Y[:, None] * uy          # along the motion
+        qq = -X[None, :] * uy + Y[:, None] * ux        # across it
+        a2 = R * R - qq * qq
+        under = (s * s + qq * qq) <= R * R
+        a = np.sqrt(np.maximum(a2, 0.0))
+        if v_l > 1e-9:
+            tc = np.minimum((s + a) / v_l, self.horizon)[under]  # Eq. 3.12 from now, capped
+            tfull = np.minimum(2.0 * a / v_l, self.horizon)[under]  # Eq. 3.13: a whole crossing
+        else:
+            tc = np.full(int(under.sum()), self.horizon)
+            tfull = tc
+        phi = self.tau * (1.0 - np.exp(-tc / self.tau)) if self.tau > 0 else 0.0
+        A = rho * (tc - phi)
+        B = rho * max(force, 0.0) * phi
+        r = (self._T[sy, sx] - self.removal.depth[sy, sx])[under]
+        if self.visit == "crossing":
+            Af = rho * tfull  # aim: remove share * r over a whole crossing at this force
+            aim = self.share * np.maximum(r, 0.0)
+        else:
+            Af = A
+            aim = self.share * np.maximum(r, 0.0) - B
+        AA = float(np.dot(Af, Af))
+        f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
+        pos = A > 0
+        if np.any(pos):
+            cap = float(np.min((r[pos] + self.tolerance - (B[pos] if np.ndim(B) else B)) / A[pos]))
+            f = min(f, cap)
+        return f
+
     def record(self, x: float, y: float, v_l: float, force: float, omega: float, dt: float) -> float:
         """Stamp the tick just done (pad at ``(x, y)``, speed ``v_l``, actual force and rpm); returns its depth w."""
-        w = float(removal_rate(self.k_p, max(force, 0.0) / self._area, self._speed(omega, v_l))) * dt
+        w = self._rho(omega, v_l) * max(force, 0.0) * dt
         self.removal.add(x, y, w)
         if self.field is not None:
             self._coarse.add(x, y, w)
-            from .plan import deposit
-
-            deposit(self.field.grid, self.field.tau_past, x, y, dt)
+            self.field.spend(x, y, dt)
         return w

@@ -137,20 +137,22 @@ class ForceField:
         The coarse grid.
     forecast : ndarray
         Expected pad-centre time per coarse cell over the whole job (s).
-    reach : ndarray of bool
-        Cells whose error counts (those the forecast's footprint reaches).
     R, max_force : float
         Pad radius (m) and the force bound (N).
+    smooth : float
+        Weight of ``||grad g||^2`` relative to ``||Phi||^2``.
+
+    The error counts on the cells the forecast's footprint reaches.
     """
 
-    def __init__(self, grid: Grid, forecast: np.ndarray, reach: np.ndarray, R: float, max_force: float,
-                 smooth: float = 0.0):
+    def __init__(self, grid: Grid, forecast: np.ndarray, *, R: float, max_force: float, smooth: float = 0.0):
         self.grid = grid
         self.K = pad_kernel(R, grid.dx)
         self.conv = _Conv(grid.shape, self.K)
         self.tau_tot = np.asarray(forecast, dtype=float)
         self.tau_past = np.zeros(grid.shape)
-        self.reach = np.asarray(reach, dtype=bool)
+        self._exp_tot = self.conv(self.tau_tot)
+        self.reach = self._exp_tot > 1e-9 * max(float(self._exp_tot.max()), 1e-300)
         self.max_force = float(max_force)
         self.g = np.zeros(grid.shape)
         self._y = self.g.copy()
@@ -171,8 +173,22 @@ class ForceField:
         # cell deposits when the force is the field interpolated bilinearly at each position
         return 0.5 * (tau * self._smooth(g) + self._smooth(tau * g))
 
+    def spend(self, x: float, y: float, dt: float) -> None:
+        """The pad centre spent ``dt`` at ``(x, y)``."""
+        deposit(self.grid, self.tau_past, x, y, dt)
+
+    def predicted(self, rho: float) -> np.ndarray:
+        """Depth the rest of the job adds at the current field (m per plan cell)."""
+        return rho * self.conv(self._mass(self.tau_rem(), self.g))
+
     def tau_rem(self) -> np.ndarray:
-        return np.maximum(self.tau_tot - self.tau_past, 0.0)
+        # the forecast holds at the pad's scale, not cell by cell (the path's lanes are finer than the
+        # forecast's uniform density): the share of each cell's forecast exposure the path has used so far
+        # is measured over the pad's footprint, and that share of its forecast time is gone
+        if not self.tau_past.any():
+            return self.tau_tot
+        used = self.conv(self.tau_past) / np.maximum(self._exp_tot, 1e-300)
+        return self.tau_tot * np.clip(1.0 - used, 0.0, 1.0)
 
     def _lipschitz(self, tau: np.ndarray, rho: float) -> float:
         # ||Phi||^2 by power iteration (Phi^T Phi is symmetric positive semidefinite)
