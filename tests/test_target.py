@@ -62,6 +62,44 @@ def test_force_loops_follow_the_protocol():
     assert 0.98 * 20 <= f <= 20.0 and w == pytest.approx(600.0 - f)
 
 
+def test_coverage_forecasts_hold_the_plans_time():
+    from robosand.target import raster_forecast, stroke_forecast
+
+    g = Grid.covering(-0.3, 0.3, -0.3, 0.3, 5e-3)
+    # a raster spends 1 / (lane * speed) seconds per m^2 per coverage
+    tau = raster_forecast(g, (0.01, -0.02), 0.15, 0.03, 0.15, 2)
+    assert tau.sum() == pytest.approx(2 * 0.3 ** 2 / (0.03 * 0.15), rel=1e-9)
+    # the stroke x = A sin(2 pi t / P), P = 2 pi A / v: all of its time, most of it near the ends (1 / v)
+    st = stroke_forecast(g, 0.2, 0.18, 3)
+    P = 2 * math.pi * 0.2 / 0.18
+    assert st.sum() == pytest.approx(3 * P, rel=1e-9)
+    col = st.sum(axis=0)
+    assert col[np.argmin(np.abs(g.x - 0.19))] > 2 * col[np.argmin(np.abs(g.x))]
+
+
+def test_planned_law_respects_the_limits_and_presses_on_the_bump(cfg):
+    from robosand.target import raster_forecast
+
+    g = Grid.covering(-0.2, 0.2, -0.2, 0.2, DX)
+    X, Y = np.meshgrid(g.x, g.y)
+    tm = uniform_target(g, 1.0, np.ones(g.shape, bool))
+    tm = type(tm)(g, 40e-6 * np.exp(-(X ** 2 + Y ** 2) / (2 * 0.05 ** 2)))
+    sd = cfg.sander
+    law = MapAwareLaw(tm, k_p=cfg.material.k_p, R=sd.pad_radius, E=sd.eccentricity, max_force=35.0,
+                      force_rate=300.0, forecast=raster_forecast(g, (0, 0), 0.12, 0.03, 0.15, 2))
+    prev, seen = 0.0, []
+    for i in range(160):  # one lane through the bump's centre, left to right
+        x = -0.12 + 0.15 * 0.01 * i
+        f = law.command(x, 0.0, 0.15, 0.0, prev, sd.orbit_speed, 0.01)
+        assert 0.0 <= f <= 35.0 and abs(f - prev) <= 300.0 * 0.01 + 1e-9  # force and rate limits
+        law.record(x, 0.0, 0.15, f, sd.orbit_speed, 0.01)
+        prev = f
+        seen.append((abs(x), f))
+    near = max(f for ax, f in seen if ax < 0.02)
+    far = max(f for ax, f in seen if ax > 0.1)
+    assert near > 2 * far  # the field presses where the bump is, not on its rim
+
+
 def test_map_aware_law_hovers_at_target_and_presses_where_material_remains(cfg):
     g = Grid.covering(-0.2, 0.2, -0.2, 0.2, DX)
     sd = cfg.sander

@@ -3,6 +3,7 @@
 * :mod:`.maps`: the target ``T = max(scan - nominal, 0)`` with a robust nominal fit;
 * :mod:`.forceloop`: the :class:`ForceLoop` protocol and its stand-ins;
 * :mod:`.law`: the map-aware per-tick force law;
+* :mod:`.plan`: coverage forecasts and the planned force field the law follows;
 * :mod:`.optimum`: the bounded least-squares yardstick for a known path;
 * :mod:`.paths`, :mod:`.scenarios`: the stroke and bump scenarios and the tick loop.
 """
@@ -10,6 +11,8 @@
 from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop
 from .law import MapAwareLaw
 from .maps import RobustPolySurface, TargetMap, target_from_heights, uniform_target
+from .plan import ForceField, raster_forecast, stroke_forecast
 
 __all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "MapAwareLaw", "TargetMap",
-           "RobustPolySurface", "target_from_heights", "uniform_target"]
+           "RobustPolySurface", "target_from_heights", "uniform_target", "ForceField", "raster_forecast",
+           "stroke_forecast"]

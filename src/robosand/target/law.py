@@ -198,6 +198,14 @@ class MapAwareLaw:
         self.f_prev = f
         return f
 
+    def plan(self, omega: float) -> None:
+        """Plan the field for the whole job at orbit speed ``omega`` (rad/s), before the loop starts.
+
+        Optional: the first :meth:`command` plans if this was not called (about 0.1 s on a 1 mm map).
+        """
+        if self.field is not None:
+            self._plan(self._rho(omega, 0.0))
+
     def _plan(self, rho: float) -> None:
         """Solve the field for the whole job, and the over-sand the plan accepts (the guard's allowance)."""
         from scipy.ndimage import maximum_filter

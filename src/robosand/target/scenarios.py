@@ -54,7 +54,7 @@ class TargetScenario:
     swept: np.ndarray
     heights: np.ndarray | None = None
     info: dict = field(default_factory=dict)
-    forecast: np.ndarray | None = None
+    forecast: np.ndarray | None = None  # pad-centre time per cell from the plan (s), see .plan
 
     @property
     def velocity(self) -> np.ndarray:
@@ -194,7 +194,12 @@ def _plan(cfg: Config, sc: TargetScenario, mode: str, exact: bool) -> float:
 def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, loop: ForceLoop | None = None,
              max_force: float | None = None, share: float | None = None, tolerance: float | None = None,
              exact: bool = True, law_kw: dict | None = None) -> TargetResult:
-    """Run one force law on a scenario through the tick loop (or solve the optimum)."""
+    """Run one force law on a scenario through the tick loop (or solve the optimum).
+
+    The map-aware law gets the scenario's coverage forecast (``sc.forecast``, from its
+    plan, never its path; ``None`` gives the footprint law); ``law_kw`` passes further
+    :class:`~.law.MapAwareLaw` parameters.
+    """
     if mode not in MODES:
         raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
     tc, sd, k_p = cfg.target, cfg.sander, cfg.material.k_p
