@@ -4,6 +4,7 @@ Grids are 4 mm and the optimum's segments 0.1 s to keep the tests fast; the clai
 are physical (a disk pad's geometry and Preston's law), not tuned to one fixture.
 """
 
+import math
 
 import numpy as np
 import pytest
