@@ -147,15 +147,31 @@ def test_bump_map_aware_within_twice_the_optimum(bump_default):
     assert res["map-aware"].metrics["rms_over_optimum"] <= 2.0
 
 
+def first_order(cfg):
+    """The first-order stand-in for a force loop's bandwidth (tau = 0.25 s settling / 4)."""
+    from robosand.twin.sander import RpmModel
+
+    rpm = RpmModel.from_config(cfg)
+    return FirstOrderForceLoop(cfg.target.loop_tau, lambda f: float(rpm.omega(f)), 1.0 / cfg.target.rate)
+
+
 @pytest.mark.parametrize("height,sigma,at,k_p", [(30e-6, 0.045, (0.03, -0.02), 1.0e-9),
                                                  (70e-6, 0.07, (-0.01, 0.02), 1.8e-9)])
 def test_other_bumps_and_k_p_with_the_first_order_loop(height, sigma, at, k_p):
     cfg = fast(Config()).replace("material", k_p=k_p)
     sc = bump_scenario(cfg, height=height, sigma=sigma, at=at, dx=DX)
-    res = {m: run_mode(cfg, sc, m, ideal=False) for m in ("constant-force", "map-aware")}
+    res = {m: run_mode(cfg, sc, m, loop=first_order(cfg)) for m in ("constant-force", "map-aware")}
     assert res["map-aware"].info["loop"] == "FirstOrderForceLoop"
     assert res["map-aware"].metrics["rms_error_m"] <= res["constant-force"].metrics["rms_error_m"] / 10
     assert res["map-aware"].metrics["oversand_max_m"] <= cfg.target.tolerance + 2e-6
+
+
+def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_default):
+    """Without --ideal the twin's closed loop of Fig. 6.6 (FF + PI on the SEA plant at 1 kHz) is in the loop."""
+    cfg, sc, _ = bump_default
+    res = {m: run_mode(cfg, sc, m, ideal=False) for m in ("constant-force", "map-aware")}
+    assert res["map-aware"].info["loop"] == "TwinForceLoop"
+    assert res["map-aware"].metrics["rms_error_m"] <= res["constant-force"].metrics["rms_error_m"] / 10
 
 
 @pytest.fixture(scope="module")
@@ -185,6 +201,10 @@ def test_stroke_map_aware_within_ten_percent_of_optimum(stroke_default):
 def test_stroke_first_order_loop_no_worse_than_constant_mrr():
     cfg = fast(Config()).replace("material", k_p=1.1e-9)
     sc = stroke_scenario(cfg, dx=DX, periods=2)
+    ma = run_mode(cfg, sc, "map-aware", loop=first_order(cfg))
+    mrr = run_mode(cfg, sc, "constant-mrr", loop=first_order(cfg))
+    assert ma.metrics["rms_error_m"] <= mrr.metrics["rms_error_m"]
+    # and with the twin's closed loop
     ma = run_mode(cfg, sc, "map-aware", ideal=False)
     mrr = run_mode(cfg, sc, "constant-mrr", ideal=False)
     assert ma.metrics["rms_error_m"] <= mrr.metrics["rms_error_m"]

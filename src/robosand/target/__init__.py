@@ -8,11 +8,11 @@
 * :mod:`.paths`, :mod:`.scenarios`: the stroke and bump scenarios and the tick loop.
 """
 
-from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop
+from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop, TwinForceLoop
 from .law import MapAwareLaw
 from .maps import RobustPolySurface, TargetMap, target_from_heights, uniform_target
 from .plan import ForceField, raster_forecast, stroke_forecast
 
-__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "MapAwareLaw", "TargetMap",
+__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "TwinForceLoop", "MapAwareLaw", "TargetMap",
            "RobustPolySurface", "target_from_heights", "uniform_target", "ForceField", "raster_forecast",
            "stroke_forecast"]

@@ -29,7 +29,7 @@ from ..config import Config
 from ..errors import InputError
 from ..model import force_for_depth
 from ..removal import Grid, removal_map
-from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop
+from .forceloop import ForceLoop, IdealForceLoop
 from .law import MapAwareLaw
 from .maps import TargetMap, target_from_heights, uniform_target
 from .optimum import optimum_forces
@@ -162,13 +162,12 @@ def target_metrics(depth: np.ndarray, target: np.ndarray, swept: np.ndarray, for
 
 
 def make_loop(cfg: Config, ideal: bool, dt: float) -> ForceLoop:
-    """The ideal loop (``--ideal``) or the first-order stand-in with the twin's rpm model."""
+    """The ideal loop (``--ideal``) or the twin's closed force loop (Fig. 6.6)."""
     if ideal:
         return IdealForceLoop(cfg.sander.orbit_speed)
-    from ..twin.sander import RpmModel
+    from .forceloop import TwinForceLoop
 
-    rpm = RpmModel.from_config(cfg)
-    return FirstOrderForceLoop(cfg.target.loop_tau, lambda f: float(rpm.omega(f)), dt)
+    return TwinForceLoop(cfg, dt)
 
 
 def _peak_scale(sc: TargetScenario, unit_depth: np.ndarray) -> float:
