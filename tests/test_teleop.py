@@ -167,3 +167,22 @@ def test_map_aware_mode_runs_and_stops_at_the_target():
     assert s["sanding_s"] > 1.0
     # it hovers where the target is reached: no cell far past it
     assert d.max() < 4e-6 * 1.6
+
+
+def test_map_aware_raster_on_a_bump_in_the_live_loop():
+    """Beyond the thesis: the live loop sands a 50 um Bondo bump toward its target (issue target: <= 1/10 of
+    constant force's RMS error over the swept region; constant force is ~30 um here, offline)."""
+    from robosand.target.scenarios import bump_scenario, run_mode
+
+    cfg = Config()
+    run, s = run_twin("map-aware", input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0))
+    T = run.loop.map_law.target.depth
+    d = run.backend.removal.depth
+    g = run.backend.grid
+    X, Y = np.meshgrid(g.x, g.y)
+    reach = 3 * 0.06 + cfg.sander.pad_radius
+    swept = (np.abs(X) <= reach) & (np.abs(Y) <= reach)
+    rms = float(np.sqrt(np.mean((d - T)[swept] ** 2)))
+    cf = run_mode(cfg.replace("target", segment=0.1), bump_scenario(cfg, dx=4e-3), "constant-force", ideal=False)
+    assert s["max_force_n"] <= cfg.safety.max_force + 1.0
+    assert rms <= cf.metrics["rms_error_m"] / 10

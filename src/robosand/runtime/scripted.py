@@ -69,6 +69,40 @@ class StrokeScript:
         pass
 
 
+class PathScript:
+    """A planned path (e.g. an operator's raster, :func:`robosand.target.paths.raster_path`) as stick input.
+
+    The stick is the path's velocity over the loop's max speed, from ``t0`` on, with the
+    trigger held; ``start_xy`` is where the loop must start for the integrated position
+    to follow the path. ``plan`` keeps the path's parameters (for a coverage forecast).
+    """
+
+    def __init__(self, path, max_speed: float, trigger: float = 1.0, t0: float = 0.3, plan: dict | None = None):
+        self.path = path
+        self._t = np.asarray(path.t, dtype=float)
+        self._v = np.asarray(path.velocity, dtype=float)
+        self.max_speed = float(max_speed)
+        self.trigger = float(trigger)
+        self.t0 = float(t0)
+        self.start_xy = (float(path.xy[0, 0]), float(path.xy[0, 1]))
+        self.plan = plan or {}
+
+    @property
+    def t_end(self) -> float:
+        return self.t0 + float(self._t[-1])
+
+    def poll(self, t: float) -> TeleopInput:
+        s = t - self.t0
+        if s < 0.0 or s >= self._t[-1]:
+            return TeleopInput(t, 0.0, 0.0, 0.0)  # released before the path (a press engages) and after it
+        i = min(max(int(np.searchsorted(self._t, s, side="right")) - 1, 0), len(self._v) - 1)
+        vx, vy = self._v[i]
+        return TeleopInput(t, vx / self.max_speed, vy / self.max_speed, self.trigger)
+
+    def close(self) -> None:
+        pass
+
+
 class CsvScript:
     """Input from a CSV file with columns ``t_s, stick_x, stick_y, trigger, buttons``.
 
@@ -149,12 +183,17 @@ class CsvScript:
         pass
 
 
-def open_input(spec: str, **stroke_kw):
-    """``script:stroke`` | ``script:FILE.csv`` | ``gamepad`` | ``keyboard`` -> an InputDevice."""
+def open_input(spec: str, raster=None, **stroke_kw):
+    """``script:stroke`` | ``script:raster`` | ``script:FILE.csv`` | ``gamepad`` | ``keyboard`` -> an InputDevice.
+
+    ``raster`` is a callable giving the :class:`PathScript` of ``script:raster``.
+    """
     if spec.startswith("script:"):
         what = spec[len("script:"):]
         if what == "stroke":
             return StrokeScript(**stroke_kw)
+        if what == "raster" and raster is not None:
+            return raster()
         return CsvScript(what)
     if spec == "gamepad":
         from ..devices.gamepad import Gamepad
@@ -164,4 +203,5 @@ def open_input(spec: str, **stroke_kw):
         from ..devices.keyboard import Keyboard
 
         return Keyboard()
-    raise InputError(f"--input: expected script:stroke, script:FILE.csv, gamepad or keyboard, got {spec!r}")
+    raise InputError(f"--input: expected script:stroke, script:raster, script:FILE.csv, gamepad or keyboard, "
+                     f"got {spec!r}")

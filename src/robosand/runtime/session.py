@@ -122,11 +122,31 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
             sc.depth / tc.trigger_depth if mode == "constant-mrr" else 1.0)
     if not 0.0 <= trigger <= 1.0:
         raise InputError(f"trigger: {trigger:g} is outside [0, 1] (check teleop.trigger_force / trigger_depth)")
-    device = open_input(input_spec, amplitude=sc.amplitude, peak_speed=sc.peak_speed, max_speed=cfg.motion.max_speed,
-                        trigger=trigger, periods=stroke_periods)
+    def raster():
+        # an operator's raster (beyond the thesis: the bump scenario) over 3 sigma around the bump
+        from ..target.paths import raster_path
+        from .scripted import PathScript
+
+        tg = cfg.target
+        center = (bump[2], bump[3]) if bump is not None else (x0, y0)
+        half = 3.0 * (bump[1] if bump is not None else tg.bump_sigma)
+        path = raster_path(center, half, tg.lane, tg.raster_speed, tc.max_acceleration, rate, tg.coverages)
+        return PathScript(path, cfg.motion.max_speed, trigger=1.0,
+                          plan={"center": center, "half": half, "lane": tg.lane, "speed": tg.raster_speed,
+                                "coverages": tg.coverages})
+
+    device = open_input(input_spec, raster=raster, amplitude=sc.amplitude, peak_speed=sc.peak_speed,
+                        max_speed=cfg.motion.max_speed, trigger=trigger, periods=stroke_periods)
+    start = getattr(device, "start_xy", None)
+    if start is not None:
+        x0, y0 = start
+        px, py, pz, nx, ny, nz, _ = surface.query1(x0, y0)
+        pos, axis = robot.pose_for_contact((px, py, pz), (nx, ny, nz), -tc.hover_gap)
+        backend.command(robot.ik(pos, axis, robot.q_home).q)
+        backend.step()
     map_law = None
     if mode == "map-aware":
-        map_law = _map_law(cfg, backend, part, target_depth)
+        map_law = _map_law(cfg, backend, part, target_depth, getattr(device, "plan", None), design)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
                             deadband=0.0,  # physical controllers apply their own deadband (devices.stick_deadband)
                              trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
@@ -145,8 +165,16 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     return TwinRun(loop, backend, surface, part, pts, nrm, design)
 
 
-def _map_law(cfg: Config, backend, part, target_depth):
+def _map_law(cfg: Config, backend, part, target_depth, plan=None, design=None):
+    """The map-aware law (beyond the thesis) on the twin's removal grid.
+
+    The target is a uniform depth over the part, or the part's Bondo bump above a robust fit
+    of the nominal surface (from a metrology scan of the part: the gantry LIDAR's 0.5 mm noise
+    cannot resolve a 50 um repair). A scripted raster's plan gives the law its coverage
+    forecast (never the path itself).
+    """
     from ..target import MapAwareLaw, target_from_heights, uniform_target
+    from ..target.plan import raster_forecast
 
     g = backend.grid
     X, Y = np.meshgrid(g.x, g.y)
@@ -158,6 +186,11 @@ def _map_law(cfg: Config, backend, part, target_depth):
         target = target_from_heights(g, h)
     else:
         raise InputError("--mode map-aware: give --target DEPTH or a bump (--bump-height ...)")
-    sd = cfg.sander
+    forecast = None
+    if plan:
+        forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"])
+    sd, tg = cfg.sander, cfg.target
+    tau = design.settling_time_s / 4.0 if design is not None else 0.0
     return MapAwareLaw(target, k_p=cfg.material.k_p, R=sd.pad_radius, E=sd.eccentricity,
-                       max_force=cfg.safety.max_force)
+                       max_force=cfg.safety.max_force, force_rate=tg.force_rate, tau=tau, tolerance=tg.tolerance,
+                       forecast=forecast)
