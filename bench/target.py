@@ -25,7 +25,7 @@ def main(dx: float = 1e-3):
             for m, r in res.items():
                 mm = r.metrics
                 tick = r.info.get("tick_mean_s")
-                rows.append((name, "ideal" if ideal or m == "optimum" else "first-order", m,
+                rows.append((name, "ideal" if ideal or m == "optimum" else "twin loop", m,
                              f"{mm['rms_error_m'] * 1e6:.3f}", f"{mm['residual_max_m'] * 1e6:.2f}",
                              f"{mm['oversand_max_m'] * 1e6:.2f}", f"{mm['max_force_n']:.1f}",
                              f"{mm['rms_over_optimum']:.2f}", f"{r.elapsed_s:.2f}",

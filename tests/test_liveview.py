@@ -94,3 +94,55 @@ def test_layout_refers_to_the_topics():
     for topic in (T.FORCE, T.RPM, T.DEPTH, T.SCAN, T.POSE, T.SAFETY):
         assert topic in text, topic
     assert "reference_n" in text and "measured_n" in text
+
+
+def test_teleop_viz_serves_the_loops_force_messages():
+    """`robosand teleop --viz`: a real Foxglove client on loopback receives the running loop's /sander/force."""
+    import os
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "robosand.cli", "teleop", "--viz", "--viz-port", str(port),
+                             "--duration", "12", "--json"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=dict(os.environ))
+
+    async def listen():
+        from websockets.asyncio.client import connect
+
+        deadline = time.time() + 30
+        while True:
+            try:
+                ws = await connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, open_timeout=2)
+                break
+            except OSError:
+                if time.time() > deadline:
+                    raise
+                await asyncio.sleep(0.2)
+        async with ws:
+            channels = {}
+            while T.FORCE not in channels:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), 10))
+                if msg["op"] == "advertise":
+                    channels.update({c["topic"]: c for c in msg["channels"]})
+            await ws.send(json.dumps({"op": "subscribe",
+                                      "subscriptions": [{"id": 3, "channelId": channels[T.FORCE]["id"]}]}))
+            got = []
+            while len(got) < 20:
+                frame = await asyncio.wait_for(ws.recv(), 10)
+                if isinstance(frame, bytes) and frame[0] == 1:
+                    sub_id, _ = struct.unpack_from("<IQ", frame, 1)
+                    assert sub_id == 3
+                    got.append(json.loads(frame[13:]))
+            return got
+
+    try:
+        got = asyncio.run(listen())
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+    assert all({"reference_n", "measured_n"} <= set(m) for m in got)

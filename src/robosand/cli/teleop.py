@@ -85,7 +85,8 @@ def teleop(backend, input_spec, mode, duration, rate, fast, headless, log_path, 
         if log_path is not None:
             from ..runtime.runlog import RunLogger
 
-            logger = RunLogger(log_path, metadata={"mode": mode, "input": input_spec, "backend": backend})
+            logger = RunLogger(log_path, chunk_seconds=cfg.devices.log_chunk_seconds,
+                               metadata={"mode": mode, "input": input_spec, "backend": backend})
         if viz:
             from ..runtime.liveview import LiveView
 

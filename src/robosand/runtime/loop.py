@@ -113,10 +113,11 @@ class OperatorLoop:
         overrun_last = 0.0
         fault_seen: set = set()
         offsets = (0.0, 0.0)
+        obs = Observation(t=0.0)
         from .watchdog import Watchdog
 
         watchdog = Watchdog(getattr(getattr(self.supervisor, "config", None), "stall_time", 0.02),
-                            self.manipulator.command)
+                            lambda q_last: self._retract_joints(q_last))
         self.watchdog = watchdog
         pacer.start()
         if realtime:
@@ -150,14 +151,13 @@ class OperatorLoop:
             vxd, vyd = stick_velocity(inp.stick_x, inp.stick_y, s.max_speed, s.deadband) if inp.connected else (0.0, 0.0)
             vx, vy = limit_acceleration(vx, vy, vxd, vyd, s.max_accel, dt)
             nxp, nyp = x + vx * dt, y + vy * dt
-            cx, cy = self.surface.clamp(nxp, nyp)
-            if cx != nxp:
+            # 3. surface point and normal (off the part: the nearest point of it, i.e. clamped)
+            px, py, pz, nx, ny, nz, on_part = self.surface.query1(nxp, nyp)
+            if px != nxp:
                 vx = 0.0
-            if cy != nyp:
+            if py != nyp:
                 vy = 0.0
-            x, y = cx, cy
-            # 3. surface point and normal, linear speed along the surface
-            px, py, pz, nx, ny, nz, on_part = self.surface.query1(x, y)
+            x, y = px, py
             v_l = surface_speed(vx, vy, nx, ny, nz)
             # 4. measurements
             w = self.force_sensor.read()
@@ -179,10 +179,11 @@ class OperatorLoop:
                 f_req = self.map_law.command(x, y, vx, vy, max(f_meas, 0.0) if math.isfinite(f_meas) else 0.0,
                                              float(omega), dt) if engage else 0.0
             # 6. safety
-            dec = self.supervisor.update(Observation(
-                t=t, force=f_meas, ft_fresh=w.fresh, ft_age=max(t - w.t, 0.0), rpm=rpm,
-                input_connected=inp.connected, estop=("estop" in inp.buttons or "b" in inp.buttons),
-                engage=engage, ik_ok=ik_ok, in_workspace=in_ws, overrun=overrun_last, f_ref=f_req))
+            ob = obs  # one Observation, refilled every tick (no allocation in the loop)
+            ob.t, ob.force, ob.ft_fresh, ob.ft_age, ob.rpm = t, f_meas, w.fresh, max(t - w.t, 0.0), rpm
+            ob.input_connected, ob.estop = inp.connected, ("estop" in inp.buttons or "b" in inp.buttons)
+            ob.engage, ob.ik_ok, ob.in_workspace, ob.overrun, ob.f_ref = engage, ik_ok, in_ws, overrun_last, f_req
+            dec = self.supervisor.update(ob)
             for fault in dec.faults:
                 if fault.kind not in fault_seen:
                     fault_seen.add(fault.kind)
@@ -210,10 +211,10 @@ class OperatorLoop:
                 res = self.faults.apply_ik(t, res)
             ik_ok = bool(res.ok)
             in_ws = bool(self.robot.in_workspace(pos))
-            if ik_ok and np.all(np.isfinite(res.q)):
+            if ik_ok and math.isfinite(float(res.q.sum())):
                 q = res.q
                 self.manipulator.command(q)
-            watchdog.kick(t, self._lift(q))
+            watchdog.kick(t, q)
             compute = time.perf_counter() - c0
             # 9. the world moves (twin only); the map-aware law books what this tick removed
             if self.world is not None:
@@ -241,11 +242,12 @@ class OperatorLoop:
         self.overruns = pacer.overruns
         return self.summary(realtime)
 
-    def _lift(self, q):
-        """The watchdog's retract: the same joints with the gantry's z axis raised by the hover gap plus the
+    def _retract_joints(self, q):
+        """The watchdog's retract: the last joints with the gantry's z axis raised by the hover gap plus the
         push-depth range (a joint-space move, no kinematics needed while the loop is stalled)."""
         lift = getattr(self.robot, "lift_joints", None)
-        return lift(q, self.s.hover_gap + self.s.max_push_depth) if lift is not None else None
+        if lift is not None:
+            self.manipulator.command(lift(q, self.s.hover_gap + self.s.max_push_depth))
 
     def _simulated_stall(self, t, stall, dt, watchdog):
         """Simulated time: the world goes on during a stall under the last command; the watchdog acts in it."""

@@ -3,8 +3,8 @@
 A stalled loop cannot retract itself, so the retract of a ``loop-stall`` must come
 from outside the loop: the watchdog is kicked every tick and, once no kick arrived
 for ``timeout`` (the supervisor's ``stall_time``), commands the lift joint pose it
-was given with the last kick (the gantry's z axis raised: a joint-space move that
-needs no kinematics). In real time it runs as a thread polling at ``timeout / 10``; on
+derives from the joints of the last kick (the gantry's z axis raised: a joint-space
+move that needs no kinematics). In real time it runs as a thread polling at ``timeout / 4``; on
 simulated time the loop calls :meth:`check` while it steps the world through a stall.
 """
 
@@ -26,10 +26,10 @@ class Watchdog:
         self._stop = threading.Event()
         self._clock = None
 
-    def kick(self, t: float, lift_q) -> None:
-        """The loop ticked at ``t``; ``lift_q`` is the joint command to use if it stalls now."""
+    def kick(self, t: float, q) -> None:
+        """The loop ticked at ``t`` and commanded joints ``q`` (the retract is derived from them if it stalls)."""
         self._last = t
-        self._lift = lift_q
+        self._lift = q
         self._fired = False
 
     def check(self, now: float) -> bool:
@@ -47,7 +47,7 @@ class Watchdog:
         self._clock = clock
 
         def run():
-            period = max(self.timeout / 10.0, 1e-4)
+            period = max(self.timeout / 4.0, 1e-4)
             while not self._stop.wait(period):
                 self.check(clock())
 

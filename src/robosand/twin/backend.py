@@ -82,15 +82,18 @@ class TwinBackend:
         self._model = self.sander.model
 
     def depth_preview(self, factor: int):
-        """The removal map averaged over ``factor x factor`` blocks, and its grid (for live logs at ~2 Hz)."""
+        """Every ``factor``-th cell of the removal map, and its grid (for live logs at ~2 Hz).
+
+        A strided view costs microseconds (a block mean of a 1 mm map costs milliseconds: a missed
+        tick at 500 Hz); the map is smooth on the pad's 127 mm scale, so the samples show it well.
+        """
         d = self.removal.depth
         if factor <= 1:
             return self.grid, d
-        ny, nx = (d.shape[0] // factor) * factor, (d.shape[1] // factor) * factor
-        blk = d[:ny, :nx].reshape(ny // factor, factor, nx // factor, factor).mean(axis=(1, 3))
+        o = factor // 2
+        sub = d[o::factor, o::factor]
         g = self.grid
-        h = 0.5 * (factor - 1) * g.dx
-        return Grid(g.x0 + h, g.y0 + h, g.dx * factor, nx // factor, ny // factor), blk
+        return Grid(g.x0 + o * g.dx, g.y0 + o * g.dx, g.dx * factor, sub.shape[1], sub.shape[0]), sub
 
     # Manipulator
     def command(self, q: np.ndarray) -> None:
