@@ -141,7 +141,10 @@ class OperatorLoop:
                         pacer.stall(stall)
                     t = pacer.now()
                     period = dt + stall
-            overrun_last = max(period - dt, 0.0) if (realtime or period > dt * 1.0001) else 0.0
+            # a tick counts as late (an overrun for the supervisor) past the scheduler's normal jitter:
+            # a quarter period, at least 0.5 ms; smaller delays are jitter, not overruns
+            late = period - dt
+            overrun_last = late if late > max(0.25 * dt, 5e-4) else 0.0
             c0 = time.perf_counter()
             # 1. operator input
             inp = self.input.poll(t)
