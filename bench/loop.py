@@ -21,8 +21,8 @@ from robosand.config import Config  # noqa: E402
 from robosand.runtime.session import build_twin_run  # noqa: E402
 
 
-def one(rate, realtime, duration, log=False):
-    cfg = Config()
+def one(rate, realtime, duration, log=False, busy=False):
+    cfg = Config().replace("teleop", busy_wait=busy)
     logger = None
     if log:
         from robosand.runtime.runlog import RunLogger
@@ -43,9 +43,10 @@ def main():
         s, wall = one(rate, False, 10.0)
         rows.append((f"{rate:g} Hz, simulated time", f"{s['tick_compute_p99_ms']:.3f}", "-", "-",
                      f"{1e3 * wall / s['ticks']:.3f}", f"{s['force_tracking_rmse_n']:.3f}"))
-    for rate, log in ((500.0, False), (500.0, True), (1000.0, False)):
-        s, wall = one(rate, True, 10.0, log)
-        rows.append((f"{rate:g} Hz, real time{' + MCAP log' if log else ''}", f"{s['tick_compute_p99_ms']:.3f}",
+    for rate, log, busy in ((500.0, False, False), (500.0, True, False), (1000.0, False, False),
+                            (500.0, False, True), (1000.0, False, True), (1000.0, True, True)):
+        s, wall = one(rate, True, 10.0, log, busy)
+        rows.append((f"{rate:g} Hz, real time{', busy-wait' if busy else ''}{' + MCAP log' if log else ''}", f"{s['tick_compute_p99_ms']:.3f}",
                      f"{s['period_jitter_p99_ms']:.3f}", str(s["overruns"]), f"{1e3 * wall / s['ticks']:.3f}",
                      f"{s['force_tracking_rmse_n']:.3f}"))
     print_table("Operator loop on the twin: the stroke in constant-MRR mode (10 s)", rows,

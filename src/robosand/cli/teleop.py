@@ -20,6 +20,8 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
               help="Run length (default: the scripted stroke plus a second, or 20 s).")
 @click.option("--rate", type=Quantity("frequency", positive=True), default=None, help="Loop rate (default 100Hz).")
 @click.option("--fast", is_flag=True, help="Run the twin on simulated time (batch work), not real time.")
+@click.option("--busy-wait", is_flag=True,
+              help="Real time: spin the whole period instead of sleeping (a dedicated core; lowest latency).")
 @click.option("--headless", is_flag=True, help="No window (the twin never opens one; for the keyboard input).")
 @click.option("--log", "log_path", type=click.Path(path_type=Path), default=None, help="Write the run log (MCAP).")
 @click.option("--fault", "faults", multiple=True, metavar="KIND@T[:DURATION]",
@@ -44,7 +46,7 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
 @config_option
 @json_option
 @out_option
-def teleop(backend, input_spec, mode, duration, rate, fast, headless, log_path, faults, viz, viz_host, viz_port,
+def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
            panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, seed, config_path,
            as_json, out):
     """Run the operator loop: input -> path -> f_ref -> force control -> pose -> IK -> joints.
@@ -61,6 +63,8 @@ def teleop(backend, input_spec, mode, duration, rate, fast, headless, log_path, 
     from ..runtime.faults import FaultInjector
 
     cfg = load_cfg(config_path)
+    if busy_wait:
+        cfg = cfg.replace("teleop", busy_wait=True)
     if backend == "hardware":
         raise InputError("--backend hardware: no arm driver is installed in this build (the interfaces are in "
                          "robosand.runtime.interfaces; see docs/devices.md)")

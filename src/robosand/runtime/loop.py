@@ -18,6 +18,7 @@ deadlines; ``realtime=False`` (``--fast``) runs the twin on simulated time.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -45,6 +46,7 @@ class LoopSettings:
     max_push_depth: float = 25e-3
     depth_log_rate: float = 2.0
     depth_log_factor: int = 4
+    busy_wait: bool = False
 
 
 @dataclass
@@ -98,7 +100,7 @@ class OperatorLoop:
         from .safety import Action, Observation, State
 
         s = self.s
-        pacer = Pacer(s.rate, realtime=realtime)
+        pacer = Pacer(s.rate, realtime=realtime, spin_s=(1.0 / s.rate) if s.busy_wait else 5e-4)
         dt = pacer.period
         x, y = self.start_xy
         vx = vy = 0.0
@@ -119,8 +121,11 @@ class OperatorLoop:
         watchdog = Watchdog(getattr(getattr(self.supervisor, "config", None), "stall_time", 0.02),
                             lambda q_last: self._retract_joints(q_last))
         self.watchdog = watchdog
+        switch = sys.getswitchinterval()
         pacer.start()
         if realtime:
+            # the watchdog thread must get the GIL soon even while this thread computes or spins
+            sys.setswitchinterval(5e-4)
             watchdog.start(pacer.now)
             if hasattr(self.force_sensor, "clock"):
                 self.force_sensor.clock = pacer.now
@@ -233,6 +238,7 @@ class OperatorLoop:
                 if next_depth_log <= t:
                     next_depth_log = t + 1.0 / s.depth_log_rate
         watchdog.stop()
+        sys.setswitchinterval(switch)
         for tw in watchdog.fired_at:
             self.fault_events.append({"kind": "loop-stall", "t_s": tw, "action": "retract",
                                       "detail": "watchdog: no tick for the stall time; the gantry lifted the pad"})

@@ -21,7 +21,7 @@ class Pacer:
         self.rate = float(rate)
         self.period = 1.0 / self.rate
         self.realtime = realtime
-        self.spin_s = min(spin_s, self.period / 3.0)
+        self.spin_s = min(spin_s, self.period)  # spin_s >= period: busy-wait the whole period
         self.ticks = 0
         self.overruns = 0
         self.stall_s = 0.0  # extra time injected by a loop-stall fault
