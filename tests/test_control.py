@@ -11,7 +11,7 @@ from robosand.control import ForceController, MrrLaw, mrr_force
 from robosand.control.design import closed_loop, design_controller, settling_overshoot, step_metrics
 from robosand.model import depth_per_pass, force_for_depth
 from robosand.twin.plant import SeaPlant, sweep_data
-from robosand.twin.sander import RpmModel
+from robosand.rpm import RpmModel
 
 
 @pytest.fixture(scope="module")

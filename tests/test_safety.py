@@ -12,7 +12,7 @@ from robosand.kinematics import IKResult
 from robosand.runtime.faults import FaultInjector, FaultSpec
 from robosand.runtime.interfaces import TeleopInput, Wrench
 from robosand.runtime.safety import FAULT_KINDS, LATCHING, Action, Observation, SafetySupervisor, State
-from robosand.twin.sander import RpmModel
+from robosand.rpm import RpmModel
 
 CFG = Config()
 FAULT_AT = 1.0

@@ -149,7 +149,7 @@ def test_bump_map_aware_within_twice_the_optimum(bump_default):
 
 def first_order(cfg):
     """The first-order stand-in for a force loop's bandwidth (tau = 0.25 s settling / 4)."""
-    from robosand.twin.sander import RpmModel
+    from robosand.rpm import RpmModel
 
     rpm = RpmModel.from_config(cfg)
     return FirstOrderForceLoop(cfg.target.loop_tau, lambda f: float(rpm.omega(f)), 1.0 / cfg.target.rate)

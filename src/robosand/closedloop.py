@@ -29,7 +29,7 @@ from .control.design import Design, design_controller
 from .model import depth_per_pass
 from .scenarios import register_closed_loop
 from .twin.plant import DiscretePlant, SeaPlant
-from .twin.sander import RpmModel
+from .rpm import RpmModel
 
 
 def run_force_loop(controller: ForceController, plant: DiscretePlant, f_ref, noise=None,

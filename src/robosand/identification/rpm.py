@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..twin.sander import RpmModel
+from ..rpm import RpmModel
 
 
 def lowpass_first_order(x, dt: float, tau: float) -> np.ndarray:

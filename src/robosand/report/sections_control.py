@@ -27,7 +27,7 @@ def section_control(ctx) -> Section:
     from ..control.design import closed_loop, design_controller, step_metrics
     from ..scenarios import stroke_path
     from ..twin.plant import SeaPlant
-    from ..twin.sander import RpmModel
+    from ..rpm import RpmModel
     from .figures_control import fig_6_1, fig_6_3, fig_6_4, fig_6_5, fig_6_7, fig_6_8
 
     cfg = ctx.cfg

@@ -18,7 +18,7 @@ def section_identification(ctx) -> Section:
     """Figs. 5.1-5.4 and 6.9 from twin data written to ``ctx.data_dir`` and read back as a user would.
 
     Leaves ``ctx.cache["plant"]`` (the identified plant's JSON dict) and
-    ``ctx.cache["rpm_model"]`` (:class:`~robosand.twin.sander.RpmModel`) for later sections.
+    ``ctx.cache["rpm_model"]`` (:class:`~robosand.rpm.RpmModel`) for later sections.
     """
     from ..identification.normalization import fit_normalization
     from ..identification.plant import identify_plant

@@ -78,7 +78,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..twin.backend import TwinBackend
     from ..twin.lidar import LidarSpec, simulate_scan
     from ..twin.panels import get_panel
-    from ..twin.sander import RpmModel
+    from ..rpm import RpmModel
     from .faults import FaultInjector
     from .loop import LoopSettings, OperatorLoop
     from .safety import SafetySupervisor

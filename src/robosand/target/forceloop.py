@@ -109,7 +109,7 @@ class TwinForceLoop:
 
         from ..closedloop import twin_design
         from ..twin.plant import SeaPlant
-        from ..twin.sander import RpmModel
+        from ..rpm import RpmModel
 
         if not dt > 0:
             raise ValueError(f"dt must be positive, got {dt!r}")

@@ -1,0 +1,38 @@
+"""The sander's orbit speed as a linear function of normal force (thesis 5.2, Fig. 5.4).
+
+Fitted from a force/rpm log by :func:`robosand.identification.fit_rpm`, inverted by the MRR law
+(:class:`robosand.control.MrrLaw`), and used by the twin's sander.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import RPM, Config
+
+
+@dataclass(frozen=True)
+class RpmModel:
+    """Linear orbit speed against normal force: ``rpm = intercept_rpm + slope_rpm_per_n * f``.
+
+    The slope is negative for a sander that slows under load. This is the model
+    that ``identify rpm`` fits (5.2) and that the MRR force law inverts (6.2).
+    """
+
+    intercept_rpm: float
+    slope_rpm_per_n: float
+
+    def rpm(self, force):
+        """Orbit speed (rpm) at normal force ``force`` (N)."""
+        return self.intercept_rpm + self.slope_rpm_per_n * np.asarray(force, dtype=float)
+
+    def omega(self, force):
+        """Orbit speed (rad/s) at normal force ``force`` (N)."""
+        return self.rpm(force) * RPM
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> "RpmModel":
+        s = cfg.twin_sander
+        return cls(s.free_rpm, -s.rpm_drop_per_n)
