@@ -169,3 +169,20 @@ def test_keyboard_with_posted_events(sdl):
     pygame.event.post(pygame.event.Event(pygame.QUIT))
     assert kb.poll(0.2).connected is False
     kb.close()
+
+
+def test_gamepad_input_keeps_json_clean(tmp_path):
+    """`teleop --input gamepad --json` with no controller: valid JSON on stdout (no library banner), and the
+    missing controller is the loop's input-disconnect fault."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
+    env.pop("PYGAME_HIDE_SUPPORT_PROMPT", None)
+    out = subprocess.run([sys.executable, "-m", "robosand.cli", "teleop", "--input", "gamepad", "--fast",
+                          "--duration", "1", "--json"], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert any(f["kind"] == "input-disconnect" for f in d["faults"])

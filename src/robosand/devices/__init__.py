@@ -10,7 +10,12 @@ answering raises :class:`SensorTimeout` (CLI exit status 1) instead of hanging.
 
 from __future__ import annotations
 
+import os
+
 from ..errors import RobosandError
+
+# pygame prints a banner on stdout when imported; that would corrupt `--json` output
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 
 class DeviceError(RobosandError):
