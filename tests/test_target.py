@@ -139,9 +139,6 @@ def test_bump_optimum_bounds_every_mode(bump_default):
         assert r.metrics["rms_error_m"] >= opt * 0.98, m
 
 
-@pytest.mark.xfail(strict=True, reason="open: the planned field law reaches about 2.1x the optimum on the bump "
-                                       "(4 mm cells; 2.0x on the first-order loop), not 2x: the raster's lane-end "
-                                       "stops are not in the coverage forecast (docs/target.md)")
 def test_bump_map_aware_within_twice_the_optimum(bump_default):
     _, _, res = bump_default
     assert res["map-aware"].metrics["rms_over_optimum"] <= 2.0

@@ -19,8 +19,10 @@ the peak is never finished (measured: 3.5x the optimum). Instead the law plans o
 *where* the pad will still go, never *when*: a forecast ``tau_tot`` of the time the
 pad centre spends over each cell in the whole job, from the operator's plan (a
 raster's area, lane spacing, speed and coverages; a stroke's amplitude, speed and
-periods: :mod:`~robosand.target.plan`), less the share already used (measured at
-the pad's scale). The rest of the job then adds ``Phi g = rho K * (M(tau_rem) g)``
+periods: :mod:`~robosand.target.plan`), less the share already used (measured
+over one plan cell's radius: over the pad's footprint, the extra time a raster's lane
+ends and border steps spend along the forecast's edge would read as coverage used up
+to ``R`` into the flanks). The rest of the job then adds ``Phi g = rho K * (M(tau_rem) g)``
 for a force field ``g`` over the pad centre's positions (``K`` the pad footprint,
 ``M`` the time-weighted mass matrix of the bilinear interpolation the law reads
 ``g`` with, ``rho`` the removal per newton-second of Eqs. 3.1, 3.9 at the measured
@@ -110,13 +112,17 @@ class MapAwareLaw:
         Gradient iterations before the job (300) and per tick (1).
     smooth : float
         Smoothness weight of the field, relative to ``||Phi||^2`` (1e-3).
+    used_radius : float, optional
+        Radius (m) over which the share of the forecast already spent is measured; default the
+        plan cell (measured on the bump, 4 mm map: R 2.08x the optimum, 45 mm 1.92x, 32 mm 1.83x,
+        24 mm 1.78x, R/4 1.75x, 8 mm 2.04x).
     """
 
     def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, max_force: float,
                  force_rate: float = math.inf, tau: float = 0.0, tolerance: float = 0.0,
                  share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest",
                  forecast: np.ndarray | None = None, plan_cell: float | None = None, plan_iterations: int = 300,
-                 tick_iterations: int = 1, smooth: float = 1e-3):
+                 tick_iterations: int = 1, smooth: float = 1e-3, used_radius: float | None = None):
         if not share > 0:
             raise ValueError(f"share must be positive, got {share!r}")
         self.target = target
@@ -143,6 +149,7 @@ class MapAwareLaw:
         self.plan_iterations = int(plan_iterations)
         self.tick_iterations = int(tick_iterations)
         self.smooth = float(smooth)
+        self.used_radius = used_radius
         self.reset()
 
     def reset(self) -> None:
@@ -158,7 +165,8 @@ class MapAwareLaw:
             fc = np.nan_to_num(block_mean(self.forecast, k, cg.shape)) * (k * k)  # time per plan cell (s)
             self._k = k
             self._Tc = np.nan_to_num(block_mean(self._T, k, cg.shape))
-            self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth)
+            self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth,
+                                    used_radius=self.used_radius if self.used_radius is not None else self.plan_cell)
             self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
             self._planned = False
 

@@ -141,17 +141,24 @@ class ForceField:
         Pad radius (m) and the force bound (N).
     smooth : float
         Weight of ``||grad g||^2`` relative to ``||Phi||^2``.
+    used_radius : float, optional
+        Radius (m) of the disk over which the share of the forecast already used is measured
+        (default ``R``; :class:`~robosand.target.law.MapAwareLaw` passes its plan cell).
 
     The error counts on the cells the forecast's footprint reaches.
     """
 
-    def __init__(self, grid: Grid, forecast: np.ndarray, *, R: float, max_force: float, smooth: float = 0.0):
+    def __init__(self, grid: Grid, forecast: np.ndarray, *, R: float, max_force: float, smooth: float = 0.0,
+                 used_radius: float | None = None):
         self.grid = grid
         self.K = pad_kernel(R, grid.dx)
         self.conv = _Conv(grid.shape, self.K)
+        ur = R if used_radius is None else float(used_radius)
+        self.uconv = self.conv if ur == R else _Conv(grid.shape, pad_kernel(ur, grid.dx))
         self.tau_tot = np.asarray(forecast, dtype=float)
         self.tau_past = np.zeros(grid.shape)
         self._exp_tot = self.conv(self.tau_tot)
+        self._uexp_tot = self.uconv(self.tau_tot)
         self.reach = self._exp_tot > 1e-9 * max(float(self._exp_tot.max()), 1e-300)
         self.max_force = float(max_force)
         self.g = np.zeros(grid.shape)
@@ -182,12 +189,15 @@ class ForceField:
         return rho * self.conv(self._mass(self.tau_rem(), self.g))
 
     def tau_rem(self) -> np.ndarray:
-        # the forecast holds at the pad's scale, not cell by cell (the path's lanes are finer than the
-        # forecast's uniform density): the share of each cell's forecast exposure the path has used so far
-        # is measured over the pad's footprint, and that share of its forecast time is gone
+        # the forecast holds over a neighbourhood, not cell by cell (the path's lanes are finer than the
+        # forecast's uniform density): the share of each cell's forecast time the path has used so far is
+        # measured over a disk of used_radius, and that share of its forecast time is gone. The law uses one
+        # plan cell (R/4), not the pad: the time a raster's lane-end stops and border steps add along the
+        # forecast's edge (36 % of the job) would, over the pad's footprint, read as used coverage up to R
+        # into the flanks, whose planned time then runs out before the path is through with them
         if not self.tau_past.any():
             return self.tau_tot
-        used = self.conv(self.tau_past) / np.maximum(self._exp_tot, 1e-300)
+        used = self.uconv(self.tau_past) / np.maximum(self._uexp_tot, 1e-300)
         return self.tau_tot * np.clip(1.0 - used, 0.0, 1.0)
 
     def _lipschitz(self, tau: np.ndarray, rho: float) -> float:
