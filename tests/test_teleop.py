@@ -186,3 +186,18 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop():
     cf = run_mode(cfg.replace("target", segment=0.1), bump_scenario(cfg, dx=4e-3), "constant-force", ideal=False)
     assert s["max_force_n"] <= cfg.safety.max_force + 1.0
     assert rms <= cf.metrics["rms_error_m"] / 10
+
+
+def test_operator_buttons_switch_mode_and_stop_the_run(tmp_path):
+    """X / Y pick the force law on the fly; Back ends the run after a retract (2.2.2: the Xbox controller)."""
+    p = tmp_path / "in.csv"
+    rows = ["t_s,stick_x,stick_y,trigger,buttons", "0,0,0,0,", "0.5,0.5,0,0.5,", "1.5,0.5,0,0.5,x",
+            "1.6,-0.5,0,0.5,", "2.8,-0.5,0,0.5,y", "2.9,0.5,0,0.5,", "4.0,0,0,0.5,back", "4.1,0,0,0.5,"]
+    p.write_text("\n".join(rows) + "\n")
+    run, s = run_twin("constant-mrr", duration=10.0, input_spec=f"script:{p}")
+    assert [m["mode"] for m in s["mode_changes"]] == ["constant-force", "constant-mrr"]
+    r = run.loop.record.arrays()
+    assert r["t"][-1] < 5.0  # ended after Back, well before the 10 s asked for
+    assert s["final_state"] == "idle"
+    k = (r["t"] > 1.8) & (r["t"] < 2.7) & (r["state"] == "sanding")
+    assert np.allclose(r["f_ref"][k], 0.5 * Config().teleop.trigger_force)  # constant force in between

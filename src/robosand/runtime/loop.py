@@ -47,6 +47,7 @@ class LoopSettings:
     depth_log_rate: float = 2.0
     depth_log_factor: int = 4
     busy_wait: bool = False
+    require_start: bool = False  # a physical controller: nothing sands until the operator presses Start
 
 
 @dataclass
@@ -116,6 +117,13 @@ class OperatorLoop:
         fault_seen: set = set()
         offsets = (0.0, 0.0)
         obs = Observation(t=0.0)
+        # the operator's buttons (2.2.2: the Xbox controller): X / Y / A pick the force law, Start arms the
+        # loop (physical controllers only), Back / Stop ends the run after a retract, B is the E-stop
+        mode = s.mode
+        prev_buttons = frozenset()
+        armed = not s.require_start
+        stopping = False
+        self.mode_changes = []
         from .watchdog import Watchdog
 
         watchdog = Watchdog(getattr(getattr(self.supervisor, "config", None), "stall_time", 0.02),
@@ -176,11 +184,21 @@ class OperatorLoop:
             rpm = float(self.sander.rpm())
             if self.faults is not None:
                 rpm = self.faults.apply_rpm(t, rpm)
+            pressed = inp.buttons - prev_buttons
+            prev_buttons = inp.buttons
+            if pressed:
+                new_mode = ("constant-force" if "x" in pressed else "constant-mrr" if "y" in pressed else
+                            "map-aware" if ("a" in pressed and self.map_law is not None) else mode)
+                if new_mode != mode:
+                    mode = new_mode
+                    self.mode_changes.append({"t_s": t, "mode": mode})
+                armed = armed or "start" in pressed
+                stopping = stopping or "stop" in pressed or "back" in pressed
             # 5. force reference from the mode
-            engage = inp.connected and inp.trigger > s.engage_threshold
-            if s.mode == "constant-force":
+            engage = armed and not stopping and inp.connected and inp.trigger > s.engage_threshold
+            if mode == "constant-force":
                 f_req = inp.trigger * s.trigger_force
-            elif s.mode == "constant-mrr":
+            elif mode == "constant-mrr":
                 f_req = self.mrr_law(inp.trigger * s.trigger_depth, v_l)  # Eq. 3.19 at the rpm model's omega
             else:
                 omega = self.mrr_law.omega(f_meas) if math.isfinite(f_meas) else 0.0
@@ -224,15 +242,15 @@ class OperatorLoop:
                 self.manipulator.command(q)
             watchdog.kick(t, q)
             compute = time.perf_counter() - c0
+            if stopping and dec.state == State.IDLE:
+                self._log_tick(rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period)
+                break
             # 9. the world moves (twin only); the map-aware law books what this tick removed
             if self.world is not None:
                 self.world.step(dt)
             if self.map_law is not None and dec.state == State.SANDING and math.isfinite(f_meas):
                 self.map_law.record(x, y, v_l, max(f_meas, 0.0), float(self.mrr_law.omega(max(f_meas, 0.0))), dt)
-            rec.t.append(t); rec.x.append(x); rec.y.append(y); rec.f_ref.append(dec.f_ref)
-            rec.f_meas.append(f_meas); rec.rpm.append(rpm); rec.d.append(d_cmd); rec.state.append(dec.state.value)
-            rec.f_true.append(getattr(self.world, "force_true", math.nan))
-            rec.compute_s.append(compute); rec.period_s.append(period)
+            self._log_tick(rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period)
             if self.logger is not None or self.viz is not None:
                 self._publish(t, dec, f_meas, d_cmd, rpm, q, inp, next_depth_log <= t)
                 if next_depth_log <= t:
@@ -250,6 +268,12 @@ class OperatorLoop:
             self.logger.log_depth(t, self.world.grid, self.world.removal.depth)
         self.overruns = pacer.overruns
         return self.summary(realtime)
+
+    def _log_tick(self, rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period) -> None:
+        rec.t.append(t); rec.x.append(x); rec.y.append(y); rec.f_ref.append(dec.f_ref)
+        rec.f_meas.append(f_meas); rec.rpm.append(rpm); rec.d.append(d_cmd); rec.state.append(dec.state.value)
+        rec.f_true.append(getattr(self.world, "force_true", math.nan))
+        rec.compute_s.append(compute); rec.period_s.append(period)
 
     def _retract_joints(self, q):
         """The watchdog's retract: the last joints with the gantry's z axis raised by the hover gap plus the
@@ -301,7 +325,7 @@ class OperatorLoop:
                            "action": ev["action"], "injected": bool(starts)})
         return {
             "ticks": int(r["t"].size), "rate_hz": self.s.rate, "duration_s": float(r["t"][-1]) if r["t"].size else 0.0,
-            "mode": self.s.mode, "realtime": realtime,
+            "mode": self.s.mode, "mode_changes": getattr(self, "mode_changes", []), "realtime": realtime,
             "tick_compute_p99_ms": float(np.percentile(comp, 99) * 1e3) if comp.size else 0.0,
             "period_jitter_p99_ms": float(np.percentile(jitter, 99) * 1e3),
             "overruns": int(getattr(self, "overruns", 0)),

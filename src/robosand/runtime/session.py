@@ -152,7 +152,8 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                              trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
                             approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
-                            depth_log_rate=tc.depth_log_rate, busy_wait=tc.busy_wait)
+                            depth_log_rate=tc.depth_log_rate, busy_wait=tc.busy_wait,
+                            require_start=input_spec in ("gamepad", "keyboard"))
     p = cfg.plant
     normalization = NormalizationFit(p.norm_slope_x, p.norm_intercept_x, p.norm_slope_y, p.norm_intercept_y)
     loop = OperatorLoop(settings=settings, surface=surface, robot=robot, controller=controller,
