@@ -397,13 +397,10 @@ def load_config(path: str | Path | None) -> Config:
     """Read a TOML configuration file; ``None`` gives the defaults."""
     if path is None:
         return Config()
+    from .io import read_input_text
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such config file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: cannot read config file ({exc.__class__.__name__})") from None
+    text = read_input_text(p, "config file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -20,6 +20,31 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
+def read_input_bytes(path: str | Path, what: str = "file", expected: str | None = None) -> bytes:
+    """The bytes of an input file, or an InputError naming it: ``no such {what}``, ``is a folder,
+    expected a {expected}`` (default ``what``), or why it cannot be read."""
+    p = Path(path)
+    try:
+        return p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such {what}") from None
+    except IsADirectoryError:
+        raise InputError(f"{p}: is a folder, expected a {expected or what}") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read {what} ({exc.strerror or exc.__class__.__name__})") from None
+
+
+def read_input_text(path: str | Path, what: str = "file", encoding: str = "utf-8",
+                    expected: str | None = None) -> str:
+    """An input text file (see :func:`read_input_bytes`); undecodable text names the row where it breaks."""
+    data = read_input_bytes(path, what, expected)
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise InputError(f"{Path(path)}: row {line}: not {encoding.split('-sig')[0].upper()} text") from None
+
+
 def parse_cell(path, row: int, col: str, cell: str) -> float:
     """A CSV cell as a finite float, or an InputError naming the file, row and column."""
     s = cell.strip()

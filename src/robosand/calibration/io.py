@@ -30,7 +30,7 @@ import numpy as np
 
 from ..config import LBF
 from ..errors import InputError
-from ..io import parse_cell
+from ..io import parse_cell, read_input_text
 
 __all__ = ["Trial", "TrialSet", "load_trials", "read_numeric_csv", "UnlistedTrialWarning",
            "TRIAL_COLUMNS", "MANIFEST_REQUIRED", "MANIFEST_OPTIONAL", "DEFAULT_DENSITY"]
@@ -96,19 +96,7 @@ class TrialSet:
 
 
 def _read_text(path: Path) -> str:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a folder, expected a CSV file") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise InputError(f"{path}: row {line}: not UTF-8 text") from None
+    text = read_input_text(path, encoding="utf-8-sig", expected="CSV file")
     if "\x00" in text:
         line = text[: text.index("\x00")].count("\n") + 1
         raise InputError(f"{path}: row {line}: binary data (NUL byte) in a CSV file")

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import parse_cell
+from ..io import parse_cell, read_input_text
 
 SWEEP_COLUMNS = ("t_s", "d_m", "force_n")
 RPM_LOG_COLUMNS = ("t_s", "force_n", "rpm")
@@ -42,14 +42,7 @@ def read_columns(path: str | Path, columns: tuple[str, ...], *, min_rows: int = 
         A column (time) that must increase strictly from row to row.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{p}: is a folder, expected a CSV file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: cannot read ({exc.__class__.__name__})") from None
+    text = read_input_text(p, encoding="utf-8-sig", expected="CSV file")
     lines = text.splitlines()
     try:
         rows = list(csv.reader(lines))
@@ -142,14 +135,7 @@ def _poly(p, obj, key: str) -> list[float]:
 def read_plant_json(path) -> dict:
     """A plant file: ``{"continuous": {"num", "den"}, ...}``; returns it with the polynomials checked."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{p}: is a folder, expected a plant JSON file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: cannot read ({exc.__class__.__name__})") from None
+    text = read_input_text(p, expected="plant JSON file")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

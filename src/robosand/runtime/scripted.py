@@ -115,13 +115,10 @@ class CsvScript:
     REQUIRED = ("t_s", "stick_x", "stick_y", "trigger", "buttons")
 
     def __init__(self, path: str | Path):
+        from ..io import read_input_text
+
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise InputError(f"{p}: no such input script") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"{p}: cannot read input script ({exc.__class__.__name__})") from None
+        text = read_input_text(p, "input script")
         rows = list(csv.reader(text.splitlines()))
         if not rows:
             raise InputError(f"{p}: empty input script (expected a header {', '.join(self.REQUIRED)})")

@@ -81,15 +81,9 @@ def _finish(name: str, pts: np.ndarray, nrm: np.ndarray | None, line, beam, shap
 
 
 def _read_bytes(path: str | Path) -> bytes:
-    p = Path(path)
-    try:
-        if p.is_dir():
-            raise InputError(f"{p}: is a folder, expected a point-cloud file")
-        return p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror})") from None
+    from ...io import read_input_bytes
+
+    return read_input_bytes(path, expected="point-cloud file")
 
 
 def _atomic_write_parts(path: str | Path, header: bytes, body: np.ndarray) -> Path:
