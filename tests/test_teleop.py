@@ -32,8 +32,14 @@ def test_constant_mrr_stroke_tracks_force_within_1n():
     r = run.loop.record.arrays()
     # the stroke swept x = -A .. A on the part (thesis 6.2)
     assert r["x"].min() == pytest.approx(-0.2, abs=2e-3) and r["x"].max() == pytest.approx(0.2, abs=2e-3)
-    # the force is the MRR law's: peak near Eq. 3.19 x area at 0.18 m/s for 5 um per pass (~28-30 N)
-    assert 26.0 < s["max_force_n"] < 32.0
+    # the peak force is the MRR law's at the stroke's peak speed (Eq. 3.19 x area at the rpm model's
+    # orbit speed, 5 um per pass), tracked within the 1 N
+    from robosand.control import MrrLaw
+    from robosand.rpm import RpmModel
+
+    cfg, sd = Config(), Config().sander
+    law = MrrLaw(RpmModel.from_config(cfg), cfg.material.k_p, sd.pad_radius, sd.eccentricity, cfg.safety.max_force)
+    assert s["max_force_n"] == pytest.approx(law(cfg.stroke.depth, cfg.stroke.peak_speed), abs=1.0)
 
 
 def test_the_thesis_controller_alone_tracks_worse_than_with_rate_feedforward():
@@ -165,8 +171,10 @@ def test_map_aware_mode_runs_and_stops_at_the_target():
     run, s = run_twin("map-aware", target_depth=4e-6, stroke_periods=2)
     d = run.backend.removal.depth
     assert s["sanding_s"] > 1.0
-    # it hovers where the target is reached: no cell far past it
-    assert d.max() < 4e-6 * 1.6
+    # it hovers where the target is reached: over-sand within the law's tolerance plus the 2 um the
+    # offline tests allow a force loop with dynamics (tests/test_target.py)
+    assert (d - run.loop.map_law.target.depth).max() <= Config().target.tolerance + 2e-6
+    assert d.max() > 0.5 * 4e-6  # and it did sand toward the target
 
 
 def test_map_aware_raster_on_a_bump_in_the_live_loop():

@@ -40,6 +40,11 @@ class StrokePath:
     period: float
 
 
+def stroke_period(amplitude: float, peak_speed: float) -> float:
+    """Period of the stroke ``x = A sin(2 pi t / T)`` whose peak speed is ``v_max``: ``T = 2 pi A / v_max`` (6.2)."""
+    return 2.0 * math.pi * amplitude / peak_speed
+
+
 def stroke_path(amplitude: float, peak_speed: float, periods: float, rate: float) -> StrokePath:
     """Samples of ``x(t) = A sin(2 pi t / T)``, ``T = 2 pi A / v_max``, at ``rate`` Hz."""
     if not amplitude > 0:
@@ -50,7 +55,7 @@ def stroke_path(amplitude: float, peak_speed: float, periods: float, rate: float
         raise InputError(f"--periods: must be positive, got {periods!r}")
     if not rate > 0:
         raise InputError(f"--rate: must be positive, got {rate!r}")
-    T = 2.0 * math.pi * amplitude / peak_speed
+    T = stroke_period(amplitude, peak_speed)
     n = int(round(periods * T * rate)) + 1
     t = np.arange(n) / rate
     w = 2.0 * math.pi / T

@@ -8,17 +8,16 @@ from __future__ import annotations
 import math
 
 
-def stick_velocity(sx: float, sy: float, max_speed: float, deadband: float) -> tuple[float, float]:
-    """Desired path velocity from the stick: a radial deadband, rescaled so full stick is ``max_speed``.
+def stick_velocity(sx: float, sy: float, max_speed: float) -> tuple[float, float]:
+    """Desired path velocity from the stick: linear, full deflection (radius 1) is ``max_speed``.
 
-    Inside the deadband the command is zero; outside, the magnitude ramps from 0 at the
-    deadband's edge to ``max_speed`` at full deflection (so there is no jump at the edge).
+    Deadbands belong to the physical controllers (``devices.stick_deadband``), which rescale
+    past their deadband, so scripted sticks are taken exactly as given.
     """
     r = math.hypot(sx, sy)
-    if r <= deadband or r == 0.0:
-        return 0.0, 0.0
-    mag = min((r - deadband) / (1.0 - deadband), 1.0) * max_speed
-    return sx / r * mag, sy / r * mag
+    if r > 1.0:
+        sx, sy = sx / r, sy / r
+    return sx * max_speed, sy * max_speed
 
 
 def limit_acceleration(vx: float, vy: float, vx_des: float, vy_des: float, max_accel: float,

@@ -2,7 +2,7 @@
 
 Each tick::
 
-    input -> commanded path velocity (deadband, max speed, max acceleration)
+    input -> commanded path velocity (max speed, max acceleration)
           -> commanded location on the surface (clamped to the part)
           -> surface point + normal (SurfaceMap) -> linear speed v_l
           -> force reference f_ref (constant-force | constant-mrr (Eq. 3.19) | map-aware)
@@ -37,7 +37,6 @@ class LoopSettings:
     mode: str = "constant-mrr"
     max_speed: float = 0.18
     max_accel: float = 1.0
-    deadband: float = 0.08
     trigger_force: float = 30.0
     trigger_depth: float = 10e-6
     engage_threshold: float = 0.05
@@ -164,7 +163,7 @@ class OperatorLoop:
             if self.faults is not None:
                 inp = self.faults.apply_input(t, inp)
             # 2. commanded path velocity and location (clamped to the part)
-            vxd, vyd = stick_velocity(inp.stick_x, inp.stick_y, s.max_speed, s.deadband) if inp.connected else (0.0, 0.0)
+            vxd, vyd = stick_velocity(inp.stick_x, inp.stick_y, s.max_speed) if inp.connected else (0.0, 0.0)
             vx, vy = limit_acceleration(vx, vy, vxd, vyd, s.max_accel, dt)
             nxp, nyp = x + vx * dt, y + vy * dt
             # 3. surface point and normal (off the part: the nearest point of it, i.e. clamped)

@@ -43,7 +43,9 @@ class StrokeScript:
 
     @property
     def period(self) -> float:
-        return 2.0 * math.pi * self.amplitude / self.peak_speed
+        from ..scenarios import stroke_period
+
+        return stroke_period(self.amplitude, self.peak_speed)
 
     @property
     def t0(self) -> float:

@@ -148,8 +148,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     if mode == "map-aware":
         map_law = _map_law(cfg, backend, part, target_depth, getattr(device, "plan", None), design)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
-                            deadband=0.0,  # physical controllers apply their own deadband (devices.stick_deadband)
-                             trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
+                            trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
                             approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
                             depth_log_rate=tc.depth_log_rate, busy_wait=tc.busy_wait,

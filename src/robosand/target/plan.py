@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from ..removal import Grid, pad_kernel
+from ..scenarios import stroke_period
 
 __all__ = ["raster_forecast", "stroke_forecast", "ForceField", "coarse_of"]
 
@@ -97,7 +98,7 @@ def stroke_forecast(grid: Grid, amplitude: float, peak_speed: float, periods: fl
     ``x1`` and ``x2`` (``P = 2 pi A / v_peak``), on the line ``y``.
     """
     A = float(amplitude)
-    P = 2 * math.pi * A / float(peak_speed)
+    P = stroke_period(A, float(peak_speed))
     d = grid.dx
     lo = np.clip((grid.x - d / 2) / A, -1.0, 1.0)
     hi = np.clip((grid.x + d / 2) / A, -1.0, 1.0)
