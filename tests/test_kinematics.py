@@ -206,3 +206,13 @@ def test_ik_never_nan_on_any_input(robot, pos, ax, q0):
     assert np.all(res.q >= robot.lower) and np.all(res.q <= robot.upper)
     assert not math.isnan(res.position_error_m) and not math.isnan(res.axis_error_rad)
     assert res.iterations <= 50
+
+
+def test_rotation_quaternion_of_a_turn_about_z():
+    import math
+
+    from robosand.kinematics import rotation_quaternion
+
+    th = 0.3
+    R = np.array([[math.cos(th), -math.sin(th), 0.0], [math.sin(th), math.cos(th), 0.0], [0.0, 0.0, 1.0]])
+    assert np.allclose(rotation_quaternion(R), [0.0, 0.0, math.sin(th / 2), math.cos(th / 2)])

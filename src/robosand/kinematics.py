@@ -69,6 +69,13 @@ class NormalizationFit:
         return (self.slope_x * force + self.intercept_x, self.slope_y * force + self.intercept_y)
 
 
+def rotation_quaternion(R) -> list[float]:
+    """Unit quaternion ``[x, y, z, w]`` of a rotation matrix (pinocchio's ``Quaternion``), for pose messages."""
+    import pinocchio as pin
+
+    return [float(c) for c in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
+
+
 def tilt_axis(axis, angle_x: float, angle_y: float) -> np.ndarray:
     """Rotate a direction by ``angle_x`` about world x, then by ``angle_y`` about world y.
 

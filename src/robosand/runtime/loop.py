@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..kinematics import rotation_quaternion
 from .command import limit_acceleration, stick_velocity, surface_speed
 
 MODES = ("constant-force", "constant-mrr", "map-aware")
@@ -293,7 +294,7 @@ class OperatorLoop:
     def _publish(self, t, dec, f_meas, d, rpm, q, inp, depth_now):
         lg = self.logger
         pos, rot = self.robot.fk(q)
-        quat = _quat(rot)
+        quat = rotation_quaternion(rot)
         if lg is not None:
             lg.log_force(t, dec.f_ref, f_meas, d)
             lg.log_rpm(t, rpm)
@@ -334,20 +335,3 @@ class OperatorLoop:
             "faults": faults,
             "final_state": str(r["state"][-1]) if r["state"].size else "idle",
         }
-
-
-def _quat(R) -> list:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
-    m = np.asarray(R, dtype=float)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        return [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    i = int(np.argmax([m[0, 0], m[1, 1], m[2, 2]]))
-    j, k = (i + 1) % 3, (i + 2) % 3
-    s = math.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k]) * 2
-    qv = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
-    qv[i] = 0.25 * s
-    qv[j] = (m[j, i] + m[i, j]) / s
-    qv[k] = (m[k, i] + m[i, k]) / s
-    return qv

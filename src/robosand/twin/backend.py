@@ -123,10 +123,10 @@ class TwinBackend:
         self.pad = pos
         x, y = float(pos[0]), float(pos[1])
         if self.panel.contains(x, y):
-            z = float(self.panel.height(x, y))
-            n = self.panel.normal(x, y)
+            h, hx, hy = self.panel.surface(x, y)  # one evaluation of the true surface: height and slopes
+            nz = 1.0 / math.sqrt(1.0 + float(hx) ** 2 + float(hy) ** 2)
             # penetration along the true normal: positive when the pad is pressed into the part
-            pen = (z - float(pos[2])) * float(n[2]) + 0.0
+            pen = (float(h) - float(pos[2])) * nz
         else:
             pen = -1.0
         self.penetration = pen
