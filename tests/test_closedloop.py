@@ -5,12 +5,13 @@ import time
 import numpy as np
 import pytest
 
-from robosand.scenarios import simulate_stroke, stroke_path
+from robosand.closedloop import simulate_stroke
+from robosand.scenarios import stroke_path
 
 
 def test_closed_loop_constant_mrr_is_far_more_even_than_constant_force(cfg):
-    f = simulate_stroke(cfg, "constant-force", ideal=False)
-    m = simulate_stroke(cfg, "constant-mrr", ideal=False)
+    f = simulate_stroke(cfg, "constant-force")
+    m = simulate_stroke(cfg, "constant-mrr")
     assert not f.ideal and not m.ideal
     # 7.1: constant force over-sands the slow ends; constant MRR is even in the interior
     assert m.metrics["interior_cov"] < f.metrics["interior_cov"] / 5
@@ -23,8 +24,8 @@ def test_closed_loop_constant_mrr_is_far_more_even_than_constant_force(cfg):
 
 def test_small_amplitude_of_the_physical_test(cfg):
     A = cfg.stroke.physical_amplitude
-    f = simulate_stroke(cfg, "constant-force", ideal=False, amplitude=A)
-    m = simulate_stroke(cfg, "constant-mrr", ideal=False, amplitude=A)
+    f = simulate_stroke(cfg, "constant-force", amplitude=A)
+    m = simulate_stroke(cfg, "constant-mrr", amplitude=A)
     assert f.path.amplitude == A
     assert m.metrics["interior_cov"] < f.metrics["interior_cov"]
 

@@ -11,9 +11,8 @@ Blocks (each a plain object with no hidden coupling, testable alone):
 
 :func:`run_force_loop` steps controller and plant in one tight loop of Python floats (the
 plant in modal form: a few multiply-adds per step). :func:`simulate_mrr` is Figs. 6.7-6.8;
-importing this module registers :func:`stroke_closed_loop` with
-:func:`robosand.scenarios.register_closed_loop`, so ``robosand simulate stroke`` without
-``--ideal`` runs the stroke under these dynamics (Figs. 7.1-7.5).
+:func:`simulate_stroke` is the thesis's stroke under these dynamics (Figs. 7.1-7.5), which
+``robosand simulate stroke`` runs without ``--ideal``.
 """
 
 from __future__ import annotations
@@ -27,7 +26,7 @@ from .config import Config
 from .control import ForceController, MrrLaw
 from .control.design import Design, design_controller
 from .model import depth_per_pass
-from .scenarios import register_closed_loop
+from . import scenarios
 from .twin.plant import DiscretePlant, SeaPlant
 from .rpm import RpmModel
 
@@ -187,7 +186,7 @@ def simulate_mrr(cfg: Config, t, v_l, depth: float | None = None, *, rpm_model: 
 
 
 def stroke_closed_loop(cfg: Config, path, mode: str, f_ref_ideal, depth):
-    """The hook of :func:`robosand.scenarios.simulate_stroke` (``ideal=False``).
+    """The dynamics of :func:`simulate_stroke`: the ``closed_loop`` of :func:`robosand.scenarios.simulate_stroke`.
 
     Constant force: the loop tracks the constant reference. Constant MRR: the reference is
     the MRR law at the rpm model (not Eq. 3.19 at the nominal rpm). Returns
@@ -202,4 +201,6 @@ def stroke_closed_loop(cfg: Config, path, mode: str, f_ref_ideal, depth):
     return (np.interp(path.t, r.t, r.force), np.interp(path.t, r.t, r.omega_m), np.interp(path.t, r.t, r.f_ref))
 
 
-register_closed_loop(stroke_closed_loop)
+def simulate_stroke(cfg: Config, mode: str, **kw) -> "scenarios.StrokeResult":
+    """The thesis's stroke (:func:`robosand.scenarios.simulate_stroke`) under the closed force loop of Fig. 6.6."""
+    return scenarios.simulate_stroke(cfg, mode, ideal=False, closed_loop=stroke_closed_loop, **kw)

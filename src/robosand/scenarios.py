@@ -8,8 +8,8 @@ period chosen for a given peak speed, ``T = 2 pi A / v_max``. Two force laws:
   constant depth per pass.
 
 ``ideal=True`` takes the force exactly as commanded and the orbit speed
-constant. The closed force loop (Fig. 6.6) replaces this when it is available
-(:func:`register_closed_loop`).
+constant; :func:`robosand.closedloop.simulate_stroke` runs the same scenario under the
+closed force loop of Fig. 6.6.
 """
 
 from __future__ import annotations
@@ -114,21 +114,16 @@ def stroke_metrics(grid: Grid, depth: np.ndarray, amplitude: float, R: float, fo
             "max_force_n": float(np.max(force)) if np.size(force) else 0.0}
 
 
-# The closed force loop (Fig. 6.6) plugs in here: fn(cfg, path, f_ref_fn, mode) -> (force, omega_m, f_ref).
-_CLOSED_LOOP: Callable | None = None
-
-
-def register_closed_loop(fn: Callable) -> None:
-    """Install the closed-loop simulation used by :func:`simulate_stroke` with ``ideal=False``."""
-    global _CLOSED_LOOP
-    _CLOSED_LOOP = fn
-
-
 def simulate_stroke(cfg: Config, mode: str, *, force: float | None = None, depth: float | None = None,
                     periods: float = 1.0, dx: float | None = None, amplitude: float | None = None,
                     peak_speed: float | None = None, rate: float | None = None, ideal: bool = True,
-                    exact: bool = True) -> StrokeResult:
-    """Simulate the thesis's stroke in one mode and return its removal map and metrics."""
+                    exact: bool = True, closed_loop: Callable | None = None) -> StrokeResult:
+    """Simulate the thesis's stroke in one mode and return its removal map and metrics.
+
+    ``ideal=True`` takes the force as commanded and the rpm constant. Otherwise
+    ``closed_loop(cfg, path, mode, f_ref, depth) -> (force, omega_m, f_ref)`` supplies the
+    dynamics: :func:`robosand.closedloop.simulate_stroke` passes the loop of Fig. 6.6.
+    """
     if mode not in MODES:
         raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
     sc, sd, mat = cfg.stroke, cfg.sander, cfg.material
@@ -156,25 +151,11 @@ def simulate_stroke(cfg: Config, mode: str, *, force: float | None = None, depth
         f = f_ref
         omega = np.full(path.t.size, sd.orbit_speed)
     else:
-        if _CLOSED_LOOP is None:
-            _load_closed_loop()
-        f, omega, f_ref = _CLOSED_LOOP(cfg, path, mode, f_ref, depth if mode == "constant-mrr" else None)
+        if closed_loop is None:
+            raise ValueError("simulate_stroke(ideal=False) needs closed_loop: use robosand.closedloop.simulate_stroke")
+        f, omega, f_ref = closed_loop(cfg, path, mode, f_ref, depth if mode == "constant-mrr" else None)
     grid = stroke_grid(A, R, dx)
     d = removal_map(grid, path.t, path.xy, f, omega, mat.k_p, R, E, exact=exact)
     metrics = stroke_metrics(grid, d, A, R, f)
     return StrokeResult(mode, grid, d, path, np.asarray(f), np.asarray(omega), np.asarray(f_ref), metrics,
                         time.perf_counter() - t0, ideal)
-
-
-def _load_closed_loop() -> None:
-    """Import the closed-loop module, which registers itself; explain if it is missing."""
-    try:
-        import importlib
-
-        importlib.import_module("robosand.closedloop")
-    except ModuleNotFoundError as exc:
-        if exc.name != "robosand.closedloop":
-            raise
-    if _CLOSED_LOOP is None:
-        raise InputError("simulate stroke: the closed force loop is not available yet; use --ideal "
-                         "(forces exactly as commanded, constant rpm)")

@@ -38,13 +38,17 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
       robosand simulate stroke --ideal --out figs/      # Figs. 7.1-7.3, both modes
     """
     from ..io import ensure_out_dir
-    from ..scenarios import simulate_stroke
+
+    if ideal:
+        from ..scenarios import simulate_stroke
+    else:
+        from ..closedloop import simulate_stroke  # the closed force loop of Fig. 6.6
 
     cfg = load_cfg(config_path)
     if out is not None:
         out = ensure_out_dir(out)
     kw = dict(force=force, depth=depth, periods=periods, dx=dx, amplitude=amplitude, peak_speed=peak_speed,
-              rate=rate, ideal=ideal, exact=not simple)
+              rate=rate, exact=not simple)
     r = simulate_stroke(cfg, mode, **kw)
     if out is not None:
         from ..report import save_figure

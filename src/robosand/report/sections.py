@@ -36,13 +36,16 @@ def section_model(ctx) -> Section:
 def stroke_section(ctx, *, ideal: bool, amplitude: float | None = None, figs=("7.1", "7.2", "7.3"),
                    title: str, anchor: str, intro: str) -> Section:
     """Both modes of the stroke on one configuration: two heatmaps, the centrelines, a metrics table."""
-    from ..scenarios import simulate_stroke
+    if ideal:
+        from ..scenarios import simulate_stroke as simulate
+    else:
+        from ..closedloop import simulate_stroke as simulate  # the closed force loop of Fig. 6.6
 
     cfg = ctx.cfg
     s = Section(title, anchor, intro)
     res = {}
     for mode in ("constant-force", "constant-mrr"):
-        r = simulate_stroke(cfg, mode, ideal=ideal, amplitude=amplitude)
+        r = simulate(cfg, mode, amplitude=amplitude)
         r.extra["R"] = cfg.sander.pad_radius
         res[mode] = r
     A = res["constant-force"].path.amplitude
