@@ -79,6 +79,16 @@ class RdtResponder:
     def close(self):
         self._stop.set()
         self._thread.join(2)
+        # commands still queued on the socket (a client's last STOP can arrive while the thread is
+        # busy sending or already stopping): read them so `commands` holds all that was sent
+        self.sock.setblocking(False)
+        try:
+            while True:
+                data, _ = self.sock.recvfrom(64)
+                if len(data) == 8:
+                    self.commands.append(struct.unpack("!HHI", data))
+        except (BlockingIOError, OSError):
+            pass
         self.sock.close()
 
     def __enter__(self):
