@@ -163,6 +163,48 @@ def test_other_bumps_and_k_p_with_the_first_order_loop(height, sigma, at, k_p):
     assert res["map-aware"].metrics["oversand_max_m"] <= cfg.target.tolerance + 2e-6
 
 
+def test_loop_response_measures_lag_and_the_slew_of_the_twins_depth_limits():
+    """The twin's loop slews at what its push-depth limits drive through the slow SEA pole:
+    up at (K d_max - f) / tau_1, down at (f - K d_min) / tau_1 (first-order dominant pole) wherever a
+    full step saturates the command (within ~25 N of the end it is headed for, at the twin's gains);
+    a first-order lag has lag tau; an ideal loop is unlimited."""
+    from robosand.target import TwinForceLoop
+    from robosand.target.forceloop import measure_response
+
+    for d_min, d_max in ((-0.01, 0.03), (-0.02, 0.03)):
+        cfg = Config().replace("controller", d_min=d_min, d_max=d_max)
+        K, t1 = cfg.plant.stiffness, cfg.plant.tau_1
+        r = measure_response(TwinForceLoop(cfg, 0.01), 35.0, 0.01)
+        assert r.limited
+        for f in (10.0, 20.0):
+            assert float(r.rise_rate(f)) == pytest.approx((K * d_max - f) / t1, rel=0.15)
+            assert float(r.fall_rate(f)) == pytest.approx((f - K * d_min) / t1, rel=0.15)
+        assert r.lag < 0.02  # the rate feed-forward follows ramps
+        # the fastest fall from the top to 10 N takes the exponential's time, tau_1 ln((35 - Kd)/(10 - Kd))
+        t = float(r.fall_time(10.0))
+        assert t == pytest.approx(t1 * math.log((35 - K * d_min) / (10 - K * d_min)), rel=0.15)
+        assert float(r.fall_level(t)) == pytest.approx(10.0, abs=0.5)
+    fo = measure_response(FirstOrderForceLoop(0.0625, lambda f: 600.0, dt=0.01), 35.0, 0.01)
+    assert fo.lag == pytest.approx(0.0625, rel=0.1)
+    assert not measure_response(IdealForceLoop(600.0), 35.0, 0.01).limited
+
+
+def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default):
+    """With the twin's loop the law commands only what the loop can follow, so it tracks its reference."""
+    from robosand.target.forceloop import measure_response, TwinForceLoop
+
+    cfg, sc, _ = bump_default
+    r = run_mode(cfg, sc, "map-aware", ideal=False)
+    assert r.info["slew_limited"]
+    resp = measure_response(TwinForceLoop(cfg, 0.01), cfg.target.max_force, 0.01)
+    dfr = np.diff(r.force_ref) / 0.01
+    lvl = r.force_ref[:-1]
+    assert np.all(dfr <= resp.rise_rate(lvl) * (1 + 1e-9) + 1e-9)
+    assert np.all(-dfr <= resp.fall_rate(lvl) * (1 + 1e-9) + 1e-9)
+    e = r.force - r.force_ref
+    assert float(np.sqrt(np.mean(e * e))) <= 1.0  # the operator loop's tracking target (1 N)
+
+
 def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_default):
     """Without --ideal the twin's closed loop of Fig. 6.6 (FF + PI on the SEA plant at 1 kHz) is in the loop."""
     cfg, sc, _ = bump_default

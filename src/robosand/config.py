@@ -190,6 +190,7 @@ class TargetConfig:
     coverages: int = q(2, "count", "illustrative: the raster covers the area twice (x lanes, then y lanes)")
     fit_order: int = q(2, "count", "illustrative: order of the nominal surface's 2-D polynomial")
     segment: float = q(0.05, "time", "illustrative: the optimum's force is constant over 50 ms segments")
+    slew_weight: float = q(0.3, None, "measured (docs/target.md): weight of the field's slew penalty for a loop that slews")
 
 
 @dataclass(frozen=True)

@@ -146,7 +146,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
         backend.step()
     map_law = None
     if mode == "map-aware":
-        map_law = _map_law(cfg, backend, part, target_depth, getattr(device, "plan", None), design)
+        map_law = _map_law(cfg, backend, part, target_depth, getattr(device, "plan", None), dt, rff)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
                             trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
@@ -165,8 +165,12 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     return TwinRun(loop, backend, surface, part, pts, nrm, design)
 
 
-def _map_law(cfg: Config, backend, part, target_depth, plan=None, design=None):
+def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.01, rate_feedforward: bool = True):
     """The map-aware law (beyond the thesis) on the twin's removal grid.
+
+    What the force loop can follow (lag, rise and fall rates) is measured on a model of it:
+    the controller designed on the plant model, stepping that model (the twin's
+    ``TwinForceLoop``; on hardware the identified plant, through ``cfg.plant``).
 
     The target is a uniform depth over the part, or the part's Bondo bump above a robust fit
     of the nominal surface (from a metrology scan of the part: the gantry LIDAR's 0.5 mm noise
@@ -174,6 +178,7 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, design=None):
     forecast (never the path itself).
     """
     from ..target import MapAwareLaw, target_from_heights, uniform_target
+    from ..target.forceloop import TwinForceLoop, measure_response
     from ..target.plan import raster_forecast
 
     g = backend.grid
@@ -190,7 +195,9 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, design=None):
     if plan:
         forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"])
     sd, tg = cfg.sander, cfg.target
-    tau = design.settling_time_s / 4.0 if design is not None else 0.0
+    fmax = cfg.safety.max_force
+    resp = measure_response(TwinForceLoop(cfg, dt, rate_feedforward=rate_feedforward), fmax, dt)
+    speed = plan["speed"] if plan else tg.raster_speed
     return MapAwareLaw(target, k_p=cfg.material.k_p, R=sd.pad_radius, E=sd.eccentricity,
-                       max_force=cfg.safety.max_force, force_rate=tg.force_rate, tau=tau, tolerance=tg.tolerance,
-                       forecast=forecast)
+                       max_force=fmax, force_rate=tg.force_rate, tau=resp.lag, tolerance=tg.tolerance,
+                       forecast=forecast, response=resp, plan_speed=speed, slew_weight=tg.slew_weight)

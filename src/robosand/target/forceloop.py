@@ -15,14 +15,26 @@ Fig. 6.6) is plugged in through the same protocol:
   linear rpm model of 5.2). The thesis's loop settles in about 0.25 s (6.1), i.e.
   ``tau`` = 0.25 s / 4. It has no overshoot, no integral action and no plant
   resonance: replace it with the real loop when that is available.
+
+A force law needs to know what the loop can follow: :func:`measure_response`
+steps a copy of any loop through a full step up, a full step down and a ramp and
+returns its :class:`LoopResponse` (ramp lag, and the fastest rise and fall at each
+force level). On the twin's loop the rates are set by the push-depth limits acting
+through the plant's slow pole (about ``(K d_max - f) / tau_1`` up and
+``(f - K d_min) / tau_1`` down), far below what the loop's small-signal settling
+time suggests.
 """
 
 from __future__ import annotations
 
+import copy
 import math
+from dataclasses import dataclass
 from typing import Callable, Protocol, runtime_checkable
 
-__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop"]
+import numpy as np
+
+__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "TwinForceLoop", "LoopResponse", "measure_response"]
 
 
 @runtime_checkable
@@ -99,9 +111,8 @@ class TwinForceLoop:
     controller's rate feed-forward sees the law's rate, not a step), and the force
     returned is the mean over them (what the pad removed with). With
     ``rate_feedforward`` (the default, as in the operator loop) the controller feeds
-    forward through the plant's slow pole (``ForceController.tau_ff``). ``tau`` is the
-    loop's equivalent first-order lag (a quarter of its settling time), for the law's
-    lag compensation.
+    forward through the plant's slow pole (``ForceController.tau_ff``). What the loop
+    can follow (ramp lag, rise and fall rates) is measured by :func:`measure_response`.
     """
 
     def __init__(self, cfg, dt: float = 0.01, seed: int = 0, rate_feedforward: bool = True):
@@ -122,7 +133,6 @@ class TwinForceLoop:
                                             tau_ff=design.slowest_time_constant if rate_feedforward else 0.0)
         self.plant = SeaPlant(cfg).discrete(ctrl_dt)
         self.rpm = RpmModel.from_config(cfg)
-        self.tau = design.settling_time_s / 4.0
         self._sigma = cfg.plant.ft_noise
         self._rng = np.random.default_rng(seed)
         self._noise: list = []
@@ -156,3 +166,114 @@ class TwinForceLoop:
         self.f = f
         fm = acc / self.substeps
         return fm, float(self.rpm.omega(fm))
+
+
+@dataclass(frozen=True)
+class LoopResponse:
+    """What a force loop can follow, measured on a copy of it (:func:`measure_response`).
+
+    ``lag``: the delay (s) of the actual force behind a ramp reference. ``levels``
+    (N, ascending) with ``rise`` and ``fall`` (N/s, positive): the fastest the actual
+    force rises through / falls through each level for a full-range step of the
+    reference (``inf`` where the loop follows a step within one tick).
+    """
+
+    lag: float
+    levels: np.ndarray
+    rise: np.ndarray
+    fall: np.ndarray
+
+    def __post_init__(self):
+        if np.isfinite(self.fall).all():  # time from the top level down to each level, fastest fall
+            inv = 1.0 / np.maximum(self.fall, 1e-9)
+            seg = 0.5 * (inv[1:] + inv[:-1]) * np.diff(self.levels)
+            t = np.concatenate(([0.0], np.cumsum(seg[::-1])))[::-1]
+        else:
+            t = np.zeros(self.levels.size)
+        object.__setattr__(self, "_tf", t)
+
+    @property
+    def limited(self) -> bool:
+        """True if the loop cannot follow a full step within a tick somewhere."""
+        return bool(np.isfinite(self.rise).all() and np.isfinite(self.fall).all())
+
+    def rise_rate(self, f):
+        return np.interp(f, self.levels, self.rise)
+
+    def fall_rate(self, f):
+        return np.interp(f, self.levels, self.fall)
+
+    def fall_time(self, f):
+        """Time (s) the fastest fall takes from the top level down to ``f`` (0 at the top)."""
+        return np.interp(f, self.levels, self._tf)
+
+    def fall_level(self, t):
+        """The level (N) the fastest fall from the top reaches after ``t`` s (the top for t <= 0)."""
+        return np.interp(-np.asarray(t, dtype=float), -self._tf, self.levels)
+
+
+def ideal_response(f_max: float) -> LoopResponse:
+    """The response of a loop that follows any reference at once."""
+    lv = np.array([0.0, float(f_max)])
+    return LoopResponse(0.0, lv, np.full(2, math.inf), np.full(2, math.inf))
+
+
+def measure_response(loop: ForceLoop, f_max: float, dt: float, *, settle: float = 6.0,
+                     levels: int = 64) -> LoopResponse:
+    """Step a deep copy of ``loop`` (ticks of ``dt``) and measure its :class:`LoopResponse`.
+
+    A step from rest to ``f_max`` and back (each held ``settle`` s or until within
+    0.1 % of the end) gives the fastest rise and fall through each level (the largest
+    rate seen at or above a level for the rise, at or below it for the fall, so the
+    first ticks' lag is not read as a slew limit); a ramp over the middle half of the
+    range at a quarter of the slowest rate gives the lag. A rate above ``f_max / dt``
+    (a step followed within one tick) counts as unlimited.
+    """
+    if not (f_max > 0 and dt > 0):
+        raise ValueError(f"need f_max > 0 and dt > 0, got {f_max!r}, {dt!r}")
+    L = copy.deepcopy(loop)
+
+    def run(f0, f1):
+        L.reset()
+        for _ in range(int(round(settle / dt))):
+            f, _ = L.step(f0)
+        out = [f]
+        for _ in range(int(round(settle / dt))):
+            f, _ = L.step(f1)
+            out.append(f)
+            if abs(f - f1) <= 1e-3 * f_max:
+                break
+        return np.clip(np.asarray(out), 0.0, f_max)
+
+    up = np.maximum.accumulate(run(0.0, f_max))
+    down = np.minimum.accumulate(run(f_max, 0.0))
+    lv = np.linspace(0.0, f_max, levels)
+    unlimited = f_max / dt * (1.0 - 1e-9)
+
+    def rates(curve, rising):
+        r = np.abs(np.diff(curve)) / dt
+        mid = 0.5 * (curve[1:] + curve[:-1])
+        out = np.zeros(lv.size)
+        for i, level in enumerate(lv):
+            sel = mid >= level if rising else mid <= level
+            out[i] = r[sel].max() if np.any(sel) else (r.max() if r.size else math.inf)
+        out[out >= unlimited] = math.inf
+        if rising:
+            out[-1] = out[-2] if lv.size > 1 else out[-1]
+        else:
+            out[0] = out[1] if lv.size > 1 else out[0]
+        return np.maximum(out, 1e-6)
+
+    rise, fall = rates(up, True), rates(down, False)
+    if not (np.isfinite(rise).all() and np.isfinite(fall).all()):
+        return LoopResponse(0.0, lv, np.full(lv.size, math.inf), np.full(lv.size, math.inf))
+    rate = 0.25 * float(min(rise.min(), fall.min()))
+    n = max(2, int(round(0.5 * f_max / rate / dt)))
+    ramp = 0.25 * f_max + rate * dt * np.arange(n)
+    L.reset()
+    for _ in range(int(round(settle / dt))):
+        L.step(ramp[0])
+    got = np.array([L.step(r)[0] for r in ramp])
+    half = n // 2
+    lag = float(np.mean(ramp[half:] - got[half:])) / rate
+    return LoopResponse(max(lag, 0.0), lv, rise, fall)

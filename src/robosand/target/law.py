@@ -56,6 +56,21 @@ the depth this visit still delivers is affine in the reference,
 ``phi_c = tau_f (1 - exp(-tau_c / tau_f))``, and ``f`` minimises
 ``sum (beta r_c^+ - d_c)^2`` subject to ``d_c <= r_c + tol`` (closed form, clipped).
 
+A loop that slews
+-----------------
+A real force loop cannot follow any reference: the twin's push-depth command
+saturates and, through the SEA's slow pole, 35 N takes about a second to unload.
+Given the loop's measured :class:`~robosand.target.forceloop.LoopResponse` (ramp
+lag, fastest rise and fall per force level), the law (1) takes ``tau_f`` = the
+ramp lag, (2) plans the field with a slew penalty (neighbouring plan cells differ
+by at most the fall rate times the time the pad takes across a cell at
+``plan_speed``), (3) moves the reference no faster than the loop's rates at its
+level, and (4) looks ahead with the guard: at the positions the pad reaches while
+the force could still be falling, the guard's bound ``g_j`` there (the room as it
+is now), and the force now must be one from which the fastest fall meets every
+``g_j`` in time, ``F <= fall_level(fall_time(g_j) - t_j)``. Measured in
+docs/target.md ("A loop that slews").
+
 Both end with the force and rate limits. Cost per tick (1 mm map): one coarse
 gradient step (two small FFT convolutions), the guard's min over the footprint,
 and the removal stamps.
@@ -116,13 +131,23 @@ class MapAwareLaw:
         Radius (m) over which the share of the forecast already spent is measured; default the
         plan cell (measured on the bump, 4 mm map: R 2.08x the optimum, 45 mm 1.92x, 32 mm 1.83x,
         24 mm 1.78x, R/4 1.75x, 8 mm 2.04x).
+    response : LoopResponse, optional
+        What the force loop can follow (:func:`~robosand.target.forceloop.measure_response`).
+        With finite rates the law plans and commands only what the loop can deliver (see
+        "A loop that slews" in the module docstring); ``tau`` should then be its ``lag``.
+    plan_speed : float, optional
+        The pad's speed over the part in the plan (m/s), to turn the loop's force rates
+        into the field's largest step between plan cells; needed with ``response``.
+    slew_weight : float
+        Weight of the field's slew penalty relative to ``||Phi||^2`` (0.3).
     """
 
     def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, max_force: float,
                  force_rate: float = math.inf, tau: float = 0.0, tolerance: float = 0.0,
                  share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest",
                  forecast: np.ndarray | None = None, plan_cell: float | None = None, plan_iterations: int = 300,
-                 tick_iterations: int = 1, smooth: float = 1e-3, used_radius: float | None = None):
+                 tick_iterations: int = 1, smooth: float = 1e-3, used_radius: float | None = None,
+                 response=None, plan_speed: float | None = None, slew_weight: float = 0.3):
         if not share > 0:
             raise ValueError(f"share must be positive, got {share!r}")
         self.target = target
@@ -150,6 +175,11 @@ class MapAwareLaw:
         self.tick_iterations = int(tick_iterations)
         self.smooth = float(smooth)
         self.used_radius = used_radius
+        self.response = response if response is not None and response.limited else None
+        if self.response is not None and not (plan_speed is not None and plan_speed > 0):
+            raise ValueError("a slew-limited loop needs plan_speed > 0")
+        self.plan_speed = None if plan_speed is None else float(plan_speed)
+        self.slew_weight = float(slew_weight)
         self.reset()
 
     def reset(self) -> None:
@@ -165,8 +195,13 @@ class MapAwareLaw:
             fc = np.nan_to_num(block_mean(self.forecast, k, cg.shape)) * (k * k)  # time per plan cell (s)
             self._k = k
             self._Tc = np.nan_to_num(block_mean(self._T, k, cg.shape))
+            slew = None
+            if self.response is not None:
+                cell_time = cg.dx / self.plan_speed  # time the pad takes across one plan cell
+                slew = lambda lo, r=self.response: r.fall_rate(lo) * cell_time  # noqa: E731
             self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth,
-                                    used_radius=self.used_radius if self.used_radius is not None else self.plan_cell)
+                                    used_radius=self.used_radius if self.used_radius is not None else self.plan_cell,
+                                    slew_step=slew, slew_weight=self.slew_weight)
             self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
             self._planned = False
 
@@ -201,8 +236,11 @@ class MapAwareLaw:
         else:
             f = self._footprint_force(vx, vy, v_l, force, rho, sy, sx, X, Y)
         f = min(max(f, 0.0), self.max_force)
-        step = self.force_rate * dt
-        f = min(max(f, self.f_prev - step), self.f_prev + step)
+        up = dn = self.force_rate * dt
+        if self.response is not None:  # no faster than the loop can follow from where it is
+            up = min(up, float(self.response.rise_rate(self.f_prev)) * dt)
+            dn = min(dn, float(self.response.fall_rate(self.f_prev)) * dt)
+        f = min(max(f, self.f_prev - dn), self.f_prev + up)
         self.f_prev = f
         return f
 
@@ -245,7 +283,43 @@ class MapAwareLaw:
         room = (self._T[sy, sx] + self.allowance[sy, sx] - self.removal.depth[sy, sx])[under]
         if room.size and a1 > 0:
             f = min(f, (float(room.min()) + self.tolerance - b1) / a1)
+        if self.response is not None and a1 > 0 and math.hypot(vx, vy) > 0:
+            f = min(f, self._brake_bound(x, y, vx, vy, a1, dt))
         return f
+
+    def _brake_bound(self, x, y, vx, vy, a1, dt) -> float:
+        """The largest force now from which the loop's fastest fall still meets the guard ahead.
+
+        The guard's bound ``g_j`` at the positions ``p + u t_j`` the pad reaches while the force
+        could still be falling (the room there as it is now, sampled every ~R/16), and the force
+        ``F`` now must satisfy ``fall(F, t_j) <= g_j``: ``F <= fall_level(fall_time(g_j) - t_j)``.
+        """
+        resp = self.response
+        horizon = float(resp.fall_time(0.0) - resp.fall_time(self.f_prev))
+        if horizon <= 0:
+            return math.inf
+        step_t = max(dt, self.plan_cell / 2.0 / math.hypot(vx, vy))
+        tj = np.arange(1, int(horizon / step_t) + 2) * step_t
+        s = max(1, int(round(self.R / 16.0 / self.removal.grid.dx)))
+        bounds = np.full(tj.size, math.inf)
+        rr = self.R * self.R
+        for i, t in enumerate(tj):
+            px, py = x + vx * t, y + vy * t
+            sy, sx = self.removal.window(px, py)
+            X = self._gx[sx][::s] - px
+            Y = self._gy[sy][::s] - py
+            if X.size == 0 or Y.size == 0:
+                continue
+            under = (X[None, :] ** 2 + Y[:, None] ** 2) <= rr
+            room = (self._T[sy, sx][::s, ::s] + self.allowance[sy, sx][::s, ::s]
+                    - self.removal.depth[sy, sx][::s, ::s])[under]
+            if room.size:
+                bounds[i] = max((float(room.min()) + self.tolerance) / a1, 0.0)
+        ok = np.isfinite(bounds)
+        if not ok.any():
+            return math.inf
+        gb = np.minimum(bounds[ok], self.max_force)
+        return float(np.min(resp.fall_level(resp.fall_time(gb) - tj[ok])))
 
     def _footprint_force(self, vx, vy, v_l, force, rho, sy, sx, X, Y) -> float:
         R = self.R

@@ -145,12 +145,21 @@ class ForceField:
     used_radius : float, optional
         Radius (m) of the disk over which the share of the forecast already used is measured
         (default ``R``; :class:`~robosand.target.law.MapAwareLaw` passes its plan cell).
+    slew_step : callable, optional
+        For a force loop that slews: ``slew_step(level)`` is the largest change of the field
+        (N) between neighbouring cells whose lower value is ``level`` (the loop's fall rate
+        at that level times the time the pad takes across a cell). Steps beyond it are
+        penalised, ``slew_weight * ||Phi||^2 * sum(max(|g_i - g_j| - slew_step, 0)^2) / 2``
+        over the neighbours along each axis, so the planned force is one the loop can
+        follow along a lane in any direction.
+    slew_weight : float
+        Weight of that penalty relative to ``||Phi||^2``.
 
     The error counts on the cells the forecast's footprint reaches.
     """
 
     def __init__(self, grid: Grid, forecast: np.ndarray, *, R: float, max_force: float, smooth: float = 0.0,
-                 used_radius: float | None = None):
+                 used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0):
         self.grid = grid
         self.K = pad_kernel(R, grid.dx)
         self.conv = _Conv(grid.shape, self.K)
@@ -168,6 +177,9 @@ class ForceField:
         self._lip = None
         self.smooth = float(smooth)
         self._lam = 0.0
+        self.slew_step = slew_step
+        self.slew_weight = float(slew_weight) if slew_step is not None else 0.0
+        self._mu = 0.0
 
     @staticmethod
     def _smooth(a: np.ndarray) -> np.ndarray:
@@ -219,7 +231,8 @@ class ForceField:
         if self._lip is None:
             lip = self._lipschitz(self.tau_tot, rho)  # tau_rem <= tau_tot: stays a bound
             self._lam = self.smooth * lip
-            self._lip = 1.05 * lip + 8.0 * self._lam
+            self._mu = self.slew_weight * lip
+            self._lip = 1.05 * lip + 8.0 * self._lam + 8.0 * self._mu
         step = 1.0 / self._lip if self._lip > 0 else 0.0
         for _ in range(n):
             e = self.reach * (rho * self.conv(self._mass(tau, self._y)) - r)
@@ -227,11 +240,29 @@ class ForceField:
             if self._lam:
                 p = np.pad(self._y, 1, mode="edge")
                 grad += self._lam * (4.0 * self._y - p[:-2, 1:-1] - p[2:, 1:-1] - p[1:-1, :-2] - p[1:-1, 2:])
+            if self._mu and self.slew_step is not None:
+                grad += self._mu * self._slew_grad(self._y)
             g_new = np.clip(self._y - step * grad, 0.0, self.max_force)
             t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * self._t * self._t))
             self._y = g_new + ((self._t - 1.0) / t_new) * (g_new - self.g)
             self.g, self._t = g_new, t_new
         return self.g
+
+    def _slew_grad(self, g: np.ndarray) -> np.ndarray:
+        """Gradient of the slew penalty (per unit weight) at ``g``: the excess steps, pushed apart."""
+        out = np.zeros_like(g)
+        for ax in (0, 1):
+            d = np.diff(g, axis=ax)
+            lo = np.minimum(g[:-1] if ax == 0 else g[:, :-1], g[1:] if ax == 0 else g[:, 1:])
+            c = self.slew_step(lo)
+            ex = np.sign(d) * np.maximum(np.abs(d) - c, 0.0)
+            if ax == 0:
+                out[1:] += ex
+                out[:-1] -= ex
+            else:
+                out[:, 1:] += ex
+                out[:, :-1] -= ex
+        return out
 
     def at(self, x: float, y: float) -> float:
         """The field at a point (bilinear; 0 off the grid)."""

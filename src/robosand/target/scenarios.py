@@ -29,7 +29,7 @@ from ..config import Config
 from ..errors import InputError
 from ..model import force_for_depth
 from ..removal import Grid, removal_map
-from .forceloop import ForceLoop, IdealForceLoop
+from .forceloop import ForceLoop, IdealForceLoop, measure_response
 from .law import MapAwareLaw
 from .maps import TargetMap, target_from_heights, uniform_target
 from .optimum import optimum_forces
@@ -55,6 +55,7 @@ class TargetScenario:
     heights: np.ndarray | None = None
     info: dict = field(default_factory=dict)
     forecast: np.ndarray | None = None  # pad-centre time per cell from the plan (s), see .plan
+    plan_speed: float | None = None  # the pad's speed over the part in the plan (m/s; a stroke's peak)
 
     @property
     def velocity(self) -> np.ndarray:
@@ -110,7 +111,8 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
     target = uniform_target(grid, depth, band)
     fc = stroke_forecast(grid, A, path.info["peak_speed"], path.info["periods"])
     return TargetScenario("stroke", grid, path, target, _swept(grid, path, cfg),
-                          info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]}, forecast=fc)
+                          info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]}, forecast=fc,
+                          plan_speed=path.info["peak_speed"])
 
 
 def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | None = None, at=(0.0, 0.0),
@@ -149,7 +151,7 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
                                 "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
-                                                   path.info["coverages"]))
+                                                   path.info["coverages"]), plan_speed=path.info["speed"])
 
 
 def target_metrics(depth: np.ndarray, target: np.ndarray, swept: np.ndarray, force) -> dict:
@@ -219,16 +221,19 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
                             time.perf_counter() - t0, info)
     dt0 = float(np.median(dts))
     loop = loop if loop is not None else make_loop(cfg, ideal, dt0)
-    tau = float(getattr(loop, "tau", 0.0))
     vel = p.velocity
     speed = np.hypot(vel[:, 0], vel[:, 1])
-    info: dict = {"loop": type(loop).__name__, "tau_s": tau}
+    info: dict = {"loop": type(loop).__name__}
     law = None
     if mode == "map-aware":
-        law = MapAwareLaw(sc.target, k_p=k_p, R=R, E=E, max_force=fmax, force_rate=tc.force_rate, tau=tau,
+        resp = measure_response(loop, fmax, dt0)  # what the loop can follow: lag, rise and fall rates
+        info["tau_s"] = resp.lag
+        info["slew_limited"] = resp.limited
+        law = MapAwareLaw(sc.target, k_p=k_p, R=R, E=E, max_force=fmax, force_rate=tc.force_rate, tau=resp.lag,
                           tolerance=tc.tolerance if tolerance is None else tolerance,
                           share=tc.share if share is None else share, horizon=tc.horizon, exact=exact,
-                          forecast=sc.forecast, **(law_kw or {}))
+                          forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed or cfg.target.raster_speed,
+                          slew_weight=tc.slew_weight, **(law_kw or {}))
     else:
         setting = _plan(cfg, sc, mode, exact)
         info["force_n" if mode == "constant-force" else "depth_per_pass_m"] = setting
