@@ -279,13 +279,25 @@ class MapAwareLaw:
         phi = self.tau * (1.0 - math.exp(-h / self.tau)) if self.tau > 0 else 0.0
         a1 = rho * (h - phi)
         b1 = rho * max(force, 0.0) * phi
-        under = (X[None, :] ** 2 + Y[:, None] ** 2) <= self.R * self.R
-        room = (self._T[sy, sx] + self.allowance[sy, sx] - self.removal.depth[sy, sx])[under]
-        if room.size and a1 > 0:
-            f = min(f, (float(room.min()) + self.tolerance - b1) / a1)
+        room = self._least_room(x, y)
+        if room is not None and a1 > 0:
+            f = min(f, (room + self.tolerance - b1) / a1)
         if self.response is not None and a1 > 0 and math.hypot(vx, vy) > 0:
             f = min(f, self._brake_bound(x, y, vx, vy, a1, dt))
         return f
+
+    def _least_room(self, x: float, y: float, step: int = 1) -> float | None:
+        """Least room ``T + allowance - D`` (m) under the pad centred at ``(x, y)``, reading every
+        ``step``-th cell; None off the map."""
+        sy, sx = self.removal.window(x, y)
+        X = self._gx[sx][::step] - x
+        Y = self._gy[sy][::step] - y
+        if X.size == 0 or Y.size == 0:
+            return None
+        under = (X[None, :] ** 2 + Y[:, None] ** 2) <= self.R * self.R
+        room = (self._T[sy, sx][::step, ::step] + self.allowance[sy, sx][::step, ::step]
+                - self.removal.depth[sy, sx][::step, ::step])[under]
+        return float(room.min()) if room.size else None
 
     def _brake_bound(self, x, y, vx, vy, a1, dt) -> float:
         """The largest force now from which the loop's fastest fall still meets the guard ahead.
@@ -302,19 +314,10 @@ class MapAwareLaw:
         tj = np.arange(1, int(horizon / step_t) + 2) * step_t
         s = max(1, int(round(self.R / 16.0 / self.removal.grid.dx)))
         bounds = np.full(tj.size, math.inf)
-        rr = self.R * self.R
         for i, t in enumerate(tj):
-            px, py = x + vx * t, y + vy * t
-            sy, sx = self.removal.window(px, py)
-            X = self._gx[sx][::s] - px
-            Y = self._gy[sy][::s] - py
-            if X.size == 0 or Y.size == 0:
-                continue
-            under = (X[None, :] ** 2 + Y[:, None] ** 2) <= rr
-            room = (self._T[sy, sx][::s, ::s] + self.allowance[sy, sx][::s, ::s]
-                    - self.removal.depth[sy, sx][::s, ::s])[under]
-            if room.size:
-                bounds[i] = max((float(room.min()) + self.tolerance) / a1, 0.0)
+            room = self._least_room(x + vx * t, y + vy * t, s)
+            if room is not None:
+                bounds[i] = max((room + self.tolerance) / a1, 0.0)
         ok = np.isfinite(bounds)
         if not ok.any():
             return math.inf
