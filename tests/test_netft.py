@@ -221,11 +221,12 @@ def test_cli_bad_address_exit_2(run_cli):
     assert code == 2 and "--address" in err
 
 
-from hypothesis import given, settings, strategies as st  # noqa: E402
+from hypothesis import example, given, settings, strategies as st  # noqa: E402
 
 
 @settings(max_examples=300, deadline=None)
 @given(st.text(max_size=40))
+@example("0:\u00b2")  # a superscript two is a digit to str.isdigit, not to int()
 def test_parse_address_never_crashes(text):
     try:
         host, port = parse_address(text)

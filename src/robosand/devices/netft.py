@@ -97,7 +97,7 @@ def parse_address(address: str, default_port: int = RDT_PORT, option: str = "--a
         raise InputError(f"{option}: {address!r}: missing host")
     port = default_port
     if port_s is not None:
-        if not port_s.isdigit() or not 0 < int(port_s) < 65536:
+        if not (port_s.isascii() and port_s.isdigit()) or not 0 < int(port_s) < 65536:  # '²'.isdigit() is True
             raise InputError(f"{option}: {address!r}: port must be a number in 1..65535")
         port = int(port_s)
     return host, port

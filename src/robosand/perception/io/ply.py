@@ -46,7 +46,7 @@ def _ply_header(name: str, data: bytes):
                 raise InputError(f"{name}: header line {i}: bad format line {raw.strip()!r}")
             fmt = tok[1]
         elif key == "element":
-            if len(tok) != 3 or not tok[2].isdigit():
+            if len(tok) != 3 or not (tok[2].isascii() and tok[2].isdigit()):
                 raise InputError(f"{name}: header line {i}: bad element line {raw.strip()!r}")
             elements.append([tok[1], int(tok[2]), []])
         elif key == "property":
