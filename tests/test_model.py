@@ -24,7 +24,10 @@ def v_quadrature(omega, vl, e=E):
 @pytest.mark.parametrize("omega,vl", [(600, 0.18), (622.66, 0.09), (400, 0.0), (100, 0.3), (10, 1.0),
                                       (600, 600 * E), (1.0, 2.0), (0.0, 0.1)])
 def test_mean_velocity_matches_quadrature(omega, vl):
-    assert m.mean_velocity(omega, vl, E) == pytest.approx(v_quadrature(omega, vl), rel=1e-9, abs=1e-12)
+    q = v_quadrature(omega, vl)
+    assert m.mean_velocity(omega, vl, E) == pytest.approx(q, rel=1e-9, abs=1e-12)  # plain numbers (a tick)
+    arr = m.mean_velocity(np.array([omega, omega]), np.array([vl, vl]), E)  # arrays
+    assert arr == pytest.approx([q, q], rel=1e-9, abs=1e-12)
 
 
 def test_mean_velocity_limits_are_finite():

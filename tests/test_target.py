@@ -77,6 +77,52 @@ def test_coverage_forecasts_hold_the_plans_time():
     assert col[np.argmin(np.abs(g.x - 0.19))] > 2 * col[np.argmin(np.abs(g.x))]
 
 
+def test_forecasts_by_direction_split_the_plans_time():
+    from robosand.target import raster_forecast, stroke_forecast
+
+    g = Grid.covering(-0.3, 0.3, -0.3, 0.3, 5e-3)
+    for cov in (1, 2, 3):
+        tot = raster_forecast(g, (0.01, -0.02), 0.15, 0.03, 0.15, cov)
+        fc = raster_forecast(g, (0.01, -0.02), 0.15, 0.03, 0.15, cov, by_direction=True)
+        assert fc.directions == ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
+        np.testing.assert_allclose(fc.total, tot, rtol=1e-12)
+        # coverages alternate x lanes (the first), y lanes; each lane direction half of its coverages' time
+        x_share = fc.time[:2].sum() / tot.sum()
+        assert x_share == pytest.approx(((cov + 1) // 2) / cov, rel=1e-12)
+        assert fc.time[0].sum() == pytest.approx(fc.time[1].sum(), rel=1e-12)
+    st = stroke_forecast(g, 0.2, 0.18, 3, by_direction=True)
+    np.testing.assert_allclose(st.total, stroke_forecast(g, 0.2, 0.18, 3), rtol=1e-12)
+    assert len(st.directions) == 2
+
+
+def test_field_per_direction_follows_a_loop_that_rises_fast_and_falls_slowly():
+    """Planned per direction of motion, the field may rise along a lane as fast as the loop rises and
+    must fall only as fast as it falls: after the peak the +x layer tails off downstream (to +x), the
+    -x layer upstream, mirror images of each other on a symmetric target."""
+    from robosand.target.forceloop import LoopResponse
+    from robosand.target.plan import ForceField, stroke_forecast
+
+    g = Grid.covering(-0.3, 0.3, -0.08, 0.08, 0.01)
+    X, Y = np.meshgrid(g.x, g.y)
+    T = 20e-6 * np.exp(-X ** 2 / (2 * 0.04 ** 2)) * (np.abs(Y) < 0.05)
+    fc = stroke_forecast(g, 0.25, 0.15, 4, by_direction=True)
+    lv = np.linspace(0.0, 35.0, 8)
+    resp = LoopResponse(0.0, lv, np.full(8, 400.0), np.full(8, 20.0))  # rises 20x faster than it falls
+    cell_time = g.dx / 0.15
+    F = ForceField(g, fc, R=0.0635, max_force=35.0, smooth=1e-3, slew_weight=3.0,
+                   slew_step=lambda f: resp.fall_rate(f) * cell_time, rise_step=lambda f: resp.rise_rate(f) * cell_time)
+    rho = 3e-7
+    F.iterate(T, rho, 800)
+    j = int(np.argmin(np.abs(g.y)))
+    gp, gm = F.g[0][j], F.g[1][j]  # the +x and the -x layer along the stroke
+    np.testing.assert_allclose(gp, gm[::-1], atol=0.05 * gp.max())  # mirror images
+    fall_step = 20.0 * cell_time
+    assert gp.max() > 5.0
+    assert np.max(-np.diff(gp)) <= 1.5 * fall_step  # falls along +x no faster than the loop (soft penalty)
+    assert np.max(np.diff(gp)) > 3 * fall_step  # rises faster than it may fall
+    assert F.layer_for(0.1, 0.01) == 0 and F.layer_for(-0.1, 0.0) == 1 and F.layer_for(0.0, 0.0) == 1
+
+
 def test_planned_law_respects_the_limits_and_presses_on_the_bump(cfg):
     from robosand.target import raster_forecast
 
@@ -211,6 +257,13 @@ def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_default
     res = {m: run_mode(cfg, sc, m, ideal=False) for m in ("constant-force", "map-aware")}
     assert res["map-aware"].info["loop"] == "TwinForceLoop"
     assert res["map-aware"].metrics["rms_error_m"] <= res["constant-force"].metrics["rms_error_m"] / 10
+
+
+def test_bump_with_the_twin_force_loop_within_twice_the_optimum(bump_default):
+    """The issue's target under the twin's closed loop, which slews (35 N takes about 1 s to unload)."""
+    cfg, sc, res = bump_default
+    ma = run_mode(cfg, sc, "map-aware", ideal=False)
+    assert ma.metrics["rms_error_m"] <= 2.0 * res["optimum"].metrics["rms_error_m"]
 
 
 @pytest.fixture(scope="module")

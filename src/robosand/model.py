@@ -21,6 +21,8 @@ Examples
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import ellipe
@@ -66,6 +68,8 @@ def mean_velocity(omega_m: ArrayLike, v_l: ArrayLike, E: ArrayLike) -> np.ndarra
     ``E(m) ~ sqrt(-m)`` as ``m -> -inf``. At ``v_l = 0`` both terms are
     ``omega_m E / 2`` and the result is ``omega_m E`` (Eq. 3.17 is then exact).
     """
+    if isinstance(omega_m, (float, int)) and isinstance(v_l, (float, int)) and isinstance(E, (float, int)):
+        return _mean_velocity_scalar(float(omega_m), float(v_l), float(E))  # the per-tick case, same formula
     wm = np.abs(np.asarray(omega_m, dtype=float))
     vl = np.abs(np.asarray(v_l, dtype=float))
     a = wm * np.abs(np.asarray(E, dtype=float))  # orbit speed E w_m
@@ -84,6 +88,21 @@ def mean_velocity(omega_m: ArrayLike, v_l: ArrayLike, E: ArrayLike) -> np.ndarra
     term2 = tot * ellipe(np.clip(m2, 0.0, 1.0))
     out = (term1 + term2) / np.pi
     return out if out.ndim else out[()]
+
+
+def _mean_velocity_scalar(omega_m: float, v_l: float, E: float) -> float:
+    """Eq. 3.8 for plain floats (a loop's tick), term by term as :func:`mean_velocity`."""
+    a = abs(omega_m) * abs(E)
+    vl = abs(v_l)
+    diff = abs(vl - a)
+    tot = a + vl
+    if diff <= 1e-12 * tot:
+        term1 = 2.0 * math.sqrt(a * vl)
+    else:
+        term1 = diff * float(ellipe(-4.0 * (a / diff) * (vl / diff)))
+    m2 = 4.0 * (a / tot) * (vl / tot) if tot > 0.0 else 0.0
+    term2 = tot * float(ellipe(min(max(m2, 0.0), 1.0)))
+    return (term1 + term2) / math.pi
 
 
 def mean_velocity_simple(omega_m: ArrayLike, E: ArrayLike) -> np.ndarray:

@@ -193,7 +193,8 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
         raise InputError("--mode map-aware: give --target DEPTH or a bump (--bump-height ...)")
     forecast = None
     if plan:
-        forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"])
+        forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"],
+                                   by_direction=True)
     sd, tg = cfg.sander, cfg.target
     fmax = cfg.safety.max_force
     resp = measure_response(TwinForceLoop(cfg, dt, rate_feedforward=rate_feedforward), fmax, dt)

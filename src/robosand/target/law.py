@@ -165,9 +165,13 @@ class MapAwareLaw:
         self._gy = g.y
         self._T = np.asarray(target.depth, dtype=float)
         self._area = float(pad_area(self.R))
-        self.forecast = None if forecast is None else np.asarray(forecast, dtype=float)
-        if self.forecast is not None and self.forecast.shape != g.shape:
-            raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.shape}")
+        self.forecast = None
+        if forecast is not None:
+            from .plan import as_forecast
+
+            self.forecast = as_forecast(forecast)
+            if self.forecast.time.shape[1:] != g.shape:
+                raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.time.shape[1:]}")
         self.plan_cell = self.R / 4 if plan_cell is None else float(plan_cell)
         if not self.plan_cell > 0:
             raise ValueError(f"plan_cell must be positive, got {plan_cell!r}")
@@ -188,20 +192,23 @@ class MapAwareLaw:
         self.f_prev = 0.0
         self.field = None
         self.allowance = None
+        self._v = (0.0, 0.0)
         if self.forecast is not None:
-            from .plan import ForceField, block_mean, coarse_of
+            from .plan import ForceField, Forecast, block_mean, coarse_of
 
             cg, k = coarse_of(self.target.grid, self.plan_cell)
-            fc = np.nan_to_num(block_mean(self.forecast, k, cg.shape)) * (k * k)  # time per plan cell (s)
+            fc = Forecast(np.stack([np.nan_to_num(block_mean(t, k, cg.shape)) * (k * k)  # time per plan cell (s)
+                                    for t in self.forecast.time]), self.forecast.directions)
             self._k = k
             self._Tc = np.nan_to_num(block_mean(self._T, k, cg.shape))
-            slew = None
+            fall = rise = None
             if self.response is not None:
                 cell_time = cg.dx / self.plan_speed  # time the pad takes across one plan cell
-                slew = lambda lo, r=self.response: r.fall_rate(lo) * cell_time  # noqa: E731
+                fall = lambda lo, r=self.response: r.fall_rate(lo) * cell_time  # noqa: E731
+                rise = lambda hi, r=self.response: r.rise_rate(hi) * cell_time  # noqa: E731
             self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth,
                                     used_radius=self.used_radius if self.used_radius is not None else self.plan_cell,
-                                    slew_step=slew, slew_weight=self.slew_weight)
+                                    slew_step=fall, rise_step=rise, slew_weight=self.slew_weight)
             self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
             self._planned = False
 
@@ -225,6 +232,7 @@ class MapAwareLaw:
         now; ``dt``: the tick (s).
         """
         v_l = math.hypot(vx, vy)
+        self._v = (float(vx), float(vy))  # the tick's motion, for record()
         rho = self._rho(omega, v_l)
         sy, sx = self.removal.window(x, y)
         X = self._gx[sx] - x
@@ -263,6 +271,7 @@ class MapAwareLaw:
         k = self._k
         big = np.repeat(np.repeat(over, k, axis=0), k, axis=1)
         self.allowance = big[:self._T.shape[0], :self._T.shape[1]]
+        self._ceiling = self._T + self.allowance  # the guard's bound on the depth
         self._planned = True
 
     def _field_force(self, x, y, vx, vy, force, rho, dt, sy, sx, X, Y) -> float:
@@ -270,7 +279,7 @@ class MapAwareLaw:
             self._plan(rho)
         else:
             self.field.iterate(self._Tc - self._coarse.depth, rho, self.tick_iterations, momentum=False)
-        f = self.field.at(x + vx * self.tau, y + vy * self.tau)  # lag compensation: where the force lands
+        f = self.field.at(x + vx * self.tau, y + vy * self.tau, vx, vy)  # lag compensation: where the force lands
         if X.size == 0 or Y.size == 0:
             return f
         # guard over the loop's memory h = dt + tau_f: delivered per newton of reference A1 = rho (h - phi),
@@ -295,8 +304,7 @@ class MapAwareLaw:
         if X.size == 0 or Y.size == 0:
             return None
         under = (X[None, :] ** 2 + Y[:, None] ** 2) <= self.R * self.R
-        room = (self._T[sy, sx][::step, ::step] + self.allowance[sy, sx][::step, ::step]
-                - self.removal.depth[sy, sx][::step, ::step])[under]
+        room = (self._ceiling[sy, sx][::step, ::step] - self.removal.depth[sy, sx][::step, ::step])[under]
         return float(room.min()) if room.size else None
 
     def _brake_bound(self, x, y, vx, vy, a1, dt) -> float:
@@ -360,10 +368,13 @@ class MapAwareLaw:
         return f
 
     def record(self, x: float, y: float, v_l: float, force: float, omega: float, dt: float) -> float:
-        """Stamp the tick just done (pad at ``(x, y)``, speed ``v_l``, actual force and rpm); returns its depth w."""
+        """Stamp the tick just done (pad at ``(x, y)``, speed ``v_l``, actual force and rpm); returns its depth w.
+
+        The direction of motion is the one given to the last :meth:`command` (the same tick).
+        """
         w = self._rho(omega, v_l) * max(force, 0.0) * dt
         self.removal.add(x, y, w)
         if self.field is not None:
             self._coarse.add(x, y, w)
-            self.field.spend(x, y, dt)
+            self.field.spend(x, y, dt, *self._v)
         return w

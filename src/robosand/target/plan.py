@@ -33,13 +33,47 @@ warm-started, so the field follows the measured map within a fixed cost.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..removal import Grid, pad_kernel
+from ..removal import Grid, RemovalMap, pad_kernel
 from ..scenarios import stroke_period
 
-__all__ = ["raster_forecast", "stroke_forecast", "ForceField", "coarse_of"]
+__all__ = ["Forecast", "raster_forecast", "stroke_forecast", "ForceField", "coarse_of", "as_forecast"]
+
+AXES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))  # +x, -x, +y, -y
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """Pad-centre time per cell split by the direction the pad moves in (s per cell).
+
+    ``time[l]`` is the time expected while moving along ``directions[l]`` (a unit vector;
+    ``None``: any direction). A force loop that slews can follow a field that rises and
+    falls along the motion only as fast as its rates allow, and that differs with the
+    direction: the field is then planned per direction (:class:`ForceField`).
+    """
+
+    time: np.ndarray  # (L, ny, nx)
+    directions: tuple
+
+    def __post_init__(self):
+        if self.time.ndim != 3 or self.time.shape[0] != len(self.directions):
+            raise ValueError(f"forecast: expected {len(self.directions)} layers, got shape {self.time.shape}")
+
+    @property
+    def total(self) -> np.ndarray:
+        """Time per cell over every direction (s)."""
+        return self.time.sum(axis=0)
+
+
+def as_forecast(fc) -> Forecast:
+    """A :class:`Forecast` from a forecast or a plain time-per-cell array (one layer, any direction)."""
+    if isinstance(fc, Forecast):
+        return fc
+    a = np.asarray(fc, dtype=float)
+    return Forecast(a[None], (None,))
 
 
 def coarse_of(grid: Grid, cell: float) -> tuple[Grid, int]:
@@ -73,12 +107,15 @@ def deposit(grid: Grid, buf: np.ndarray, x: float, y: float, w: float) -> None:
             buf[j, i] += w * ww
 
 
-def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, coverages: int) -> np.ndarray:
+def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, coverages: int, *,
+                    by_direction: bool = False):
     """Pad-centre time per cell (s) of a raster plan: ``coverages / (lane speed)`` per m^2 over the square.
 
     A raster of lanes ``lane`` apart at ``speed`` spends ``1 / (lane speed)`` seconds per
     square metre of the area it covers, per coverage (the turnarounds' slow-downs are
-    not in the forecast: the law corrects for them from the measured map).
+    not in the forecast: the law corrects for them from the measured map). With
+    ``by_direction`` a :class:`Forecast` over +x, -x, +y, -y: coverages alternate
+    between lanes along x (the first) and along y, each lane direction half the time.
     """
     cx, cy = float(center[0]), float(center[1])
     d = grid.dx
@@ -88,14 +125,20 @@ def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, 
 
     ox = overlap(grid.x, cx - half, cx + half)
     oy = overlap(grid.y, cy - half, cy + half)
-    return coverages / (lane * speed) * oy[:, None] * ox[None, :]
+    per = oy[:, None] * ox[None, :] / (lane * speed)  # one coverage
+    if not by_direction:
+        return coverages * per
+    nx_, ny_ = (coverages + 1) // 2, coverages // 2  # coverages along x, along y
+    return Forecast(np.stack([0.5 * nx_ * per, 0.5 * nx_ * per, 0.5 * ny_ * per, 0.5 * ny_ * per]), AXES)
 
 
-def stroke_forecast(grid: Grid, amplitude: float, peak_speed: float, periods: float, y: float = 0.0) -> np.ndarray:
+def stroke_forecast(grid: Grid, amplitude: float, peak_speed: float, periods: float, y: float = 0.0, *,
+                    by_direction: bool = False):
     """Pad-centre time per cell (s) of the stroke ``x = A sin(2 pi t / P)`` repeated ``periods`` times.
 
     The centre spends ``(P / pi) (asin(x2 / A) - asin(x1 / A))`` per period between
-    ``x1`` and ``x2`` (``P = 2 pi A / v_peak``), on the line ``y``.
+    ``x1`` and ``x2`` (``P = 2 pi A / v_peak``), on the line ``y``; with ``by_direction``
+    a :class:`Forecast` over +x and -x (half the time each).
     """
     A = float(amplitude)
     P = stroke_period(A, float(peak_speed))
@@ -110,6 +153,8 @@ def stroke_forecast(grid: Grid, amplitude: float, peak_speed: float, periods: fl
     for jj, ww in ((j, 1 - a), (j + 1, a)):
         if 0 <= jj < grid.ny:
             out[jj] += ww * along
+    if by_direction:
+        return Forecast(np.stack([0.5 * out, 0.5 * out]), AXES[:2])
     return out
 
 
@@ -136,70 +181,124 @@ class ForceField:
     ----------
     grid : Grid
         The coarse grid.
-    forecast : ndarray
-        Expected pad-centre time per coarse cell over the whole job (s).
+    forecast : Forecast or ndarray
+        Expected pad-centre time per coarse cell over the whole job (s); a :class:`Forecast`
+        splits it by the direction of motion, and the field then has one layer per
+        direction (``g[l]``, read while the pad moves along ``directions[l]``), all of them
+        adding to the one removal.
     R, max_force : float
         Pad radius (m) and the force bound (N).
     smooth : float
         Weight of ``||grad g||^2`` relative to ``||Phi||^2``.
     used_radius : float, optional
         Radius (m) of the disk over which the share of the forecast already used is measured
-        (default ``R``; :class:`~robosand.target.law.MapAwareLaw` passes its plan cell).
+        (default ``R``; :class:`~robosand.target.law.MapAwareLaw` passes its plan cell). Layers
+        along the same axis share it (a raster's +x and -x lanes alternate).
     slew_step : callable, optional
-        For a force loop that slews: ``slew_step(level)`` is the largest change of the field
-        (N) between neighbouring cells whose lower value is ``level`` (the loop's fall rate
-        at that level times the time the pad takes across a cell). Steps beyond it are
-        penalised, ``slew_weight * ||Phi||^2 * sum(max(|g_i - g_j| - slew_step, 0)^2) / 2``
-        over the neighbours along each axis, so the planned force is one the loop can
-        follow along a lane in any direction.
+        For a force loop that slews: ``slew_step(level)`` is the largest fall of the field (N)
+        from one cell to the next along the motion at force ``level`` (the loop's fall rate
+        there times the time the pad takes across a cell); between two cells the lesser of
+        their two steps holds. Steps beyond it are penalised,
+        ``slew_weight * ||Phi||^2 * sum(excess^2) / 2``: for a layer with a direction, along
+        that direction only (rising against ``rise_step``, falling against ``slew_step``); for
+        an any-direction layer, along both axes either way against ``slew_step``. So the
+        planned force is one the loop can follow.
+    rise_step : callable, optional
+        The largest rise (N) from one cell to the next at force ``level``; default ``slew_step``.
     slew_weight : float
         Weight of that penalty relative to ``||Phi||^2``.
 
     The error counts on the cells the forecast's footprint reaches.
     """
 
-    def __init__(self, grid: Grid, forecast: np.ndarray, *, R: float, max_force: float, smooth: float = 0.0,
-                 used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0):
+    def __init__(self, grid: Grid, forecast, *, R: float, max_force: float, smooth: float = 0.0,
+                 used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0, rise_step=None):
         self.grid = grid
         self.K = pad_kernel(R, grid.dx)
         self.conv = _Conv(grid.shape, self.K)
         ur = R if used_radius is None else float(used_radius)
         self.uconv = self.conv if ur == R else _Conv(grid.shape, pad_kernel(ur, grid.dx))
-        self.tau_tot = np.asarray(forecast, dtype=float)
-        self.tau_past = np.zeros(grid.shape)
-        self._exp_tot = self.conv(self.tau_tot)
-        self._uexp_tot = self.uconv(self.tau_tot)
+        fc = as_forecast(forecast)
+        if fc.time.shape[1:] != grid.shape:
+            raise ValueError(f"forecast: expected layers of shape {grid.shape}, got {fc.time.shape[1:]}")
+        self.directions = tuple(None if d is None else (float(d[0]), float(d[1])) for d in fc.directions)
+        self.tau_tot = np.asarray(fc.time, dtype=float)
+        self.tau_past = np.zeros_like(self.tau_tot)
+        # layers along one axis measure their used share together
+        key = ["any%d" % i if d is None else ("x" if abs(d[0]) >= abs(d[1]) else "y")
+               for i, d in enumerate(self.directions)]
+        self._groups = [[i for i, k in enumerate(key) if k == kk] for kk in dict.fromkeys(key)]
+        self._uexp_tot = [self.uconv(self.tau_tot[g].sum(axis=0)) for g in self._groups]
+        self._group_of = {i: gi for gi, grp in enumerate(self._groups) for i in grp}
+        # the time spent, convolved with the used-share disk, kept up to date stamp by stamp (linear)
+        self._upast = [RemovalMap(grid, ur) for _ in self._groups]
+        total = self.tau_tot.sum(axis=0)
+        self._exp_tot = self.conv(total)
         self.reach = self._exp_tot > 1e-9 * max(float(self._exp_tot.max()), 1e-300)
         self.max_force = float(max_force)
-        self.g = np.zeros(grid.shape)
+        self.g = np.zeros(self.tau_tot.shape)
         self._y = self.g.copy()
         self._t = 1.0
         self._lip = None
         self.smooth = float(smooth)
         self._lam = 0.0
         self.slew_step = slew_step
+        self.rise_step = rise_step if rise_step is not None else slew_step
         self.slew_weight = float(slew_weight) if slew_step is not None else 0.0
         self._mu = 0.0
+        self._sets = None
+        self._layer = 0
 
     @staticmethod
     def _smooth(a: np.ndarray) -> np.ndarray:
-        """The bilinear elements' mass stencil ``[1, 4, 1] / 6`` along each axis (edges reflected)."""
-        p = np.pad(a, 1, mode="edge")
-        b = (p[:-2] + 4.0 * p[1:-1] + p[2:]) / 6.0
-        return (b[:, :-2] + 4.0 * b[:, 1:-1] + b[:, 2:]) / 6.0
+        """The bilinear elements' mass stencil ``[1, 4, 1] / 6`` along each axis (edges reflected), per layer."""
+        b = 4.0 * a
+        b[:, 1:] += a[:, :-1]
+        b[:, :-1] += a[:, 1:]
+        b[:, 0] += a[:, 0]
+        b[:, -1] += a[:, -1]
+        c = 4.0 * b
+        c[:, :, 1:] += b[:, :, :-1]
+        c[:, :, :-1] += b[:, :, 1:]
+        c[:, :, 0] += b[:, :, 0]
+        c[:, :, -1] += b[:, :, -1]
+        return c * (1.0 / 36.0)
 
-    def _mass(self, tau: np.ndarray, g: np.ndarray) -> np.ndarray:
-        # time-weighted mass matrix of bilinear interpolation (symmetric): what a path spending tau per
-        # cell deposits when the force is the field interpolated bilinearly at each position
-        return 0.5 * (tau * self._smooth(g) + self._smooth(tau * g))
+    def _forward(self, tau: np.ndarray, g: np.ndarray, rho: float) -> np.ndarray:
+        """Depth (m per cell) the layers ``g`` deposit over the times ``tau``: ``rho K * sum_l M(tau_l) g_l``."""
+        # M(tau) g = (tau S g + S (tau g)) / 2, S the mass stencil: the time-weighted mass matrix of bilinear
+        # interpolation (symmetric), what a path spending tau per cell deposits when the force is the field
+        # read bilinearly at each position; summed over the layers, the second half needs one smoothing
+        m = 0.5 * ((tau * self._smooth(g)).sum(axis=0) + self._smooth((tau * g).sum(axis=0)[None])[0])
+        return rho * self.conv(m)
 
-    def spend(self, x: float, y: float, dt: float) -> None:
-        """The pad centre spent ``dt`` at ``(x, y)``."""
-        deposit(self.grid, self.tau_past, x, y, dt)
+    def _adjoint(self, tau: np.ndarray, e: np.ndarray, rho: float) -> np.ndarray:
+        """The forward's transpose applied to a depth error ``e`` (m per cell): one gradient per layer."""
+        c = self.conv(e)[None]
+        return rho * 0.5 * (tau * self._smooth(c) + self._smooth(tau * c))
+
+    def layer_for(self, vx: float, vy: float) -> int:
+        """The layer read while moving at ``(vx, vy)``: the direction nearest the motion (the last one at rest)."""
+        if len(self.directions) == 1:
+            return 0
+        if vx * vx + vy * vy > 1e-12:
+            best, bi = -math.inf, self._layer
+            for i, d in enumerate(self.directions):
+                c = 0.0 if d is None else d[0] * vx + d[1] * vy
+                if c > best:
+                    best, bi = c, i
+            self._layer = bi
+        return self._layer
+
+    def spend(self, x: float, y: float, dt: float, vx: float = 0.0, vy: float = 0.0) -> None:
+        """The pad centre spent ``dt`` at ``(x, y)`` moving at ``(vx, vy)``."""
+        li = self.layer_for(vx, vy)
+        deposit(self.grid, self.tau_past[li], x, y, dt)
+        self._upast[self._group_of[li]].add(x, y, dt)
 
     def predicted(self, rho: float) -> np.ndarray:
         """Depth the rest of the job adds at the current field (m per plan cell)."""
-        return rho * self.conv(self._mass(self.tau_rem(), self.g))
+        return self._forward(self.tau_rem(), self.g, rho)
 
     def tau_rem(self) -> np.ndarray:
         # the forecast holds over a neighbourhood, not cell by cell (the path's lanes are finer than the
@@ -210,15 +309,18 @@ class ForceField:
         # into the flanks, whose planned time then runs out before the path is through with them
         if not self.tau_past.any():
             return self.tau_tot
-        used = self.uconv(self.tau_past) / np.maximum(self._uexp_tot, 1e-300)
-        return self.tau_tot * np.clip(1.0 - used, 0.0, 1.0)
+        out = np.empty_like(self.tau_tot)
+        for grp, exp, past in zip(self._groups, self._uexp_tot, self._upast):
+            used = past.depth / np.maximum(exp, 1e-300)
+            out[grp] = self.tau_tot[grp] * np.clip(1.0 - used, 0.0, 1.0)
+        return out
 
     def _lipschitz(self, tau: np.ndarray, rho: float) -> float:
         # ||Phi||^2 by power iteration (Phi^T Phi is symmetric positive semidefinite)
-        v = np.ones(self.grid.shape)
+        v = np.ones(self.g.shape)
         lam = 0.0
         for _ in range(30):
-            w = rho * rho * self._mass(tau, self.conv(self.reach * self.conv(self._mass(tau, v))))
+            w = self._adjoint(tau, self.reach * self._forward(tau, v, rho), rho)
             lam = float(np.sqrt(np.sum(w * w)) / max(np.sqrt(np.sum(v * v)), 1e-300))
             v = w / max(np.sqrt(np.sum(w * w)), 1e-300)
         return lam
@@ -235,12 +337,19 @@ class ForceField:
             self._lip = 1.05 * lip + 8.0 * self._lam + 8.0 * self._mu
         step = 1.0 / self._lip if self._lip > 0 else 0.0
         for _ in range(n):
-            e = self.reach * (rho * self.conv(self._mass(tau, self._y)) - r)
-            grad = rho * self._mass(tau, self.conv(e))
-            if self._lam:
-                p = np.pad(self._y, 1, mode="edge")
-                grad += self._lam * (4.0 * self._y - p[:-2, 1:-1] - p[2:, 1:-1] - p[1:-1, :-2] - p[1:-1, 2:])
-            if self._mu and self.slew_step is not None:
+            e = self.reach * (self._forward(tau, self._y, rho) - r)
+            grad = self._adjoint(tau, e, rho)
+            if self._lam:  # the gradient of ||grad g||^2 / 2: the graph Laplacian of the grid (free edges)
+                yv = self._y
+                lap = np.zeros_like(yv)
+                dy_ = yv[:, 1:] - yv[:, :-1]
+                lap[:, 1:] += dy_
+                lap[:, :-1] -= dy_
+                dx_ = yv[:, :, 1:] - yv[:, :, :-1]
+                lap[:, :, 1:] += dx_
+                lap[:, :, :-1] -= dx_
+                grad += self._lam * lap
+            if self._mu:
                 grad += self._mu * self._slew_grad(self._y)
             g_new = np.clip(self._y - step * grad, 0.0, self.max_force)
             t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * self._t * self._t))
@@ -248,25 +357,55 @@ class ForceField:
             self.g, self._t = g_new, t_new
         return self.g
 
+    def _slew_sets(self):
+        """Layers penalised together: ``(layers, axis, signs)``; ``signs`` None for either way (any direction)."""
+        sets = []
+        anyl = [i for i, d in enumerate(self.directions) if d is None]
+        for ax in (0, 1):
+            if anyl:
+                sets.append((np.array(anyl), ax, None))
+            lay = [i for i, d in enumerate(self.directions)
+                   if d is not None and (abs(d[0]) >= abs(d[1])) == (ax == 1)]
+            if lay:  # axis 1 is x (columns), axis 0 is y (rows)
+                sg = [math.copysign(1.0, self.directions[i][0 if ax == 1 else 1]) for i in lay]
+                sets.append((np.array(lay), ax, np.array(sg)[:, None, None]))
+        return sets
+
     def _slew_grad(self, g: np.ndarray) -> np.ndarray:
         """Gradient of the slew penalty (per unit weight) at ``g``: the excess steps, pushed apart."""
+        if self._sets is None:
+            self._sets = self._slew_sets()
         out = np.zeros_like(g)
-        for ax in (0, 1):
-            d = np.diff(g, axis=ax)
-            lo = np.minimum(g[:-1] if ax == 0 else g[:, :-1], g[1:] if ax == 0 else g[:, 1:])
-            c = self.slew_step(lo)
-            ex = np.sign(d) * np.maximum(np.abs(d) - c, 0.0)
+        fs = self.slew_step(g)  # each cell's step at its own level; a pair allows the lesser of its two
+        rs = self.rise_step(g) if any(sg is not None for _, _, sg in self._sets) else None
+        for lay, ax, sgn in self._sets:
+            gl, fl = g[lay], fs[lay]
             if ax == 0:
-                out[1:] += ex
-                out[:-1] -= ex
+                a, b, fc = gl[:, :-1], gl[:, 1:], np.minimum(fl[:, :-1], fl[:, 1:])
             else:
-                out[:, 1:] += ex
-                out[:, :-1] -= ex
+                a, b, fc = gl[:, :, :-1], gl[:, :, 1:], np.minimum(fl[:, :, :-1], fl[:, :, 1:])
+            dd = b - a  # change from a cell to the next one up the axis
+            if sgn is None:
+                ex = np.sign(dd) * np.maximum(np.abs(dd) - fc, 0.0)
+            else:
+                rl = rs[lay]
+                rc = np.minimum(rl[:, :-1], rl[:, 1:]) if ax == 0 else np.minimum(rl[:, :, :-1], rl[:, :, 1:])
+                m = sgn * dd  # the change the moving pad meets
+                ex = sgn * (np.maximum(m - rc, 0.0) - np.maximum(-m - fc, 0.0))
+            o = np.zeros_like(gl)
+            if ax == 0:
+                o[:, 1:] += ex
+                o[:, :-1] -= ex
+            else:
+                o[:, :, 1:] += ex
+                o[:, :, :-1] -= ex
+            out[lay] += o
         return out
 
-    def at(self, x: float, y: float) -> float:
-        """The field at a point (bilinear; 0 off the grid)."""
+    def at(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> float:
+        """The field at a point (bilinear; 0 off the grid), in the layer of the motion ``(vx, vy)``."""
         g = self.grid
+        gl = self.g[self.layer_for(vx, vy)]
         fx, fy = (x - g.x0) / g.dx, (y - g.y0) / g.dx
         ix, iy = math.floor(fx), math.floor(fy)
         ax, ay = fx - ix, fy - iy
@@ -274,5 +413,5 @@ class ForceField:
         for dx_, dy_, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)), (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
             i, j = ix + dx_, iy + dy_
             if 0 <= i < g.nx and 0 <= j < g.ny and ww:
-                s += ww * self.g[j, i]
+                s += ww * gl[j, i]
         return s

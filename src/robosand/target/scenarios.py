@@ -54,7 +54,7 @@ class TargetScenario:
     swept: np.ndarray
     heights: np.ndarray | None = None
     info: dict = field(default_factory=dict)
-    forecast: np.ndarray | None = None  # pad-centre time per cell from the plan (s), see .plan
+    forecast: object = None  # pad-centre time per cell from the plan (s), by direction: see .plan.Forecast
     plan_speed: float | None = None  # the pad's speed over the part in the plan (m/s; a stroke's peak)
 
     @property
@@ -109,7 +109,7 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
     # the swept band: cells within R of the centre's segment [-A, A] x {0}
     band = np.hypot(np.maximum(np.abs(X) - A, 0.0), Y) <= R
     target = uniform_target(grid, depth, band)
-    fc = stroke_forecast(grid, A, path.info["peak_speed"], path.info["periods"])
+    fc = stroke_forecast(grid, A, path.info["peak_speed"], path.info["periods"], by_direction=True)
     return TargetScenario("stroke", grid, path, target, _swept(grid, path, cfg),
                           info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]}, forecast=fc,
                           plan_speed=path.info["peak_speed"])
@@ -151,7 +151,7 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
                                 "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
-                                                   path.info["coverages"]), plan_speed=path.info["speed"])
+                                                   path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
 
 
 def target_metrics(depth: np.ndarray, target: np.ndarray, swept: np.ndarray, force) -> dict:
