@@ -175,6 +175,21 @@ def test_map_aware_mode_runs_and_stops_at_the_target():
     # offline tests allow a force loop with dynamics (tests/test_target.py)
     assert (d - run.loop.map_law.target.depth).max() <= Config().target.tolerance + 2e-6
     assert d.max() > 0.5 * 4e-6  # and it did sand toward the target
+    # the reference that ran ahead during the approach restarts from the force at first contact (3.1 N without)
+    assert s["force_tracking_rmse_n"] <= 1.0
+
+
+def test_cli_map_aware_reports_the_target_and_the_optimum_on_its_path(run_cli):
+    import json
+
+    code, out, err = run_cli("teleop", "--mode", "map-aware", "--target", "4um", "--periods", "1", "--fast",
+                             "--optimum", "--json")
+    assert code == 0, err
+    m = json.loads(out)["target"]
+    assert {"rms_error_m", "residual_max_m", "oversand_max_m", "max_force_n", "optimum_rms_error_m"} <= set(m)
+    # nothing does better than the optimum on the same path; the stroke's rim stays under-sanded (7.1)
+    assert m["rms_over_optimum"] >= 0.98
+    assert 0.5 * 4e-6 <= m["residual_max_m"] <= 4e-6 + 1e-12
 
 
 def test_map_aware_raster_on_a_bump_in_the_live_loop():
@@ -182,18 +197,23 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop():
     constant force's RMS error over the swept region; constant force is ~30 um here, offline)."""
     from robosand.target.scenarios import bump_scenario, run_mode
 
+    from robosand.runtime.session import run_target_metrics
+
     cfg = Config()
     run, s = run_twin("map-aware", input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0))
+    m = run_target_metrics(run, cfg)
     T = run.loop.map_law.target.depth
     d = run.backend.removal.depth
     g = run.backend.grid
     X, Y = np.meshgrid(g.x, g.y)
     reach = 3 * 0.06 + cfg.sander.pad_radius
-    swept = (np.abs(X) <= reach) & (np.abs(Y) <= reach)
+    swept = (np.abs(X) <= reach) & (np.abs(Y) <= reach)  # the raster's square and a pad radius around it
     rms = float(np.sqrt(np.mean((d - T)[swept] ** 2)))
+    assert m["rms_error_m"] == pytest.approx(rms, rel=0.1)  # the metrics count over what the pad swept
+    assert m["residual_max_m"] == pytest.approx(float((T - d)[swept].max()), rel=1e-9)
     cf = run_mode(cfg.replace("target", segment=0.1), bump_scenario(cfg, dx=4e-3), "constant-force", ideal=False)
     assert s["max_force_n"] <= cfg.safety.max_force + 1.0
-    assert rms <= cf.metrics["rms_error_m"] / 10
+    assert m["rms_error_m"] <= cf.metrics["rms_error_m"] / 10
 
 
 def test_operator_buttons_switch_mode_and_stop_the_run(tmp_path):

@@ -42,12 +42,15 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
 @click.option("--bump-at", default="0,0", show_default=True, help="The bump's centre X,Y (m).")
 @click.option("--thesis-controller", is_flag=True,
               help="The thesis's FF + PI only, without the rate feed-forward through the plant's slow pole.")
+@click.option("--optimum", "with_optimum", is_flag=True,
+              help="map-aware: also solve the non-causal optimum on the path the run took (seconds), for the ratio.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @config_option
 @json_option
 @out_option
 def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
-           panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, seed, config_path,
+           panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, with_optimum, seed,
+           config_path,
            as_json, out):
     """Run the operator loop: input -> path -> f_ref -> force control -> pose -> IK -> joints.
 
@@ -112,6 +115,10 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
     if log_path is not None:
         summary["log"] = str(log_path)
     summary["removal"] = _removal_metrics(run)
+    if run.loop.map_law is not None:
+        from ..runtime.session import run_target_metrics
+
+        summary["target"] = run_target_metrics(run, cfg, optimum=with_optimum)
     if out is not None:
         _figures(run, out, cfg)
         summary["figures"] = str(out)
@@ -124,6 +131,7 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
                 ("tick compute p99", f"{s['tick_compute_p99_ms']:.3f} ms"),
                 ("period jitter p99", f"{s['period_jitter_p99_ms']:.3f} ms"),
                 ("removed (max)", f"{s['removal']['max_depth_m'] * 1e6:.2f} um"),
+                *_target_rows(s.get("target")),
                 ("final state", s["final_state"])]
         rows += [(f"fault {f['kind']}", f"at {f['t_s']:.3f} s -> {f['action']}") for f in s["faults"]]
         table(rows)
@@ -142,6 +150,19 @@ def _tee(logger, view):
 def _removal_metrics(run) -> dict:
     d = run.backend.removal.depth
     return {"max_depth_m": float(d.max()), "volume_m3": float(d.sum() * run.backend.grid.dx ** 2)}
+
+
+def _target_rows(m) -> list:
+    if not m:
+        return []
+    if "reason" in m:
+        return [("target", m["reason"])]
+    rows = [("target RMS error", f"{m['rms_error_m'] * 1e6:.3f} um (left {m['residual_max_m'] * 1e6:.2f} um, "
+                                 f"over {m['oversand_max_m'] * 1e6:.2f} um)")]
+    if "rms_over_optimum" in m:
+        rows.append(("optimum on this path", f"{m['optimum_rms_error_m'] * 1e6:.3f} um "
+                                             f"(run / optimum {m['rms_over_optimum']:.2f})"))
+    return rows
 
 
 def _figures(run, out, cfg) -> None:

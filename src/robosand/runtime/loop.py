@@ -209,7 +209,10 @@ class OperatorLoop:
             ob.t, ob.force, ob.ft_fresh, ob.ft_age, ob.rpm = t, f_meas, w.fresh, max(t - w.t, 0.0), rpm
             ob.input_connected, ob.estop = inp.connected, ("estop" in inp.buttons or "b" in inp.buttons)
             ob.engage, ob.ik_ok, ob.in_workspace, ob.overrun, ob.f_ref = engage, ik_ok, in_ws, overrun_last, f_req
+            was_approaching = self.supervisor.state is State.APPROACH
             dec = self.supervisor.update(ob)
+            if was_approaching and dec.state == State.SANDING and self.map_law is not None and math.isfinite(f_meas):
+                self.map_law.follow_from(max(f_meas, 0.0))  # first contact: its reference ran ahead in the air
             for fault in dec.faults:
                 if fault.kind not in fault_seen:
                     fault_seen.add(fault.kind)

@@ -202,3 +202,23 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     return MapAwareLaw(target, k_p=cfg.material.k_p, R=sd.pad_radius, E=sd.eccentricity,
                        max_force=fmax, force_rate=tg.force_rate, tau=resp.lag, tolerance=tg.tolerance,
                        forecast=forecast, response=resp, plan_speed=speed, slew_weight=tg.slew_weight)
+
+
+def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> dict:
+    """A map-aware run's depth against its target, over the cells the pad swept while sanding.
+
+    The pad's path from the first to the last sanding tick (one span: the optimum, with
+    ``optimum``, may also press between sanding spans, so its ratio is conservative) and the
+    twin's true removal; :func:`robosand.target.scenarios.path_metrics` computes the metrics.
+    """
+    from ..target.scenarios import path_metrics
+
+    rec = run.loop.record.arrays()
+    on = np.flatnonzero(rec["state"] == "sanding") if rec["state"].size else np.zeros(0, int)
+    if on.size < 2 or run.loop.map_law is None:
+        return {"reason": "no map-aware target, or the pad never sanded"}
+    span = slice(int(on[0]), int(on[-1]) + 1)
+    xy = np.column_stack([rec["x"][span], rec["y"][span]])
+    f = np.nan_to_num(rec["f_true"][span].astype(float))
+    return path_metrics(cfg, run.backend.grid, run.loop.map_law.target.depth, run.backend.removal.depth,
+                        rec["t"][span], xy, f, optimum=optimum, max_force=cfg.safety.max_force)

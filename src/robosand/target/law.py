@@ -252,6 +252,14 @@ class MapAwareLaw:
         self.f_prev = f
         return f
 
+    def follow_from(self, force: float) -> None:
+        """The loop's force is ``force`` now: the next reference moves from there at the loop's rates.
+
+        For a reference that ran ahead of the force while the loop could not follow (the pad still
+        in the air before first contact): without this it would step down from there.
+        """
+        self.f_prev = min(self.f_prev, max(float(force), 0.0))
+
     def plan(self, omega: float) -> None:
         """Plan the field for the whole job at orbit speed ``omega`` (rad/s), before the loop starts.
 

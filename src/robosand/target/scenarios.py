@@ -37,7 +37,7 @@ from .paths import Path, raster_path, stroke_target_path
 from .plan import raster_forecast, stroke_forecast
 
 __all__ = ["MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario", "run_mode",
-           "run_modes", "target_metrics", "make_loop"]
+           "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]
 
 MODES = ("constant-force", "constant-mrr", "map-aware", "optimum")
 PEAK_FRACTION = 0.98  # "the peak": cells within 2 % of the target's maximum
@@ -81,10 +81,39 @@ class TargetResult:
                 "info": self.info}
 
 
-def _swept(grid: Grid, path: Path, cfg: Config) -> np.ndarray:
-    d1 = removal_map(grid, path.t, path.xy, 1.0, cfg.sander.orbit_speed, cfg.material.k_p, cfg.sander.pad_radius,
+def swept_cells(grid: Grid, t, xy, cfg: Config) -> np.ndarray:
+    """The cells the pad's footprint reaches along the path (``t``, ``xy``): where the metrics count."""
+    d1 = removal_map(grid, t, xy, 1.0, cfg.sander.orbit_speed, cfg.material.k_p, cfg.sander.pad_radius,
                      cfg.sander.eccentricity)
     return d1 > 1e-6 * float(d1.max()) if d1.max() > 0 else np.zeros(grid.shape, bool)
+
+
+def _swept(grid: Grid, path: Path, cfg: Config) -> np.ndarray:
+    return swept_cells(grid, path.t, path.xy, cfg)
+
+
+def path_metrics(cfg: Config, grid: Grid, target: np.ndarray, depth: np.ndarray, t, xy, force, *,
+                 optimum: bool = False, max_force: float | None = None, exact: bool = True) -> dict:
+    """The target metrics of a run (e.g. the live loop's) over the cells its path swept.
+
+    ``t``, ``xy``: the pad centre while in contact, one contiguous span; ``force``: the force over
+    it (for ``max_force_n``). With ``optimum``, also the non-causal optimum on that same path
+    (:func:`~.optimum.optimum_forces`, seconds of work) and ``rms_over_optimum``.
+    """
+    t = np.asarray(t, dtype=float)
+    xy = np.asarray(xy, dtype=float)
+    swept = swept_cells(grid, t, xy, cfg)
+    m = target_metrics(depth, target, swept, force)
+    if optimum and t.size > 1:
+        sd = cfg.sander
+        fmax = cfg.target.max_force if max_force is None else float(max_force)
+        f, _ = optimum_forces(grid, target, swept, t, xy, sd.orbit_speed, cfg.material.k_p, sd.pad_radius,
+                              sd.eccentricity, fmax, cfg.target.segment, exact=exact)
+        d = removal_map(grid, t, xy, f, sd.orbit_speed, cfg.material.k_p, sd.pad_radius, sd.eccentricity, exact=exact)
+        ref = target_metrics(d, target, swept, f)["rms_error_m"]
+        m["optimum_rms_error_m"] = ref
+        m["rms_over_optimum"] = m["rms_error_m"] / ref if ref > 0 else math.nan
+    return m
 
 
 def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float | None = None,
