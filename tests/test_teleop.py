@@ -193,15 +193,16 @@ def test_cli_map_aware_reports_the_target_and_the_optimum_on_its_path(run_cli):
 
 
 def test_map_aware_raster_on_a_bump_in_the_live_loop():
-    """Beyond the thesis: the live loop sands a 50 um Bondo bump toward its target (issue target: <= 1/10 of
-    constant force's RMS error over the swept region; constant force is ~30 um here, offline)."""
+    """Beyond the thesis: the live loop sands a 50 um Bondo bump toward its target (issue targets: <= 1/10 of
+    constant force's RMS error over the swept region, constant force is ~30 um here, offline; and <= 2x
+    the non-causal optimum on the path the run took)."""
     from robosand.target.scenarios import bump_scenario, run_mode
 
     from robosand.runtime.session import run_target_metrics
 
     cfg = Config()
     run, s = run_twin("map-aware", input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0))
-    m = run_target_metrics(run, cfg)
+    m = run_target_metrics(run, cfg, optimum=True)
     T = run.loop.map_law.target.depth
     d = run.backend.removal.depth
     g = run.backend.grid
@@ -214,6 +215,7 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop():
     cf = run_mode(cfg.replace("target", segment=0.1), bump_scenario(cfg, dx=4e-3), "constant-force", ideal=False)
     assert s["max_force_n"] <= cfg.safety.max_force + 1.0
     assert m["rms_error_m"] <= cf.metrics["rms_error_m"] / 10
+    assert m["rms_over_optimum"] <= 2.0
 
 
 def test_operator_buttons_switch_mode_and_stop_the_run(tmp_path):

@@ -32,8 +32,9 @@ orbit speed), and the field solves the yardstick's bounded least squares causall
 
 It is solved on a grid of ``R/4`` cells (the pad cannot shape finer detail; finer
 cells make the deconvolution ill-posed and the field ripple between lanes), with a
-small smoothness term (``lambda = 1e-3`` of ``||Phi||^2``, which leaves the fit
-alone and removes the ripple), by accelerated projected gradient: 300 iterations
+small smoothness term (``lambda = 5e-3`` of ``||Phi||^2``, which leaves the fit
+alone and removes the ripple; a smoother field is also easier for a slewing loop
+to follow: swept in docs/target.md), by accelerated projected gradient: 300 iterations
 before the pad touches the part, then one warm-started iteration per tick with the
 measured ``r``, so the field follows the map as it comes. The reference is the field
 at the point the pad reaches one force-loop time constant ahead (``p + u tau_f``,
@@ -62,13 +63,20 @@ A real force loop cannot follow any reference: the twin's push-depth command
 saturates and, through the SEA's slow pole, 35 N takes about a second to unload.
 Given the loop's measured :class:`~robosand.target.forceloop.LoopResponse` (ramp
 lag, fastest rise and fall per force level), the law (1) takes ``tau_f`` = the
-ramp lag, (2) plans the field with a slew penalty (neighbouring plan cells differ
-by at most the fall rate times the time the pad takes across a cell at
-``plan_speed``), (3) moves the reference no faster than the loop's rates at its
-level, and (4) looks ahead with the guard: at the positions the pad reaches while
-the force could still be falling, the guard's bound ``g_j`` there (the room as it
-is now), and the force now must be one from which the fastest fall meets every
-``g_j`` in time, ``F <= fall_level(fall_time(g_j) - t_j)``. Measured in
+ramp lag, (2) plans the field **per direction of motion** when the forecast is
+split by direction (:class:`~robosand.target.plan.Forecast`: a raster's +x, -x,
++y and -y lanes), with a slew penalty on each layer along its own direction only:
+moving along +x the force may rise from one plan cell to the next by the loop's
+rise rate, and fall by its fall rate, times the time the pad takes across a cell at
+``plan_speed`` (the twin's loop rises 65 N/s and falls 22-40 N/s, so the +x layer
+climbs onto the bump steeply and tails off beyond it, the -x layer the mirror
+image; one field for every direction had to fall slowly both ways: 3.2x the
+optimum against 1.9x), (3) moves the reference no faster than the loop's rates at
+its level, and (4) looks ahead with the guard: at the positions the pad reaches
+while the force could still be falling, the guard's bound ``g_j`` there (the room
+as it is now), and the force now must be one from which the fastest fall meets
+every ``g_j`` in time, ``F <= fall_level(fall_time(g_j) - t_j)``. The layer read
+is the one whose direction is nearest the pad's velocity. Measured in
 docs/target.md ("A loop that slews").
 
 Both end with the force and rate limits. Cost per tick (1 mm map): one coarse
@@ -117,16 +125,17 @@ class MapAwareLaw:
         Mean speed from Eq. 3.8 (default) or Eq. 3.17.
     visit : {"rest", "crossing"}
         Footprint law only: aim over the rest of this visit or over a whole crossing.
-    forecast : ndarray, optional
+    forecast : Forecast or ndarray, optional
         Expected pad-centre time per cell of the target's grid over the whole job (s), from
-        the plan (:func:`~robosand.target.plan.raster_forecast`, ``stroke_forecast``).
+        the plan (:func:`~robosand.target.plan.raster_forecast`, ``stroke_forecast``), split by
+        the direction of motion (``by_direction=True``: one field layer per direction) or not.
         Without it, the footprint law.
     plan_cell : float, optional
         Cell of the force field (m); default ``R / 4``.
     plan_iterations, tick_iterations : int
         Gradient iterations before the job (300) and per tick (1).
     smooth : float
-        Smoothness weight of the field, relative to ``||Phi||^2`` (1e-3).
+        Smoothness weight of the field, relative to ``||Phi||^2`` (5e-3).
     used_radius : float, optional
         Radius (m) over which the share of the forecast already spent is measured; default the
         plan cell (measured on the bump, 4 mm map: R 2.08x the optimum, 45 mm 1.92x, 32 mm 1.83x,
@@ -146,7 +155,7 @@ class MapAwareLaw:
                  force_rate: float = math.inf, tau: float = 0.0, tolerance: float = 0.0,
                  share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest",
                  forecast: np.ndarray | None = None, plan_cell: float | None = None, plan_iterations: int = 300,
-                 tick_iterations: int = 1, smooth: float = 1e-3, used_radius: float | None = None,
+                 tick_iterations: int = 1, smooth: float = 5e-3, used_radius: float | None = None,
                  response=None, plan_speed: float | None = None, slew_weight: float = 0.3):
         if not share > 0:
             raise ValueError(f"share must be positive, got {share!r}")

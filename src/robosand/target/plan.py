@@ -25,9 +25,18 @@ squares
 with ``r = T - D`` the remaining now: the yardstick's problem
 (:mod:`~robosand.target.optimum`), but causal (no order of visits, only the
 forecast) and re-solved as the measured removal comes in. It is solved by
-projected gradient with Nesterov momentum on a coarse grid (cells about R/8):
-to convergence before the job (planning), then a few iterations every tick,
+projected gradient with Nesterov momentum on a coarse grid (cells R/4):
+to convergence before the job (planning), then one iteration every tick,
 warm-started, so the field follows the measured map within a fixed cost.
+
+A force loop that slews (the twin's rises about 65 N/s and falls 22-40 N/s) can
+follow a field along the pad's motion only as steeply as its rates allow, and
+what it can follow depends on the direction: moving along +x it may climb onto a
+bump steeply and must tail off slowly beyond it; along -x the other way round.
+A :class:`Forecast` splits the time by the direction of motion (a raster's +x, -x,
++y, -y lanes) and the field has one layer ``g_l`` per direction, all adding to the
+one removal, ``Phi g = rho K * sum_l M(tau_rem,l) g_l``; each layer's slew penalty
+acts along its own direction only.
 """
 
 from __future__ import annotations
