@@ -266,6 +266,39 @@ def test_bump_with_the_twin_force_loop_within_twice_the_optimum(bump_default):
     assert ma.metrics["rms_error_m"] <= 2.0 * res["optimum"].metrics["rms_error_m"]
 
 
+def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
+    """The yardstick for a loop that slews: its rates, fitted to the measured response, are the saturating
+    first-order physics (a_r = K d_max / tau_1, a_f = -K d_min / tau_1, b = 1 / tau_1); the forces obey them
+    between segments; more constraints can only cost (>= the optimum), and an unlimited loop's is the optimum."""
+    from robosand.target.forceloop import TwinForceLoop, ideal_response, measure_response
+    from robosand.target.optimum import affine_rates
+
+    cfg, sc, res = bump_default
+    c, pl = cfg.controller, cfg.plant
+    resp = measure_response(TwinForceLoop(cfg, 0.01), cfg.target.max_force, 0.01)
+    ar, br, af, bf = affine_rates(resp, cfg.target.max_force)
+    assert ar == pytest.approx(pl.stiffness * c.d_max / pl.tau_1, rel=0.05)
+    assert af == pytest.approx(-pl.stiffness * c.d_min / pl.tau_1, rel=0.05)
+    assert br == pytest.approx(1 / pl.tau_1, rel=0.05) and bf == pytest.approx(1 / pl.tau_1, rel=0.05)
+    r = run_mode(cfg, sc, "optimum-loop", ideal=False)
+    seg = r.info["segment_s"]
+    fs = r.force_ref[::int(round(seg / 0.01))]
+    up, dn = np.diff(fs), -np.diff(fs)
+    assert np.all(up <= seg * (ar - br * fs[:-1]) + 1e-3) and np.all(dn <= seg * (af + bf * fs[:-1]) + 1e-3)
+    opt = res["optimum"].metrics["rms_error_m"]
+    assert r.metrics["rms_error_m"] >= opt * 0.999
+    # the map-aware law under that loop is measured against it (bench/target.py); here only that it is a bound
+    ma = run_mode(cfg, sc, "map-aware", ideal=False)
+    assert ma.metrics["rms_error_m"] >= 0.98 * r.metrics["rms_error_m"]
+    from robosand.target.optimum import slew_limited_optimum
+
+    p, sd = sc.path, cfg.sander
+    f, info = slew_limited_optimum(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, cfg.material.k_p,
+                                   sd.pad_radius, sd.eccentricity, cfg.target.max_force, ideal_response(35.0),
+                                   cfg.target.segment)
+    np.testing.assert_allclose(f, res["optimum"].force, atol=1e-9)
+
+
 @pytest.fixture(scope="module")
 def stroke_default():
     cfg = fast(Config())

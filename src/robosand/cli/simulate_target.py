@@ -6,7 +6,7 @@ import click
 
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
 
-MODE_CHOICES = ["constant-force", "constant-mrr", "map-aware", "optimum"]
+MODE_CHOICES = ["constant-force", "constant-mrr", "map-aware", "optimum", "optimum-loop"]
 
 
 def _xy(value: str) -> tuple[float, float]:
@@ -22,7 +22,9 @@ def _xy(value: str) -> tuple[float, float]:
 @click.command(name="target")
 @click.option("--scenario", type=click.Choice(["stroke", "bump"]), default="bump", show_default=True)
 @click.option("--mode", "modes", type=click.Choice(MODE_CHOICES + ["all"]), multiple=True, default=("all",),
-              show_default=True, help="Force law(s); repeat, or 'all'.")
+              show_default=True,
+              help="Force law(s); repeat, or 'all'. optimum-loop: the optimum under the force loop's slew limits "
+                   "(in 'all' without --ideal).")
 @click.option("--ideal", is_flag=True, help="Force exactly as commanded, rpm constant (IdealForceLoop).")
 @click.option("--max-force", type=Quantity("force", positive=True), default=None, help="Force bound (default 35N).")
 @click.option("--target", "target_depth", type=Quantity("length", positive=True), default=None,
@@ -54,7 +56,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
 
     from ..errors import InputError
     from ..io import ensure_out_dir
-    from ..target.scenarios import MODES, bump_scenario, run_modes, stroke_scenario
+    from ..target.scenarios import ISSUE_MODES, MODES, bump_scenario, run_modes, stroke_scenario
 
     cfg = load_cfg(config_path)
     if save_maps is not None and not str(save_maps).endswith(".npz"):
@@ -66,7 +68,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
             raise InputError("--target: applies to --scenario stroke; the bump's target is the bump")
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
                            passes=passes, dx=dx)
-    chosen = MODES if "all" in modes else tuple(m for m in MODES if m in modes)
+    chosen = ((ISSUE_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
     if out is not None:
         out = ensure_out_dir(out)
     res = run_modes(cfg, sc, chosen, ideal=ideal, max_force=max_force)
@@ -104,7 +106,9 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
             rel = mm.get("rms_over_optimum")
             rows.append((m, f"rms {mm['rms_error_m'] * 1e6:.3g} um, left {mm['residual_max_m'] * 1e6:.3g} um, "
                             f"over {mm['oversand_max_m'] * 1e6:.3g} um, max {mm['max_force_n']:.3g} N"
-                            + (f", x{rel:.2f} optimum" if rel is not None else "") + f" ({r['elapsed_s']:.2f} s)"))
-        table(rows, f"{d['scenario']} ({'ideal' if d['ideal'] else 'first-order force loop'})")
+                            + (f", x{rel:.2f} optimum" if rel is not None else "")
+                            + (f", x{mm['rms_over_loop_optimum']:.2f} loop's optimum" if "rms_over_loop_optimum" in mm
+                               else "") + f" ({r['elapsed_s']:.2f} s)"))
+        table(rows, f"{d['scenario']} ({'ideal force loop' if d['ideal'] else 'the twin closed force loop'})")
 
     emit(result, as_json, human)

@@ -15,6 +15,15 @@ coarsened so that it stays small (a few 10^4 rows); the resulting force profile 
 then evaluated on the full grid by :func:`~robosand.removal.removal_map`, so the
 optimum's metrics come from the same map as every other mode's. The optimum has no
 force-rate or bandwidth limit and an ideal force loop: it bounds every causal law.
+
+A force loop that slews cannot follow every profile: :func:`slew_limited_optimum`
+solves the same problem with the loop's rates as constraints between consecutive
+segments (a quadratic program, OSQP), the best any force profile *that loop can
+deliver* could do. The rates come from the loop's measured
+:class:`~robosand.target.forceloop.LoopResponse`, fitted as a saturating loop's
+``rise = a_r - b_r f`` and ``fall = a_f + b_f f`` over the middle of the range
+(where a full step is slewing; exact for a first-order plant behind a saturating
+command, as the twin's: ``a_r = K d_max / tau_1``, ``b = 1 / tau_1``).
 """
 
 from __future__ import annotations
@@ -25,7 +34,7 @@ import numpy as np
 
 from ..removal import Grid, pad_kernel, sample_weights
 
-__all__ = ["optimum_forces", "coarse_grid"]
+__all__ = ["optimum_forces", "slew_limited_optimum", "coarse_grid", "affine_rates"]
 
 
 def coarse_grid(grid: Grid, max_cells: int = 40_000) -> tuple[Grid, int]:
@@ -34,15 +43,11 @@ def coarse_grid(grid: Grid, max_cells: int = 40_000) -> tuple[Grid, int]:
     return Grid(grid.x0, grid.y0, grid.dx * k, (grid.nx - 1) // k + 1, (grid.ny - 1) // k + 1), k
 
 
-def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
-                   R: float, E: float, max_force: float, segment: float = 0.05, *, exact: bool = True,
-                   max_cells: int = 20_000) -> tuple[np.ndarray, dict]:
-    """Per-sample force (N samples, piecewise constant over segments) minimising the squared error.
-
-    Returns ``(force, info)``; ``info`` has the coarse grid, the segment count and the solver's status.
-    """
+def _footprints(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
+                R: float, E: float, segment: float, exact: bool, max_cells: int):
+    """The sparse ``M`` (swept coarse cells x segments, depth per newton), the target ``b`` on those
+    cells, each sample's segment, the sample count, the samples per segment and the coarse grid."""
     import scipy.sparse as sp
-    from scipy.optimize import lsq_linear
     from scipy.signal import oaconvolve
 
     t = np.asarray(t, dtype=float)
@@ -88,6 +93,27 @@ def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, ome
     M = sp.csr_matrix((np.concatenate(vals) if vals else np.zeros(0), (r, np.concatenate(cols) if cols else r)),
                       shape=(cells.size, nseg))
     b = Tc.ravel()[cells]
+    return M, b, seg, n, per, cg
+
+
+def _per_sample(fseg: np.ndarray, seg: np.ndarray, n: int) -> np.ndarray:
+    force = np.empty(n + 1)
+    force[:n] = fseg[seg]
+    force[n] = force[n - 1] if n else 0.0
+    return force
+
+
+def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
+                   R: float, E: float, max_force: float, segment: float = 0.05, *, exact: bool = True,
+                   max_cells: int = 20_000) -> tuple[np.ndarray, dict]:
+    """Per-sample force (N samples, piecewise constant over segments) minimising the squared error.
+
+    Returns ``(force, info)``; ``info`` has the coarse grid, the segment count and the solver's status.
+    """
+    from scipy.optimize import lsq_linear
+
+    M, b, seg, n, per, cg = _footprints(grid, target, swept, t, xy, omega_m, k_p, R, E, segment, exact, max_cells)
+    nseg = M.shape[1]
     # Reduce to the n x n problem with the same minimiser: with G = M^T M = L L^T (Cholesky),
     # ||M f - b||^2 = ||L^T f - L^-1 M^T b||^2 + const, so lsq_linear runs on a small dense matrix.
     from scipy.linalg import cho_factor, solve_triangular
@@ -103,9 +129,69 @@ def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, ome
     res = lsq_linear(L.T, c, bounds=(np.zeros(nseg), max_force * cs), method="trf", lsmr_tol="auto",
                      max_iter=300, tol=1e-12)
     fseg = np.clip(res.x / cs, 0.0, max_force)
-    force = np.empty(n + 1)
-    force[:n] = fseg[seg]
-    force[n] = force[n - 1] if n else 0.0
-    info = {"coarse_dx_m": cg.dx, "segments": nseg, "rows": int(cells.size), "nnz": int(M.nnz),
+    info = {"coarse_dx_m": cg.dx, "segments": nseg, "rows": int(M.shape[0]), "nnz": int(M.nnz),
             "status": int(res.status), "iterations": int(res.nit)}
-    return force, info
+    return _per_sample(fseg, seg, n), info
+
+
+def affine_rates(response, max_force: float, band=(0.2, 0.8)) -> tuple[float, float, float, float]:
+    """``(a_r, b_r, a_f, b_f)`` of ``rise = a_r - b_r f``, ``fall = a_f + b_f f`` (N/s) fitted to a measured
+    :class:`~robosand.target.forceloop.LoopResponse` over ``band`` of the force range (least squares).
+
+    Near the ends of the range a full step is ending, not slewing, so the measured rates drop there;
+    the middle is the slew. ``b`` is clipped at 0 (a rate that grows toward its own end is not a slew).
+    """
+    lv = np.asarray(response.levels, dtype=float)
+    sel = (lv >= band[0] * max_force) & (lv <= band[1] * max_force)
+    if sel.sum() < 2:
+        sel = np.ones(lv.size, bool)
+    A = np.column_stack([np.ones(int(sel.sum())), lv[sel]])
+    (ar, sr), *_ = np.linalg.lstsq(A, np.asarray(response.rise, dtype=float)[sel], rcond=None)
+    (af, sf), *_ = np.linalg.lstsq(A, np.asarray(response.fall, dtype=float)[sel], rcond=None)
+    return float(ar), float(max(-sr, 0.0)), float(af), float(max(sf, 0.0))
+
+
+def slew_limited_optimum(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
+                         R: float, E: float, max_force: float, response, segment: float = 0.05, *,
+                         exact: bool = True, max_cells: int = 20_000) -> tuple[np.ndarray, dict]:
+    """The optimum a loop with ``response``'s rates could deliver: :func:`optimum_forces` with
+
+        f_{j+1} - f_j <=  D (a_r - b_r f_j),    f_j - f_{j+1} <= D (a_f + b_f f_j)
+
+    between consecutive segments of duration ``D`` (:func:`affine_rates`), a quadratic program solved
+    by OSQP. Without slew limits (``response.limited`` false) it is :func:`optimum_forces`.
+    """
+    if not response.limited:
+        return optimum_forces(grid, target, swept, t, xy, omega_m, k_p, R, E, max_force, segment, exact=exact,
+                              max_cells=max_cells)
+    import osqp
+    import scipy.sparse as sp
+
+    M, b, seg, n, per, cg = _footprints(grid, target, swept, t, xy, omega_m, k_p, R, E, segment, exact, max_cells)
+    nseg = M.shape[1]
+    ts = np.asarray(t, dtype=float)
+    D = float(np.mean(np.diff(ts))) * per if ts.size > 1 else float(segment)
+    ar, br, af, bf = affine_rates(response, max_force)
+    cs = np.sqrt(np.asarray(M.multiply(M).sum(axis=0)).ravel())
+    cs[cs == 0] = 1.0
+    Ms = M @ sp.diags(1.0 / cs)  # unknowns u = cs f: columns of unit norm (depths are ~1e-6 m per N)
+    P = (Ms.T @ Ms).tocsc()
+    q = -(Ms.T @ b)
+    scale = 1.0 / max(float(P.diagonal().mean()), 1e-300)
+    inv = sp.diags(1.0 / cs)
+    m1 = nseg - 1
+
+    def step(bb):  # rows f_{j+1} - (1 - D bb) f_j
+        return sp.diags([-(1.0 - D * bb) * np.ones(m1), np.ones(m1)], [0, 1], shape=(m1, nseg))
+
+    A = sp.vstack([inv, step(br) @ inv, step(bf) @ inv]).tocsc()
+    lo = np.concatenate([np.zeros(nseg), np.full(m1, -np.inf), np.full(m1, -D * af)])
+    hi = np.concatenate([np.full(nseg, float(max_force)), np.full(m1, D * ar), np.full(m1, np.inf)])
+    solver = osqp.OSQP()
+    solver.setup(P=P * scale, q=q * scale, A=A, l=lo, u=hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7,
+                 max_iter=200_000, polishing=True)
+    res = solver.solve(raise_error=False)  # the status goes into info
+    fseg = np.clip(np.asarray(res.x, dtype=float) / cs, 0.0, max_force)
+    info = {"coarse_dx_m": cg.dx, "segments": nseg, "segment_s": D, "rates": {"a_r": ar, "b_r": br, "a_f": af,
+            "b_f": bf}, "status": str(res.info.status), "iterations": int(res.info.iter)}
+    return _per_sample(fseg, seg, n), info

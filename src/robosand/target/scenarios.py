@@ -32,14 +32,15 @@ from ..removal import Grid, removal_map
 from .forceloop import ForceLoop, IdealForceLoop, measure_response
 from .law import MapAwareLaw
 from .maps import TargetMap, target_from_heights, uniform_target
-from .optimum import optimum_forces
+from .optimum import optimum_forces, slew_limited_optimum
 from .paths import Path, raster_path, stroke_target_path
 from .plan import raster_forecast, stroke_forecast
 
-__all__ = ["MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario", "run_mode",
+__all__ = ["MODES", "ISSUE_MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario", "run_mode",
            "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]
 
-MODES = ("constant-force", "constant-mrr", "map-aware", "optimum")
+MODES = ("constant-force", "constant-mrr", "map-aware", "optimum", "optimum-loop")
+ISSUE_MODES = MODES[:4]  # "all" with --ideal (where optimum-loop is the optimum)
 PEAK_FRACTION = 0.98  # "the peak": cells within 2 % of the target's maximum
 
 
@@ -241,9 +242,17 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     t0 = time.perf_counter()
     n = p.t.size
     dts = np.diff(p.t)
-    if mode == "optimum":
-        f, info = optimum_forces(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E, fmax,
-                                 tc.segment, exact=exact)
+    if mode in ("optimum", "optimum-loop"):
+        if mode == "optimum":
+            f, info = optimum_forces(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E, fmax,
+                                     tc.segment, exact=exact)
+        else:  # the best the loop can deliver: its measured slew limits as constraints
+            dt0 = float(np.median(dts))
+            lp = loop if loop is not None else make_loop(cfg, ideal, dt0)
+            resp = measure_response(lp, fmax, dt0)
+            f, info = slew_limited_optimum(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E,
+                                           fmax, resp, tc.segment, exact=exact)
+            info["loop"] = type(lp).__name__
         om = np.full(n, sd.orbit_speed)
         d = removal_map(sc.grid, p.t, p.xy, f, om, k_p, R, E, exact=exact)
         return TargetResult(mode, True, d, f, f.copy(), om, target_metrics(d, sc.target.depth, sc.swept, f),
@@ -302,11 +311,16 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
                         time.perf_counter() - t0, info)
 
 
-def run_modes(cfg: Config, sc: TargetScenario, modes=MODES, **kw) -> dict[str, TargetResult]:
-    """Every mode on one scenario; adds ``rms_over_optimum`` to each when the optimum is among them."""
+def run_modes(cfg: Config, sc: TargetScenario, modes=None, **kw) -> dict[str, TargetResult]:
+    """Every mode on one scenario (default: all, without optimum-loop on the ideal loop, where it is the
+    optimum); adds ``rms_over_optimum`` to each when the optimum is among them, and
+    ``rms_over_loop_optimum`` when optimum-loop is."""
+    if modes is None:
+        modes = ISSUE_MODES if kw.get("ideal", True) and kw.get("loop") is None else MODES
     out = {m: run_mode(cfg, sc, m, **kw) for m in modes}
-    if "optimum" in out:
-        ref = out["optimum"].metrics["rms_error_m"]
-        for r in out.values():
-            r.metrics["rms_over_optimum"] = r.metrics["rms_error_m"] / ref if ref > 0 else math.nan
+    for ref_mode, key in (("optimum", "rms_over_optimum"), ("optimum-loop", "rms_over_loop_optimum")):
+        if ref_mode in out:
+            ref = out[ref_mode].metrics["rms_error_m"]
+            for r in out.values():
+                r.metrics[key] = r.metrics["rms_error_m"] / ref if ref > 0 else math.nan
     return out
