@@ -200,7 +200,7 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     resp = measure_response(TwinForceLoop(cfg, dt, rate_feedforward=rate_feedforward), fmax, dt)
     speed = plan["speed"] if plan else tg.raster_speed
     return MapAwareLaw(target, k_p=cfg.material.k_p, R=sd.pad_radius, E=sd.eccentricity,
-                       max_force=fmax, force_rate=tg.force_rate, tau=resp.lag, tolerance=tg.tolerance,
+                       max_force=fmax, force_rate=tg.force_rate, tolerance=tg.tolerance,
                        forecast=forecast, response=resp, plan_speed=speed, slew_weight=tg.slew_weight)
 
 

@@ -113,8 +113,9 @@ class MapAwareLaw:
         Upper force bound (N).
     force_rate : float
         Largest change of the reference per second (N/s).
-    tau : float
-        Time constant of the force loop (s), 0 for an ideal loop.
+    tau : float, optional
+        Time constant of the force loop (s), 0 for an ideal loop; default the ``response``'s
+        measured ramp lag (0 without one).
     tolerance : float
         Over-sand accepted below the target (m), beyond what the plan accepts.
     share : float
@@ -143,7 +144,7 @@ class MapAwareLaw:
     response : LoopResponse, optional
         What the force loop can follow (:func:`~robosand.target.forceloop.measure_response`).
         With finite rates the law plans and commands only what the loop can deliver (see
-        "A loop that slews" in the module docstring); ``tau`` should then be its ``lag``.
+        "A loop that slews" in the module docstring); its ``lag`` is ``tau`` unless given.
     plan_speed : float, optional
         The pad's speed over the part in the plan (m/s), to turn the loop's force rates
         into the field's largest step between plan cells; needed with ``response``.
@@ -152,7 +153,7 @@ class MapAwareLaw:
     """
 
     def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, max_force: float,
-                 force_rate: float = math.inf, tau: float = 0.0, tolerance: float = 0.0,
+                 force_rate: float = math.inf, tau: float | None = None, tolerance: float = 0.0,
                  share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest",
                  forecast: np.ndarray | None = None, plan_cell: float | None = None, plan_iterations: int = 300,
                  tick_iterations: int = 1, smooth: float = 5e-3, used_radius: float | None = None,
@@ -163,7 +164,7 @@ class MapAwareLaw:
         self.k_p, self.R, self.E = float(k_p), float(R), float(E)
         self.max_force = float(max_force)
         self.force_rate = float(force_rate)
-        self.tau = float(tau)
+        self.tau = float(tau if tau is not None else (response.lag if response is not None else 0.0))
         self.tolerance = float(tolerance)
         self.share = float(share)
         self.horizon = float(horizon)

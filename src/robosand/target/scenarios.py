@@ -267,7 +267,7 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
         resp = measure_response(loop, fmax, dt0)  # what the loop can follow: lag, rise and fall rates
         info["tau_s"] = resp.lag
         info["slew_limited"] = resp.limited
-        law = MapAwareLaw(sc.target, k_p=k_p, R=R, E=E, max_force=fmax, force_rate=tc.force_rate, tau=resp.lag,
+        law = MapAwareLaw(sc.target, k_p=k_p, R=R, E=E, max_force=fmax, force_rate=tc.force_rate,
                           tolerance=tc.tolerance if tolerance is None else tolerance,
                           share=tc.share if share is None else share, horizon=tc.horizon, exact=exact,
                           forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed or cfg.target.raster_speed,
