@@ -323,6 +323,15 @@ def test_stroke_map_aware_within_ten_percent_of_optimum(stroke_default):
     assert res["map-aware"].metrics["rms_over_optimum"] <= 1.10
 
 
+def test_stroke_with_the_twin_force_loop_within_ten_percent_of_optimum(stroke_default):
+    """The stroke's target under the twin's loop that slews: the field's slew steps use the time the pad
+    takes across each cell (it dwells at the turnarounds, where the force has time to change)."""
+    cfg, sc, res = stroke_default
+    ma = run_mode(cfg, sc, "map-aware", ideal=False)
+    assert ma.metrics["rms_error_m"] <= 1.10 * res["optimum"].metrics["rms_error_m"]
+    assert ma.metrics["rms_error_m"] <= res["constant-mrr"].metrics["rms_error_m"]
+
+
 def test_stroke_first_order_loop_no_worse_than_constant_mrr():
     cfg = fast(Config()).replace("material", k_p=1.1e-9)
     sc = stroke_scenario(cfg, dx=DX, periods=2)

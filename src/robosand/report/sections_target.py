@@ -80,11 +80,19 @@ def section_target(ctx) -> Section:
         s.figure(fig_target_centerlines(sc, res), f"target_{name}_centerlines", ctx.fig_dir,
                  f"{name}: depth of every mode against the target on the row through the target's peak.",
                  "beyond the thesis (extends Fig. 7.3, section 7.1)")
-        for m, r in res.items():
-            mm = r.metrics
-            rows.append([name, m, mm["rms_error_m"] * 1e6, mm["residual_max_m"] * 1e6, mm["oversand_max_m"] * 1e6,
-                         mm["max_force_n"], mm["rms_over_optimum"], r.elapsed_s])
-            s.metrics[f"{name}/{m}"] = mm
-    s.table(["scenario", "mode", "RMS error (um)", "left (um)", "over-sanded (um)", "max force (N)", "RMS / optimum",
-             "time (s)"], rows, f"Ideal force loop, {dx * 1e3:g} mm cells. Errors over the cells the pad swept.")
+        # and under the twin's closed force loop (Fig. 6.6), which slews: the law, and the best that loop allows
+        twin = run_modes(cfg, sc, ("map-aware", "optimum-loop"), ideal=False)
+        ref = res["optimum"].metrics["rms_error_m"]
+        for loop, rr in (("ideal", res), ("twin loop", twin)):
+            for m, r in rr.items():
+                mm = r.metrics
+                rel = mm["rms_error_m"] / ref if ref > 0 else float("nan")
+                rows.append([name, loop, m, mm["rms_error_m"] * 1e6, mm["residual_max_m"] * 1e6,
+                             mm["oversand_max_m"] * 1e6, mm["max_force_n"], rel, r.elapsed_s])
+                s.metrics[f"{name}/{m}" if loop == "ideal" else f"{name}/twin/{m}"] = {**mm, "rms_over_optimum": rel}
+    s.table(["scenario", "force loop", "mode", "RMS error (um)", "left (um)", "over-sanded (um)", "max force (N)",
+             "RMS / optimum", "time (s)"], rows,
+            f"{dx * 1e3:g} mm cells; errors over the cells the pad swept. Ideal: the force exactly as commanded; "
+            "twin loop: the twin's FF + PI loop on the SEA plant, whose push-depth limits make it slew (35 N takes "
+            "about 1 s to unload); optimum-loop: the best force profile that loop could deliver.")
     return s

@@ -145,9 +145,11 @@ class MapAwareLaw:
         What the force loop can follow (:func:`~robosand.target.forceloop.measure_response`).
         With finite rates the law plans and commands only what the loop can deliver (see
         "A loop that slews" in the module docstring); its ``lag`` is ``tau`` unless given.
-    plan_speed : float, optional
-        The pad's speed over the part in the plan (m/s), to turn the loop's force rates
-        into the field's largest step between plan cells; needed with ``response``.
+    plan_speed : float or ndarray, optional
+        The pad's speed over the part in the plan (m/s; or per cell of the target's grid, e.g.
+        :func:`~robosand.target.plan.stroke_speed`), to turn the loop's force rates into the
+        field's largest step between plan cells (rate x the time the pad takes across a plan
+        cell, ``cell * mean(1 / v)`` over it); needed with ``response``.
     slew_weight : float
         Weight of the field's slew penalty relative to ``||Phi||^2`` (0.3).
     """
@@ -157,7 +159,7 @@ class MapAwareLaw:
                  share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest",
                  forecast: np.ndarray | None = None, plan_cell: float | None = None, plan_iterations: int = 300,
                  tick_iterations: int = 1, smooth: float = 5e-3, used_radius: float | None = None,
-                 response=None, plan_speed: float | None = None, slew_weight: float = 0.3):
+                 response=None, plan_speed=None, slew_weight: float = 0.3):
         if not share > 0:
             raise ValueError(f"share must be positive, got {share!r}")
         self.target = target
@@ -190,9 +192,13 @@ class MapAwareLaw:
         self.smooth = float(smooth)
         self.used_radius = used_radius
         self.response = response if response is not None and response.limited else None
-        if self.response is not None and not (plan_speed is not None and plan_speed > 0):
+        if plan_speed is not None:
+            plan_speed = np.asarray(plan_speed, dtype=float)
+            if plan_speed.ndim and plan_speed.shape != g.shape:
+                raise ValueError(f"plan_speed: expected a number or shape {g.shape}, got {plan_speed.shape}")
+        if self.response is not None and not (plan_speed is not None and np.all(plan_speed > 0)):
             raise ValueError("a slew-limited loop needs plan_speed > 0")
-        self.plan_speed = None if plan_speed is None else float(plan_speed)
+        self.plan_speed = plan_speed
         self.slew_weight = float(slew_weight)
         self.reset()
 
@@ -213,7 +219,9 @@ class MapAwareLaw:
             self._Tc = np.nan_to_num(block_mean(self._T, k, cg.shape))
             fall = rise = None
             if self.response is not None:
-                cell_time = cg.dx / self.plan_speed  # time the pad takes across one plan cell
+                # time the pad takes across one plan cell: cell x the mean of 1 / v over it
+                cell_time = (cg.dx / float(self.plan_speed) if not self.plan_speed.ndim else
+                             cg.dx * np.nan_to_num(block_mean(1.0 / self.plan_speed, k, cg.shape)))
                 fall = lambda lo, r=self.response: r.fall_rate(lo) * cell_time  # noqa: E731
                 rise = lambda hi, r=self.response: r.rise_rate(hi) * cell_time  # noqa: E731
             self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth,

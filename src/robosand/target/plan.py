@@ -45,11 +45,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft as _fft
 
 from ..removal import Grid, RemovalMap, pad_kernel
 from ..scenarios import stroke_period
 
-__all__ = ["Forecast", "raster_forecast", "stroke_forecast", "ForceField", "coarse_of", "as_forecast"]
+__all__ = ["Forecast", "raster_forecast", "stroke_forecast", "stroke_speed", "ForceField", "coarse_of", "as_forecast"]
 
 AXES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))  # +x, -x, +y, -y
 
@@ -167,6 +168,16 @@ def stroke_forecast(grid: Grid, amplitude: float, peak_speed: float, periods: fl
     return out
 
 
+def stroke_speed(grid: Grid, amplitude: float, peak_speed: float, floor: float = 1e-3) -> np.ndarray:
+    """The stroke's speed over each cell (m/s): ``v_peak sqrt(1 - (x / A)^2)``, at least ``floor v_peak``.
+
+    The time the pad takes across a cell, ``dx / v``, grows toward the turnarounds, where the
+    pad dwells and a force loop that slews has time to change the force.
+    """
+    v = float(peak_speed) * np.sqrt(np.clip(1.0 - (grid.x / float(amplitude)) ** 2, floor * floor, 1.0))
+    return np.broadcast_to(v[None, :], grid.shape).copy()
+
+
 class _Conv:
     """Same-size 2-D convolution with a fixed symmetric kernel, by cached real FFTs."""
 
@@ -175,10 +186,10 @@ class _Conv:
         ny, nx = shape
         self.shape = shape
         self.fshape = (ny + 2 * self.h, nx + 2 * self.h)
-        self.FK = np.fft.rfft2(K, self.fshape)
+        self.FK = _fft.rfft2(K, self.fshape)
 
     def __call__(self, a):
-        out = np.fft.irfft2(np.fft.rfft2(a, self.fshape) * self.FK, self.fshape)
+        out = _fft.irfft2(_fft.rfft2(a, self.fshape) * self.FK, self.fshape)
         h = self.h
         return out[h:h + self.shape[0], h:h + self.shape[1]]
 
@@ -257,21 +268,19 @@ class ForceField:
         self._mu = 0.0
         self._sets = None
         self._layer = 0
+        self._Sy, self._SxT = self._stencil(grid.ny), self._stencil(grid.nx).T
 
     @staticmethod
-    def _smooth(a: np.ndarray) -> np.ndarray:
-        """The bilinear elements' mass stencil ``[1, 4, 1] / 6`` along each axis (edges reflected), per layer."""
-        b = 4.0 * a
-        b[:, 1:] += a[:, :-1]
-        b[:, :-1] += a[:, 1:]
-        b[:, 0] += a[:, 0]
-        b[:, -1] += a[:, -1]
-        c = 4.0 * b
-        c[:, :, 1:] += b[:, :, :-1]
-        c[:, :, :-1] += b[:, :, 1:]
-        c[:, :, 0] += b[:, :, 0]
-        c[:, :, -1] += b[:, :, -1]
-        return c * (1.0 / 36.0)
+    def _stencil(n: int) -> np.ndarray:
+        """The bilinear elements' mass stencil ``[1, 4, 1] / 6`` on ``n`` cells (edges reflected), as a matrix."""
+        S = np.diag(np.full(n, 4.0)) + np.diag(np.ones(n - 1), 1) + np.diag(np.ones(n - 1), -1)
+        S[0, 0] += 1.0
+        S[-1, -1] += 1.0
+        return S / 6.0
+
+    def _smooth(self, a: np.ndarray) -> np.ndarray:
+        """The mass stencil along each axis of every layer ``a[l]`` (two small matrix products)."""
+        return self._Sy @ a @ self._SxT
 
     def _forward(self, tau: np.ndarray, g: np.ndarray, rho: float) -> np.ndarray:
         """Depth (m per cell) the layers ``g`` deposit over the times ``tau``: ``rho K * sum_l M(tau_l) g_l``."""
@@ -372,13 +381,18 @@ class ForceField:
         anyl = [i for i, d in enumerate(self.directions) if d is None]
         for ax in (0, 1):
             if anyl:
-                sets.append((np.array(anyl), ax, None))
+                sets.append((self._index(anyl), ax, None))
             lay = [i for i, d in enumerate(self.directions)
                    if d is not None and (abs(d[0]) >= abs(d[1])) == (ax == 1)]
             if lay:  # axis 1 is x (columns), axis 0 is y (rows)
                 sg = [math.copysign(1.0, self.directions[i][0 if ax == 1 else 1]) for i in lay]
-                sets.append((np.array(lay), ax, np.array(sg)[:, None, None]))
+                sets.append((self._index(lay), ax, np.array(sg)[:, None, None]))
         return sets
+
+    @staticmethod
+    def _index(lay: list):
+        """Layers as a slice when they are consecutive (views, no copies), else an index array."""
+        return slice(lay[0], lay[-1] + 1) if lay == list(range(lay[0], lay[-1] + 1)) else np.array(lay)
 
     def _slew_grad(self, g: np.ndarray) -> np.ndarray:
         """Gradient of the slew penalty (per unit weight) at ``g``: the excess steps, pushed apart."""
@@ -401,14 +415,15 @@ class ForceField:
                 rc = np.minimum(rl[:, :-1], rl[:, 1:]) if ax == 0 else np.minimum(rl[:, :, :-1], rl[:, :, 1:])
                 m = sgn * dd  # the change the moving pad meets
                 ex = sgn * (np.maximum(m - rc, 0.0) - np.maximum(-m - fc, 0.0))
-            o = np.zeros_like(gl)
+            o = out[lay] if isinstance(lay, slice) else np.zeros_like(gl)  # a view: written in place
             if ax == 0:
                 o[:, 1:] += ex
                 o[:, :-1] -= ex
             else:
                 o[:, :, 1:] += ex
                 o[:, :, :-1] -= ex
-            out[lay] += o
+            if not isinstance(lay, slice):
+                out[lay] += o
         return out
 
     def at(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> float:

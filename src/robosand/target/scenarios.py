@@ -34,7 +34,7 @@ from .law import MapAwareLaw
 from .maps import TargetMap, target_from_heights, uniform_target
 from .optimum import optimum_forces, slew_limited_optimum
 from .paths import Path, raster_path, stroke_target_path
-from .plan import raster_forecast, stroke_forecast
+from .plan import raster_forecast, stroke_forecast, stroke_speed
 
 __all__ = ["MODES", "ISSUE_MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario", "run_mode",
            "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]
@@ -56,7 +56,7 @@ class TargetScenario:
     heights: np.ndarray | None = None
     info: dict = field(default_factory=dict)
     forecast: object = None  # pad-centre time per cell from the plan (s), by direction: see .plan.Forecast
-    plan_speed: float | None = None  # the pad's speed over the part in the plan (m/s; a stroke's peak)
+    plan_speed: object = None  # the pad's speed over the part in the plan (m/s; or per cell: stroke_speed)
 
     @property
     def velocity(self) -> np.ndarray:
@@ -142,7 +142,7 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
     fc = stroke_forecast(grid, A, path.info["peak_speed"], path.info["periods"], by_direction=True)
     return TargetScenario("stroke", grid, path, target, _swept(grid, path, cfg),
                           info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]}, forecast=fc,
-                          plan_speed=path.info["peak_speed"])
+                          plan_speed=stroke_speed(grid, A, path.info["peak_speed"]))
 
 
 def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | None = None, at=(0.0, 0.0),
@@ -270,7 +270,7 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
         law = MapAwareLaw(sc.target, k_p=k_p, R=R, E=E, max_force=fmax, force_rate=tc.force_rate,
                           tolerance=tc.tolerance if tolerance is None else tolerance,
                           share=tc.share if share is None else share, horizon=tc.horizon, exact=exact,
-                          forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed or cfg.target.raster_speed,
+                          forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed if sc.plan_speed is not None else cfg.target.raster_speed,
                           slew_weight=tc.slew_weight, **(law_kw or {}))
     else:
         setting = _plan(cfg, sc, mode, exact)
