@@ -11,9 +11,9 @@ import pytest
 
 from robosand.config import Config
 from robosand.removal import Grid
-from robosand.target import (FirstOrderForceLoop, ForceLoop, IdealForceLoop, MapAwareLaw, RobustPolySurface,
+from robosand.depthmap import (FirstOrderForceLoop, ForceLoop, IdealForceLoop, MapAwareLaw, RobustPolySurface,
                              target_from_heights, uniform_target)
-from robosand.target.scenarios import bump_scenario, run_mode, run_modes, stroke_scenario
+from robosand.depthmap.scenarios import bump_scenario, run_mode, run_modes, stroke_scenario
 
 DX = 4e-3
 
@@ -63,7 +63,7 @@ def test_force_loops_follow_the_protocol():
 
 
 def test_coverage_forecasts_hold_the_plans_time():
-    from robosand.target import raster_forecast, stroke_forecast
+    from robosand.depthmap import raster_forecast, stroke_forecast
 
     g = Grid.covering(-0.3, 0.3, -0.3, 0.3, 5e-3)
     # a raster spends 1 / (lane * speed) seconds per m^2 per coverage
@@ -78,7 +78,7 @@ def test_coverage_forecasts_hold_the_plans_time():
 
 
 def test_forecasts_by_direction_split_the_plans_time():
-    from robosand.target import raster_forecast, stroke_forecast
+    from robosand.depthmap import raster_forecast, stroke_forecast
 
     g = Grid.covering(-0.3, 0.3, -0.3, 0.3, 5e-3)
     for cov in (1, 2, 3):
@@ -99,8 +99,8 @@ def test_field_per_direction_follows_a_loop_that_rises_fast_and_falls_slowly():
     """Planned per direction of motion, the field may rise along a lane as fast as the loop rises and
     must fall only as fast as it falls: after the peak the +x layer tails off downstream (to +x), the
     -x layer upstream, mirror images of each other on a symmetric target."""
-    from robosand.target.forceloop import LoopResponse
-    from robosand.target.plan import ForceField, stroke_forecast
+    from robosand.depthmap.forceloop import LoopResponse
+    from robosand.depthmap.plan import ForceField, stroke_forecast
 
     g = Grid.covering(-0.3, 0.3, -0.08, 0.08, 0.01)
     X, Y = np.meshgrid(g.x, g.y)
@@ -124,7 +124,7 @@ def test_field_per_direction_follows_a_loop_that_rises_fast_and_falls_slowly():
 
 
 def test_planned_law_respects_the_limits_and_presses_on_the_bump(cfg):
-    from robosand.target import raster_forecast
+    from robosand.depthmap import raster_forecast
 
     g = Grid.covering(-0.2, 0.2, -0.2, 0.2, DX)
     X, Y = np.meshgrid(g.x, g.y)
@@ -214,8 +214,8 @@ def test_loop_response_measures_lag_and_the_slew_of_the_twins_depth_limits():
     up at (K d_max - f) / tau_1, down at (f - K d_min) / tau_1 (first-order dominant pole) wherever a
     full step saturates the command (within ~25 N of the end it is headed for, at the twin's gains);
     a first-order lag has lag tau; an ideal loop is unlimited."""
-    from robosand.target import TwinForceLoop
-    from robosand.target.forceloop import measure_response
+    from robosand.depthmap import TwinForceLoop
+    from robosand.depthmap.forceloop import measure_response
 
     for d_min, d_max in ((-0.01, 0.03), (-0.02, 0.03)):
         cfg = Config().replace("controller", d_min=d_min, d_max=d_max)
@@ -237,7 +237,7 @@ def test_loop_response_measures_lag_and_the_slew_of_the_twins_depth_limits():
 
 def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default):
     """With the twin's loop the law commands only what the loop can follow, so it tracks its reference."""
-    from robosand.target.forceloop import measure_response, TwinForceLoop
+    from robosand.depthmap.forceloop import measure_response, TwinForceLoop
 
     cfg, sc, _ = bump_default
     r = run_mode(cfg, sc, "map-aware", ideal=False)
@@ -270,8 +270,8 @@ def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
     """The yardstick for a loop that slews: its rates, fitted to the measured response, are the saturating
     first-order physics (a_r = K d_max / tau_1, a_f = -K d_min / tau_1, b = 1 / tau_1); the forces obey them
     between segments; more constraints can only cost (>= the optimum), and an unlimited loop's is the optimum."""
-    from robosand.target.forceloop import TwinForceLoop, ideal_response, measure_response
-    from robosand.target.optimum import affine_rates
+    from robosand.depthmap.forceloop import TwinForceLoop, ideal_response, measure_response
+    from robosand.depthmap.optimum import affine_rates
 
     cfg, sc, res = bump_default
     c, pl = cfg.controller, cfg.plant
@@ -290,7 +290,7 @@ def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
     # the map-aware law under that loop is measured against it (bench/target.py); here only that it is a bound
     ma = run_mode(cfg, sc, "map-aware", ideal=False)
     assert ma.metrics["rms_error_m"] >= 0.98 * r.metrics["rms_error_m"]
-    from robosand.target.optimum import slew_limited_optimum
+    from robosand.depthmap.optimum import slew_limited_optimum
 
     p, sd = sc.path, cfg.sander
     f, info = slew_limited_optimum(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, cfg.material.k_p,

@@ -56,7 +56,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
 
     from ..errors import InputError
     from ..io import ensure_out_dir
-    from ..target.scenarios import ISSUE_MODES, MODES, bump_scenario, run_modes, stroke_scenario
+    from ..depthmap.scenarios import ISSUE_MODES, MODES, bump_scenario, run_modes, stroke_scenario
 
     cfg = load_cfg(config_path)
     if save_maps is not None and not str(save_maps).endswith(".npz"):

@@ -72,7 +72,7 @@ class StrokeScript:
 
 
 class PathScript:
-    """A planned path (e.g. an operator's raster, :func:`robosand.target.paths.raster_path`) as stick input.
+    """A planned path (e.g. an operator's raster, :func:`robosand.depthmap.paths.raster_path`) as stick input.
 
     The stick is the path's velocity over the loop's max speed, from ``t0`` on, with the
     trigger held; ``start_xy`` is where the loop must start for the integrated position

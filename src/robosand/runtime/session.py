@@ -124,7 +124,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
         raise InputError(f"trigger: {trigger:g} is outside [0, 1] (check teleop.trigger_force / trigger_depth)")
     def raster():
         # an operator's raster (beyond the thesis: the bump scenario) over 3 sigma around the bump
-        from ..target.paths import raster_path
+        from ..depthmap.paths import raster_path
         from .scripted import PathScript
 
         tg = cfg.target
@@ -177,9 +177,9 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     cannot resolve a 50 um repair). A scripted raster's plan gives the law its coverage
     forecast (never the path itself).
     """
-    from ..target import MapAwareLaw, target_from_heights, uniform_target
-    from ..target.forceloop import TwinForceLoop, measure_response
-    from ..target.plan import raster_forecast
+    from ..depthmap import MapAwareLaw, target_from_heights, uniform_target
+    from ..depthmap.forceloop import TwinForceLoop, measure_response
+    from ..depthmap.plan import raster_forecast
 
     g = backend.grid
     X, Y = np.meshgrid(g.x, g.y)
@@ -209,9 +209,9 @@ def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> d
 
     The pad's path from the first to the last sanding tick (one span: the optimum, with
     ``optimum``, may also press between sanding spans, so its ratio is conservative) and the
-    twin's true removal; :func:`robosand.target.scenarios.path_metrics` computes the metrics.
+    twin's true removal; :func:`robosand.depthmap.scenarios.path_metrics` computes the metrics.
     """
-    from ..target.scenarios import path_metrics
+    from ..depthmap.scenarios import path_metrics
 
     rec = run.loop.record.arrays()
     on = np.flatnonzero(rec["state"] == "sanding") if rec["state"].size else np.zeros(0, int)

@@ -4,7 +4,7 @@
 * :mod:`.forceloop`: the :class:`ForceLoop` protocol and its stand-ins;
 * :mod:`.law`: the map-aware per-tick force law;
 * :mod:`.plan`: coverage forecasts and the planned force field the law follows;
-* :mod:`.optimum`: the bounded least-squares yardstick for a known path;
+* :mod:`.optimum`: the bounded least-squares yardstick for a known path, and the same under a loop's slew limits;
 * :mod:`.paths`, :mod:`.scenarios`: the stroke and bump scenarios and the tick loop.
 """
 

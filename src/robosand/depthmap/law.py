@@ -19,7 +19,7 @@ the peak is never finished (measured: 3.5x the optimum). Instead the law plans o
 *where* the pad will still go, never *when*: a forecast ``tau_tot`` of the time the
 pad centre spends over each cell in the whole job, from the operator's plan (a
 raster's area, lane spacing, speed and coverages; a stroke's amplitude, speed and
-periods: :mod:`~robosand.target.plan`), less the share already used (measured
+periods: :mod:`~robosand.depthmap.plan`), less the share already used (measured
 over one plan cell's radius: over the pad's footprint, the extra time a raster's lane
 ends and border steps spend along the forecast's edge would read as coverage used up
 to ``R`` into the flanks). The rest of the job then adds ``Phi g = rho K * (M(tau_rem) g)``
@@ -61,10 +61,10 @@ A loop that slews
 -----------------
 A real force loop cannot follow any reference: the twin's push-depth command
 saturates and, through the SEA's slow pole, 35 N takes about a second to unload.
-Given the loop's measured :class:`~robosand.target.forceloop.LoopResponse` (ramp
+Given the loop's measured :class:`~robosand.depthmap.forceloop.LoopResponse` (ramp
 lag, fastest rise and fall per force level), the law (1) takes ``tau_f`` = the
 ramp lag, (2) plans the field **per direction of motion** when the forecast is
-split by direction (:class:`~robosand.target.plan.Forecast`: a raster's +x, -x,
+split by direction (:class:`~robosand.depthmap.plan.Forecast`: a raster's +x, -x,
 +y and -y lanes), with a slew penalty on each layer along its own direction only:
 moving along +x the force may rise from one plan cell to the next by the loop's
 rise rate, and fall by its fall rate, times the time the pad takes across a cell at
@@ -128,7 +128,7 @@ class MapAwareLaw:
         Footprint law only: aim over the rest of this visit or over a whole crossing.
     forecast : Forecast or ndarray, optional
         Expected pad-centre time per cell of the target's grid over the whole job (s), from
-        the plan (:func:`~robosand.target.plan.raster_forecast`, ``stroke_forecast``), split by
+        the plan (:func:`~robosand.depthmap.plan.raster_forecast`, ``stroke_forecast``), split by
         the direction of motion (``by_direction=True``: one field layer per direction) or not.
         Without it, the footprint law.
     plan_cell : float, optional
@@ -142,12 +142,12 @@ class MapAwareLaw:
         plan cell (measured on the bump, 4 mm map: R 2.08x the optimum, 45 mm 1.92x, 32 mm 1.83x,
         24 mm 1.78x, R/4 1.75x, 8 mm 2.04x).
     response : LoopResponse, optional
-        What the force loop can follow (:func:`~robosand.target.forceloop.measure_response`).
+        What the force loop can follow (:func:`~robosand.depthmap.forceloop.measure_response`).
         With finite rates the law plans and commands only what the loop can deliver (see
         "A loop that slews" in the module docstring); its ``lag`` is ``tau`` unless given.
     plan_speed : float or ndarray, optional
         The pad's speed over the part in the plan (m/s; or per cell of the target's grid, e.g.
-        :func:`~robosand.target.plan.stroke_speed`), to turn the loop's force rates into the
+        :func:`~robosand.depthmap.plan.stroke_speed`), to turn the loop's force rates into the
         field's largest step between plan cells (rate x the time the pad takes across a plan
         cell, ``cell * mean(1 / v)`` over it); needed with ``response``.
     slew_weight : float

@@ -23,7 +23,7 @@ squares
     min_g || Phi g - r ||^2 over the reachable cells,  0 <= g <= f_max,
 
 with ``r = T - D`` the remaining now: the yardstick's problem
-(:mod:`~robosand.target.optimum`), but causal (no order of visits, only the
+(:mod:`~robosand.depthmap.optimum`), but causal (no order of visits, only the
 forecast) and re-solved as the measured removal comes in. It is solved by
 projected gradient with Nesterov momentum on a coarse grid (cells R/4):
 to convergence before the job (planning), then one iteration every tick,
@@ -212,7 +212,7 @@ class ForceField:
         Weight of ``||grad g||^2`` relative to ``||Phi||^2``.
     used_radius : float, optional
         Radius (m) of the disk over which the share of the forecast already used is measured
-        (default ``R``; :class:`~robosand.target.law.MapAwareLaw` passes its plan cell). Layers
+        (default ``R``; :class:`~robosand.depthmap.law.MapAwareLaw` passes its plan cell). Layers
         along the same axis share it (a raster's +x and -x lanes alternate).
     slew_step : callable, optional
         For a force loop that slews: ``slew_step(level)`` is the largest fall of the field (N)

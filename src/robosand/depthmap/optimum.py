@@ -20,7 +20,7 @@ A force loop that slews cannot follow every profile: :func:`slew_limited_optimum
 solves the same problem with the loop's rates as constraints between consecutive
 segments (a quadratic program, OSQP), the best any force profile *that loop can
 deliver* could do. The rates come from the loop's measured
-:class:`~robosand.target.forceloop.LoopResponse`, fitted as a saturating loop's
+:class:`~robosand.depthmap.forceloop.LoopResponse`, fitted as a saturating loop's
 ``rise = a_r - b_r f`` and ``fall = a_f + b_f f`` over the middle of the range
 (where a full step is slewing; exact for a first-order plant behind a saturating
 command, as the twin's: ``a_r = K d_max / tau_1``, ``b = 1 / tau_1``).
@@ -136,7 +136,7 @@ def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, ome
 
 def affine_rates(response, max_force: float, band=(0.2, 0.8)) -> tuple[float, float, float, float]:
     """``(a_r, b_r, a_f, b_f)`` of ``rise = a_r - b_r f``, ``fall = a_f + b_f f`` (N/s) fitted to a measured
-    :class:`~robosand.target.forceloop.LoopResponse` over ``band`` of the force range (least squares).
+    :class:`~robosand.depthmap.forceloop.LoopResponse` over ``band`` of the force range (least squares).
 
     Near the ends of the range a full step is ending, not slewing, so the measured rates drop there;
     the middle is the slew. ``b`` is clipped at 0 (a rate that grows toward its own end is not a slew).
