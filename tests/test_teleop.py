@@ -231,3 +231,17 @@ def test_operator_buttons_switch_mode_and_stop_the_run(tmp_path):
     assert s["final_state"] == "idle"
     k = (r["t"] > 1.8) & (r["t"] < 2.7) & (r["state"] == "sanding")
     assert np.allclose(r["f_ref"][k], 0.5 * Config().teleop.trigger_force)  # constant force in between
+
+
+def test_loop_record_grows_and_keeps_every_tick():
+    """The record is columns of numbers (about 90 bytes a tick), not lists of Python floats."""
+    from robosand.runtime.loop import LoopRecord
+
+    rec = LoopRecord(capacity=16)
+    for i in range(1000):
+        rec.append(0.01 * i, i, -i, 1.0, 2.0, math.nan, 600.0, 1e-3, "sanding" if i % 2 else "idle", 1e-4, 0.01)
+    a = rec.arrays()
+    assert len(rec) == 1000 and a["t"].size == 1000 and a["t"][-1] == pytest.approx(9.99)
+    assert a["x"][999] == 999 and a["y"][999] == -999 and np.isnan(a["f_true"]).all()
+    assert list(a["state"][:3]) == ["idle", "sanding", "idle"] and (a["state"] == "sanding").sum() == 500
+    assert rec._buf.nbytes + rec._state.nbytes <= 1024 * 100  # 1024 rows of 10 float64 and a byte

@@ -20,12 +20,13 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..kinematics import rotation_quaternion
 from .command import limit_acceleration, stick_velocity, surface_speed
+from .safety import State
 
 MODES = ("constant-force", "constant-mrr", "map-aware")
 
@@ -50,24 +51,41 @@ class LoopSettings:
     require_start: bool = False  # a physical controller: nothing sands until the operator presses Start
 
 
-@dataclass
 class LoopRecord:
-    """What the loop remembers of each tick (for the summary and the report)."""
+    """What the loop remembers of each tick (for the summary and the report), column by column.
 
-    t: list = field(default_factory=list)
-    x: list = field(default_factory=list)
-    y: list = field(default_factory=list)
-    f_ref: list = field(default_factory=list)
-    f_meas: list = field(default_factory=list)
-    f_true: list = field(default_factory=list)
-    rpm: list = field(default_factory=list)
-    d: list = field(default_factory=list)
-    state: list = field(default_factory=list)
-    compute_s: list = field(default_factory=list)
-    period_s: list = field(default_factory=list)
+    One float64 row per tick (and the safety state as a small code) in an array that doubles when
+    full: about 90 bytes a tick (an hour at 1 kHz: 0.3 GB), where Python lists of floats took about
+    four times that. The run log (MCAP) is the complete record; this one feeds the summary.
+    """
+
+    COLUMNS = ("t", "x", "y", "f_ref", "f_meas", "f_true", "rpm", "d", "compute_s", "period_s")
+    STATES = tuple(st.value for st in State)
+
+    def __init__(self, capacity: int = 4096):
+        self._buf = np.empty((max(int(capacity), 16), len(self.COLUMNS)))
+        self._state = np.empty(self._buf.shape[0], dtype=np.uint8)
+        self._code = {v: i for i, v in enumerate(self.STATES)}
+        self.n = 0
+
+    def append(self, t, x, y, f_ref, f_meas, f_true, rpm, d, state: str, compute_s, period_s) -> None:
+        """One tick's row (the columns in :attr:`COLUMNS` order, the state by its name)."""
+        i = self.n
+        if i == self._buf.shape[0]:
+            self._buf = np.concatenate([self._buf, np.empty_like(self._buf)])
+            self._state = np.concatenate([self._state, np.empty_like(self._state)])
+        self._buf[i] = (t, x, y, f_ref, f_meas, f_true, rpm, d, compute_s, period_s)
+        self._state[i] = self._code[state]
+        self.n = i + 1
+
+    def __len__(self) -> int:
+        return self.n
 
     def arrays(self) -> dict:
-        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+        """Every column as an array of the ticks so far (copies); ``state`` as the states' names."""
+        out = {c: self._buf[:self.n, k].copy() for k, c in enumerate(self.COLUMNS)}
+        out["state"] = np.asarray(self.STATES, dtype=object)[self._state[:self.n]].astype(str)
+        return out
 
 
 class OperatorLoop:
@@ -273,10 +291,8 @@ class OperatorLoop:
         return self.summary(realtime)
 
     def _log_tick(self, rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period) -> None:
-        rec.t.append(t); rec.x.append(x); rec.y.append(y); rec.f_ref.append(dec.f_ref)
-        rec.f_meas.append(f_meas); rec.rpm.append(rpm); rec.d.append(d_cmd); rec.state.append(dec.state.value)
-        rec.f_true.append(getattr(self.world, "force_true", math.nan))
-        rec.compute_s.append(compute); rec.period_s.append(period)
+        rec.append(t, x, y, dec.f_ref, f_meas, getattr(self.world, "force_true", math.nan), rpm, d_cmd,
+                   dec.state.value, compute, period)
 
     def _retract_joints(self, q):
         """The watchdog's retract: the last joints with the gantry's z axis raised by the hover gap plus the
