@@ -100,7 +100,8 @@ def test_field_per_direction_follows_a_loop_that_rises_fast_and_falls_slowly():
     must fall only as fast as it falls: after the peak the +x layer tails off downstream (to +x), the
     -x layer upstream, mirror images of each other on a symmetric target."""
     from robosand.depthmap.forceloop import LoopResponse
-    from robosand.depthmap.plan import ForceField, stroke_forecast
+    from robosand.depthmap.forecast import stroke_forecast
+    from robosand.depthmap.plan import ForceField
 
     g = Grid.covering(-0.3, 0.3, -0.08, 0.08, 0.01)
     X, Y = np.meshgrid(g.x, g.y)

@@ -3,7 +3,8 @@
 * :mod:`.maps`: the target ``T = max(scan - nominal, 0)`` with a robust nominal fit;
 * :mod:`.forceloop`: the :class:`ForceLoop` protocol and its stand-ins;
 * :mod:`.law`: the map-aware per-tick force law;
-* :mod:`.plan`: coverage forecasts and the planned force field the law follows;
+* :mod:`.forecast`: coverage forecasts from the operator's plan (by direction of motion);
+* :mod:`.plan`: the planned force field the law follows;
 * :mod:`.optimum`: the bounded least-squares yardstick for a known path, and the same under a loop's slew limits;
 * :mod:`.paths`, :mod:`.scenarios`: the stroke and bump scenarios and the tick loop.
 """
@@ -11,8 +12,9 @@
 from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop, TwinForceLoop
 from .law import MapAwareLaw
 from .maps import RobustPolySurface, TargetMap, target_from_heights, uniform_target
-from .plan import ForceField, raster_forecast, stroke_forecast
+from .forecast import Forecast, raster_forecast, stroke_forecast, stroke_speed
+from .plan import ForceField
 
 __all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "TwinForceLoop", "MapAwareLaw", "TargetMap",
            "RobustPolySurface", "target_from_heights", "uniform_target", "ForceField", "raster_forecast",
-           "stroke_forecast"]
+           "stroke_forecast", "Forecast", "stroke_speed"]

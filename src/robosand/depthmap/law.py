@@ -19,7 +19,7 @@ the peak is never finished (measured: 3.5x the optimum). Instead the law plans o
 *where* the pad will still go, never *when*: a forecast ``tau_tot`` of the time the
 pad centre spends over each cell in the whole job, from the operator's plan (a
 raster's area, lane spacing, speed and coverages; a stroke's amplitude, speed and
-periods: :mod:`~robosand.depthmap.plan`), less the share already used (measured
+periods: :mod:`~robosand.depthmap.forecast`), less the share already used (measured
 over one plan cell's radius: over the pad's footprint, the extra time a raster's lane
 ends and border steps spend along the forecast's edge would read as coverage used up
 to ``R`` into the flanks). The rest of the job then adds ``Phi g = rho K * (M(tau_rem) g)``
@@ -64,7 +64,7 @@ saturates and, through the SEA's slow pole, 35 N takes about a second to unload.
 Given the loop's measured :class:`~robosand.depthmap.forceloop.LoopResponse` (ramp
 lag, fastest rise and fall per force level), the law (1) takes ``tau_f`` = the
 ramp lag, (2) plans the field **per direction of motion** when the forecast is
-split by direction (:class:`~robosand.depthmap.plan.Forecast`: a raster's +x, -x,
+split by direction (:class:`~robosand.depthmap.forecast.Forecast`: a raster's +x, -x,
 +y and -y lanes), with a slew penalty on each layer along its own direction only:
 moving along +x the force may rise from one plan cell to the next by the loop's
 rise rate, and fall by its fall rate, times the time the pad takes across a cell at
@@ -128,7 +128,7 @@ class MapAwareLaw:
         Footprint law only: aim over the rest of this visit or over a whole crossing.
     forecast : Forecast or ndarray, optional
         Expected pad-centre time per cell of the target's grid over the whole job (s), from
-        the plan (:func:`~robosand.depthmap.plan.raster_forecast`, ``stroke_forecast``), split by
+        the plan (:func:`~robosand.depthmap.forecast.raster_forecast`, ``stroke_forecast``), split by
         the direction of motion (``by_direction=True``: one field layer per direction) or not.
         Without it, the footprint law.
     plan_cell : float, optional
@@ -147,7 +147,7 @@ class MapAwareLaw:
         "A loop that slews" in the module docstring); its ``lag`` is ``tau`` unless given.
     plan_speed : float or ndarray, optional
         The pad's speed over the part in the plan (m/s; or per cell of the target's grid, e.g.
-        :func:`~robosand.depthmap.plan.stroke_speed`), to turn the loop's force rates into the
+        :func:`~robosand.depthmap.forecast.stroke_speed`), to turn the loop's force rates into the
         field's largest step between plan cells (rate x the time the pad takes across a plan
         cell, ``cell * mean(1 / v)`` over it); needed with ``response``.
     slew_weight : float
@@ -179,7 +179,7 @@ class MapAwareLaw:
         self._area = float(pad_area(self.R))
         self.forecast = None
         if forecast is not None:
-            from .plan import as_forecast
+            from .forecast import as_forecast
 
             self.forecast = as_forecast(forecast)
             if self.forecast.time.shape[1:] != g.shape:
@@ -210,7 +210,8 @@ class MapAwareLaw:
         self.allowance = None
         self._v = (0.0, 0.0)
         if self.forecast is not None:
-            from .plan import ForceField, Forecast, block_mean, coarse_of
+            from .forecast import Forecast, block_mean, coarse_of
+            from .plan import ForceField
 
             cg, k = coarse_of(self.target.grid, self.plan_cell)
             fc = Forecast(np.stack([np.nan_to_num(block_mean(t, k, cg.shape)) * (k * k)  # time per plan cell (s)

@@ -34,7 +34,7 @@ from .law import MapAwareLaw
 from .maps import TargetMap, target_from_heights, uniform_target
 from .optimum import optimum_forces, slew_limited_optimum
 from .paths import Path, raster_path, stroke_target_path
-from .plan import raster_forecast, stroke_forecast, stroke_speed
+from .forecast import raster_forecast, stroke_forecast, stroke_speed
 
 __all__ = ["MODES", "ISSUE_MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario", "run_mode",
            "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]

@@ -179,7 +179,7 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     """
     from ..depthmap import MapAwareLaw, target_from_heights, uniform_target
     from ..depthmap.forceloop import TwinForceLoop, measure_response
-    from ..depthmap.plan import raster_forecast
+    from ..depthmap.forecast import raster_forecast
 
     g = backend.grid
     X, Y = np.meshgrid(g.x, g.y)
