@@ -47,15 +47,8 @@ own predicted over-sand there (spread by one plan cell).
 
 Without a forecast: the footprint law
 -------------------------------------
-Let the pad be centred at ``p`` moving at velocity ``u`` (speed ``v_l = |u|``),
-assumed to keep it. A cell now under the pad, at ``s`` along ``u`` and ``q``
-across, leaves the pad after ``tau_c = min((s + a) / v_l, H)`` with
-``a = sqrt(R^2 - q^2)`` (Eq. 3.12's dwell from now, capped at the horizon ``H``).
-With a first-order loop ``tau_f df/dt = f_ref - f`` from the actual force ``f0``,
-the depth this visit still delivers is affine in the reference,
-``d_c = A_c f + B_c``, ``A_c = rho (tau_c - phi_c)``, ``B_c = rho f0 phi_c``,
-``phi_c = tau_f (1 - exp(-tau_c / tau_f))``, and ``f`` minimises
-``sum (beta r_c^+ - d_c)^2`` subject to ``d_c <= r_c + tol`` (closed form, clipped).
+The first version: a choice over the pad's footprint alone, for this visit
+(:func:`~robosand.depthmap.footprint.footprint_force`, derivation there).
 
 A loop that slews
 -----------------
@@ -92,6 +85,7 @@ import numpy as np
 
 from ..model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
 from ..removal import RemovalMap
+from .footprint import footprint_force
 from .maps import TargetMap
 
 __all__ = ["MapAwareLaw"]
@@ -261,7 +255,9 @@ class MapAwareLaw:
         elif X.size == 0 or Y.size == 0:  # off the map: nothing to sand here
             f = 0.0
         else:
-            f = self._footprint_force(vx, vy, v_l, force, rho, sy, sx, X, Y)
+            f = footprint_force(X, Y, self._T[sy, sx] - self.removal.depth[sy, sx], vx, vy, force, rho, R=self.R,
+                                tau=self.tau, horizon=self.horizon, share=self.share, tolerance=self.tolerance,
+                                visit=self.visit)
         f = min(max(f, 0.0), self.max_force)
         up = dn = self.force_rate * dt
         if self.response is not None:  # no faster than the loop can follow from where it is
@@ -358,41 +354,6 @@ class MapAwareLaw:
             return math.inf
         gb = np.minimum(bounds[ok], self.max_force)
         return float(np.min(resp.fall_level(resp.fall_time(gb) - tj[ok])))
-
-    def _footprint_force(self, vx, vy, v_l, force, rho, sy, sx, X, Y) -> float:
-        R = self.R
-        if v_l > 1e-9:
-            ux, uy = vx / v_l, vy / v_l
-        else:
-            ux, uy = 1.0, 0.0
-        s = X[None, :] * ux + Y[:, None] * uy          # along the motion
-        qq = -X[None, :] * uy + Y[:, None] * ux        # across it
-        a2 = R * R - qq * qq
-        under = (s * s + qq * qq) <= R * R
-        a = np.sqrt(np.maximum(a2, 0.0))
-        if v_l > 1e-9:
-            tc = np.minimum((s + a) / v_l, self.horizon)[under]  # Eq. 3.12 from now, capped
-            tfull = np.minimum(2.0 * a / v_l, self.horizon)[under]  # Eq. 3.13: a whole crossing
-        else:
-            tc = np.full(int(under.sum()), self.horizon)
-            tfull = tc
-        phi = self.tau * (1.0 - np.exp(-tc / self.tau)) if self.tau > 0 else 0.0
-        A = rho * (tc - phi)
-        B = rho * max(force, 0.0) * phi
-        r = (self._T[sy, sx] - self.removal.depth[sy, sx])[under]
-        if self.visit == "crossing":
-            Af = rho * tfull  # aim: remove share * r over a whole crossing at this force
-            aim = self.share * np.maximum(r, 0.0)
-        else:
-            Af = A
-            aim = self.share * np.maximum(r, 0.0) - B
-        AA = float(np.dot(Af, Af))
-        f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
-        pos = A > 0
-        if np.any(pos):
-            cap = float(np.min((r[pos] + self.tolerance - (B[pos] if np.ndim(B) else B)) / A[pos]))
-            f = min(f, cap)
-        return f
 
     def record(self, x: float, y: float, v_l: float, force: float, omega: float, dt: float) -> float:
         """Stamp the tick just done (pad at ``(x, y)``, speed ``v_l``, actual force and rpm); returns its depth w.
