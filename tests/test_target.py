@@ -359,3 +359,61 @@ def test_cli_target_json_and_maps(run_cli, tmp_path):
     assert {"x", "y", "depth", "target"} <= set(z.files) and z["depth"].shape == (z["y"].size, z["x"].size)
     code, out, err = run_cli("simulate", "target", "--scenario", "bump", "--bump-at", "nonsense")
     assert code == 2 and "--bump-at" in err and "Traceback" not in err
+
+
+def _scan_files(tmp_path, noise=2e-6, seed=3):
+    """A curved panel with a 40 um Bondo bump (sigma 50 mm) at (20, -10) mm, scanned every 2 mm with noise,
+    and its CAD surface (the panel alone), as PLY point clouds."""
+    from robosand.perception.io import Cloud, write_cloud
+
+    rng = np.random.default_rng(seed)
+    X, Y = np.meshgrid(np.arange(-0.3, 0.3, 2e-3), np.arange(-0.25, 0.25, 2e-3))
+    panel = 2e-3 * X - 1e-3 * Y + 0.05 * X * X - 0.03 * Y * Y
+    bump = 40e-6 * np.exp(-((X - 0.02) ** 2 + (Y + 0.01) ** 2) / (2 * 0.05 ** 2))
+    scan, cad = tmp_path / "scan.ply", tmp_path / "cad.ply"
+    z = panel + bump + rng.normal(0.0, noise, X.shape)
+    write_cloud(scan, Cloud(np.column_stack([X.ravel(), Y.ravel(), z.ravel()])))
+    write_cloud(cad, Cloud(np.column_stack([X.ravel(), Y.ravel(), panel.ravel()])))
+    return scan, cad
+
+
+def test_heights_on_grid_is_the_mean_per_cell():
+    from robosand.depthmap.maps import heights_on_grid
+
+    g = Grid(0.0, 0.0, 0.01, 3, 2)
+    pts = np.array([[0.0, 0.0, 1.0], [0.004, -0.004, 3.0], [0.02, 0.01, 5.0], [0.5, 0.5, 9.0], [np.nan, 0.0, 1.0]])
+    h = heights_on_grid(g, pts)
+    assert h[0, 0] == pytest.approx(2.0) and h[1, 2] == pytest.approx(5.0)  # off-grid and NaN points skipped
+    assert np.isnan(h[0, 1]) and np.isnan(h[1, 0])
+
+
+def test_scan_scenario_recovers_the_bump_and_sands_it(tmp_path):
+    """From a noisy scan: the target is the bump (against the CAD surface, or a robust fit), the raster covers
+    it, and the map-aware law beats constant force tenfold."""
+    from robosand.depthmap.scenarios import scan_scenario
+
+    cfg = fast(Config())
+    scan, cad = _scan_files(tmp_path)
+    for nominal, tol in ((cad, 0.01), (None, 0.05)):
+        sc = scan_scenario(cfg, scan, nominal=nominal, dx=DX)
+        X, Y = np.meshgrid(sc.grid.x, sc.grid.y)
+        true = 40e-6 * np.exp(-((X - 0.02) ** 2 + (Y + 0.01) ** 2) / (2 * 0.05 ** 2))
+        err = (sc.target.depth - true)[sc.swept]
+        assert float(np.sqrt(np.mean(err ** 2))) <= tol * 40e-6  # the scan's noise is smoothed out of the target
+        cx, cy = sc.info["raster_center_m"]
+        assert abs(cx - 0.02) < 0.01 and abs(cy + 0.01) < 0.01  # the raster is centred on the repair
+        assert 2.5 * 0.05 <= sc.info["raster_half_m"] <= 3.2 * 0.05  # and covers it (2 % of its height)
+    res = {m: run_mode(cfg, sc, m) for m in ("constant-force", "map-aware")}
+    assert res["map-aware"].metrics["rms_error_m"] <= res["constant-force"].metrics["rms_error_m"] / 10
+
+
+def test_cli_scan_scenario_bad_input_one_line(run_cli, tmp_path):
+    code, out, err = run_cli("simulate", "target", "--scenario", "scan")
+    assert code == 2 and "--scan" in err and "Traceback" not in err
+    code, out, err = run_cli("simulate", "target", "--scenario", "scan", "--scan", tmp_path / "none.ply")
+    assert code == 2 and "none.ply" in err and "Traceback" not in err
+    flat = tmp_path / "flat.npy"
+    X, Y = np.meshgrid(np.linspace(-0.1, 0.1, 50), np.linspace(-0.1, 0.1, 50))
+    np.save(flat, np.column_stack([X.ravel(), Y.ravel(), 0.01 * X.ravel()]))  # a plane: nothing to sand
+    code, out, err = run_cli("simulate", "target", "--scenario", "scan", "--scan", flat, "--nominal", flat)
+    assert code == 2 and "nothing stands above" in err

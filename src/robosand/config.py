@@ -191,6 +191,8 @@ class TargetConfig:
     fit_order: int = q(2, "count", "illustrative: order of the nominal surface's 2-D polynomial")
     segment: float = q(0.05, "time", "illustrative: the optimum's force is constant over 50 ms segments")
     slew_weight: float = q(0.3, None, "measured (docs/target.md): weight of the field's slew penalty for a loop that slews")
+    scan_smooth: float = q(4e-3, "length", "reasoned: Gaussian sigma on a scan's excess; the pad cannot shape detail below "
+                           "its plan cells (R/4); changes a 50 mm sigma bump's peak by 0.6 %, cuts the scan's noise")
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,8 @@ def _xy(value: str) -> tuple[float, float]:
 
 
 @click.command(name="target")
-@click.option("--scenario", type=click.Choice(["stroke", "bump"]), default="bump", show_default=True)
+@click.option("--scenario", type=click.Choice(["stroke", "bump", "scan"]), default="bump", show_default=True,
+              help="stroke: the thesis's stroke; bump: a Gaussian Bondo bump; scan: a scanned part (--scan).")
 @click.option("--mode", "modes", type=click.Choice(MODE_CHOICES + ["all"]), multiple=True, default=("all",),
               show_default=True,
               help="Force law(s); repeat, or 'all'. optimum-loop: the optimum under the force loop's slew limits "
@@ -33,8 +34,13 @@ def _xy(value: str) -> tuple[float, float]:
 @click.option("--bump-height", type=Quantity("length", positive=True), default=None, help="bump: height (default 50um).")
 @click.option("--bump-sigma", type=Quantity("length", positive=True), default=None, help="bump: Gaussian sigma (default 60mm).")
 @click.option("--bump-at", default="0,0", show_default=True, help="bump: centre X,Y (m, or with units).")
-@click.option("--passes", type=click.IntRange(min=1), default=None, help="bump: raster coverages (default 2).")
-@click.option("--lane", type=Quantity("length", positive=True), default=None, help="bump: lane spacing (default 30mm).")
+@click.option("--scan", "scan_path", type=click.Path(dir_okay=False), default=None,
+              help="scan: the part's scan before sanding (PLY, PCD or NPY points in metres, z up).")
+@click.option("--nominal", "nominal_path", type=click.Path(dir_okay=False), default=None,
+              help="scan: the nominal contour (a CAD surface as points); default a robust fit to the scan.")
+@click.option("--passes", type=click.IntRange(min=1), default=None, help="bump, scan: raster coverages (default 2).")
+@click.option("--lane", type=Quantity("length", positive=True), default=None,
+              help="bump, scan: lane spacing (default 30mm).")
 @click.option("--speed", type=Quantity("speed", positive=True), default=None,
               help="Path speed (stroke peak default 0.18m/s; raster default 0.15m/s).")
 @click.option("--grid", "dx", type=Quantity("length", positive=True), default=None, help="Cell size (default 1mm).")
@@ -42,8 +48,8 @@ def _xy(value: str) -> tuple[float, float]:
 @config_option
 @json_option
 @out_option
-def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height, bump_sigma, bump_at, passes, lane,
-           speed, dx, save_maps, config_path, as_json, out):
+def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height, bump_sigma, bump_at, scan_path,
+           nominal_path, passes, lane, speed, dx, save_maps, config_path, as_json, out):
     """Sand toward a target depth map: constant force, constant MRR, the map-aware law, the optimum.
 
     \b
@@ -51,21 +57,28 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
       robosand simulate target --scenario bump --ideal --json
       robosand simulate target --scenario stroke --target 25um --mode map-aware --mode optimum
       robosand simulate target --scenario bump --bump-height 30um --bump-at 20mm,0 --out figs/ --save-maps m.npz
+      robosand simulate target --scenario scan --scan part.ply --nominal cad.ply --mode map-aware --mode optimum
     """
     from pathlib import Path
 
     from ..errors import InputError
     from ..io import ensure_out_dir
-    from ..depthmap.scenarios import ISSUE_MODES, MODES, bump_scenario, run_modes, stroke_scenario
+    from ..depthmap.scenarios import ISSUE_MODES, MODES, bump_scenario, run_modes, scan_scenario, stroke_scenario
 
     cfg = load_cfg(config_path)
     if save_maps is not None and not str(save_maps).endswith(".npz"):
         raise InputError(f"--save-maps: expected a .npz file name, got {save_maps!r}")
+    if scenario != "scan" and (scan_path is not None or nominal_path is not None):
+        raise InputError("--scan, --nominal: apply to --scenario scan")
     if scenario == "stroke":
         sc = stroke_scenario(cfg, depth=target_depth, periods=periods, speed=speed, dx=dx)
+    elif target_depth is not None:
+        raise InputError(f"--target: applies to --scenario stroke; the {scenario}'s target is its excess")
+    elif scenario == "scan":
+        if scan_path is None:
+            raise InputError("--scenario scan: give the part's scan, --scan FILE")
+        sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx)
     else:
-        if target_depth is not None:
-            raise InputError("--target: applies to --scenario stroke; the bump's target is the bump")
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
                            passes=passes, dx=dx)
     chosen = ((ISSUE_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..removal import Grid
 
-__all__ = ["TargetMap", "RobustPolySurface", "target_from_heights", "uniform_target"]
+__all__ = ["TargetMap", "RobustPolySurface", "target_from_heights", "uniform_target", "heights_on_grid"]
 
 
 @dataclass
@@ -122,7 +122,7 @@ class RobustPolySurface:
         return (_design(xb.ravel(), yb.ravel(), self.order, self.center_, self.scale_) @ self.coef_).reshape(shape)
 
 
-def target_from_heights(grid: Grid, measured_heights, nominal=None, order: int = 2) -> TargetMap:
+def target_from_heights(grid: Grid, measured_heights, nominal=None, order: int = 2, smooth: float = 0.0) -> TargetMap:
     """The excess to remove, ``T = max(measured - nominal, 0)``, from a scan before sanding.
 
     Parameters
@@ -135,6 +135,11 @@ def target_from_heights(grid: Grid, measured_heights, nominal=None, order: int =
         ``order`` fitted to the scan is used.
     order : int
         Order of the fitted nominal surface.
+    smooth : float
+        Gaussian sigma (m) applied to the excess ``measured - nominal`` before it is clipped at
+        zero (normalized over the cells the scan covers): a scan's noise would otherwise reach the
+        target, half of it as material to remove everywhere, and the law's guard reads the least
+        room under the pad, i.e. the noise's deepest dips. 0: none.
     """
     h = np.asarray(measured_heights, dtype=float)
     if h.shape != grid.shape:
@@ -147,8 +152,16 @@ def target_from_heights(grid: Grid, measured_heights, nominal=None, order: int =
         nom = np.asarray(nominal, dtype=float)
         if nom.shape != grid.shape:
             raise InputError(f"nominal: expected shape {grid.shape} for the grid, got {nom.shape}")
-    with np.errstate(invalid="ignore"):
-        T = np.where(np.isfinite(h) & np.isfinite(nom), np.maximum(h - nom, 0.0), 0.0)
+    ok = np.isfinite(h) & np.isfinite(nom)
+    r = np.where(ok, h - nom, 0.0)
+    if smooth > 0:
+        from scipy.ndimage import gaussian_filter
+
+        sg = float(smooth) / grid.dx
+        w = gaussian_filter(ok.astype(float), sg, mode="constant")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = np.where(ok, gaussian_filter(r, sg, mode="constant") / w, 0.0)
+    T = np.where(ok, np.maximum(r, 0.0), 0.0)
     return TargetMap(grid, T, nom, None)
 
 
@@ -160,3 +173,22 @@ def uniform_target(grid: Grid, depth: float, mask) -> TargetMap:
     if m.shape != grid.shape:
         raise InputError(f"mask: expected shape {grid.shape} for the grid, got {m.shape}")
     return TargetMap(grid, np.where(m, float(depth), 0.0), None, m)
+
+
+def heights_on_grid(grid: Grid, points) -> np.ndarray:
+    """A scan's heights on ``grid``: the mean ``z`` of the points in each cell (m), NaN where none fall.
+
+    ``points`` is ``(N, 3)`` (x, y, z in the part's frame, z up); non-finite points are skipped.
+    Averaging the points of a cell beats the scanner's noise down by their number's square root.
+    """
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    P = P[np.isfinite(P).all(axis=1)]
+    ix = np.floor((P[:, 0] - grid.x0) / grid.dx + 0.5).astype(np.int64)
+    iy = np.floor((P[:, 1] - grid.y0) / grid.dx + 0.5).astype(np.int64)
+    ok = (ix >= 0) & (ix < grid.nx) & (iy >= 0) & (iy < grid.ny)
+    flat = iy[ok] * grid.nx + ix[ok]
+    n = np.bincount(flat, minlength=grid.nx * grid.ny)
+    zsum = np.bincount(flat, weights=P[ok, 2], minlength=grid.nx * grid.ny)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        h = np.where(n > 0, zsum / np.maximum(n, 1), np.nan)
+    return h.reshape(grid.shape)

@@ -36,8 +36,8 @@ from .optimum import optimum_forces, slew_limited_optimum
 from .paths import Path, raster_path, stroke_target_path
 from .forecast import raster_forecast, stroke_forecast, stroke_speed
 
-__all__ = ["MODES", "ISSUE_MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario", "run_mode",
-           "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]
+__all__ = ["MODES", "ISSUE_MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario",
+           "scan_scenario", "run_mode", "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]
 
 MODES = ("constant-force", "constant-mrr", "map-aware", "optimum", "optimum-loop")
 ISSUE_MODES = MODES[:4]  # "all" with --ideal (where optimum-loop is the optimum)
@@ -55,7 +55,7 @@ class TargetScenario:
     swept: np.ndarray
     heights: np.ndarray | None = None
     info: dict = field(default_factory=dict)
-    forecast: object = None  # pad-centre time per cell from the plan (s), by direction: see .plan.Forecast
+    forecast: object = None  # pad-centre time per cell from the plan (s), by direction: see .forecast.Forecast
     plan_speed: object = None  # the pad's speed over the part in the plan (m/s; or per cell: stroke_speed)
 
     @property
@@ -178,6 +178,73 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     target = target_from_heights(grid, heights, order=tc.fit_order if order is None else order)
     return TargetScenario("bump", grid, path, target, _swept(grid, path, cfg), heights,
                           info={"bump_height_m": H, "bump_sigma_m": s, "bump_at_m": [cx, cy],
+                                "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
+                                "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
+                          forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
+                                                   path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
+
+
+def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None, speed: float | None = None,
+                  passes: int | None = None, dx: float | None = None, rate: float | None = None,
+                  order: int | None = None, smooth: float | None = None) -> TargetScenario:
+    """A scanned part (a point cloud file: PLY, PCD or NPY in the part's frame, z up), swept by a raster.
+
+    The scan's heights on the grid (:func:`heights_on_grid`: the mean z per cell) less the
+    nominal contour (``nominal``: a CAD surface as a point cloud file, gridded the same way;
+    without it a robust fit of ``order`` to the scan) is the target. The raster covers the
+    square around the target's support, the cells where it is at least 2 % of its maximum
+    (seen at the plan's scale, smoothed over R/4, so no speck of the scanner's noise widens
+    it): for a Gaussian bump about 2.8 sigma.
+    Metrics count only swept cells the scan covers.
+    """
+    from scipy.ndimage import gaussian_filter
+
+    from ..perception.io import read_cloud
+    from .maps import heights_on_grid
+
+    tc = cfg.target
+    dx = cfg.stroke.grid if dx is None else dx
+    if not dx > 0:
+        raise InputError(f"--grid: must be positive, got {dx!r}")
+    order = tc.fit_order if order is None else order
+    sm = tc.scan_smooth if smooth is None else float(smooth)
+    pts = np.asarray(read_cloud(scan).points, dtype=float).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if pts.shape[0] < 10:
+        raise InputError(f"--scan: {scan}: {pts.shape[0]} finite points; a scan of the part needs many more")
+    nom_pts = None
+    if nominal is not None:
+        nom_pts = np.asarray(read_cloud(nominal).points, dtype=float).reshape(-1, 3)
+        nom_pts = nom_pts[np.isfinite(nom_pts).all(axis=1)]
+
+    def target_on(grid):
+        h = heights_on_grid(grid, pts)
+        nom = heights_on_grid(grid, nom_pts) if nom_pts is not None else None
+        return h, target_from_heights(grid, h, nominal=nom, order=order, smooth=sm)
+
+    lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+    _, t0 = target_on(Grid.covering(lo[0], hi[0], lo[1], hi[1], dx))
+    R = cfg.sander.pad_radius
+    T0 = gaussian_filter(t0.depth, 0.25 * R / dx, mode="constant")
+    if not T0.max() > 0:
+        raise InputError(f"--scan: {scan}: nothing stands above the nominal surface (no target to sand)")
+    jj, ii = np.nonzero(T0 >= 0.02 * T0.max())
+    g0 = t0.grid
+    x0, x1 = g0.x[ii.min()], g0.x[ii.max()]
+    y0, y1 = g0.y[jj.min()], g0.y[jj.max()]
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    half = max(0.5 * max(x1 - x0, y1 - y0), dx)
+    path = raster_path((cx, cy), half, tc.lane if lane is None else lane, tc.raster_speed if speed is None else speed,
+                       cfg.motion.max_acceleration, tc.rate if rate is None else rate,
+                       tc.coverages if passes is None else passes)
+    m = half + R + 0.01
+    grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
+    heights, target = target_on(grid)
+    swept = _swept(grid, path, cfg) & np.isfinite(heights)
+    return TargetScenario("scan", grid, path, target, swept, heights,
+                          info={"scan": str(scan), "nominal": None if nominal is None else str(nominal),
+                                "points": int(pts.shape[0]), "raster_center_m": [float(cx), float(cy)],
+                                "raster_half_m": float(half), "target_max_m": target.max,
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
                                 "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
