@@ -216,6 +216,9 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop():
     assert s["max_force_n"] <= cfg.safety.max_force + 1.0
     assert m["rms_error_m"] <= cf.metrics["rms_error_m"] / 10
     assert m["rms_over_optimum"] <= 2.0
+    # the law's own map is the twin's (measured force against true force): it books every engaged tick,
+    # also those the supervisor still calls approach because the law asks for little force there
+    assert float(np.abs(run.loop.map_law.depth - d).max()) <= 0.25e-6  # 0.43 um when approach went unbooked
 
 
 def test_operator_buttons_switch_mode_and_stop_the_run(tmp_path):

@@ -269,7 +269,10 @@ class OperatorLoop:
             # 9. the world moves (twin only); the map-aware law books what this tick removed
             if self.world is not None:
                 self.world.step(dt)
-            if self.map_law is not None and dec.state == State.SANDING and math.isfinite(f_meas):
+            # (also while approaching: a law that asks for little force keeps the supervisor there, pressing
+            # lightly below the contact threshold, and the part is sanded all the same)
+            if (self.map_law is not None and dec.state in (State.SANDING, State.APPROACH) and math.isfinite(f_meas)
+                    and f_meas > 0.0):
                 self.map_law.record(x, y, v_l, max(f_meas, 0.0), float(self.mrr_law.omega(max(f_meas, 0.0))), dt)
             self._log_tick(rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period)
             if self.logger is not None or self.viz is not None:

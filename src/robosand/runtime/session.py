@@ -205,17 +205,19 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
 
 
 def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> dict:
-    """A map-aware run's depth against its target, over the cells the pad swept while sanding.
+    """A map-aware run's depth against its target, over the cells the pad swept while engaged.
 
-    The pad's path from the first to the last sanding tick (one span: the optimum, with
+    The pad's path from the first to the last tick it was engaged, approaching or sanding (a
+    law that asks for little force keeps the supervisor approaching, pressing below the contact
+    threshold, and the part is sanded all the same; one span: the optimum, with
     ``optimum``, may also press between sanding spans, so its ratio is conservative) and the
     twin's true removal; :func:`robosand.depthmap.scenarios.path_metrics` computes the metrics.
     """
     from ..depthmap.scenarios import path_metrics
 
     rec = run.loop.record.arrays()
-    on = np.flatnonzero(rec["state"] == "sanding") if rec["state"].size else np.zeros(0, int)
-    if on.size < 2 or run.loop.map_law is None:
+    on = np.flatnonzero(np.isin(rec["state"], ("approach", "sanding")))
+    if on.size < 2 or run.loop.map_law is None or not np.any(rec["state"] == "sanding"):
         return {"reason": "no map-aware target, or the pad never sanded"}
     span = slice(int(on[0]), int(on[-1]) + 1)
     xy = np.column_stack([rec["x"][span], rec["y"][span]])
