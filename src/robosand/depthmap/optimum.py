@@ -10,7 +10,8 @@ target ``T`` over the swept cells is
 
     min_f || M f - T ||^2   subject to 0 <= f <= f_max,
 
-solved by ``scipy.optimize.lsq_linear`` on a sparse ``M``. ``M`` is built on a grid
+a bounded least squares on a sparse ``M``, solved as a quadratic program by OSQP
+(:func:`_bounded_lsq` says why not ``scipy.optimize.lsq_linear``). ``M`` is built on a grid
 coarsened so that it stays small (a few 10^4 rows); the resulting force profile is
 then evaluated on the full grid by :func:`~robosand.removal.removal_map`, so the
 optimum's metrics come from the same map as every other mode's. The optimum has no
@@ -103,6 +104,36 @@ def _per_sample(fseg: np.ndarray, seg: np.ndarray, n: int) -> np.ndarray:
     return force
 
 
+def _bounded_lsq(M, b, max_force: float, rows=()) -> tuple[np.ndarray, dict]:
+    """``min ||M f - b||^2`` over ``0 <= f <= max_force`` and ``lo <= A f <= hi`` for each ``(A, lo, hi)`` of
+    ``rows``: a quadratic program (``P = M^T M``, sparse) solved by OSQP on unit-norm columns.
+
+    OSQP rather than ``scipy.optimize.lsq_linear``: on the default bump (1565 segments) it takes
+    1.4 s instead of 13.8 s for lsq_linear on the Cholesky-reduced problem (62 s on the sparse M
+    itself), and ends 3 % lower in cost; and the slew-limited optimum needs the rows anyway.
+    """
+    import osqp
+    import scipy.sparse as sp
+
+    nseg = M.shape[1]
+    cs = np.sqrt(np.asarray(M.multiply(M).sum(axis=0)).ravel())
+    cs[cs == 0] = 1.0
+    inv = sp.diags(1.0 / cs)
+    Ms = (M @ inv).tocsr()  # unknowns u = cs f: columns of unit norm (depths are ~1e-6 m per N)
+    P = (Ms.T @ Ms).tocsc()
+    q = -(Ms.T @ b)
+    scale = 1.0 / max(float(P.diagonal().mean()), 1e-300)
+    A = [inv] + [Ar @ inv for Ar, _, _ in rows]
+    lo = [np.zeros(nseg)] + [np.asarray(r[1], dtype=float) for r in rows]
+    hi = [np.full(nseg, float(max_force))] + [np.asarray(r[2], dtype=float) for r in rows]
+    solver = osqp.OSQP()
+    solver.setup(P=P * scale, q=q * scale, A=sp.vstack(A).tocsc(), l=np.concatenate(lo), u=np.concatenate(hi),
+                 verbose=False, eps_abs=1e-8, eps_rel=1e-8, max_iter=200_000, polishing=True)
+    res = solver.solve(raise_error=False)  # the status goes into info
+    fseg = np.clip(np.asarray(res.x, dtype=float) / cs, 0.0, max_force)
+    return fseg, {"status": str(res.info.status), "iterations": int(res.info.iter)}
+
+
 def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
                    R: float, E: float, max_force: float, segment: float = 0.05, *, exact: bool = True,
                    max_cells: int = 20_000) -> tuple[np.ndarray, dict]:
@@ -110,27 +141,9 @@ def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, ome
 
     Returns ``(force, info)``; ``info`` has the coarse grid, the segment count and the solver's status.
     """
-    from scipy.optimize import lsq_linear
-
     M, b, seg, n, per, cg = _footprints(grid, target, swept, t, xy, omega_m, k_p, R, E, segment, exact, max_cells)
-    nseg = M.shape[1]
-    # Reduce to the n x n problem with the same minimiser: with G = M^T M = L L^T (Cholesky),
-    # ||M f - b||^2 = ||L^T f - L^-1 M^T b||^2 + const, so lsq_linear runs on a small dense matrix.
-    from scipy.linalg import cho_factor, solve_triangular
-
-    G = (M.T @ M).toarray()
-    cs = np.sqrt(np.maximum(np.diag(G), 0.0))
-    cs[cs == 0] = 1.0
-    Gs = G / cs[:, None] / cs[None, :]  # columns scaled to unit norm: depths are ~1e-6 m per N
-    Gs[np.diag_indices_from(Gs)] += 1e-9  # tiny ridge: neighbouring segments' footprints are nearly equal
-    L, _ = cho_factor(Gs, lower=True)
-    L = np.tril(L)
-    c = solve_triangular(L, (M.T @ b) / cs, lower=True)
-    res = lsq_linear(L.T, c, bounds=(np.zeros(nseg), max_force * cs), method="trf", lsmr_tol="auto",
-                     max_iter=300, tol=1e-12)
-    fseg = np.clip(res.x / cs, 0.0, max_force)
-    info = {"coarse_dx_m": cg.dx, "segments": nseg, "rows": int(M.shape[0]), "nnz": int(M.nnz),
-            "status": int(res.status), "iterations": int(res.nit)}
+    fseg, sol = _bounded_lsq(M, b, max_force)
+    info = {"coarse_dx_m": cg.dx, "segments": int(M.shape[1]), "rows": int(M.shape[0]), "nnz": int(M.nnz), **sol}
     return _per_sample(fseg, seg, n), info
 
 
@@ -164,7 +177,6 @@ def slew_limited_optimum(grid: Grid, target: np.ndarray, swept: np.ndarray, t, x
     if not response.limited:
         return optimum_forces(grid, target, swept, t, xy, omega_m, k_p, R, E, max_force, segment, exact=exact,
                               max_cells=max_cells)
-    import osqp
     import scipy.sparse as sp
 
     M, b, seg, n, per, cg = _footprints(grid, target, swept, t, xy, omega_m, k_p, R, E, segment, exact, max_cells)
@@ -172,26 +184,13 @@ def slew_limited_optimum(grid: Grid, target: np.ndarray, swept: np.ndarray, t, x
     ts = np.asarray(t, dtype=float)
     D = float(np.mean(np.diff(ts))) * per if ts.size > 1 else float(segment)
     ar, br, af, bf = affine_rates(response, max_force)
-    cs = np.sqrt(np.asarray(M.multiply(M).sum(axis=0)).ravel())
-    cs[cs == 0] = 1.0
-    Ms = M @ sp.diags(1.0 / cs)  # unknowns u = cs f: columns of unit norm (depths are ~1e-6 m per N)
-    P = (Ms.T @ Ms).tocsc()
-    q = -(Ms.T @ b)
-    scale = 1.0 / max(float(P.diagonal().mean()), 1e-300)
-    inv = sp.diags(1.0 / cs)
     m1 = nseg - 1
 
     def step(bb):  # rows f_{j+1} - (1 - D bb) f_j
         return sp.diags([-(1.0 - D * bb) * np.ones(m1), np.ones(m1)], [0, 1], shape=(m1, nseg))
 
-    A = sp.vstack([inv, step(br) @ inv, step(bf) @ inv]).tocsc()
-    lo = np.concatenate([np.zeros(nseg), np.full(m1, -np.inf), np.full(m1, -D * af)])
-    hi = np.concatenate([np.full(nseg, float(max_force)), np.full(m1, D * ar), np.full(m1, np.inf)])
-    solver = osqp.OSQP()
-    solver.setup(P=P * scale, q=q * scale, A=A, l=lo, u=hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7,
-                 max_iter=200_000, polishing=True)
-    res = solver.solve(raise_error=False)  # the status goes into info
-    fseg = np.clip(np.asarray(res.x, dtype=float) / cs, 0.0, max_force)
+    fseg, sol = _bounded_lsq(M, b, max_force, ((step(br), np.full(m1, -np.inf), np.full(m1, D * ar)),
+                                               (step(bf), np.full(m1, -D * af), np.full(m1, np.inf))))
     info = {"coarse_dx_m": cg.dx, "segments": nseg, "segment_s": D, "rates": {"a_r": ar, "b_r": br, "a_f": af,
-            "b_f": bf}, "status": str(res.info.status), "iterations": int(res.info.iter)}
+            "b_f": bf}, **sol}
     return _per_sample(fseg, seg, n), info
