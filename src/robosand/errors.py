@@ -19,3 +19,10 @@ class InputError(RobosandError, ValueError):
 
 class UnitError(InputError):
     """A quantity with a unit that does not parse or has the wrong dimension."""
+
+
+def require_positive(name: str, value) -> float:
+    """``value`` as a float if it is > 0, else an :class:`InputError` naming ``name`` (an option or field)."""
+    if not value > 0:
+        raise InputError(f"{name}: must be positive, got {value!r}")
+    return float(value)

@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 
 from .config import Config
-from .errors import InputError
+from .errors import InputError, require_positive
 from .model import force_for_depth
 from .removal import Grid, removal_map
 
@@ -47,14 +47,10 @@ def stroke_period(amplitude: float, peak_speed: float) -> float:
 
 def stroke_path(amplitude: float, peak_speed: float, periods: float, rate: float) -> StrokePath:
     """Samples of ``x(t) = A sin(2 pi t / T)``, ``T = 2 pi A / v_max``, at ``rate`` Hz."""
-    if not amplitude > 0:
-        raise InputError(f"--amplitude: must be positive, got {amplitude!r}")
-    if not peak_speed > 0:
-        raise InputError(f"--speed: must be positive, got {peak_speed!r}")
-    if not periods > 0:
-        raise InputError(f"--periods: must be positive, got {periods!r}")
-    if not rate > 0:
-        raise InputError(f"--rate: must be positive, got {rate!r}")
+    require_positive("--amplitude", amplitude)
+    require_positive("--speed", peak_speed)
+    require_positive("--periods", periods)
+    require_positive("--rate", rate)
     T = stroke_period(amplitude, peak_speed)
     n = int(round(periods * T * rate)) + 1
     t = np.arange(n) / rate
@@ -131,8 +127,7 @@ def simulate_stroke(cfg: Config, mode: str, *, force: float | None = None, depth
     vmax = sc.peak_speed if peak_speed is None else peak_speed
     dx = sc.grid if dx is None else dx
     rate = sc.rate if rate is None else rate
-    if not dx > 0:
-        raise InputError(f"--grid: must be positive, got {dx!r}")
+    require_positive("--grid", dx)
     t0 = time.perf_counter()
     path = stroke_path(A, vmax, periods, rate)
     R, E = sd.pad_radius, sd.eccentricity

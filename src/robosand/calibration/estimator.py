@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..config import RPM
-from ..errors import InputError
+from ..errors import InputError, require_positive
 
 __all__ = ["clean_rpm", "path_speed", "work_over_mu", "fit_through_origin", "TrialResult", "GroupFit",
            "ValidationResult", "KpCalibration", "GROUP_KINDS"]
@@ -183,8 +183,7 @@ class KpCalibration:
             from ..config import SanderConfig
 
             return SanderConfig().eccentricity
-        if not self.eccentricity > 0:
-            raise InputError(f"eccentricity: must be positive, got {self.eccentricity!r}")
+        require_positive("eccentricity", self.eccentricity)
         return float(self.eccentricity)
 
     def trial_work(self, trial) -> float:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, require_positive
 
 __all__ = ["Path", "raster_path", "stroke_target_path", "polyline_path"]
 
@@ -48,12 +48,9 @@ def _trapezoid_time(L: float, v: float, a: float) -> tuple[float, float, float]:
 
 def polyline_path(waypoints, speed: float, accel: float, rate: float, kind: str = "polyline") -> Path:
     """Rest-to-rest trapezoidal moves through ``waypoints`` (K, 2), sampled at ``rate`` Hz."""
-    if not speed > 0:
-        raise InputError(f"--speed: must be positive, got {speed!r}")
-    if not accel > 0:
-        raise InputError(f"acceleration: must be positive, got {accel!r}")
-    if not rate > 0:
-        raise InputError(f"--rate: must be positive, got {rate!r}")
+    require_positive("--speed", speed)
+    require_positive("acceleration", accel)
+    require_positive("--rate", rate)
     P = np.asarray(waypoints, dtype=float)
     seg = np.diff(P, axis=0)
     L = np.hypot(seg[:, 0], seg[:, 1])
@@ -90,8 +87,7 @@ def raster_path(center, half: float, lane: float, speed: float, accel: float, ra
     """
     if not half > 0:
         raise InputError(f"raster: half-size must be positive, got {half!r}")
-    if not lane > 0:
-        raise InputError(f"--lane: must be positive, got {lane!r}")
+    require_positive("--lane", lane)
     if not (isinstance(coverages, int) and coverages >= 1):
         raise InputError(f"--passes: expected a whole number >= 1, got {coverages!r}")
     cx, cy = float(center[0]), float(center[1])

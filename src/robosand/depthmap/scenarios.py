@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import Config
-from ..errors import InputError
+from ..errors import InputError, require_positive
 from ..model import force_for_depth
 from ..removal import Grid, removal_map
 from .forceloop import ForceLoop, IdealForceLoop, measure_response
@@ -130,8 +130,7 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
     A = sc.amplitude if amplitude is None else amplitude
     depth = tc.uniform_depth if depth is None else depth
     dx = sc.grid if dx is None else dx
-    if not dx > 0:
-        raise InputError(f"--grid: must be positive, got {dx!r}")
+    require_positive("--grid", dx)
     path = stroke_target_path(A, sc.peak_speed if speed is None else speed, tc.periods if periods is None else periods,
                               tc.rate if rate is None else rate)
     grid = Grid.covering(-A - R - 0.01, A + R + 0.01, -R - 0.01, R + 0.01, dx)
@@ -158,13 +157,10 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     tc = cfg.target
     H = tc.bump_height if height is None else height
     s = tc.bump_sigma if sigma is None else sigma
-    if not H > 0:
-        raise InputError(f"--bump-height: must be positive, got {H!r}")
-    if not s > 0:
-        raise InputError(f"--bump-sigma: must be positive, got {s!r}")
+    require_positive("--bump-height", H)
+    require_positive("--bump-sigma", s)
     dx = cfg.stroke.grid if dx is None else dx
-    if not dx > 0:
-        raise InputError(f"--grid: must be positive, got {dx!r}")
+    require_positive("--grid", dx)
     half = 3.0 * s if half is None else half
     R = cfg.sander.pad_radius
     cx, cy = float(at[0]), float(at[1])
@@ -204,8 +200,7 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
 
     tc = cfg.target
     dx = cfg.stroke.grid if dx is None else dx
-    if not dx > 0:
-        raise InputError(f"--grid: must be positive, got {dx!r}")
+    require_positive("--grid", dx)
     order = tc.fit_order if order is None else order
     sm = tc.scan_smooth if smooth is None else float(smooth)
     pts = np.asarray(read_cloud(scan).points, dtype=float).reshape(-1, 3)
@@ -303,8 +298,7 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     tc, sd, k_p = cfg.target, cfg.sander, cfg.material.k_p
     R, E = sd.pad_radius, sd.eccentricity
     fmax = tc.max_force if max_force is None else max_force
-    if not fmax > 0:
-        raise InputError(f"--max-force: must be positive, got {fmax!r}")
+    require_positive("--max-force", fmax)
     p = sc.path
     t0 = time.perf_counter()
     n = p.t.size

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, require_positive
 from ..runtime.interfaces import Wrench
 from . import DeviceError, SensorTimeout
 
@@ -152,8 +152,7 @@ class NetFT:
             host, port = parse_address(host, port)
         if not counts_per_force > 0 or not counts_per_torque > 0:
             raise InputError("counts per force and per torque must be positive")
-        if not timeout > 0:
-            raise InputError(f"timeout: must be positive, got {timeout!r}")
+        require_positive("timeout", timeout)
         self.host, self.port = host, int(port)
         self.counts_per_force = float(counts_per_force)
         self.counts_per_torque = float(counts_per_torque)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from ..errors import InputError
+from ..errors import InputError, require_positive
 
 
 class PartFrameRobot:
@@ -86,8 +86,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
 
     tc = cfg.teleop
     rate = tc.rate if rate is None else rate
-    if not rate > 0:
-        raise InputError(f"--rate: must be positive, got {rate!r}")
+    require_positive("--rate", rate)
     part = get_panel(panel or tc.panel)
     if bump is not None:
         part = part.with_bump(*bump)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ...errors import InputError
+from ...errors import InputError, require_positive
 from .. import topics as T
 from ..topics import TopicSink
 
@@ -48,8 +48,7 @@ class RunLogger(TopicSink):
 
         from ...io import check_output_file
 
-        if not chunk_seconds > 0:
-            raise InputError(f"chunk_seconds: must be positive, got {chunk_seconds!r}")
+        require_positive("chunk_seconds", chunk_seconds)
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
         if compression not in comp:
             raise InputError(f"compression: expected one of zstd, lz4, none, got {compression!r}")
