@@ -8,7 +8,7 @@ Split by the direction of motion (``by_direction=True``) it is a :class:`Forecas
 one layer per direction, for a force loop whose rates differ with the direction the
 force changes in along the motion (:class:`~robosand.depthmap.plan.ForceField`).
 Also here: the plan's speed over each cell (:func:`stroke_speed`) and the grid
-helpers the plan uses (a coarse grid, block means, bilinear deposits).
+helpers the plan uses (a coarse grid, block means).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from ..removal import Grid
 from ..scenarios import stroke_period
 
 __all__ = ["Forecast", "as_forecast", "raster_forecast", "stroke_forecast", "stroke_speed", "coarse_of",
-           "block_mean", "deposit", "AXES"]
+           "block_mean", "AXES"]
 
 AXES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))  # +x, -x, +y, -y
 
@@ -76,17 +76,6 @@ def block_mean(a: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndarray:
     p = np.full((ny * k, nx * k), np.nan)
     p[:a.shape[0], :a.shape[1]] = a
     return np.nanmean(p.reshape(ny, k, nx, k), axis=(1, 3))
-
-
-def deposit(grid: Grid, buf: np.ndarray, x: float, y: float, w: float) -> None:
-    """Add ``w`` at ``(x, y)`` split bilinearly over the four neighbouring cells (off-grid parts dropped)."""
-    fx, fy = (x - grid.x0) / grid.dx, (y - grid.y0) / grid.dx
-    ix, iy = math.floor(fx), math.floor(fy)
-    ax, ay = fx - ix, fy - iy
-    for dx_, dy_, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)), (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
-        i, j = ix + dx_, iy + dy_
-        if 0 <= i < grid.nx and 0 <= j < grid.ny and ww:
-            buf[j, i] += w * ww
 
 
 def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, coverages: int, *,

@@ -151,7 +151,7 @@ class MapAwareLaw:
     def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, max_force: float,
                  force_rate: float = math.inf, tau: float | None = None, tolerance: float = 0.0,
                  share: float = 1.0, horizon: float = 0.5, exact: bool = True, visit: str = "rest",
-                 forecast: np.ndarray | None = None, plan_cell: float | None = None, plan_iterations: int = 300,
+                 forecast=None, plan_cell: float | None = None, plan_iterations: int = 300,
                  tick_iterations: int = 1, smooth: float = 5e-3, used_radius: float | None = None,
                  response=None, plan_speed=None, slew_weight: float = 0.3):
         if not share > 0:
@@ -247,17 +247,15 @@ class MapAwareLaw:
         v_l = math.hypot(vx, vy)
         self._v = (float(vx), float(vy))  # the tick's motion, for record()
         rho = self._rho(omega, v_l)
-        sy, sx = self.removal.window(x, y)
-        X = self._gx[sx] - x
-        Y = self._gy[sy] - y
         if self.field is not None:
-            f = self._field_force(x, y, vx, vy, force, rho, dt, sy, sx, X, Y)
-        elif X.size == 0 or Y.size == 0:  # off the map: nothing to sand here
-            f = 0.0
+            f = self._field_force(x, y, vx, vy, force, rho, dt)
         else:
-            f = footprint_force(X, Y, self._T[sy, sx] - self.removal.depth[sy, sx], vx, vy, force, rho, R=self.R,
-                                tau=self.tau, horizon=self.horizon, share=self.share, tolerance=self.tolerance,
-                                visit=self.visit)
+            sy, sx = self.removal.window(x, y)
+            X = self._gx[sx] - x
+            Y = self._gy[sy] - y
+            f = 0.0 if X.size == 0 or Y.size == 0 else footprint_force(  # off the map: nothing to sand
+                X, Y, self._T[sy, sx] - self.removal.depth[sy, sx], vx, vy, force, rho, R=self.R, tau=self.tau,
+                horizon=self.horizon, share=self.share, tolerance=self.tolerance, visit=self.visit)
         f = min(max(f, 0.0), self.max_force)
         up = dn = self.force_rate * dt
         if self.response is not None:  # no faster than the loop can follow from where it is
@@ -297,13 +295,14 @@ class MapAwareLaw:
         self._ceiling = self._T + self.allowance  # the guard's bound on the depth
         self._planned = True
 
-    def _field_force(self, x, y, vx, vy, force, rho, dt, sy, sx, X, Y) -> float:
+    def _field_force(self, x, y, vx, vy, force, rho, dt) -> float:
         if not self._planned:
             self._plan(rho)
         else:
             self.field.iterate(self._Tc - self._coarse.depth, rho, self.tick_iterations, momentum=False)
         f = self.field.at(x + vx * self.tau, y + vy * self.tau, vx, vy)  # lag compensation: where the force lands
-        if X.size == 0 or Y.size == 0:
+        room = self._least_room(x, y)
+        if room is None:  # off the map
             return f
         # guard over the loop's memory h = dt + tau_f: delivered per newton of reference A1 = rho (h - phi),
         # plus the decaying actual force's B1 = rho f0 phi, phi = tau_f (1 - exp(-h / tau_f))
@@ -311,8 +310,7 @@ class MapAwareLaw:
         phi = self.tau * (1.0 - math.exp(-h / self.tau)) if self.tau > 0 else 0.0
         a1 = rho * (h - phi)
         b1 = rho * max(force, 0.0) * phi
-        room = self._least_room(x, y)
-        if room is not None and a1 > 0:
+        if a1 > 0:
             f = min(f, (room + self.tolerance - b1) / a1)
         if self.response is not None and a1 > 0 and math.hypot(vx, vy) > 0:
             f = min(f, self._brake_bound(x, y, vx, vy, a1, dt))

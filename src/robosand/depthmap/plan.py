@@ -47,7 +47,7 @@ import numpy as np
 import scipy.fft as _fft
 
 from ..removal import Grid, RemovalMap, pad_kernel
-from .forecast import as_forecast, deposit
+from .forecast import as_forecast
 
 __all__ = ["ForceField"]
 
@@ -110,20 +110,20 @@ class ForceField:
         self.K = pad_kernel(R, grid.dx)
         self.conv = _Conv(grid.shape, self.K)
         ur = R if used_radius is None else float(used_radius)
-        self.uconv = self.conv if ur == R else _Conv(grid.shape, pad_kernel(ur, grid.dx))
+        uconv = self.conv if ur == R else _Conv(grid.shape, pad_kernel(ur, grid.dx))
         fc = as_forecast(forecast)
         if fc.time.shape[1:] != grid.shape:
             raise ValueError(f"forecast: expected layers of shape {grid.shape}, got {fc.time.shape[1:]}")
         self.directions = tuple(None if d is None else (float(d[0]), float(d[1])) for d in fc.directions)
         self.tau_tot = np.asarray(fc.time, dtype=float)
-        self.tau_past = np.zeros_like(self.tau_tot)
         # layers along one axis measure their used share together
         key = ["any%d" % i if d is None else ("x" if abs(d[0]) >= abs(d[1]) else "y")
                for i, d in enumerate(self.directions)]
         self._groups = [[i for i, k in enumerate(key) if k == kk] for kk in dict.fromkeys(key)]
-        self._uexp_tot = [self.uconv(self.tau_tot[g].sum(axis=0)) for g in self._groups]
+        self._uexp_tot = [uconv(self.tau_tot[g].sum(axis=0)) for g in self._groups]
         self._group_of = {i: gi for gi, grp in enumerate(self._groups) for i in grp}
-        # the time spent, convolved with the used-share disk, kept up to date stamp by stamp (linear)
+        # the time spent per group (tau_past), convolved with the used-share disk, kept up to date stamp by
+        # stamp (the convolution is linear)
         self._upast = [RemovalMap(grid, ur) for _ in self._groups]
         total = self.tau_tot.sum(axis=0)
         self._exp_tot = self.conv(total)
@@ -183,9 +183,7 @@ class ForceField:
 
     def spend(self, x: float, y: float, dt: float, vx: float = 0.0, vy: float = 0.0) -> None:
         """The pad centre spent ``dt`` at ``(x, y)`` moving at ``(vx, vy)``."""
-        li = self.layer_for(vx, vy)
-        deposit(self.grid, self.tau_past[li], x, y, dt)
-        self._upast[self._group_of[li]].add(x, y, dt)
+        self._upast[self._group_of[self.layer_for(vx, vy)]].add(x, y, dt)
 
     def predicted(self, rho: float) -> np.ndarray:
         """Depth the rest of the job adds at the current field (m per plan cell)."""
@@ -198,7 +196,7 @@ class ForceField:
         # plan cell (R/4), not the pad: the time a raster's lane-end stops and border steps add along the
         # forecast's edge (36 % of the job) would, over the pad's footprint, read as used coverage up to R
         # into the flanks, whose planned time then runs out before the path is through with them
-        if not self.tau_past.any():
+        if not any(u.total_weight for u in self._upast):
             return self.tau_tot
         out = np.empty_like(self.tau_tot)
         for grp, exp, past in zip(self._groups, self._uexp_tot, self._upast):
@@ -275,28 +273,24 @@ class ForceField:
         fs = self.slew_step(g)  # each cell's step at its own level; a pair allows the lesser of its two
         rs = self.rise_step(g) if any(sg is not None for _, _, sg in self._sets) else None
         for lay, ax, sgn in self._sets:
-            gl, fl = g[lay], fs[lay]
-            if ax == 0:
-                a, b, fc = gl[:, :-1], gl[:, 1:], np.minimum(fl[:, :-1], fl[:, 1:])
-            else:
-                a, b, fc = gl[:, :, :-1], gl[:, :, 1:], np.minimum(fl[:, :, :-1], fl[:, :, 1:])
-            dd = b - a  # change from a cell to the next one up the axis
+            def along(a):  # the layers' cells with the penalised axis last (a view)
+                return np.moveaxis(a[lay], ax + 1, -1)
+
+            gl = along(g)
+            fl = along(fs)
+            fc = np.minimum(fl[..., :-1], fl[..., 1:])
+            dd = gl[..., 1:] - gl[..., :-1]  # change from a cell to the next one up the axis
             if sgn is None:
                 ex = np.sign(dd) * np.maximum(np.abs(dd) - fc, 0.0)
             else:
-                rl = rs[lay]
-                rc = np.minimum(rl[:, :-1], rl[:, 1:]) if ax == 0 else np.minimum(rl[:, :, :-1], rl[:, :, 1:])
+                rl = along(rs)
                 m = sgn * dd  # the change the moving pad meets
-                ex = sgn * (np.maximum(m - rc, 0.0) - np.maximum(-m - fc, 0.0))
-            o = out[lay] if isinstance(lay, slice) else np.zeros_like(gl)  # a view: written in place
-            if ax == 0:
-                o[:, 1:] += ex
-                o[:, :-1] -= ex
-            else:
-                o[:, :, 1:] += ex
-                o[:, :, :-1] -= ex
+                ex = sgn * (np.maximum(m - np.minimum(rl[..., :-1], rl[..., 1:]), 0.0) - np.maximum(-m - fc, 0.0))
+            o = along(out)  # a view of out for consecutive layers (written in place), else a copy
+            o[..., 1:] += ex
+            o[..., :-1] -= ex
             if not isinstance(lay, slice):
-                out[lay] += o
+                out[lay] = np.moveaxis(o, -1, ax + 1)
         return out
 
     def at(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> float:

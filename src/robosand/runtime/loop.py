@@ -273,7 +273,7 @@ class OperatorLoop:
             # lightly below the contact threshold, and the part is sanded all the same)
             if (self.map_law is not None and dec.state in (State.SANDING, State.APPROACH) and math.isfinite(f_meas)
                     and f_meas > 0.0):
-                self.map_law.record(x, y, v_l, max(f_meas, 0.0), float(self.mrr_law.omega(max(f_meas, 0.0))), dt)
+                self.map_law.record(x, y, v_l, f_meas, float(self.mrr_law.omega(f_meas)), dt)
             self._log_tick(rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period)
             if self.logger is not None or self.viz is not None:
                 self._publish(t, dec, f_meas, d_cmd, rpm, q, inp, next_depth_log <= t)
