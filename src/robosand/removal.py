@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike
 from .errors import InputError
 from .model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
 
-__all__ = ["Grid", "removal_map", "sample_weights", "pad_kernel", "RemovalMap", "path_speed"]
+__all__ = ["Grid", "removal_map", "sample_weights", "pad_kernel", "RemovalMap", "path_speed", "bin_points"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,30 @@ class Grid:
 
     def to_dict(self) -> dict:
         return {"x0": self.x0, "y0": self.y0, "dx": self.dx, "nx": self.nx, "ny": self.ny}
+
+
+def bin_points(grid: Grid, xy, values, *, clamp: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell of ``grid``: how many of the points ``xy`` (N, 2) fall in it (nearest cell centre) and
+    the sums of their ``values`` (K, N); shapes ``(ny, nx)`` and ``(K, ny, nx)``.
+
+    Points off the grid are dropped, or with ``clamp`` put in the nearest edge cell (for a grid
+    made to cover the points, where only round-off can push one out).
+    """
+    P = np.asarray(xy, dtype=float).reshape(-1, 2)
+    V = np.asarray(values, dtype=float).reshape(-1, P.shape[0])
+    ix = np.floor((P[:, 0] - (grid.x0 - 0.5 * grid.dx)) / grid.dx).astype(np.int64)  # from the cells' edges
+    iy = np.floor((P[:, 1] - (grid.y0 - 0.5 * grid.dx)) / grid.dx).astype(np.int64)
+    if clamp:
+        ix = np.clip(ix, 0, grid.nx - 1)
+        iy = np.clip(iy, 0, grid.ny - 1)
+        ok = slice(None)
+    else:
+        ok = (ix >= 0) & (ix < grid.nx) & (iy >= 0) & (iy < grid.ny)
+    k = iy[ok] * grid.nx + ix[ok]
+    M = grid.nx * grid.ny
+    cnt = np.bincount(k, minlength=M).reshape(grid.shape)
+    sums = np.stack([np.bincount(k, v[ok], M) for v in V]).reshape((V.shape[0],) + grid.shape)
+    return cnt, sums
 
 
 @lru_cache(maxsize=32)

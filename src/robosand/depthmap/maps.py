@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..removal import Grid
+from ..removal import Grid, bin_points
 
 __all__ = ["TargetMap", "RobustPolySurface", "target_from_heights", "uniform_target", "heights_on_grid"]
 
@@ -183,12 +183,6 @@ def heights_on_grid(grid: Grid, points) -> np.ndarray:
     """
     P = np.asarray(points, dtype=float).reshape(-1, 3)
     P = P[np.isfinite(P).all(axis=1)]
-    ix = np.floor((P[:, 0] - grid.x0) / grid.dx + 0.5).astype(np.int64)
-    iy = np.floor((P[:, 1] - grid.y0) / grid.dx + 0.5).astype(np.int64)
-    ok = (ix >= 0) & (ix < grid.nx) & (iy >= 0) & (iy < grid.ny)
-    flat = iy[ok] * grid.nx + ix[ok]
-    n = np.bincount(flat, minlength=grid.nx * grid.ny)
-    zsum = np.bincount(flat, weights=P[ok, 2], minlength=grid.nx * grid.ny)
+    n, (zsum,) = bin_points(grid, P[:, :2], P[:, 2][None])
     with np.errstate(invalid="ignore", divide="ignore"):
-        h = np.where(n > 0, zsum / np.maximum(n, 1), np.nan)
-    return h.reshape(grid.shape)
+        return np.where(n > 0, zsum / np.maximum(n, 1), np.nan)

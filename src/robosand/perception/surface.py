@@ -21,6 +21,7 @@ from array import array
 import numpy as np
 
 from ..errors import InputError
+from ..removal import Grid, bin_points
 
 
 def _buf(code: str, a: np.ndarray) -> array:
@@ -108,18 +109,17 @@ class SurfaceMap:
         ny = max(int(np.floor((hi[1] - lo[1]) / cell)) + 1, 2)
         if nx * ny > 1e7:
             raise InputError(f"surface map: {nx} x {ny} cells of {cell * 1e3:g} mm is too many; use a larger cell")
-        ix = np.minimum(((P[:, 0] - lo[0]) / cell).astype(np.int64), nx - 1)
-        iy = np.minimum(((P[:, 1] - lo[1]) / cell).astype(np.int64), ny - 1)
-        k = iy * nx + ix
-        M = nx * ny
-        cnt = np.bincount(k, minlength=M).astype(np.float64)
-        on = (cnt > 0).reshape(ny, nx)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            m = np.stack([np.bincount(k, P[:, c], M) / cnt for c in range(3)], axis=-1)
-            nn = np.stack([np.bincount(k, N[:, c], M) for c in range(3)], axis=-1)
-            nn /= np.linalg.norm(nn, axis=-1, keepdims=True)
         x0 = lo[0] + 0.5 * cell
         y0 = lo[1] + 0.5 * cell
+        M = nx * ny
+        cnt, sums = bin_points(Grid(x0, y0, cell, nx, ny), P[:, :2], np.concatenate([P.T, N.T]), clamp=True)
+        cnt = cnt.ravel().astype(np.float64)
+        sums = sums.reshape(6, M)
+        on = (cnt > 0).reshape(ny, nx)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m = (sums[:3] / cnt).T
+            nn = sums[3:].T.copy()
+            nn /= np.linalg.norm(nn, axis=-1, keepdims=True)
         cx = (x0 + cell * (np.arange(M) % nx))
         cy = (y0 + cell * (np.arange(M) // nx))
         # Height at the cell centre: the plane through the cell's mean point along its mean normal.
