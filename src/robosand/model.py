@@ -69,39 +69,52 @@ def mean_velocity(omega_m: ArrayLike, v_l: ArrayLike, E: ArrayLike) -> np.ndarra
     ``omega_m E / 2`` and the result is ``omega_m E`` (Eq. 3.17 is then exact).
     """
     if isinstance(omega_m, (float, int)) and isinstance(v_l, (float, int)) and isinstance(E, (float, int)):
-        return _mean_velocity_scalar(float(omega_m), float(v_l), float(E))  # the per-tick case, same formula
+        return _eq_3_8(abs(float(omega_m)) * abs(float(E)), abs(float(v_l)), _SCALAR)  # a loop's tick: ~2 us
     wm = np.abs(np.asarray(omega_m, dtype=float))
     vl = np.abs(np.asarray(v_l, dtype=float))
     a = wm * np.abs(np.asarray(E, dtype=float))  # orbit speed E w_m
     a, vl = np.broadcast_arrays(a, vl)
-    diff = np.abs(vl - a)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _eq_3_8(a, vl, _ARRAY)
+    return out if out.ndim else out[()]
+
+
+class _ArrayOps:
+    where, sqrt, clip, ellipe = staticmethod(np.where), staticmethod(np.sqrt), staticmethod(np.clip), ellipe
+
+
+class _ScalarOps:  # the same operations on plain floats, without numpy's per-call cost
+    @staticmethod
+    def where(c, x, y):
+        return x if c else y
+
+    @staticmethod
+    def clip(x, lo, hi):
+        return min(max(x, lo), hi)
+
+    sqrt = staticmethod(math.sqrt)
+
+    @staticmethod
+    def ellipe(m):
+        return float(ellipe(m))
+
+
+_ARRAY, _SCALAR = _ArrayOps(), _ScalarOps()
+
+
+def _eq_3_8(a, vl, ops):
+    """Eq. 3.8 for the orbit speed ``a = |w_m E|`` and ``vl = |v_l|``, written once for arrays and floats."""
+    diff = abs(vl - a)
     tot = a + vl
     # Within 1e-12 (relative) of v_l = omega_m E the first term is replaced by its limit 2 sqrt(ab)
     # (its next correction is O(d^2 log d), far below double precision there).
     singular = diff <= 1e-12 * tot
-    safe_d = np.where(singular, 1.0, diff)
-    safe_t = np.where(tot > 0.0, tot, 1.0)
-    with np.errstate(over="ignore", invalid="ignore"):
-        m1 = np.where(singular, 0.0, -4.0 * (a / safe_d) * (vl / safe_d))  # no underflow of diff**2
-        m2 = np.where(tot > 0.0, 4.0 * (a / safe_t) * (vl / safe_t), 0.0)
-    term1 = np.where(singular, 2.0 * np.sqrt(a * vl), diff * ellipe(m1))
-    term2 = tot * ellipe(np.clip(m2, 0.0, 1.0))
-    out = (term1 + term2) / np.pi
-    return out if out.ndim else out[()]
-
-
-def _mean_velocity_scalar(omega_m: float, v_l: float, E: float) -> float:
-    """Eq. 3.8 for plain floats (a loop's tick), term by term as :func:`mean_velocity`."""
-    a = abs(omega_m) * abs(E)
-    vl = abs(v_l)
-    diff = abs(vl - a)
-    tot = a + vl
-    if diff <= 1e-12 * tot:
-        term1 = 2.0 * math.sqrt(a * vl)
-    else:
-        term1 = diff * float(ellipe(-4.0 * (a / diff) * (vl / diff)))
-    m2 = 4.0 * (a / tot) * (vl / tot) if tot > 0.0 else 0.0
-    term2 = tot * float(ellipe(min(max(m2, 0.0), 1.0)))
+    safe_d = ops.where(singular, 1.0, diff)
+    safe_t = ops.where(tot > 0.0, tot, 1.0)
+    m1 = ops.where(singular, 0.0, -4.0 * (a / safe_d) * (vl / safe_d))  # no underflow of diff**2
+    m2 = ops.where(tot > 0.0, 4.0 * (a / safe_t) * (vl / safe_t), 0.0)
+    term1 = ops.where(singular, 2.0 * ops.sqrt(a * vl), diff * ops.ellipe(m1))
+    term2 = tot * ops.ellipe(ops.clip(m2, 0.0, 1.0))
     return (term1 + term2) / math.pi
 
 
