@@ -159,11 +159,16 @@ def test_map_aware_law_hovers_at_target_and_presses_where_material_remains(cfg):
     assert zero.command(0.0, 0.0, 0.15, 0.0, 0.0, sd.orbit_speed, 0.01) == 0.0
 
 
+def _default_run(make_scenario):
+    """The default scenario at the tests' settings, every mode on the ideal loop."""
+    cfg = fast(Config())
+    sc = make_scenario(cfg, dx=DX)
+    return cfg, sc, run_modes(cfg, sc, ideal=True)
+
+
 @pytest.fixture(scope="module")
 def bump_default():
-    cfg = fast(Config())
-    sc = bump_scenario(cfg, dx=DX)
-    return cfg, sc, run_modes(cfg, sc, ideal=True)
+    return _default_run(bump_scenario)
 
 
 def test_bump_map_aware_beats_constant_force_tenfold(bump_default):
@@ -302,9 +307,7 @@ def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
 
 @pytest.fixture(scope="module")
 def stroke_default():
-    cfg = fast(Config())
-    sc = stroke_scenario(cfg, dx=DX)
-    return cfg, sc, run_modes(cfg, sc, ideal=True)
+    return _default_run(stroke_scenario)
 
 
 def test_stroke_map_aware_no_worse_than_constant_mrr(stroke_default):

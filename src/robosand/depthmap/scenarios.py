@@ -89,10 +89,6 @@ def swept_cells(grid: Grid, t, xy, cfg: Config) -> np.ndarray:
     return d1 > 1e-6 * float(d1.max()) if d1.max() > 0 else np.zeros(grid.shape, bool)
 
 
-def _swept(grid: Grid, path: Path, cfg: Config) -> np.ndarray:
-    return swept_cells(grid, path.t, path.xy, cfg)
-
-
 def path_metrics(cfg: Config, grid: Grid, target: np.ndarray, depth: np.ndarray, t, xy, force, *,
                  optimum: bool = False, max_force: float | None = None, exact: bool = True) -> dict:
     """The target metrics of a run (e.g. the live loop's) over the cells its path swept.
@@ -101,17 +97,12 @@ def path_metrics(cfg: Config, grid: Grid, target: np.ndarray, depth: np.ndarray,
     it (for ``max_force_n``). With ``optimum``, also the non-causal optimum on that same path
     (:func:`~.optimum.optimum_forces`, seconds of work) and ``rms_over_optimum``.
     """
-    t = np.asarray(t, dtype=float)
-    xy = np.asarray(xy, dtype=float)
-    swept = swept_cells(grid, t, xy, cfg)
+    path = Path(np.asarray(t, dtype=float), np.asarray(xy, dtype=float), "run")
+    swept = swept_cells(grid, path.t, path.xy, cfg)
     m = target_metrics(depth, target, swept, force)
-    if optimum and t.size > 1:
-        sd = cfg.sander
-        fmax = cfg.target.max_force if max_force is None else float(max_force)
-        f, _ = optimum_forces(grid, target, swept, t, xy, sd.orbit_speed, cfg.material.k_p, sd.pad_radius,
-                              sd.eccentricity, fmax, cfg.target.segment, exact=exact)
-        d = removal_map(grid, t, xy, f, sd.orbit_speed, cfg.material.k_p, sd.pad_radius, sd.eccentricity, exact=exact)
-        ref = target_metrics(d, target, swept, f)["rms_error_m"]
+    if optimum and path.t.size > 1:
+        sc = TargetScenario("run", grid, path, TargetMap(grid, np.asarray(target, dtype=float)), swept)
+        ref = run_mode(cfg, sc, "optimum", max_force=max_force, exact=exact).metrics["rms_error_m"]
         m["optimum_rms_error_m"] = ref
         m["rms_over_optimum"] = m["rms_error_m"] / ref if ref > 0 else math.nan
     return m
@@ -139,7 +130,7 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
     band = np.hypot(np.maximum(np.abs(X) - A, 0.0), Y) <= R
     target = uniform_target(grid, depth, band)
     fc = stroke_forecast(grid, A, path.info["peak_speed"], path.info["periods"], by_direction=True)
-    return TargetScenario("stroke", grid, path, target, _swept(grid, path, cfg),
+    return TargetScenario("stroke", grid, path, target, swept_cells(grid, path.t, path.xy, cfg),
                           info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]}, forecast=fc,
                           plan_speed=stroke_speed(grid, A, path.info["peak_speed"]))
 
@@ -172,7 +163,7 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     X, Y = np.meshgrid(grid.x, grid.y)
     heights = H * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * s * s))  # flat panel at z = 0 plus the bump
     target = target_from_heights(grid, heights, order=tc.fit_order if order is None else order)
-    return TargetScenario("bump", grid, path, target, _swept(grid, path, cfg), heights,
+    return TargetScenario("bump", grid, path, target, swept_cells(grid, path.t, path.xy, cfg), heights,
                           info={"bump_height_m": H, "bump_sigma_m": s, "bump_at_m": [cx, cy],
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
                                 "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
@@ -235,7 +226,7 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
     m = half + R + 0.01
     grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
     heights, target = target_on(grid)
-    swept = _swept(grid, path, cfg) & np.isfinite(heights)
+    swept = swept_cells(grid, path.t, path.xy, cfg) & np.isfinite(heights)
     return TargetScenario("scan", grid, path, target, swept, heights,
                           info={"scan": str(scan), "nominal": None if nominal is None else str(nominal),
                                 "points": int(pts.shape[0]), "raster_center_m": [float(cx), float(cy)],
@@ -303,12 +294,12 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     t0 = time.perf_counter()
     n = p.t.size
     dts = np.diff(p.t)
+    dt0 = float(np.median(dts))
     if mode in ("optimum", "optimum-loop"):
         if mode == "optimum":
             f, info = optimum_forces(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E, fmax,
                                      tc.segment, exact=exact)
         else:  # the best the loop can deliver: its measured slew limits as constraints
-            dt0 = float(np.median(dts))
             lp = loop if loop is not None else make_loop(cfg, ideal, dt0)
             resp = measure_response(lp, fmax, dt0)
             f, info = slew_limited_optimum(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E,
@@ -318,7 +309,6 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
         d = removal_map(sc.grid, p.t, p.xy, f, om, k_p, R, E, exact=exact)
         return TargetResult(mode, True, d, f, f.copy(), om, target_metrics(d, sc.target.depth, sc.swept, f),
                             time.perf_counter() - t0, info)
-    dt0 = float(np.median(dts))
     loop = loop if loop is not None else make_loop(cfg, ideal, dt0)
     vel = p.velocity
     speed = np.hypot(vel[:, 0], vel[:, 1])
