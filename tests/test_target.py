@@ -296,13 +296,27 @@ def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
     # the map-aware law under that loop is measured against it (bench/target.py); here only that it is a bound
     ma = run_mode(cfg, sc, "map-aware", ideal=False)
     assert ma.metrics["rms_error_m"] >= 0.98 * r.metrics["rms_error_m"]
+    from robosand.depthmap.forceloop import LoopResponse
     from robosand.depthmap.optimum import slew_limited_optimum
+    from robosand.removal import removal_map
 
+    # a loop that slews far faster than any step the optimum takes (35 N per tick): the rows are there but
+    # never bind, so the same optimum comes out of the constrained QP
     p, sd = sc.path, cfg.sander
+    lv = np.linspace(0.0, cfg.target.max_force, 8)
+    fast_loop = LoopResponse(0.0, lv, np.full(8, 1e5), np.full(8, 1e5))
+    assert fast_loop.limited
     f, info = slew_limited_optimum(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, cfg.material.k_p,
-                                   sd.pad_radius, sd.eccentricity, cfg.target.max_force, ideal_response(35.0),
-                                   cfg.target.segment)
-    np.testing.assert_allclose(f, res["optimum"].force, atol=1e-9)
+                                   sd.pad_radius, sd.eccentricity, cfg.target.max_force, fast_loop, cfg.target.segment)
+    assert "rates" in info  # the constrained problem was solved, not the unconstrained one
+    d = removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, cfg.material.k_p, sd.pad_radius, sd.eccentricity)
+    e = (d - sc.target.depth)[sc.swept]
+    assert float(np.sqrt(np.mean(e * e))) == pytest.approx(opt, rel=1e-3)
+    # and an ideal loop's is the optimum itself
+    f0, _ = slew_limited_optimum(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, cfg.material.k_p,
+                                 sd.pad_radius, sd.eccentricity, cfg.target.max_force, ideal_response(35.0),
+                                 cfg.target.segment)
+    np.testing.assert_allclose(f0, res["optimum"].force, atol=1e-9)
 
 
 @pytest.fixture(scope="module")
