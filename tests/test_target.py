@@ -201,7 +201,8 @@ def first_order(cfg):
     from robosand.rpm import RpmModel
 
     rpm = RpmModel.from_config(cfg)
-    return FirstOrderForceLoop(cfg.target.loop_tau, lambda f: float(rpm.omega(f)), 1.0 / cfg.target.rate)
+    tau = cfg.controller.settling_target / 4  # 6.1: settling within 2 % takes 4 time constants of a first-order lag
+    return FirstOrderForceLoop(tau, lambda f: float(rpm.omega(f)), 1.0 / cfg.target.rate)
 
 
 @pytest.mark.parametrize("height,sigma,at,k_p", [(30e-6, 0.045, (0.03, -0.02), 1.0e-9),

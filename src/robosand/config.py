@@ -176,7 +176,6 @@ class TargetConfig:
 
     max_force: float = q(35.0, "force", "illustrative: about 8 lbf, above the trials' 6 lbf (App. A)")
     force_rate: float = q(300.0, "force_rate", "illustrative: the force reference's slew limit")
-    loop_tau: float = q(0.0625, "time", "6.1: 0.25 s settling (2 %) = 4 time constants of a first-order lag")
     tolerance: float = q(1e-6, "length", "measured (docs/target.md): over-sand accepted below the target; 1 um gave the lowest RMS")
     share: float = q(1.0, None, "measured (docs/target.md): fraction of the remaining removed per visit")
     horizon: float = q(0.5, "time", "illustrative: longest look-ahead of the per-tick force choice")
