@@ -37,6 +37,13 @@ def test_good_folder(tmp_path, run_cli):
     assert cal.n_train_ == 2 and cal.n_validate_ == 1 and cal.k_p_ > 0
 
 
+def _manifest(**bad):
+    """The good folder's three manifest rows (A, B training; C validation) with the named ones replaced."""
+    good = {"A": "A,flat,train,1000,999,1.13,3,0.09", "B": "B,flat,train,1000,998,1.13,6,0.09",
+            "C": "C,flat,validate,1000,999,1.13,3,0.09"}
+    return dict(manifest_rows=[bad.get(k, v) for k, v in good.items()])
+
+
 def _bad_log_line(row, col, value):
     lines = _log().splitlines()
     cells = lines[row - 1].split(",")
@@ -62,24 +69,15 @@ CASES = {
     "empty file": (dict(logs={"A": ""}), "A.csv", "row 1", "empty"),
     "header only": (dict(logs={"A": HEADER + "\n"}), "A.csv", "row 2", "no data"),
     "time not increasing": (dict(logs={"A": _bad_log_line(11, "t_s", "0.05")}), "A.csv", "row 11", "'t_s'"),
-    "mass after > before": (dict(manifest_rows=["A,flat,train,1000,999,1.13,3,0.09", "B,flat,train,1000,1000.5,1.13,6,0.09",
-                                                "C,flat,validate,1000,999,1.13,3,0.09"]),
-                            "manifest.csv", "row 3", "'mass_after_g'"),
-    "zero density": (dict(manifest_rows=["A,flat,train,1000,999,0,3,0.09", "B,flat,train,1000,998,1.13,6,0.09",
-                                         "C,flat,validate,1000,999,1.13,3,0.09"]),
-                     "manifest.csv", "row 2", "'density_g_cm3'"),
-    "negative density": (dict(manifest_rows=["A,flat,train,1000,999,1.13,3,0.09", "B,flat,train,1000,998,-1.1,6,0.09",
-                                             "C,flat,validate,1000,999,1.13,3,0.09"]),
-                         "manifest.csv", "row 3", "'density_g_cm3'"),
-    "one training trial": (dict(manifest_rows=["A,flat,train,1000,999,1.13,3,0.09", "B,flat,validate,1000,998,1.13,6,0.09",
-                                               "C,flat,validate,1000,999,1.13,3,0.09"]),
-                           "manifest.csv", "row", "'role'"),
-    "bad role": (dict(manifest_rows=["A,flat,train,1000,999,1.13,3,0.09", "B,flat,test,1000,998,1.13,6,0.09",
-                                     "C,flat,validate,1000,999,1.13,3,0.09"]),
-                 "manifest.csv", "row 3", "'role'"),
-    "non-numeric mass": (dict(manifest_rows=["A,flat,train,1000,999,1.13,3,0.09", "B,flat,train,1000,heavy,1.13,6,0.09",
-                                             "C,flat,validate,1000,999,1.13,3,0.09"]),
-                         "manifest.csv", "row 3", "'mass_after_g'"),
+    "mass after > before": (_manifest(B="B,flat,train,1000,1000.5,1.13,6,0.09"), "manifest.csv", "row 3",
+                            "'mass_after_g'"),
+    "zero density": (_manifest(A="A,flat,train,1000,999,0,3,0.09"), "manifest.csv", "row 2", "'density_g_cm3'"),
+    "negative density": (_manifest(B="B,flat,train,1000,998,-1.1,6,0.09"), "manifest.csv", "row 3",
+                         "'density_g_cm3'"),
+    "one training trial": (_manifest(B="B,flat,validate,1000,998,1.13,6,0.09"), "manifest.csv", "row", "'role'"),
+    "bad role": (_manifest(B="B,flat,test,1000,998,1.13,6,0.09"), "manifest.csv", "row 3", "'role'"),
+    "non-numeric mass": (_manifest(B="B,flat,train,1000,heavy,1.13,6,0.09"), "manifest.csv", "row 3",
+                         "'mass_after_g'"),
     "listed without file": ("no-file", "D.csv", "row 5", "'trial'"),
     "ragged row": (dict(logs={"B": _log().replace("\n0.10,", "\n0.10,0.5,", 1)}), "B.csv", "row 12", "column"),
     "empty manifest": ("empty-manifest", "manifest.csv", "row 1", "empty"),
