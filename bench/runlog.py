@@ -20,7 +20,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 from _common import best_of, print_table  # noqa: E402
 
 from robosand.removal import Grid  # noqa: E402
-from robosand.runtime.interfaces import TeleopInput  # noqa: E402
+from robosand.ports import TeleopInput  # noqa: E402
 from robosand.runtime.runlog import RunLogger, read_run  # noqa: E402
 
 

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from robosand.errors import InputError
 from robosand.kinematics import IKResult
 from robosand.runtime import faults as F
-from robosand.runtime.interfaces import TeleopInput, Wrench
+from robosand.ports import TeleopInput, Wrench
 from robosand.runtime.safety import FAULT_KINDS
 
 

@@ -17,7 +17,7 @@ pygame = pytest.importorskip("pygame")
 
 from robosand.devices.gamepad import Gamepad, radial_deadband, trigger_deadband  # noqa: E402
 from robosand.devices.keyboard import Keyboard  # noqa: E402
-from robosand.runtime.interfaces import InputDevice  # noqa: E402
+from robosand.ports import InputDevice  # noqa: E402
 
 SDL_JOYSTICK_TYPE_GAMECONTROLLER = 1
 # SDL_GameControllerAxis / SDL_GameControllerButton order (the virtual pad's mapping follows it)

@@ -15,7 +15,7 @@ import pytest
 
 from robosand.errors import InputError
 from robosand.removal import Grid
-from robosand.runtime.interfaces import TeleopInput
+from robosand.ports import TeleopInput
 from robosand.runtime.runlog import RunLogger, TruncatedLogWarning, read_run
 from robosand.runtime import topics as T
 

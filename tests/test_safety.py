@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from robosand.config import Config
 from robosand.kinematics import IKResult
 from robosand.runtime.faults import FaultInjector, FaultSpec
-from robosand.runtime.interfaces import TeleopInput, Wrench
+from robosand.ports import TeleopInput, Wrench
 from robosand.runtime.safety import FAULT_KINDS, LATCHING, Action, Observation, SafetySupervisor, State
 from robosand.rpm import RpmModel
 

@@ -70,7 +70,7 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
         cfg = cfg.replace("teleop", busy_wait=True)
     if backend == "hardware":
         raise InputError("--backend hardware: no arm driver is installed in this build (the interfaces are in "
-                         "robosand.runtime.interfaces; see docs/devices.md)")
+                         "robosand.ports; see docs/devices.md)")
     FaultInjector.parse(faults)  # validate before anything is written
     if log_path is not None:
         check_output_file(log_path, "--log")

@@ -1,4 +1,4 @@
-"""Hardware drivers behind the loop's device protocols (:mod:`robosand.runtime.interfaces`).
+"""Hardware drivers behind the loop's device protocols (:mod:`robosand.ports`).
 
 * :mod:`.netft` -- ATI Net F/T force/torque sensor over RDT (UDP), a ``ForceSensor``;
 * :mod:`.gamepad` -- an Xbox-layout controller through SDL's game-controller API, an ``InputDevice``;

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 
-from ..runtime.interfaces import TeleopInput
+from ..ports import TeleopInput
 from . import DeviceError
 
 __all__ = ["Gamepad", "radial_deadband", "trigger_deadband", "ALIASES"]
@@ -72,7 +72,7 @@ def _init_sdl():
 
 
 class Gamepad:
-    """An Xbox-layout controller; implements :class:`~robosand.runtime.interfaces.InputDevice`.
+    """An Xbox-layout controller; implements :class:`~robosand.ports.InputDevice`.
 
     Parameters
     ----------

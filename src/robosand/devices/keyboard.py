@@ -16,7 +16,7 @@ Only keyboard and window events are taken from SDL's queue.
 
 from __future__ import annotations
 
-from ..runtime.interfaces import TeleopInput
+from ..ports import TeleopInput
 from . import DeviceError
 from .gamepad import ALIASES
 
@@ -24,7 +24,7 @@ __all__ = ["Keyboard"]
 
 
 class Keyboard:
-    """Keyboard as an :class:`~robosand.runtime.interfaces.InputDevice`.
+    """Keyboard as an :class:`~robosand.ports.InputDevice`.
 
     Parameters
     ----------

@@ -16,7 +16,7 @@ counts / counts-per-force; the Net F/T's default is 1,000,000 for both).
 
 :class:`NetFT` keeps the latest sample from a reader thread, so
 :meth:`NetFT.read` never blocks the loop: it returns a
-:class:`~robosand.runtime.interfaces.Wrench` with ``fresh=False`` when no new
+:class:`~robosand.ports.Wrench` with ``fresh=False`` when no new
 sample came since the last read, and raises :class:`~robosand.devices.SensorTimeout`
 when none came within ``timeout``. Sequence gaps (dropped datagrams),
 malformed datagrams and stale reads are counted in :attr:`NetFT.stats`.
@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, require_positive
-from ..runtime.interfaces import Wrench
+from ..ports import Wrench
 from . import DeviceError, SensorTimeout
 
 __all__ = ["NetFT", "NetFTStats", "parse_record", "parse_records", "request", "parse_address",
@@ -125,7 +125,7 @@ class NetFTStats:
 
 
 class NetFT:
-    """An ATI Net F/T over RDT; implements :class:`~robosand.runtime.interfaces.ForceSensor`.
+    """An ATI Net F/T over RDT; implements :class:`~robosand.ports.ForceSensor`.
 
     Parameters
     ----------

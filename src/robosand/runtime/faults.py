@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..units import parse_quantity
-from .interfaces import TeleopInput, Wrench
+from ..ports import TeleopInput, Wrench
 from .safety import FAULT_KINDS
 
 DEFAULT_STALL = 0.05  # s: a loop-stall spec without a duration stalls the loop this long (illustrative)

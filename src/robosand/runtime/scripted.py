@@ -1,6 +1,6 @@
 """Scripted operator input for tests and demos (``--input script:stroke``, ``script:FILE.csv``).
 
-A script is an :class:`~robosand.runtime.interfaces.InputDevice` whose readings
+A script is an :class:`~robosand.ports.InputDevice` whose readings
 are a function of the loop's time, so a scripted run is repeatable on the twin
 and on hardware alike.
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .interfaces import TeleopInput
+from ..ports import TeleopInput
 
 BUTTON_NAMES = frozenset({"a", "b", "x", "y", "start", "back", "estop", "lb", "rb", "guide"})
 

@@ -167,7 +167,7 @@ def encode_joints(names, q) -> bytes:
 
 
 def encode_input(inp) -> bytes:
-    """A :class:`~robosand.runtime.interfaces.TeleopInput` (its ``t`` is the message's log time)."""
+    """A :class:`~robosand.ports.TeleopInput` (its ``t`` is the message's log time)."""
     return json.dumps({"stick_x": float(inp.stick_x), "stick_y": float(inp.stick_y), "trigger": float(inp.trigger),
                        "buttons": sorted(str(b) for b in inp.buttons), "connected": bool(inp.connected)}).encode()
 

@@ -1,6 +1,6 @@
 """The twin backend of the operator loop: arm, sander, F/T sensor and panel in one.
 
-It implements the loop's device protocols (:class:`~robosand.runtime.interfaces.Manipulator`,
+It implements the loop's device protocols (:class:`~robosand.ports.Manipulator`,
 ``ForceSensor``, ``SanderDevice``). Each tick the loop commands joint angles; the twin
 puts the pad where forward kinematics says those angles put it, measures how far the pad
 is pressed into the panel along the panel's true normal, and drives the series-elastic
@@ -18,7 +18,7 @@ import numpy as np
 from ..config import Config
 from ..model import mean_velocity, pad_area
 from ..removal import Grid, RemovalMap
-from ..runtime.interfaces import Wrench
+from ..ports import Wrench
 
 
 class _Noise:
