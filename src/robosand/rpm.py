@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import RPM, Config
+from .config import Config
+from .units import RPM
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,8 @@ from .errors import UnitError
 
 _LBF = 4.4482216152605  # N per pound-force (exact definition via g0 = 9.80665)
 _IN = 0.0254
+RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
+LBF = _LBF
 
 # unit -> (dimension, factor to SI)
 _UNITS: dict[str, tuple[str, float]] = {

@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..config import RPM
+from ..units import RPM
 from ..errors import InputError, require_positive
 
 __all__ = ["clean_rpm", "path_speed", "work_over_mu", "fit_through_origin", "TrialResult", "GroupFit",

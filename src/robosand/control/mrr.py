@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import RPM
+from ..units import RPM
 from ..model import force_for_depth
 
 

@@ -47,7 +47,8 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
-from ..config import RPM, Config, SafetyConfig
+from ..config import Config, SafetyConfig
+from ..units import RPM
 
 
 class State(str, Enum):
