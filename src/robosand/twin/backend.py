@@ -1,7 +1,8 @@
 """The twin backend of the operator loop: arm, sander, F/T sensor and panel in one.
 
 It implements the loop's device protocols (:class:`~robosand.ports.Manipulator`,
-``ForceSensor``, ``SanderDevice``). Each tick the loop commands joint angles; the twin
+``ForceSensor``, ``SanderDevice``, ``Clocked``) and the :class:`~robosand.ports.World` the loop
+steps between ticks. Each tick the loop commands joint angles; the twin
 puts the pad where forward kinematics says those angles put it, measures how far the pad
 is pressed into the panel along the panel's true normal, and drives the series-elastic
 plant G (thesis 5.1) with that penetration: the contact force is the plant's output, and
@@ -65,7 +66,7 @@ class TwinBackend:
         self.noise = _Noise(rng)
         self.q = np.array(robot.q_home, dtype=float)
         self.t = 0.0
-        self.clock = None  # set by a real-time loop to its clock
+        self.clock = None  # the loop's clock (use_clock); None: the twin's own time
         self.seq = 0
         self.force_true = 0.0
         self.omega_true = float(self.sander.true_omega(0.0))
@@ -94,6 +95,17 @@ class TwinBackend:
         sub = d[o::factor, o::factor]
         g = self.grid
         return Grid(g.x0 + o * g.dx, g.y0 + o * g.dx, g.dx * factor, sub.shape[1], sub.shape[0]), sub
+
+    def depth_map(self):
+        """The removal map at full resolution and its grid."""
+        return self.grid, self.removal.depth
+
+    def use_clock(self, clock) -> None:
+        """Stamp the F/T samples on the loop's clock (``None``: on the twin's own time)."""
+        self.clock = clock
+
+    def close(self) -> None:
+        """Nothing to release: the twin's state stays readable after the run (maps, record)."""
 
     # Manipulator
     def command(self, q: np.ndarray) -> None:
