@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _common import print_table  # noqa: E402
 
 from robosand.config import Config  # noqa: E402
-from robosand.runtime.session import build_twin_run  # noqa: E402
+from robosand.app.session import build_twin_run  # noqa: E402
 
 
 def one(rate, realtime, duration, log=False, busy=False):

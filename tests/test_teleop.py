@@ -12,15 +12,16 @@ import numpy as np
 import pytest
 
 from robosand.config import Config
-from robosand.runtime.session import build_twin_run
+from robosand.app.session import build_twin_run
 
-FAULT_KINDS = ["ft-dropout", "ft-nan", "ft-spike", "ft-stuck", "rpm-pin", "input-disconnect", "loop-stall", "ik-fail"]
+FAULT_KINDS = ["ft-dropout", "ft-nan", "ft-spike", "ft-stuck", "rpm-pin", "input-disconnect", "loop-stall", "ik-fail",
+               "workspace", "estop"]
 
 
 def run_twin(mode="constant-mrr", duration=None, rate=100.0, faults=(), cfg=None, **kw):
     run = build_twin_run(cfg or Config(), mode=mode, rate=rate, faults=faults, **kw)
     if duration is None:
-        duration = run.loop.input.t_end + 0.5
+        duration = run.script.t_end + 0.5
     return run, run.loop.run(duration, realtime=False)
 
 
@@ -173,7 +174,7 @@ def test_map_aware_mode_runs_and_stops_at_the_target():
     assert s["sanding_s"] > 1.0
     # it hovers where the target is reached: over-sand within the law's tolerance plus the 2 um the
     # offline tests allow a force loop with dynamics (tests/test_target.py)
-    assert (d - run.loop.map_law.target.depth).max() <= Config().target.tolerance + 2e-6
+    assert (d - run.map_law.target.depth).max() <= Config().target.tolerance + 2e-6
     assert d.max() > 0.5 * 4e-6  # and it did sand toward the target
     # the reference that ran ahead during the approach restarts from the force at first contact (3.1 N without)
     assert s["force_tracking_rmse_n"] <= 1.0
@@ -198,12 +199,12 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop():
     the non-causal optimum on the path the run took)."""
     from robosand.depthmap.scenarios import bump_scenario, run_mode
 
-    from robosand.runtime.session import run_target_metrics
+    from robosand.app.session import run_target_metrics
 
     cfg = Config()
     run, s = run_twin("map-aware", input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0))
     m = run_target_metrics(run, cfg, optimum=True)
-    T = run.loop.map_law.target.depth
+    T = run.map_law.target.depth
     d = run.backend.removal.depth
     g = run.backend.grid
     X, Y = np.meshgrid(g.x, g.y)
@@ -218,7 +219,7 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop():
     assert m["rms_over_optimum"] <= 2.0
     # the law's own map is the twin's (measured force against true force): it books every engaged tick,
     # also those the supervisor still calls approach because the law asks for little force there
-    assert float(np.abs(run.loop.map_law.depth - d).max()) <= 0.25e-6  # 0.43 um when approach went unbooked
+    assert float(np.abs(run.map_law.depth - d).max()) <= 0.25e-6  # 0.43 um when approach went unbooked
 
 
 def test_operator_buttons_switch_mode_and_stop_the_run(tmp_path):

@@ -25,7 +25,8 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
 @click.option("--headless", is_flag=True, help="No window (the twin never opens one; for the keyboard input).")
 @click.option("--log", "log_path", type=click.Path(path_type=Path), default=None, help="Write the run log (MCAP).")
 @click.option("--fault", "faults", multiple=True, metavar="KIND@T[:DURATION]",
-              help="Inject a fault: ft-dropout, ft-nan, ft-spike, ft-stuck, rpm-pin, input-disconnect, loop-stall, ik-fail.")
+              help="Inject a fault: ft-dropout, ft-nan, ft-spike, ft-stuck, rpm-pin, input-disconnect, loop-stall, ik-fail, "
+                   "workspace, estop.")
 @click.option("--viz", is_flag=True, help="Serve a live Foxglove view (WebSocket) while running.")
 @click.option("--viz-host", default="127.0.0.1", show_default=True, help="Address of the live view (loopback by default).")
 @click.option("--viz-port", type=int, default=8765, show_default=True, help="Port of the live view.")
@@ -85,7 +86,7 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
         bump = (bump_height, bump_sigma if bump_sigma is not None else 0.06, bx, by)
     if mode == "map-aware" and target_depth is None and bump is None:
         raise InputError("--mode map-aware: give --target DEPTH or a bump (--bump-height ...)")
-    from ..runtime.session import build_twin_run
+    from ..app.session import build_twin_run
 
     logger = view = None
     try:
@@ -101,11 +102,11 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
             if not as_json:
                 click.echo(f"live view: {view.url} (Foxglove: open connection)", err=True)
         run = build_twin_run(cfg, mode=mode, input_spec=input_spec, rate=rate, faults=faults,
-                             logger=_tee(logger, view), viz=None, seed=seed, panel=panel, target_depth=target_depth,
+                             logger=_tee(logger, view), seed=seed, panel=panel, target_depth=target_depth,
                              bump=bump, stroke_periods=periods, trigger=trigger,
                              rate_feedforward=False if thesis_controller else None)
         if duration is None:
-            duration = getattr(run.loop.input, "t_end", 19.0) + 1.0
+            duration = run.script.t_end + 1.0 if input_spec.startswith("script:") else 20.0
         summary = run.loop.run(duration, realtime=not fast)
     finally:
         if logger is not None:
@@ -115,8 +116,8 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
     if log_path is not None:
         summary["log"] = str(log_path)
     summary["removal"] = _removal_metrics(run)
-    if run.loop.map_law is not None:
-        from ..runtime.session import run_target_metrics
+    if run.map_law is not None:
+        from ..app.session import run_target_metrics
 
         summary["target"] = run_target_metrics(run, cfg, optimum=with_optimum)
     if out is not None:

@@ -8,7 +8,7 @@ from .figures_teleop import fig_force_tracking, fig_run_heatmap
 
 def section_teleop(ctx) -> Section:
     """Both modes of the scripted stroke through the whole loop: scan, MRR law, FF + PI, IK, twin."""
-    from ..runtime.session import build_twin_run
+    from ..app.session import build_twin_run
 
     cfg = ctx.cfg
     s = Section("Chapter 7.2 on the twin: the operator loop sanding the stroke", "teleop",
@@ -20,7 +20,7 @@ def section_teleop(ctx) -> Section:
     rows = []
     for mode, fig in (("constant-force", "7.6"), ("constant-mrr", "7.7")):
         run = build_twin_run(cfg, mode=mode, rate=cfg.teleop.rate, seed=ctx.seed)
-        summ = run.loop.run(run.loop.input.t_end + 0.5, realtime=False)
+        summ = run.loop.run(run.script.t_end + 0.5, realtime=False)
         s.figure(fig_run_heatmap(run, f"{mode.replace('-', ' ')}: depth removed by the twin"),
                  f"fig_7_{fig[-1]}_twin", ctx.fig_dir,
                  ("Depth the twin removed during one period of the stroke with a constant force: the stroke ends, "

@@ -1,1 +1,1 @@
-"""The operator loop (thesis Fig. 2.1), its devices, safety supervisor and run logs."""
+"""The operator loop (thesis Fig. 2.1) as stages on the ports, its safety supervisor, faults, pacing and run logs."""

@@ -1,18 +1,22 @@
-"""The operator loop of thesis Fig. 2.1, at a fixed rate.
+"""The operator loop of thesis Fig. 2.1, at a fixed rate, as named stages on the ports.
 
-Each tick::
+Each tick (:meth:`OperatorLoop.tick`) runs the stages in order, each a small method on a
+:class:`LoopState` that the stages fill and read::
 
-    input -> commanded path velocity (max speed, max acceleration)
-          -> commanded location on the surface (clamped to the part)
-          -> surface point + normal (SurfaceMap) -> linear speed v_l
-          -> force reference f_ref (constant-force | constant-mrr (Eq. 3.19) | map-aware)
-          -> safety supervisor (clamp, faults) -> ForceController (FF + PI) -> push depth d
-          -> goal pose along the normal (+ normalization offsets, 6.3) -> IK -> joint command
-          -> backend -> measured force, rpm, joints -> log / live view
+    sense      input, F/T sample, rpm, the buttons (mode, arm, stop), engage; the tick's lateness
+    path       commanded path velocity (max speed, max acceleration) -> location on the surface
+               (clamped to the part) -> surface point + normal (SurfaceMap) -> linear speed v_l
+    reference  the active force law (robosand.control.laws.ForceLaw, by mode name) -> f_ref
+    supervise  the safety supervisor (clamp, faults, states); first contact restarts the laws' reference
+    control    ForceController (FF + PI) -> push depth d along the normal (+ normalization offsets, 6.3)
+    actuate    goal pose -> IK -> joint command; kick the watchdog
+    advance    the world moves (twin only); the laws book the force the tick delivered
+    publish    the record row, the run log / live view
 
-The same loop drives the twin and the hardware: only the backend (manipulator, force
-sensor, sander) and the input device differ. ``realtime=True`` paces on monotonic
-deadlines; ``realtime=False`` (``--fast``) runs the twin on simulated time.
+The same loop drives the twin and the hardware: only the devices behind the ports
+(:mod:`robosand.ports`) differ, and the application layer wires them. Faults are injected by
+wrapping the devices (:mod:`robosand.runtime.faults`); the loop checks for none. ``realtime=True``
+paces on monotonic deadlines; ``realtime=False`` (``--fast``) runs the twin on simulated time.
 """
 
 from __future__ import annotations
@@ -20,16 +24,15 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..control.laws import MODES, LawInput, mode_for_buttons
 from ..kinematics import rotation_quaternion
 from .command import limit_acceleration, stick_velocity, surface_speed
-from .safety import State
-
-MODES = ("constant-force", "constant-mrr", "map-aware")
-
+from .record import LoopRecord
+from .safety import Action, Observation, State
 
 @dataclass
 class LoopSettings:
@@ -51,258 +54,315 @@ class LoopSettings:
     require_start: bool = False  # a physical controller: nothing sands until the operator presses Start
 
 
-class LoopRecord:
-    """What the loop remembers of each tick (for the summary and the report), column by column.
+@dataclass(slots=True)
+class LoopState:
+    """What the stages pass to one another within a tick and carry to the next (SI; rpm in rpm)."""
 
-    One float64 row per tick (and the safety state as a small code) in an array that doubles when
-    full: about 90 bytes a tick (an hour at 1 kHz: 0.3 GB), where Python lists of floats took about
-    four times that. The run log (MCAP) is the complete record; this one feeds the summary.
-    """
-
-    COLUMNS = ("t", "x", "y", "f_ref", "f_meas", "f_true", "rpm", "d", "compute_s", "period_s")
-    STATES = tuple(st.value for st in State)
-
-    def __init__(self, capacity: int = 4096):
-        self._buf = np.empty((max(int(capacity), 16), len(self.COLUMNS)))
-        self._state = np.empty(self._buf.shape[0], dtype=np.uint8)
-        self._code = {v: i for i, v in enumerate(self.STATES)}
-        self.n = 0
-
-    def append(self, t, x, y, f_ref, f_meas, f_true, rpm, d, state: str, compute_s, period_s) -> None:
-        """One tick's row (the columns in :attr:`COLUMNS` order, the state by its name)."""
-        i = self.n
-        if i == self._buf.shape[0]:
-            self._buf = np.concatenate([self._buf, np.empty_like(self._buf)])
-            self._state = np.concatenate([self._state, np.empty_like(self._state)])
-        self._buf[i] = (t, x, y, f_ref, f_meas, f_true, rpm, d, compute_s, period_s)
-        self._state[i] = self._code[state]
-        self.n = i + 1
-
-    def __len__(self) -> int:
-        return self.n
-
-    def arrays(self) -> dict:
-        """Every column as an array of the ticks so far (copies); ``state`` as the states' names."""
-        out = {c: self._buf[:self.n, k].copy() for k, c in enumerate(self.COLUMNS)}
-        out["state"] = np.asarray(self.STATES, dtype=object)[self._state[:self.n]].astype(str)
-        return out
+    t: float = 0.0
+    dt: float = 0.01
+    period: float = 0.01
+    overrun: float = 0.0  # s: this tick's lateness past the scheduler's jitter, 0 if on time
+    x: float = 0.0
+    y: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    px: float = 0.0
+    py: float = 0.0
+    pz: float = 0.0
+    nx: float = 0.0
+    ny: float = 0.0
+    nz: float = 1.0
+    v_l: float = 0.0
+    inp: object = None  # TeleopInput
+    wrench: object = None  # Wrench
+    f_meas: float = 0.0
+    rpm: float = math.nan
+    mode: str = "constant-mrr"
+    prev_buttons: frozenset = frozenset()
+    armed: bool = True
+    stopping: bool = False
+    engage: bool = False
+    f_req: float = 0.0
+    dec: object = None  # safety.Decision
+    d_cmd: float = 0.0
+    offsets: tuple = (0.0, 0.0)
+    q: np.ndarray = None
+    ik_ok: bool = True
+    in_ws: bool = True
+    compute: float = 0.0
+    next_depth_log: float = 0.0
+    law: LawInput = field(default_factory=LawInput)  # one per run, refilled every tick
+    obs: Observation = field(default_factory=lambda: Observation(t=0.0))
 
 
 class OperatorLoop:
-    """Fig. 2.1 as a loop object. Construct with its blocks, then :meth:`run`."""
+    """Fig. 2.1 as a loop object. Construct with its blocks, then :meth:`run`.
+
+    ``laws`` maps mode names (:data:`robosand.control.laws.MODES`) to force laws; the operator's
+    buttons switch between them. ``omega`` is the stack's rpm model (force N -> orbit speed rad/s)
+    that the laws see. ``world`` is a :class:`robosand.ports.World` (the twin) or None (hardware);
+    ``stall(t0, t1)`` the seconds the loop must stall on the tick covering ``[t0, t1)`` (the
+    loop-stall fault); ``clocked`` the devices that read the loop's clock; ``devices`` the devices
+    :meth:`run` closes at its end (default: input, force sensor, sander and manipulator, each once).
+    """
 
     def __init__(self, *, settings: LoopSettings, surface, robot, controller, supervisor, input_device,
-                 manipulator, force_sensor, sander, mrr_law, normalization=None, world=None, faults=None,
-                 logger=None, viz=None, map_law=None, start_xy=(0.0, 0.0), abort_force: float = 50.0):
+                 manipulator, force_sensor, sander, laws: dict, omega, normalization=None, world=None,
+                 stall=None, fault_specs=(), clocked=(), devices=None, logger=None, start_xy=(0.0, 0.0)):
+        from ..errors import InputError
+
         self.s = settings
         self.surface, self.robot, self.controller = surface, robot, controller
         self.supervisor, self.input = supervisor, input_device
         self.manipulator, self.force_sensor, self.sander = manipulator, force_sensor, sander
-        self.mrr_law, self.normalization, self.world = mrr_law, normalization, world
-        self.faults, self.logger, self.viz, self.map_law = faults, logger, viz, map_law
-        self.start_xy = start_xy
-        self.abort_force = abort_force
+        self.laws, self.omega, self.normalization, self.world = dict(laws), omega, normalization, world
+        self._laws = tuple(self.laws.values())
+        self.stall, self.fault_specs, self.clocked = stall, tuple(fault_specs), tuple(clocked)
+        self.logger, self.start_xy = logger, start_xy
+        if devices is None:
+            devices = (input_device, force_sensor, sander, manipulator)
+        self.devices = tuple(d for i, d in enumerate(devices) if not any(d is e for e in devices[:i]))
         if settings.mode not in MODES:
-            from ..errors import InputError
-
             raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {settings.mode!r}")
-        if settings.mode == "map-aware" and map_law is None:
-            from ..errors import InputError
-
-            raise InputError("--mode map-aware: needs a target (no map-aware law was given)")
+        if settings.mode not in self.laws:
+            raise InputError(f"--mode {settings.mode}: needs a target (no {settings.mode} law was given)")
         self.record = LoopRecord()
         self.fault_events: list[dict] = []
+        self.mode_changes: list[dict] = []
+        self.overruns = 0
+        self.watchdog = self._watchdog()
 
-    # ---- the loop ----
+    def _watchdog(self):
+        from .watchdog import Watchdog
+
+        return Watchdog(self.supervisor.config.stall_time, self._retract_joints)
+
+    def new_state(self, dt: float) -> LoopState:
+        """The state at the start of a run: over ``start_xy``, hovering, at the manipulator's joints."""
+        s = self.s
+        x, y = self.start_xy
+        return LoopState(dt=dt, period=dt, x=x, y=y, mode=s.mode, armed=not s.require_start, d_cmd=-s.hover_gap,
+                         q=np.array(self.manipulator.joints(), dtype=float))
+
+    # ---- the run ----
     def run(self, duration: float, realtime: bool = True) -> dict:
+        """Tick for ``duration`` seconds (or until the operator stops); returns the summary.
+
+        Whatever happens (a device raising, a driver's timeout), the watchdog stops, the
+        interpreter's switch interval is restored and every device is closed once.
+        """
         from .pacing import Pacer
-        from .safety import Action, Observation, State
 
         s = self.s
         pacer = Pacer(s.rate, realtime=realtime, spin_s=(1.0 / s.rate) if s.busy_wait else 5e-4)
         dt = pacer.period
-        x, y = self.start_xy
-        vx = vy = 0.0
-        q = np.array(self.manipulator.joints(), dtype=float)
-        d_cmd = -s.hover_gap
-        ik_ok, in_ws = True, True
-        held = None
-        f_meas = 0.0
-        rec = self.record
-        n_ticks = int(round(duration * s.rate))
-        next_depth_log = 0.0
-        overrun_last = 0.0
-        fault_seen: set = set()
-        offsets = (0.0, 0.0)
-        obs = Observation(t=0.0)
-        # the operator's buttons (2.2.2: the Xbox controller): X / Y / A pick the force law, Start arms the
-        # loop (physical controllers only), Back / Stop ends the run after a retract, B is the E-stop
-        mode = s.mode
-        prev_buttons = frozenset()
-        armed = not s.require_start
-        stopping = False
-        self.mode_changes = []
-        from .watchdog import Watchdog
-
-        watchdog = Watchdog(getattr(getattr(self.supervisor, "config", None), "stall_time", 0.02),
-                            lambda q_last: self._retract_joints(q_last))
-        self.watchdog = watchdog
+        st = self.new_state(dt)
+        self.watchdog = wd = self._watchdog()
         switch = sys.getswitchinterval()
-        pacer.start()
-        if realtime:
-            # the watchdog thread must get the GIL soon even while this thread computes or spins
-            sys.setswitchinterval(5e-4)
-            watchdog.start(pacer.now)
-            if hasattr(self.force_sensor, "clock"):
-                self.force_sensor.clock = pacer.now
-        t = 0.0
-        for k in range(n_ticks):
-            if k:
-                t, period = pacer.wait()
-            else:
-                period = dt
-            if self.faults is not None:
-                stall = self.faults.stall_between(t - dt, t) if k else 0.0
-                if stall > 0:
-                    if realtime:
-                        pacer.stall(stall)  # the watchdog thread lifts the pad meanwhile
-                        self._simulated_stall(t, stall, dt, None)  # the twin's world catches up
-                    else:
-                        self._simulated_stall(t, stall, dt, watchdog)
-                        pacer.stall(stall)
-                    t = pacer.now()
-                    period = dt + stall
-            # a tick counts as late (an overrun for the supervisor) past the scheduler's normal jitter:
-            # a quarter period, at least 0.5 ms; smaller delays are jitter, not overruns
-            late = period - dt
-            overrun_last = late if late > max(0.25 * dt, 5e-4) else 0.0
-            c0 = time.perf_counter()
-            # 1. operator input
-            inp = self.input.poll(t)
-            if self.faults is not None:
-                inp = self.faults.apply_input(t, inp)
-            # 2. commanded path velocity and location (clamped to the part)
-            vxd, vyd = stick_velocity(inp.stick_x, inp.stick_y, s.max_speed) if inp.connected else (0.0, 0.0)
-            vx, vy = limit_acceleration(vx, vy, vxd, vyd, s.max_accel, dt)
-            nxp, nyp = x + vx * dt, y + vy * dt
-            # 3. surface point and normal (off the part: the nearest point of it, i.e. clamped)
-            px, py, pz, nx, ny, nz, on_part = self.surface.query1(nxp, nyp)
-            if px != nxp:
-                vx = 0.0
-            if py != nyp:
-                vy = 0.0
-            x, y = px, py
-            v_l = surface_speed(vx, vy, nx, ny, nz)
-            # 4. measurements
-            w = self.force_sensor.read()
-            if self.faults is not None:
-                w = self.faults.apply_wrench(t, w, held, self.abort_force)
-            held = w
-            f_meas = float(w.force[2])
-            rpm = float(self.sander.rpm())
-            if self.faults is not None:
-                rpm = self.faults.apply_rpm(t, rpm)
-            pressed = inp.buttons - prev_buttons
-            prev_buttons = inp.buttons
-            if pressed:
-                new_mode = ("constant-force" if "x" in pressed else "constant-mrr" if "y" in pressed else
-                            "map-aware" if ("a" in pressed and self.map_law is not None) else mode)
-                if new_mode != mode:
-                    mode = new_mode
-                    self.mode_changes.append({"t_s": t, "mode": mode})
-                armed = armed or "start" in pressed
-                stopping = stopping or "stop" in pressed or "back" in pressed
-            # 5. force reference from the mode
-            engage = armed and not stopping and inp.connected and inp.trigger > s.engage_threshold
-            if mode == "constant-force":
-                f_req = inp.trigger * s.trigger_force
-            elif mode == "constant-mrr":
-                f_req = self.mrr_law(inp.trigger * s.trigger_depth, v_l)  # Eq. 3.19 at the rpm model's omega
-            else:
-                omega = self.mrr_law.omega(f_meas) if math.isfinite(f_meas) else 0.0
-                f_req = self.map_law.command(x, y, vx, vy, max(f_meas, 0.0) if math.isfinite(f_meas) else 0.0,
-                                             float(omega), dt) if engage else 0.0
-            # 6. safety
-            ob = obs  # one Observation, refilled every tick (no allocation in the loop)
-            ob.t, ob.force, ob.ft_fresh, ob.ft_age, ob.rpm = t, f_meas, w.fresh, max(t - w.t, 0.0), rpm
-            ob.input_connected, ob.estop = inp.connected, ("estop" in inp.buttons or "b" in inp.buttons)
-            ob.engage, ob.ik_ok, ob.in_workspace, ob.overrun, ob.f_ref = engage, ik_ok, in_ws, overrun_last, f_req
-            was_approaching = self.supervisor.state is State.APPROACH
-            dec = self.supervisor.update(ob)
-            if was_approaching and dec.state == State.SANDING and self.map_law is not None and math.isfinite(f_meas):
-                self.map_law.follow_from(max(f_meas, 0.0))  # first contact: its reference ran ahead in the air
-            for fault in dec.faults:
-                if fault.kind not in fault_seen:
-                    fault_seen.add(fault.kind)
-                    self.fault_events.append({"kind": fault.kind, "t_s": fault.t, "action": dec.action.value,
-                                              "detail": fault.detail})
-            # 7. force control -> push depth along the normal
-            if dec.state in (State.SANDING, State.APPROACH) and dec.action == Action.NONE:
-                d_goal = self.controller.step(dec.f_ref, f_meas if math.isfinite(f_meas) else dec.f_ref)
-                if dec.state == State.APPROACH and d_goal > d_cmd:
-                    # approach: press in no faster than approach_speed (no slamming into the part)
-                    d_cmd = min(d_goal, d_cmd + s.approach_speed * dt)
-                else:
-                    d_cmd = d_goal
-                f_for_offsets = dec.f_ref
-            else:
-                self.controller.reset()
-                d_cmd = -s.hover_gap  # retract / hover along the normal, at once
-                f_for_offsets = 0.0
-            if self.normalization is not None:
-                offsets = self.normalization.offsets(f_for_offsets)
-            # 8. goal pose -> IK -> joint command
-            pos, axis = self.robot.pose_for_contact((px, py, pz), (nx, ny, nz), d_cmd, offsets)
-            res = self.robot.ik(pos, axis, q)
-            if self.faults is not None:
-                res = self.faults.apply_ik(t, res)
-            ik_ok = bool(res.ok)
-            in_ws = bool(self.robot.in_workspace(pos))
-            if ik_ok and math.isfinite(float(res.q.sum())):
-                q = res.q
-                self.manipulator.command(q)
-            watchdog.kick(t, q)
-            compute = time.perf_counter() - c0
-            if stopping and dec.state == State.IDLE:
-                self._log_tick(rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period)
-                break
-            # 9. the world moves (twin only); the map-aware law books what this tick removed
-            if self.world is not None:
-                self.world.step(dt)
-            # (also while approaching: a law that asks for little force keeps the supervisor there, pressing
-            # lightly below the contact threshold, and the part is sanded all the same)
-            if (self.map_law is not None and dec.state in (State.SANDING, State.APPROACH) and math.isfinite(f_meas)
-                    and f_meas > 0.0):
-                self.map_law.record(x, y, v_l, f_meas, float(self.mrr_law.omega(f_meas)), dt)
-            self._log_tick(rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period)
-            if self.logger is not None or self.viz is not None:
-                self._publish(t, dec, f_meas, d_cmd, rpm, q, inp, next_depth_log <= t)
-                if next_depth_log <= t:
-                    next_depth_log = t + 1.0 / s.depth_log_rate
-        watchdog.stop()
-        sys.setswitchinterval(switch)
-        for tw in watchdog.fired_at:
+        try:
+            pacer.start()
+            for dev in self.clocked:
+                dev.use_clock(pacer.now)
+            if realtime:
+                # the watchdog thread must get the GIL soon even while this thread computes or spins
+                sys.setswitchinterval(5e-4)
+                wd.start(pacer.now)
+            for k in range(int(round(duration * s.rate))):
+                if k:
+                    st.t, st.period = pacer.wait()
+                    if self.stall is not None:
+                        self._stall(st, pacer, realtime)
+                if not self.tick(st):
+                    break
+            if self.logger is not None and self.world is not None:
+                self.logger.log_depth(st.t, *self.world.depth_map())
+        finally:
+            wd.stop()
+            sys.setswitchinterval(switch)
+            for dev in self.clocked:
+                dev.use_clock(None)
+            self._close()
+        for tw in wd.fired_at:
             self.fault_events.append({"kind": "loop-stall", "t_s": tw, "action": "retract",
                                       "detail": "watchdog: no tick for the stall time; the gantry lifted the pad"})
         first: dict = {}
         for ev in sorted(self.fault_events, key=lambda ev: ev["t_s"]):
             first.setdefault(ev["kind"], ev)  # the first detection of each kind (watchdog or supervisor)
         self.fault_events = list(first.values())
-        if self.logger is not None and self.world is not None and hasattr(self.world, "removal"):
-            self.logger.log_depth(t, self.world.grid, self.world.removal.depth)
         self.overruns = pacer.overruns
         return self.summary(realtime)
 
-    def _log_tick(self, rec, t, x, y, dec, f_meas, rpm, d_cmd, compute, period) -> None:
-        rec.append(t, x, y, dec.f_ref, f_meas, getattr(self.world, "force_true", math.nan), rpm, d_cmd,
-                   dec.state.value, compute, period)
+    def tick(self, st: LoopState) -> bool:
+        """One tick of the stages; False when the operator's stop has ended the run."""
+        c0 = time.perf_counter()
+        self.sense(st)
+        self.path(st)
+        self.reference(st)
+        self.supervise(st)
+        self.control(st)
+        self.actuate(st)
+        st.compute = time.perf_counter() - c0
+        if st.stopping and st.dec.state is State.IDLE:
+            self._record(st)
+            return False
+        self.advance(st)
+        self.publish(st)
+        return True
 
-    def _retract_joints(self, q):
-        """The watchdog's retract: the last joints with the gantry's z axis raised by the hover gap plus the
-        push-depth range (a joint-space move, no kinematics needed while the loop is stalled)."""
-        lift = getattr(self.robot, "lift_joints", None)
-        if lift is not None:
-            self.manipulator.command(lift(q, self.s.hover_gap + self.s.max_push_depth))
+    # ---- the stages ----
+    def sense(self, st: LoopState) -> None:
+        """Operator input, F/T sample and rpm; the buttons; whether the operator asks to sand."""
+        s = self.s
+        # a tick counts as late (an overrun for the supervisor) past the scheduler's normal jitter:
+        # a quarter period, at least 0.5 ms; smaller delays are jitter, not overruns
+        late = st.period - st.dt
+        st.overrun = late if late > max(0.25 * st.dt, 5e-4) else 0.0
+        inp = st.inp = self.input.poll(st.t)
+        w = st.wrench = self.force_sensor.read()
+        st.f_meas = float(w.force[2])
+        st.rpm = float(self.sander.rpm())
+        # the operator's buttons (2.2.2: the Xbox controller): X / Y / A pick the force law, Start arms the
+        # loop (physical controllers only), Back / Stop ends the run after a retract, B is the E-stop
+        pressed = inp.buttons - st.prev_buttons
+        st.prev_buttons = inp.buttons
+        if pressed:
+            mode = mode_for_buttons(pressed, st.mode, self.laws)
+            if mode != st.mode:
+                st.mode = mode
+                self.mode_changes.append({"t_s": st.t, "mode": mode})
+            st.armed = st.armed or "start" in pressed
+            st.stopping = st.stopping or "stop" in pressed or "back" in pressed
+        st.engage = st.armed and not st.stopping and inp.connected and inp.trigger > s.engage_threshold
+
+    def path(self, st: LoopState) -> None:
+        """Commanded path velocity and location, clamped to the part; the surface there; v_l."""
+        s, dt, inp = self.s, st.dt, st.inp
+        vxd, vyd = stick_velocity(inp.stick_x, inp.stick_y, s.max_speed) if inp.connected else (0.0, 0.0)
+        vx, vy = limit_acceleration(st.vx, st.vy, vxd, vyd, s.max_accel, dt)
+        nxp, nyp = st.x + vx * dt, st.y + vy * dt
+        # off the part: the nearest point of it, i.e. clamped (and the velocity across the edge stops)
+        px, py, pz, nx, ny, nz, _ = self.surface.query1(nxp, nyp)
+        if px != nxp:
+            vx = 0.0
+        if py != nyp:
+            vy = 0.0
+        st.vx, st.vy, st.x, st.y = vx, vy, px, py
+        st.px, st.py, st.pz, st.nx, st.ny, st.nz = px, py, pz, nx, ny, nz
+        st.v_l = surface_speed(vx, vy, nx, ny, nz)
+
+    def reference(self, st: LoopState) -> None:
+        """The active law's force reference while engaged (0 otherwise), from this tick's LawInput."""
+        f = st.f_meas
+        li = st.law
+        li.t, li.dt, li.x, li.y, li.vx, li.vy, li.v_l = st.t, st.dt, st.x, st.y, st.vx, st.vy, st.v_l
+        li.trigger, li.engaged = st.inp.trigger, st.engage
+        li.force = f if 0.0 < f < math.inf else 0.0  # finite and >= 0 (NaN -> 0)
+        li.omega = float(self.omega(li.force))
+        st.f_req = self.laws[st.mode].command(li) if st.engage else 0.0
+
+    def supervise(self, st: LoopState) -> None:
+        """The safety supervisor's decision; first contact restarts the laws from the measured force."""
+        inp, w, f = st.inp, st.wrench, st.f_meas
+        ob = st.obs  # one Observation, refilled every tick (no allocation in the loop)
+        ob.t, ob.force, ob.ft_fresh, ob.ft_age, ob.rpm = st.t, f, w.fresh, max(st.t - w.t, 0.0), st.rpm
+        ob.input_connected, ob.estop = inp.connected, ("estop" in inp.buttons or "b" in inp.buttons)
+        ob.engage, ob.ik_ok, ob.in_workspace, ob.overrun, ob.f_ref = (st.engage, st.ik_ok, st.in_ws, st.overrun,
+                                                                      st.f_req)
+        was_approaching = self.supervisor.state is State.APPROACH
+        dec = st.dec = self.supervisor.update(ob)
+        if was_approaching and dec.state is State.SANDING and math.isfinite(f):
+            for law in self._laws:
+                law.follow_from(max(f, 0.0))  # first contact: a reference that ran ahead in the air restarts
+        for fault in dec.faults:
+            if all(ev["kind"] != fault.kind for ev in self.fault_events):
+                self.fault_events.append({"kind": fault.kind, "t_s": fault.t, "action": dec.action.value,
+                                          "detail": fault.detail})
+
+    def control(self, st: LoopState) -> None:
+        """Force control -> push depth along the normal (retract: hover at once); normalization offsets."""
+        s, dec = self.s, st.dec
+        if (dec.state is State.SANDING or dec.state is State.APPROACH) and dec.action is Action.NONE:
+            f = st.f_meas
+            d_goal = self.controller.step(dec.f_ref, f if math.isfinite(f) else dec.f_ref)
+            if dec.state is State.APPROACH and d_goal > st.d_cmd:
+                # approach: press in no faster than approach_speed (no slamming into the part)
+                st.d_cmd = min(d_goal, st.d_cmd + s.approach_speed * st.dt)
+            else:
+                st.d_cmd = d_goal
+            f_for_offsets = dec.f_ref
+        else:
+            self.controller.reset()
+            st.d_cmd = -s.hover_gap  # retract / hover along the normal, at once
+            f_for_offsets = 0.0
+        if self.normalization is not None:
+            st.offsets = self.normalization.offsets(f_for_offsets)
+
+    def actuate(self, st: LoopState) -> None:
+        """Goal pose -> IK -> joint command (kept when the IK fails); the watchdog sees the tick."""
+        rob = self.robot
+        pos, axis = rob.pose_for_contact((st.px, st.py, st.pz), (st.nx, st.ny, st.nz), st.d_cmd, st.offsets)
+        res = rob.ik(pos, axis, st.q)
+        st.ik_ok = bool(res.ok)
+        st.in_ws = bool(rob.in_workspace(pos))
+        if st.ik_ok and math.isfinite(float(res.q.sum())):
+            st.q = res.q
+            self.manipulator.command(st.q)
+        self.watchdog.kick(st.t, st.q)
+
+    def advance(self, st: LoopState) -> None:
+        """The world moves (twin only); the laws book what the tick delivered while the pad pressed.
+
+        Booked also while approaching: a law that asks for little force keeps the supervisor there,
+        pressing lightly below the contact threshold, and the part is sanded all the same.
+        """
+        if self.world is not None:
+            self.world.step(st.dt)
+        f, state = st.f_meas, st.dec.state
+        if (state is State.SANDING or state is State.APPROACH) and 0.0 < f < math.inf:
+            li = st.law
+            for law in self._laws:
+                law.record(li, f, li.omega)
+
+    def publish(self, st: LoopState) -> None:
+        """The tick's record row; the run log or live view (a depth preview every 1 / depth_log_rate s)."""
+        self._record(st)
+        lg = self.logger
+        if lg is None:
+            return
+        t, dec = st.t, st.dec
+        pos, rot = self.robot.fk(st.q)
+        lg.log_force(t, dec.f_ref, st.f_meas, st.d_cmd)
+        lg.log_rpm(t, st.rpm)
+        lg.log_pose(t, pos, rotation_quaternion(rot))
+        lg.log_joints(t, self.robot.joint_names, st.q)
+        lg.log_input(t, st.inp)
+        lg.log_safety(t, dec.state.value, [f.kind for f in dec.faults])
+        if st.next_depth_log <= t:
+            st.next_depth_log = t + 1.0 / self.s.depth_log_rate
+            if self.world is not None:
+                # a block-averaged preview while running (a full map costs milliseconds to encode: a missed
+                # tick at 1 kHz); the full-resolution map is logged once at the end
+                lg.log_depth(t, *self.world.depth_preview(self.s.depth_log_factor))
+
+    # ---- helpers ----
+    def _record(self, st: LoopState) -> None:
+        dec = st.dec
+        self.record.append(st.t, st.x, st.y, dec.f_ref, st.f_meas,
+                           self.world.force_true if self.world is not None else math.nan, st.rpm, st.d_cmd,
+                           dec.state.value, st.compute, st.period)
+
+    def _stall(self, st: LoopState, pacer, realtime: bool) -> None:
+        """A loop-stall fault: the loop stops ticking for a while (the watchdog lifts the pad meanwhile)."""
+        stall = self.stall(st.t - st.dt, st.t)
+        if stall > 0:
+            if realtime:
+                pacer.stall(stall)
+                self._simulated_stall(st.t, stall, st.dt, None)  # the twin's world catches up
+            else:
+                self._simulated_stall(st.t, stall, st.dt, self.watchdog)
+                pacer.stall(stall)
+            st.t = pacer.now()
+            st.period = st.dt + stall
 
     def _simulated_stall(self, t, stall, dt, watchdog):
         """Simulated time: the world goes on during a stall under the last command; the watchdog acts in it."""
@@ -313,23 +373,21 @@ class OperatorLoop:
             if self.world is not None:
                 self.world.step(dt)
 
-    def _publish(self, t, dec, f_meas, d, rpm, q, inp, depth_now):
-        lg = self.logger
-        pos, rot = self.robot.fk(q)
-        quat = rotation_quaternion(rot)
-        if lg is not None:
-            lg.log_force(t, dec.f_ref, f_meas, d)
-            lg.log_rpm(t, rpm)
-            lg.log_pose(t, pos, quat)
-            lg.log_joints(t, self.robot.joint_names, q)
-            lg.log_input(t, inp)
-            lg.log_safety(t, dec.state.value, [f.kind for f in dec.faults])
-            if depth_now and self.world is not None and hasattr(self.world, "depth_preview"):
-                # a block-averaged preview while running (a full map costs milliseconds to encode: a missed
-                # tick at 1 kHz); the full-resolution map is logged once at the end
-                lg.log_depth(t, *self.world.depth_preview(self.s.depth_log_factor))
-        if self.viz is not None:
-            self.viz.publish("/sander/force", t, {"reference_n": dec.f_ref, "measured_n": f_meas, "push_depth_m": d})
+    def _retract_joints(self, q):
+        """The watchdog's retract: the last joints with the pad raised by the hover gap plus the push-depth
+        range (a joint-space move, no kinematics needed while the loop is stalled)."""
+        self.manipulator.command(self.robot.lift_joints(q, self.s.hover_gap + self.s.max_push_depth))
+
+    def _close(self) -> None:
+        """Close every device once; the first error is raised after all were tried."""
+        err = None
+        for dev in self.devices:
+            try:
+                dev.close()
+            except Exception as exc:  # noqa: BLE001 -- the others must still be closed
+                err = err or exc
+        if err is not None:
+            raise err
 
     def summary(self, realtime: bool) -> dict:
         r = self.record.arrays()
@@ -339,7 +397,7 @@ class OperatorLoop:
         per = r["period_s"][1:]
         jitter = np.abs(per - 1.0 / self.s.rate) if realtime and per.size else np.zeros(1)
         faults = []
-        specs = self.faults.specs if self.faults is not None else ()
+        specs = self.fault_specs
         for ev in self.fault_events:
             starts = [sp.start for sp in specs if sp.kind == ev["kind"] and sp.start <= ev["t_s"] + 1e-9]
             faults.append({"kind": ev["kind"], "t_s": ev["t_s"],
@@ -347,10 +405,10 @@ class OperatorLoop:
                            "action": ev["action"], "injected": bool(starts)})
         return {
             "ticks": int(r["t"].size), "rate_hz": self.s.rate, "duration_s": float(r["t"][-1]) if r["t"].size else 0.0,
-            "mode": self.s.mode, "mode_changes": getattr(self, "mode_changes", []), "realtime": realtime,
+            "mode": self.s.mode, "mode_changes": self.mode_changes, "realtime": realtime,
             "tick_compute_p99_ms": float(np.percentile(comp, 99) * 1e3) if comp.size else 0.0,
             "period_jitter_p99_ms": float(np.percentile(jitter, 99) * 1e3),
-            "overruns": int(getattr(self, "overruns", 0)),
+            "overruns": int(self.overruns),
             "force_tracking_rmse_n": float(np.sqrt(np.mean(err ** 2))) if err.size else None,
             "max_force_n": float(np.nanmax(r["f_meas"])) if r["f_meas"].size else 0.0,
             "sanding_s": float(sanding.sum() / self.s.rate),

@@ -180,27 +180,3 @@ class CsvScript:
 
     def close(self) -> None:
         pass
-
-
-def open_input(spec: str, raster=None, **stroke_kw):
-    """``script:stroke`` | ``script:raster`` | ``script:FILE.csv`` | ``gamepad`` | ``keyboard`` -> an InputDevice.
-
-    ``raster`` is a callable giving the :class:`PathScript` of ``script:raster``.
-    """
-    if spec.startswith("script:"):
-        what = spec[len("script:"):]
-        if what == "stroke":
-            return StrokeScript(**stroke_kw)
-        if what == "raster" and raster is not None:
-            return raster()
-        return CsvScript(what)
-    if spec == "gamepad":
-        from ..devices.gamepad import Gamepad
-
-        return Gamepad()
-    if spec == "keyboard":
-        from ..devices.keyboard import Keyboard
-
-        return Keyboard()
-    raise InputError(f"--input: expected script:stroke, script:raster, script:FILE.csv, gamepad or keyboard, "
-                     f"got {spec!r}")

@@ -2,8 +2,10 @@
 
 :func:`build_twin_run` scans the twin's panel with the LIDAR twin, removes the table
 and estimates normals (2.2.1), builds the :class:`~robosand.perception.SurfaceMap`,
-designs the force controller on the twin's plant (6.1), and wires input, safety,
-faults, logging and the twin backend into one :class:`~robosand.runtime.loop.OperatorLoop`.
+designs the force controller on the twin's plant (6.1), builds the force laws by mode name,
+wraps the devices in the requested faults, and wires input, safety, logging and the twin
+backend into one :class:`~robosand.runtime.loop.OperatorLoop`. :func:`open_input` opens the
+operator's input device (a script, a gamepad, a keyboard).
 """
 
 from __future__ import annotations
@@ -55,6 +57,9 @@ class PartFrameRobot:
 
 @dataclass
 class TwinRun:
+    """One wired twin run: the loop and what a caller reads after it (``script`` the input device as opened,
+    before any fault wrapper; ``map_law`` the map-aware law, or None)."""
+
     loop: object
     backend: object
     surface: object
@@ -62,16 +67,66 @@ class TwinRun:
     scan_points: np.ndarray
     scan_normals: np.ndarray
     design: object
+    script: object = None
+    map_law: object = None
+
+
+def open_input(spec: str, raster=None, **stroke_kw):
+    """``script:stroke`` | ``script:raster`` | ``script:FILE.csv`` | ``gamepad`` | ``keyboard`` -> an InputDevice.
+
+    ``raster`` is a callable giving the :class:`~robosand.runtime.scripted.PathScript` of ``script:raster``.
+    """
+    from ..runtime.scripted import CsvScript, StrokeScript
+
+    if spec.startswith("script:"):
+        what = spec[len("script:"):]
+        if what == "stroke":
+            return StrokeScript(**stroke_kw)
+        if what == "raster" and raster is not None:
+            return raster()
+        return CsvScript(what)
+    if spec == "gamepad":
+        from ..devices.gamepad import Gamepad
+
+        return Gamepad()
+    if spec == "keyboard":
+        from ..devices.keyboard import Keyboard
+
+        return Keyboard()
+    raise InputError(f"--input: expected script:stroke, script:raster, script:FILE.csv, gamepad or keyboard, "
+                     f"got {spec!r}")
+
+
+class MapAwareForceLaw:  # adapter until MapAwareLaw implements ForceLaw
+    """The map-aware law behind the :class:`~robosand.control.laws.ForceLaw` protocol."""
+
+    name = "map-aware"
+
+    def __init__(self, law):
+        self.law = law
+
+    def command(self, s) -> float:
+        return self.law.command(s.x, s.y, s.vx, s.vy, s.force, s.omega, s.dt)
+
+    def record(self, s, force: float, omega: float) -> None:
+        self.law.record(s.x, s.y, s.v_l, force, omega, s.dt)
+
+    def follow_from(self, force: float) -> None:
+        self.law.follow_from(force)
+
+    def reset(self) -> None:
+        raise NotImplementedError("the map-aware law keeps its map for the run")
 
 
 def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str = "script:stroke",
-                   rate: float | None = None, faults=(), logger=None, viz=None, seed: int = 0,
+                   rate: float | None = None, faults=(), logger=None, seed: int = 0,
                    panel: str | None = None, target_depth: float | None = None, bump=None,
                    stroke_periods: float = 1.0, trigger: float | None = None,
                    rate_feedforward: bool | None = None) -> TwinRun:
     """Everything for one twin run of the operator loop (see the module docstring)."""
     from ..closedloop import twin_design
     from ..control import MrrLaw
+    from ..control.laws import ConstantForceLaw, ConstantMrrLaw
     from ..kinematics import NormalizationFit, Robot
     from ..perception import SurfaceMap
     from ..perception.pipeline import ProcessParams, process_cloud
@@ -79,10 +134,10 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..twin.lidar import LidarSpec, simulate_scan
     from ..twin.panels import get_panel
     from ..rpm import RpmModel
-    from .faults import FaultInjector
-    from .loop import LoopSettings, OperatorLoop
-    from .safety import SafetySupervisor
-    from .scripted import open_input
+    from ..runtime.faults import FaultInjector, inject
+    from ..runtime.loop import LoopSettings, OperatorLoop
+    from ..runtime.safety import SafetySupervisor
+    from ..runtime.scripted import PathScript
 
     tc = cfg.teleop
     rate = tc.rate if rate is None else rate
@@ -124,7 +179,6 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     def raster():
         # an operator's raster (beyond the thesis: the bump scenario) over 3 sigma around the bump
         from ..depthmap.paths import raster_path
-        from .scripted import PathScript
 
         tg = cfg.target
         center = (bump[2], bump[3]) if bump is not None else (x0, y0)
@@ -136,7 +190,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
 
     device = open_input(input_spec, raster=raster, amplitude=sc.amplitude, peak_speed=sc.peak_speed,
                         max_speed=cfg.motion.max_speed, trigger=trigger, periods=stroke_periods)
-    start = getattr(device, "start_xy", None)
+    start = device.start_xy if isinstance(device, PathScript) else None
     if start is not None:
         x0, y0 = start
         px, py, pz, nx, ny, nz, _ = surface.query1(x0, y0)
@@ -145,7 +199,8 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
         backend.step()
     map_law = None
     if mode == "map-aware":
-        map_law = _map_law(cfg, backend, part, target_depth, getattr(device, "plan", None), dt, rff)
+        map_law = _map_law(cfg, backend, part, target_depth, device.plan if isinstance(device, PathScript) else None,
+                           dt, rff)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
                             trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
@@ -154,14 +209,24 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                             require_start=input_spec in ("gamepad", "keyboard"))
     p = cfg.plant
     normalization = NormalizationFit(p.norm_slope_x, p.norm_intercept_x, p.norm_slope_y, p.norm_intercept_y)
-    loop = OperatorLoop(settings=settings, surface=surface, robot=robot, controller=controller,
-                        supervisor=SafetySupervisor.from_config(cfg), input_device=device, manipulator=backend,
-                        force_sensor=backend, sander=backend, mrr_law=mrr_law, normalization=normalization,
-                        world=backend, faults=FaultInjector.parse(faults) if faults else None, logger=logger, viz=viz,
-                        map_law=map_law, start_xy=(x0, y0), abort_force=cfg.safety.abort_force)
+    # the force laws by mode name (the operator's buttons switch between them)
+    laws = {"constant-force": ConstantForceLaw(tc.trigger_force),
+            "constant-mrr": ConstantMrrLaw(mrr_law, tc.trigger_depth)}
+    if map_law is not None:
+        laws["map-aware"] = MapAwareForceLaw(map_law)
+    injector = FaultInjector.parse(faults)
+    dev = inject(injector, force_sensor=backend, sander=backend, input_device=device, robot=robot,
+                 abort_force=cfg.safety.abort_force)
+    loop = OperatorLoop(settings=settings, surface=surface, robot=dev.robot, controller=controller,
+                        supervisor=SafetySupervisor.from_config(cfg), input_device=dev.input_device,
+                        manipulator=backend, force_sensor=dev.force_sensor, sander=dev.sander, laws=laws,
+                        omega=mrr_law.omega, normalization=normalization, world=backend,
+                        stall=injector.stall_between if injector else None, fault_specs=injector.specs,
+                        clocked=(backend, *dev.clocked), devices=(device, backend), logger=logger,
+                        start_xy=(x0, y0))
     if logger is not None:
         logger.log_scan(0.0, pts, nrm)
-    return TwinRun(loop, backend, surface, part, pts, nrm, design)
+    return TwinRun(loop, backend, surface, part, pts, nrm, design, script=device, map_law=map_law)
 
 
 def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.01, rate_feedforward: bool = True):
@@ -216,10 +281,10 @@ def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> d
 
     rec = run.loop.record.arrays()
     on = np.flatnonzero(np.isin(rec["state"], ("approach", "sanding")))
-    if on.size < 2 or run.loop.map_law is None or not np.any(rec["state"] == "sanding"):
+    if on.size < 2 or run.map_law is None or not np.any(rec["state"] == "sanding"):
         return {"reason": "no map-aware target, or the pad never sanded"}
     span = slice(int(on[0]), int(on[-1]) + 1)
     xy = np.column_stack([rec["x"][span], rec["y"][span]])
     f = np.nan_to_num(rec["f_true"][span].astype(float))
-    return path_metrics(cfg, run.backend.grid, run.loop.map_law.target.depth, run.backend.removal.depth,
+    return path_metrics(cfg, run.backend.grid, run.map_law.target.depth, run.backend.removal.depth,
                         rec["t"][span], xy, f, optimum=optimum, max_force=cfg.safety.max_force)

@@ -1,0 +1,1 @@
+"""The application layer: wiring runs (the twin or the drivers into the loop), commissioning, sweeps."""
