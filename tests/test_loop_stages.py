@@ -149,13 +149,13 @@ class World:
         return "grid", "full"
 
 
-def make_loop(dev=None, *, rate=100.0, laws=None, world=None, surface=None, robot=None, **kw):
+def make_loop(dev=None, *, rate=100.0, laws=None, world=None, surface=None, robot=None, sensor=None, **kw):
     dev = dev if dev is not None else Device()
     settings = LoopSettings(rate=rate, mode=kw.pop("mode", "constant-force"), trigger_force=30.0)
     laws = laws if laws is not None else {"constant-force": ConstantForceLaw(30.0), "constant-mrr": SpyLaw("mrr")}
     loop = OperatorLoop(settings=settings, surface=surface or Plane(), robot=robot or Robot(), controller=Controller(),
                         supervisor=SafetySupervisor(SafetyConfig()), input_device=dev, manipulator=dev,
-                        force_sensor=dev, sander=dev, laws=laws, omega=lambda f: 600.0 - 2.0 * f,
+                        force_sensor=sensor or dev, sander=dev, laws=laws, omega=lambda f: 600.0 - 2.0 * f,
                         world=world, **kw)
     return loop, loop.new_state(1.0 / rate), dev
 
@@ -378,12 +378,11 @@ def test_run_stops_the_watchdog_restores_the_switch_interval_and_closes_each_dev
 
 
 def test_run_closes_every_port_once_by_default_and_after_a_stop_button():
-    dev, sensor = Device(trigger=1.0), Device()
-    loop, _, _ = make_loop(dev)
-    loop.force_sensor = sensor  # a separate sensor: the default devices are the four ports, each once
-    loop.devices = (dev, sensor)
+    dev, sensor = Device(trigger=1.0, buttons={"back"}), Device()
+    loop, _, _ = make_loop(dev, sensor=sensor)  # input, sander and arm one object, the sensor another
     s = loop.run(0.2, realtime=False)
-    assert s["ticks"] == 20 and dev.closed == 1 and sensor.closed == 1
+    assert s["ticks"] == 1 and s["final_state"] == "idle"  # Back on the first tick: the run ends at once
+    assert dev.closed == 1 and sensor.closed == 1
 
 
 def test_the_tick_allocates_no_law_input():
