@@ -23,29 +23,90 @@ def twin_design():
 
 def test_feedforward_only_is_slow_and_p_gain_reaches_a_quarter_second(twin_design):
     cfg, p, d = twin_design
+    band = cfg.controller.settling_band
     assert d.k_ff == pytest.approx(1 / p.dcgain)           # Eq. 6.1
-    assert d.ff_settling_time_s > 4 * 0.25                   # Fig. 6.1: "much slower than desired"
-    assert 0.2 <= d.p_settling_time_s <= 0.3                 # Fig. 6.4: "about a quarter of a second"
+    # FF alone: the slow pole tau_1 dominates, T_s ~ tau_1 ln(1/band) = 5.39 s (measured 5.41 s; 2 %)
+    tau_1 = cfg.plant.tau_1
+    assert d.ff_settling_time_s == pytest.approx(tau_1 * math.log(1 / band), rel=0.02)
+    # K_P: the theoretical settling ln(1/band) / min|Re p| of the P loop's poles (roots of D + K_P N,
+    # computed here) meets the 0.25 s target at the chosen gain and misses it 1 % below
+    def ts_theory(k):
+        poles = np.roots(np.polyadd(p.den, k * np.asarray(p.num)))
+        return math.log(1 / band) / np.min(-poles.real)
+    assert ts_theory(d.k_p_gain) == pytest.approx(0.25, rel=1e-6)
+    assert ts_theory(0.99 * d.k_p_gain) > 0.25
+    # the thesis's K_P = 18 K_ff: measured 17.24 on the twin's tau_1 = 1.8 s and 5 % band (margin 5 %)
+    assert d.k_p_gain_normalized == pytest.approx(18, rel=0.05)
+    # the step response of FF + P: "about a quarter of a second" (Fig. 6.4); measured 0.268 s (margin 10 %)
+    assert d.p_settling_time_s == pytest.approx(0.25, rel=0.10)
     assert d.p_overshoot_percent < 0.5                       # 6.1: all poles real, no overshoot
-    num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p, 0.0)
+    num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p_gain, 0.0)
     assert np.all(np.abs(np.roots(den).imag) < 1e-9)         # "all poles are on the real axis"
-    assert 12 <= d.k_p_normalized <= 25                      # the thesis's K_P = 18 (in units of K_ff)
-    num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p, d.k_i)
+    num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p_gain, d.k_i_gain)
     assert len(den) - 1 == 4                                 # "the resulting system is fourth order"
+
+
+def test_closed_loop_is_the_loop_of_fig_6_2(twin_design):
+    """control.feedback's closed loop against the polynomials of (K_ff + C) G / (1 + C G), written out."""
+    cfg, p, d = twin_design
+    N, D = np.asarray(p.num, float), np.asarray(p.den, float)
+    for kp, ki, a in ((d.k_p_gain, d.k_i_gain, 1.0), (3 * d.k_ff, 0.0, 0.5), (18 * d.k_ff, 15 * d.k_ff, 2.0)):
+        num, den = closed_loop(N, D, d.k_ff, kp, ki, a)
+        if ki == 0.0:
+            want_num, want_den = (d.k_ff + kp) * a * N, np.polyadd(D, kp * a * N)
+        else:  # multiply through by s: ((K_ff + K_P) s + K_I) N / (s D + (K_P s + K_I) N)
+            want_num = np.polymul([d.k_ff + kp, ki], a * N)
+            want_den = np.polyadd(np.polymul(D, [1.0, 0.0]), np.polymul([kp, ki], a * N))
+        scale = want_den[0] / den[0]
+        assert np.allclose(num * scale, want_num, rtol=1e-9, atol=0)
+        assert np.allclose(den * scale, want_den, rtol=1e-9, atol=0)
+
+
+def test_k_i_minimizes_the_worst_settling_over_the_scaled_plants(twin_design):
+    """Fig. 6.5: no K_I on an independent grid beats the designed one's worst case by more than 2 %."""
+    cfg, p, d = twin_design
+    band, scales = cfg.controller.settling_band, cfg.controller.scales
+
+    def worst(k_i_gain):
+        return max(step_metrics(*closed_loop(p.num, p.den, d.k_ff, d.k_p_gain, k_i_gain, a), band)[0]
+                   for a in scales)
+
+    designed = worst(d.k_i_gain)
+    assert designed == pytest.approx(max(r["settling_time_s"] for r in d.robustness), rel=1e-9)
+    grid = np.linspace(2.0, 38.0, 10) * d.k_ff
+    best = min(worst(g) for g in grid)
+    assert designed <= 1.02 * best
+    # the thesis's K_I = 15 K_ff on this twin: 0.76 s at 1 x G, slower than the designed gains' 0.22 s
+    ts15, _, _, _ = step_metrics(*closed_loop(p.num, p.den, d.k_ff, 18 * d.k_ff, 15 * d.k_ff), band)
+    assert ts15 == pytest.approx(0.76, abs=0.02)
+    assert worst(15 * d.k_ff) > designed
+
+
+def test_the_k_i_search_fast_path_agrees_with_python_control(twin_design):
+    """fast_step_metrics (zero-order-hold recursion) against control.step_response + step_info."""
+    from robosand.control.design import fast_step_metrics
+
+    cfg, p, d = twin_design
+    for kp_n, ki_n, a, band in ((17.2, 10.5, 1.0, 0.05), (18, 15, 0.5, 0.05), (5, 2, 2.0, 0.02), (30, 40, 1.5, 0.05)):
+        cl = closed_loop(p.num, p.den, d.k_ff, kp_n * d.k_ff, ki_n * d.k_ff, a)
+        ts, os_, t, _ = step_metrics(*cl, band)
+        fts, fos, _, _ = fast_step_metrics(*cl, band)
+        assert fts == pytest.approx(ts, abs=1.01 * (t[1] - t[0]))   # within one sample of the grid
+        assert fos == pytest.approx(os_, abs=1e-3)
 
 
 def test_integral_removes_the_steady_state_error_of_mis_scaled_plants(twin_design):
     cfg, p, d = twin_design
     band = cfg.controller.settling_band
     for a in (0.5, 2.0):
-        num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p, 0.0, a)
+        num, den = closed_loop(p.num, p.den, d.k_ff, d.k_p_gain, 0.0, a)
         assert abs(num[-1] / den[-1] - 1) > 0.02             # FF + P alone leaves an error on a scaled plant
-        ts, os_, t, y = step_metrics(*closed_loop(p.num, p.den, d.k_ff, d.k_p, d.k_i, a), band, t_end=6.0)
+        ts, os_, t, y = step_metrics(*closed_loop(p.num, p.den, d.k_ff, d.k_p_gain, d.k_i_gain, a), band, t_end=6.0)
         assert ts <= 1.5                                      # 6.1: errors corrected within about 1.5 s
         assert abs(y[-1] - 1) < 0.01                          # and the integral drives them to zero
         assert os_ < 30
     worst = max(r["settling_time_s"] for r in d.robustness)
-    assert worst <= 1.2                                       # 6.1: worst case about one second
+    assert worst <= 1.2                                       # 6.1: worst case about one second (measured 0.46 s)
     assert all(r["stable"] for r in d.robustness)
 
 
@@ -93,7 +154,7 @@ def test_discrete_controller_matches_the_continuous_design(twin_design):
 
 
 def test_controller_law_limits_and_antiwindup():
-    c = ForceController(k_ff=1e-3, k_p=2e-3, k_i=1e-2, dt=1e-3, d_min=0.0, d_max=0.01)
+    c = ForceController(k_ff=1e-3, k_p_gain=2e-3, k_i_gain=1e-2, dt=1e-3, d_min=0.0, d_max=0.01)
     # the law of Fig. 6.2, one step: K_ff f_ref + K_P e + K_I e dt
     assert c.step(5.0, 3.0) == pytest.approx(1e-3 * 5 + 2e-3 * 2 + 1e-2 * 2 * 1e-3)
     c.reset()
@@ -151,3 +212,14 @@ def test_mrr_force_clamps_and_handles_a_stalling_sander(cfg):
                               exact=False)), rel=1e-12)
     law = MrrLaw(rpm, cfg.material.k_p, sd.pad_radius, sd.eccentricity, f_max=60.0)
     assert law(5e-6, -0.1) == law(5e-6, 0.1)  # speed, not velocity
+
+
+def test_the_old_gain_keywords_work_one_release_with_a_warning():
+    new = ForceController(1e-3, k_p_gain=2e-3, k_i_gain=1e-2, dt=1e-3)
+    with pytest.warns(DeprecationWarning, match="k_p_gain"):
+        old = ForceController(1e-3, k_p=2e-3, k_i=1e-2, dt=1e-3)
+    assert old.step(5.0, 3.0) == new.step(5.0, 3.0) == pytest.approx(1e-3 * 5 + 2e-3 * 2 + 1e-2 * 2e-3)
+    with pytest.warns(DeprecationWarning):
+        assert old.k_p == 2e-3 and old.k_i == 1e-2
+    with pytest.raises(TypeError):
+        ForceController(1e-3, 2e-3, 1e-2, 1e-3, k_p=2e-3)

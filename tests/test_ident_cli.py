@@ -52,11 +52,23 @@ def test_identify_rpm_and_normalization(run_cli, data, tmp_path):
 
 
 def test_design_with_the_thesis_gains(run_cli):
-    code, out, err = run_cli("design", "--k-p", "18", "--k-i", "15", "--json")
+    code, out, err = run_cli("design", "--k-p-gain", "18", "--k-i-gain", "15", "--json")
     assert code == 0, err
     g = json.loads(out)
-    assert g["k_p_normalized"] == pytest.approx(18) and g["k_i_normalized"] == pytest.approx(15)
+    assert g["k_p_gain_normalized"] == pytest.approx(18) and g["k_i_gain_normalized"] == pytest.approx(15)
+    assert g["k_p_gain"] == pytest.approx(18 * g["k_ff"]) and g["k_i_gain"] == pytest.approx(15 * g["k_ff"])
     assert all(r["stable"] for r in g["robustness"])
+    # the thesis's K_I = 15 on the twin's plant: 0.76 s to the 5 % band (measured 0.764 s)
+    assert g["settling_time_s"] == pytest.approx(0.76, abs=0.02)
+    # the old spellings work for one release: the same numbers, a one-line notice per option on stderr
+    code, out_old, err_old = run_cli("design", "--k-p", "18", "--k-i", "15", "--json")
+    assert code == 0, err_old
+    old = json.loads(out_old)
+    assert old["k_p_gain"] == g["k_p_gain"] and old["k_p"] == old["k_p_gain"] and old["k_i"] == old["k_i_gain"]
+    assert old["k_p_normalized"] == pytest.approx(18) and old["k_i_normalized"] == pytest.approx(15)
+    assert "--k-p is deprecated, use --k-p-gain" in err_old and "--k-i is deprecated, use --k-i-gain" in err_old
+    code, _, err = run_cli("design", "--k-p", "18", "--k-p-gain", "18")
+    assert code == 2 and "--k-p" in err and "Traceback" not in err
 
 
 def _bad(run_cli, args, *needles):

@@ -16,14 +16,18 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
               help="Settling target of FF + P (default 0.25s, thesis 6.1).")
 @click.option("--band", type=click.FloatRange(0, 0.5, min_open=True), default=None,
               help="Settling band as a fraction (default 0.05).")
-@click.option("--k-p", "k_p", type=click.FloatRange(min=0), default=None,
-              help="Use this K_P in units of K_ff (the thesis's 18) instead of designing it.")
-@click.option("--k-i", "k_i", type=click.FloatRange(min=0), default=None,
-              help="Use this K_I in units of K_ff per second (the thesis's 15) instead of designing it.")
+@click.option("--k-p-gain", "k_p_gain", type=click.FloatRange(min=0), default=None,
+              help="Use this proportional gain K_P in units of K_ff (the thesis's 18) instead of designing it.")
+@click.option("--k-i-gain", "k_i_gain", type=click.FloatRange(min=0), default=None,
+              help="Use this integral gain K_I in units of K_ff per second (the thesis's 15) instead of designing it.")
+@click.option("--k-p", "old_k_p", type=click.FloatRange(min=0), default=None, hidden=True,
+              help="Deprecated spelling of --k-p-gain (k_p is Preston's constant).")
+@click.option("--k-i", "old_k_i", type=click.FloatRange(min=0), default=None, hidden=True,
+              help="Deprecated spelling of --k-i-gain.")
 @config_option
 @json_option
 @out_option
-def design(plant_path, settling, band, k_p, k_i, config_path, as_json, out):
+def design(plant_path, settling, band, k_p_gain, k_i_gain, old_k_p, old_k_i, config_path, as_json, out):
     """Design K_ff (Eq. 6.1), K_P (settling target, Fig. 6.3) and K_I (Fig. 6.5) for a plant.
 
     \b
@@ -32,12 +36,26 @@ def design(plant_path, settling, band, k_p, k_i, config_path, as_json, out):
     Examples:
       robosand design --plant plant.json --json
       robosand design --plant plant.json --settling 0.25s --out design/
-      robosand design --k-p 18 --k-i 15        # the thesis's gains on the twin's plant
+      robosand design --k-p-gain 18 --k-i-gain 15   # the thesis's gains on the twin's plant
+
+    \b
+    --k-p and --k-i still work for this release (deprecated: k_p is Preston's constant);
+    the JSON keys k_p, k_i, k_p_normalized, k_i_normalized are deprecated copies of k_p_gain,
+    k_i_gain, k_p_gain_normalized, k_i_gain_normalized.
     """
     from ..control.design import design_controller, feedforward_gain
     from ..errors import InputError
     from ..io import ensure_out_dir, write_json
 
+    for old, new, old_value, new_value in (("--k-p", "--k-p-gain", old_k_p, k_p_gain),
+                                           ("--k-i", "--k-i-gain", old_k_i, k_i_gain)):
+        if old_value is None:
+            continue
+        if new_value is not None:
+            raise InputError(f"{old}: deprecated spelling of {new}; give only {new}")
+        click.echo(f"robosand design: {old} is deprecated, use {new} (k_p is Preston's constant)", err=True)
+    k_p_gain = old_k_p if k_p_gain is None else k_p_gain
+    k_i_gain = old_k_i if k_i_gain is None else k_i_gain
     cfg = load_cfg(config_path)
     if plant_path is not None:
         from ..identification.readers import read_plant_json
@@ -58,7 +76,8 @@ def design(plant_path, settling, band, k_p, k_i, config_path, as_json, out):
         kff = feedforward_gain(num, den)
         d = design_controller(num, den, settling=c.settling_target if settling is None else settling,
                               band=c.settling_band if band is None else band, scales=tuple(c.scales),
-                              k_p=None if k_p is None else k_p * kff, k_i=None if k_i is None else k_i * kff)
+                              k_p_gain=None if k_p_gain is None else k_p_gain * kff,
+                              k_i_gain=None if k_i_gain is None else k_i_gain * kff)
     except ValueError as exc:
         raise InputError(f"{plant_path or 'plant'}: cannot design: {exc}") from None
     res = d.to_json()
@@ -76,8 +95,8 @@ def design(plant_path, settling, band, k_p, k_i, config_path, as_json, out):
     def human(x):
         rows = [("plant", x["plant_source"]),
                 ("K_ff", f"{x['k_ff']:.6g} m/N"),
-                ("K_P", f"{x['k_p']:.6g} m/N  ({x['k_p_normalized']:.2f} K_ff)"),
-                ("K_I", f"{x['k_i']:.6g} m/(N s)  ({x['k_i_normalized']:.2f} K_ff /s)"),
+                ("K_P", f"{x['k_p_gain']:.6g} m/N  ({x['k_p_gain_normalized']:.2f} K_ff)"),
+                ("K_I", f"{x['k_i_gain']:.6g} m/(N s)  ({x['k_i_gain_normalized']:.2f} K_ff /s)"),
                 ("FF only settling", f"{x['ff_only']['settling_time_s']:.3f} s"),
                 ("FF + P settling", f"{x['p_only']['settling_time_s']:.3f} s"),
                 ("FF + PI settling", f"{x['settling_time_s']:.3f} s, overshoot {x['overshoot_percent']:.1f} %")]

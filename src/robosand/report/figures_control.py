@@ -126,7 +126,7 @@ def fig_6_3(design, k_max_normalized: float = 60.0):
     ts = settling_curve(num, den, g * design.k_ff, design.band)
     fig, ax = plt.subplots(figsize=(6.0, 3.4))
     ax.plot(g, ts)
-    ax.axvline(design.k_p_normalized, color="C3", ls="--", lw=0.8, label=f"K_P = {design.k_p_normalized:.1f} K_ff")
+    ax.axvline(design.k_p_gain_normalized, color="C3", ls="--", lw=0.8, label=f"K_P = {design.k_p_gain_normalized:.1f} K_ff")
     ax.set_yscale("log")
     ax.set_xlabel("proportional gain K_P / K_ff")
     ax.set_ylabel("theoretical settling time (s)")
@@ -140,9 +140,9 @@ def fig_6_4(design):
 
     plt = mpl()
     num, den = design.plant["num"], design.plant["den"]
-    t, y = step_response(*closed_loop(num, den, design.k_ff, design.k_p, 0.0), t_end=1.0)
+    t, y = step_response(*closed_loop(num, den, design.k_ff, design.k_p_gain, 0.0), t_end=1.0)
     fig, ax = plt.subplots(figsize=(6.0, 3.4))
-    ax.plot(t, y, label=f"FF + P (K_P = {design.k_p_normalized:.1f} K_ff)")
+    ax.plot(t, y, label=f"FF + P (K_P = {design.k_p_gain_normalized:.1f} K_ff)")
     for b in (1 - design.band, 1 + design.band):
         ax.axhline(b, color="0.6", lw=0.6, ls=":")
     ax.axvline(design.p_settling_time_s, color="C3", lw=0.8, ls="--",
@@ -162,13 +162,13 @@ def fig_6_5(design, scales=None, t_end: float = 3.0):
     scales = [r["scale"] for r in design.robustness] if scales is None else scales
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     for a in scales:
-        t, y = step_response(*closed_loop(num, den, design.k_ff, design.k_p, design.k_i, a), t_end=t_end)
+        t, y = step_response(*closed_loop(num, den, design.k_ff, design.k_p_gain, design.k_i_gain, a), t_end=t_end)
         ax.plot(t, y, label=f"{a:g} x G")
     for b in (1 - design.band, 1 + design.band):
         ax.axhline(b, color="0.6", lw=0.6, ls=":")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("force / reference")
-    ax.set_title(f"FF + PI, K_P = {design.k_p_normalized:.1f} K_ff, K_I = {design.k_i_normalized:.1f} K_ff /s")
+    ax.set_title(f"FF + PI, K_P = {design.k_p_gain_normalized:.1f} K_ff, K_I = {design.k_i_gain_normalized:.1f} K_ff /s")
     ax.legend(loc="lower right", ncol=2)
     return fig
 

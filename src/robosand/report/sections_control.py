@@ -45,7 +45,7 @@ def section_control(ctx) -> Section:
              "much slower than desired.", "reproduces thesis Fig. 6.1, section 6.1")
     s.figure(fig_6_3(d), "fig_6_3", ctx.fig_dir,
              "Theoretical closed-loop settling time (each pole as a pole pair, ln(1/band)/|Re p|) against the "
-             f"proportional gain; K_P = {d.k_p_normalized:.1f} K_ff meets {c.settling_target:g} s (thesis: 18).",
+             f"proportional gain; K_P = {d.k_p_gain_normalized:.1f} K_ff meets {c.settling_target:g} s (thesis: 18).",
              "reproduces thesis Fig. 6.3, section 6.1")
     s.figure(fig_6_4(d), "fig_6_4", ctx.fig_dir,
              f"Step response with feed-forward and proportional gains: settles in {d.p_settling_time_s:.3f} s "
@@ -55,15 +55,15 @@ def section_control(ctx) -> Section:
              "the mis-scaled plants; a few percent of overshoot, as the thesis found.",
              "reproduces thesis Fig. 6.5, section 6.1")
     rows = [["feed-forward only", "", "", d.ff_settling_time_s, ""],
-            ["FF + P", d.k_p_normalized, "", d.p_settling_time_s, d.p_overshoot_percent],
-            ["FF + PI", d.k_p_normalized, d.k_i_normalized, d.settling_time_s, d.overshoot_percent]]
+            ["FF + P", d.k_p_gain_normalized, "", d.p_settling_time_s, d.p_overshoot_percent],
+            ["FF + PI", d.k_p_gain_normalized, d.k_i_gain_normalized, d.settling_time_s, d.overshoot_percent]]
     rows += [[f"FF + PI on {r['scale']:g} x G", "", "", r["settling_time_s"], r["overshoot_percent"]] for r in d.robustness]
     # the same gains on the twin's true plant (the gains must hold on the real arm)
     tp = SeaPlant(cfg)
-    ts_true, os_true, _, _ = step_metrics(*closed_loop(tp.num, tp.den, d.k_ff, d.k_p, d.k_i), c.settling_band)
+    ts_true, os_true, _, _ = step_metrics(*closed_loop(tp.num, tp.den, d.k_ff, d.k_p_gain, d.k_i_gain), c.settling_band)
     rows.append(["FF + PI on the twin's true plant", "", "", ts_true, os_true])
     s.table(["loop", "K_P / K_ff", "K_I / K_ff (1/s)", "settling time (s)", "overshoot (%)"], rows,
-            f"K_ff = {d.k_ff:.5g} m/N, K_P = {d.k_p:.5g} m/N, K_I = {d.k_i:.5g} m/(N s). Thesis: K_P = 18, K_I = 15, "
+            f"K_ff = {d.k_ff:.5g} m/N, K_P = {d.k_p_gain:.5g} m/N, K_I = {d.k_i_gain:.5g} m/(N s). Thesis: K_P = 18, K_I = 15, "
             "about 0.25 s in most cases, about 1 s worst case.")
 
     rpm_model = ctx.cache.get("rpm_model") or RpmModel.from_config(cfg)
@@ -77,7 +77,7 @@ def section_control(ctx) -> Section:
              "Desired and simulated depth per pass (Eq. 3.18): spikes where the pad slows down, since v_l divides "
              "the force error there, small elsewhere.", "reproduces thesis Fig. 6.8, section 6.2")
     err = res.force - res.f_ref
-    s.metrics.update({"k_ff": d.k_ff, "k_p_normalized": d.k_p_normalized, "k_i_normalized": d.k_i_normalized,
+    s.metrics.update({"k_ff": d.k_ff, "k_p_normalized": d.k_p_gain_normalized, "k_i_normalized": d.k_i_gain_normalized,
                       "p_settling_time_s": d.p_settling_time_s, "settling_time_s": d.settling_time_s,
                       "worst_settling_time_s": max(r["settling_time_s"] for r in d.robustness),
                       "true_plant_settling_time_s": ts_true, "true_plant_overshoot_percent": os_true,
