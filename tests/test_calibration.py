@@ -35,7 +35,7 @@ def folder(tmp_path_factory):
 def test_appendix_a_roles_are_derived_from_the_list():
     specs = appendix_a()
     assert len(specs) == len(APPENDIX_A) == 32
-    # The issue: "trials 11, 12, 13, 27 and 31 repeat earlier parameters".
+    # App. A: "trials 11, 12, 13, 27 and 31 repeat earlier parameters" (ch. 4).
     assert [s.number for s in specs if s.role == "validate"] == [11, 12, 13, 27, 31]
     train = [(s.panel, s.force_max_lbf, s.velocity_max_mps) for s in specs if s.role == "train"]
     # Ch. 4: 3 panels x 3 forces x 3 speeds, each exactly once.
@@ -109,9 +109,6 @@ def test_groups_and_validation(folder):
     assert set(d["groups"]["force"]) == {"3", "4.5", "6"}
     for kind in ("panel", "velocity", "force"):
         assert sum(g.n for g in cal.groups_[kind].values()) == 27
-        # The twin's constants do not depend on panel, speed or force (4.4: fits within the band).
-        for g in cal.groups_[kind].values():
-            assert abs(g.k_p - cal.k_p_) < 2.5 * cal.sigma_ / np.sqrt(g.n)
     by = {r.trial: r for r in cal.per_trial_}
     for v in cal.validation_:
         assert v.predicted_m3 == pytest.approx(cal.k_p_ * by[v.trial].work_over_mu_j)
@@ -119,6 +116,50 @@ def test_groups_and_validation(folder):
         assert len(v.training_match) == 1
     # sigma by the ordinary standard deviation of the 27 training constants (4.3)
     assert cal.sigma_ == pytest.approx(np.std([r.k_p for r in cal.per_trial_ if r.role == "train"], ddof=1))
+
+
+def _group_z(cal, sigma, q):
+    """(g.k_p - k_p) / sd for every group fit, sd from the trials' own scatter and the scale's rounding.
+
+    Each training trial's volume is ``y_i = k_i W_i + e_i``, ``k_i`` with sd ``sigma`` and ``e_i`` the
+    difference of two masses rounded to the scale's resolution (sd ``q``). A least-squares fit through
+    the origin over a set of trials is ``sum W_i y_i / sum W_i^2``, so with ``v_i = W_i^2 sigma^2 + q^2``
+    the group fit g and the all-trials fit a have ``var g = sum_g W^2 v / S_g^2``,
+    ``var a = sum W^2 v / S^2`` and ``cov(g, a) = sum_g W^2 v / (S_g S)`` (g's trials are a's).
+    """
+    train = {r.trial: r for r in cal.per_trial_ if r.role == "train"}
+    W = {t: r.work_over_mu_j for t, r in train.items()}
+    v = {t: W[t] ** 2 * sigma**2 + q**2 for t in train}
+    S = sum(w * w for w in W.values())
+    var_a = sum(W[t] ** 2 * v[t] for t in train) / S**2
+    z = []
+    for kind in ("panel", "velocity", "force"):
+        for g in cal.groups_[kind].values():
+            Sg = sum(W[t] ** 2 for t in g.trials)
+            Vg = sum(W[t] ** 2 * v[t] for t in g.trials)
+            sd = np.sqrt(Vg / Sg**2 + var_a - 2 * Vg / (Sg * S))
+            z.append((g.k_p - cal.k_p_) / sd)
+    return np.array(z)
+
+
+def test_group_fits_agree_within_their_standard_error_over_many_seeds(tmp_path_factory):
+    """4.4: the twin's constants do not depend on panel, speed or force, so each group's fit differs from
+    the all-trials fit only by the trials' scatter. The bound is Bonferroni's at a 0.1 % family-wise false
+    alarm over the 180 fits (9 groups x 20 seeds): |z| < 4.7 (a normal z exceeds it with probability
+    2.6e-6; measured max 4.27, seed 14's 0.09 m/s group). The mean z^2 must be near 1 (measured 1.17),
+    so the standard error is neither under- nor overstated."""
+    cfg = Config()
+    sigma = cfg.material.k_p_sigma
+    q = np.sqrt(2 / 12) * cfg.twin_trials.scale_resolution / cfg.material.density  # two rounded masses
+    zs = []
+    for seed in range(20):
+        d = _make(tmp_path_factory, f"groups{seed}", seed=seed, duration=5.0)
+        zs.append(_group_z(KpCalibration().fit(load_trials(d)), sigma, q))
+    z = np.concatenate(zs)
+    assert z.size == 180
+    assert np.max(np.abs(z)) < 4.7, np.round(z, 2)
+    # E[z^2] = 1; the groups of one seed are correlated (they partition the same 27 trials): wide band
+    assert 0.6 < np.mean(z**2) < 1.5, np.mean(z**2)
 
 
 def test_density_override_scales_volume(folder):
