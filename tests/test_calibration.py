@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from robosand.calibration import KpCalibration, clean_rpm, fit_through_origin, load_trials, path_speed
+from robosand.calibration import KpCalibration, clean_rpm, fit_through_origin, load_trials, linear_speed
 from robosand.config import LBF, Config
 from robosand.twin.trials import APPENDIX_A, appendix_a, generate_trials, panel_gradient, write_trials
 
@@ -179,11 +179,11 @@ def test_clean_rpm_pins_and_spikes():
     assert np.array_equal(clean_rpm(r, window=1)[:5], np.zeros(5))
 
 
-def test_path_speed_of_a_circle():
+def test_linear_speed_of_a_circle():
     t = np.arange(0, 2, 0.01)
     w, rad = 1.5, 0.1
     xyz = np.column_stack([rad * np.cos(w * t), rad * np.sin(w * t), 0 * t])
-    v = path_speed(t, xyz)
+    v = linear_speed(t, xyz)
     # central differences: sin(w dt)/(w dt) of the true speed, 4e-5 low here
     assert np.allclose(v[1:-1], rad * w, rtol=1e-4)
 

@@ -49,7 +49,9 @@ class NormalizationFit:
     The series elastic actuators deflect under load and tilt the sander off the surface
     normal; the thesis normalized the sander by hand at a range of forces and fitted a line to
     each angle offset. ``angle_x = slope_x * f + intercept_x`` (rotation about world x, rad)
-    and likewise for y. The default is zero offsets (no correction).
+    and likewise for y. The default is zero offsets (no correction). The one class for these
+    offsets: :func:`robosand.identification.normalization.fit_normalization` returns it with the
+    fits' ``r2_x`` / ``r2_y`` (NaN when the offsets were not fitted).
 
     Parameters
     ----------
@@ -57,16 +59,24 @@ class NormalizationFit:
         rad per N.
     intercept_x, intercept_y : float
         rad.
+    r2_x, r2_y : float
+        Coefficients of determination of the two line fits.
     """
 
     slope_x: float = 0.0
     intercept_x: float = 0.0
     slope_y: float = 0.0
     intercept_y: float = 0.0
+    r2_x: float = math.nan
+    r2_y: float = math.nan
 
     def offsets(self, force):
         """Angle offsets ``(angle_x_rad, angle_y_rad)`` at normal force ``force`` (N; scalar or array)."""
         return (self.slope_x * force + self.intercept_x, self.slope_y * force + self.intercept_y)
+
+    def to_json(self) -> dict:
+        return {"x": {"slope_rad_per_n": self.slope_x, "intercept_rad": self.intercept_x, "r2": self.r2_x},
+                "y": {"slope_rad_per_n": self.slope_y, "intercept_rad": self.intercept_y, "r2": self.r2_y}}
 
 
 def rotation_quaternion(R) -> list[float]:

@@ -10,9 +10,9 @@
 """
 
 from .estimator import (GROUP_KINDS, GroupFit, KpCalibration, TrialResult, ValidationResult, clean_rpm,
-                        fit_through_origin, path_speed, work_over_mu)
+                        fit_through_origin, linear_speed, work_over_mu)
 from .io import (DEFAULT_DENSITY, Trial, TrialSet, UnlistedTrialWarning, load_trials, read_numeric_csv)
 
 __all__ = ["KpCalibration", "load_trials", "Trial", "TrialSet", "TrialResult", "GroupFit", "ValidationResult",
-           "UnlistedTrialWarning", "clean_rpm", "path_speed", "work_over_mu", "fit_through_origin",
+           "UnlistedTrialWarning", "clean_rpm", "linear_speed", "work_over_mu", "fit_through_origin",
            "read_numeric_csv", "GROUP_KINDS", "DEFAULT_DENSITY"]

@@ -4,7 +4,7 @@ The steps of thesis 4.3, each a small pure function:
 
 1. :func:`clean_rpm`: tachometer readings pinned at 6e7 become 0, then a rolling
    median of 7 samples removes the spikes.
-2. :func:`path_speed`: the linear speed ``v_l`` by numerically differentiating the
+2. :func:`linear_speed`: the linear speed ``v_l`` by numerically differentiating the
    logged position (central differences, ``numpy.gradient``, second order also for
    uneven sampling; one-sided at the ends). Why no smoothing: noise ``n`` on ``v_l``
    enters Eq. 3.8 only through ``v ~ E w (1 + v_l^2 / (4 E^2 w^2))``, i.e. as a bias of
@@ -31,7 +31,7 @@ import numpy as np
 from ..config import RPM
 from ..errors import InputError, require_positive
 
-__all__ = ["clean_rpm", "path_speed", "work_over_mu", "fit_through_origin", "TrialResult", "GroupFit",
+__all__ = ["clean_rpm", "linear_speed", "work_over_mu", "fit_through_origin", "TrialResult", "GroupFit",
            "ValidationResult", "KpCalibration", "GROUP_KINDS"]
 
 GROUP_KINDS = ("panel", "velocity", "force")
@@ -52,7 +52,7 @@ def clean_rpm(rpm, window: int = 7, pinned: float = 6e7) -> np.ndarray:
     return r
 
 
-def path_speed(t, xyz) -> np.ndarray:
+def linear_speed(t, xyz) -> np.ndarray:
     """Linear speed ``v_l`` (m/s) from logged positions ``xyz (N, 3)`` by central differences (4.3)."""
     t = np.asarray(t, dtype=float)
     v = np.gradient(np.asarray(xyz, dtype=float), t, axis=0)
@@ -146,7 +146,11 @@ class KpCalibration:
     clean_rpm : bool
         Apply the rpm cleaning of 4.3 (``False`` shows what it is for).
     eccentricity : float, optional
-        Orbit eccentricity E (m) for Eq. 3.8; default the configuration's 3/16 in.
+        Orbit eccentricity E (m) for Eq. 3.8; default the configuration's 3/16 in (inferred from
+        Fig. 3.2; the thesis does not state E).
+    names : dict, optional
+        What errors call ``density``, ``rpm_median_window`` and ``eccentricity`` (a command passes
+        its option or configuration key, e.g. ``{"density": "--density"}``); default the parameter.
 
     Attributes
     ----------
@@ -167,8 +171,9 @@ class KpCalibration:
     """
 
     def __init__(self, density: float | None = None, rpm_median_window: int = 7, pinned_rpm: float = 6e7,
-                 clean_rpm: bool = True, eccentricity: float | None = None):
+                 clean_rpm: bool = True, eccentricity: float | None = None, names: dict[str, str] | None = None):
         self.density = density
+        self.names = dict(names or {})  # what errors call a parameter (a command's option), e.g. --density
         self.rpm_median_window = rpm_median_window
         self.pinned_rpm = pinned_rpm
         self.clean_rpm = clean_rpm
@@ -176,21 +181,21 @@ class KpCalibration:
 
     def _check_params(self) -> float:
         if self.density is not None and not (np.isfinite(self.density) and self.density > 0):
-            raise InputError(f"--density: must be positive, got {self.density!r}")
+            raise InputError(f"{self.names.get('density', 'density')}: must be positive, got {self.density!r}")
         if int(self.rpm_median_window) != self.rpm_median_window or self.rpm_median_window < 1:
-            raise InputError(f"rpm_median_window: must be a whole number >= 1, got {self.rpm_median_window!r}")
+            raise InputError(f"{self.names.get('rpm_median_window', 'rpm_median_window')}: must be a whole number >= 1, got {self.rpm_median_window!r}")
         if self.eccentricity is None:
             from ..config import SanderConfig
 
             return SanderConfig().eccentricity
-        require_positive("eccentricity", self.eccentricity)
+        require_positive(self.names.get("eccentricity", "eccentricity"), self.eccentricity)
         return float(self.eccentricity)
 
     def trial_work(self, trial) -> float:
         """Eq. 4.8 for one loaded trial, with this estimator's rpm cleaning."""
         E = self._check_params()
         rpm = clean_rpm(trial.rpm, int(self.rpm_median_window), self.pinned_rpm) if self.clean_rpm else trial.rpm
-        return work_over_mu(trial.t, trial.force, rpm * RPM, path_speed(trial.t, trial.xyz), E)
+        return work_over_mu(trial.t, trial.force, rpm * RPM, linear_speed(trial.t, trial.xyz), E)
 
     def fit(self, trials) -> "KpCalibration":
         """Fit on ``trials`` (what :func:`~robosand.calibration.load_trials` returns, or a list of trials)."""

@@ -46,7 +46,9 @@ def calibrate(directory, density, config_path, as_json, out):
     for w in caught:
         click.echo(f"robosand: warning: {w.message}", err=True)
     cal = KpCalibration(density=density, rpm_median_window=cfg.trials.rpm_median_window,
-                        pinned_rpm=cfg.trials.rpm_pinned, eccentricity=cfg.sander.eccentricity).fit(trials)
+                        pinned_rpm=cfg.trials.rpm_pinned, eccentricity=cfg.sander.eccentricity,
+                        names={"density": "--density", "rpm_median_window": "trials.rpm_median_window",
+                               "eccentricity": "sander.eccentricity"}).fit(trials)
     res = cal.to_json()
     if out is not None:
         from ..report import save_figure

@@ -62,7 +62,8 @@ def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, a
     spec = LidarSpec.from_config(cfg)
     if noise is not None:
         spec.range_noise = noise
-    s = simulate_scan(p, lines=lines or cfg.scan.lines, beams=beams or cfg.scan.beams, spec=spec, seed=seed)
+    s = simulate_scan(p, lines=lines or cfg.scan.lines, beams=beams or cfg.scan.beams, spec=spec, seed=seed,
+                      names={"lines": "--lines", "beams": "--beams", "range_noise": "--noise"})
     cloud = s.to_cloud()
     write_cloud(out, cloud, binary=not ascii_)
     res = {"panel": panel, "out": str(out), "lines": s.shape[0], "beams": s.shape[1], "rays": int(s.label.size),

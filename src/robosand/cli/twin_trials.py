@@ -36,7 +36,8 @@ def trials(out, k_p, sigma, seed, duration, config_path, as_json):
     from ..twin.trials import generate_trials, write_trials
 
     cfg = load_cfg(config_path)
-    tw = generate_trials(cfg, k_p=k_p, sigma=sigma, seed=seed, duration=duration)  # validates before writing
+    tw = generate_trials(cfg, k_p=k_p, sigma=sigma, seed=seed, duration=duration,  # validates before writing
+                         names={"k_p": "--k-p", "sigma": "--sigma", "duration": "--duration"})
     files = write_trials(tw, out)
     n_val = sum(s.role == "validate" for s in tw.specs)
     res = {"out": str(out), "n_trials": len(tw.specs), "n_train": len(tw.specs) - n_val, "n_validate": n_val,

@@ -7,9 +7,11 @@ force (replacing a slow integral torque controller).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from ..kinematics import NormalizationFit
+
+__all__ = ["NormalizationFit", "fit_normalization"]
 
 
 def _line(x, y):
@@ -20,27 +22,6 @@ def _line(x, y):
     return float(slope), float(intercept), r2
 
 
-@dataclass
-class NormalizationFit:
-    """Linear angle offsets ``angle = intercept + slope * f`` about x and y (rad, rad/N)."""
-
-    slope_x: float
-    intercept_x: float
-    r2_x: float
-    slope_y: float
-    intercept_y: float
-    r2_y: float
-
-    def offsets(self, force):
-        """(angle_x, angle_y) offsets (rad) that normalize the sander at ``force`` (N)."""
-        f = np.asarray(force, dtype=float)
-        return self.intercept_x + self.slope_x * f, self.intercept_y + self.slope_y * f
-
-    def to_json(self) -> dict:
-        return {"x": {"slope_rad_per_n": self.slope_x, "intercept_rad": self.intercept_x, "r2": self.r2_x},
-                "y": {"slope_rad_per_n": self.slope_y, "intercept_rad": self.intercept_y, "r2": self.r2_y}}
-
-
 def fit_normalization(force, angle_x, angle_y) -> NormalizationFit:
     """Least-squares lines of the manual normalization angles against force (6.3)."""
     f = np.asarray(force, dtype=float)
@@ -48,4 +29,4 @@ def fit_normalization(force, angle_x, angle_y) -> NormalizationFit:
         raise ValueError("need at least two different forces")
     sx, ix, rx = _line(f, np.asarray(angle_x, dtype=float))
     sy, iy, ry = _line(f, np.asarray(angle_y, dtype=float))
-    return NormalizationFit(sx, ix, rx, sy, iy, ry)
+    return NormalizationFit(sx, ix, sy, iy, r2_x=rx, r2_y=ry)

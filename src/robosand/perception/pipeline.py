@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import ScanConfig
 from ..errors import InputError
 from .io import Cloud, read_cloud, write_cloud
 from .normals import normals_knn, normals_organized
@@ -16,14 +17,14 @@ from .table import TablePlane, fit_table_plane, remove_table
 
 @dataclass
 class ProcessParams:
-    """Processing parameters (SI); defaults from config section ``scan``."""
+    """Processing parameters (SI); defaults are config section ``scan``'s (not restated here)."""
 
-    threshold: float = 3e-3
-    ransac_iterations: int = 512
-    ransac_time: float = 0.25
-    min_table_fraction: float = 0.1
-    window: int = 19
-    knn: int = 50
+    threshold: float = ScanConfig.table_threshold
+    ransac_iterations: int = ScanConfig.ransac_iterations
+    ransac_time: float = ScanConfig.ransac_time
+    min_table_fraction: float = ScanConfig.min_table_fraction
+    window: int = ScanConfig.normal_window
+    knn: int = ScanConfig.normal_knn
     min_points: int = 6
     seed: int = 0
 

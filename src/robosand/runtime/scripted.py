@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import MotionConfig, StrokeConfig
 from ..errors import InputError
 from ..ports import TeleopInput
 
@@ -33,9 +34,9 @@ class StrokeScript:
     the stick linearly; deadbands belong to physical controllers).
     """
 
-    amplitude: float = 0.2
-    peak_speed: float = 0.18
-    max_speed: float = 0.18
+    amplitude: float = StrokeConfig.amplitude
+    peak_speed: float = StrokeConfig.peak_speed
+    max_speed: float = MotionConfig.max_speed
     trigger: float = 1.0
     periods: float = 1.0
     lead_in: float = 3.0

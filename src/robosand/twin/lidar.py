@@ -141,7 +141,7 @@ def _cast_half(panel: Panel, xs, y0, z0, theta, step, bisections):
 
 
 def simulate_scan(panel: Panel, *, lines: int = 1000, beams: int = 1000, spec: LidarSpec | None = None,
-                  seed: int | None = 0) -> Scan:
+                  seed: int | None = 0, names: dict[str, str] | None = None) -> Scan:
     """Scan ``panel`` on the table with the gantry LIDAR.
 
     Parameters
@@ -155,22 +155,31 @@ def simulate_scan(panel: Panel, *, lines: int = 1000, beams: int = 1000, spec: L
         incidence approaches 90 deg).
     seed : int
         Seed of the noise and dropouts.
+    names : dict, optional
+        What an error calls ``lines``, ``beams``, ``range_noise``, ``height`` and ``half_fov`` (a
+        command passes its option names, e.g. ``{"lines": "--lines"}``); default the parameter's
+        name, or the configuration key for the scanner's geometry.
 
     Returns
     -------
     Scan
     """
     spec = spec or LidarSpec()
+    label = {"lines": "lines", "beams": "beams", "range_noise": "range_noise", "height": "scan.scanner_height",
+             "half_fov": "scan.half_fov", **(names or {})}
     if lines < 1 or beams < 1:
-        raise InputError(f"--lines/--beams: need at least 1 (got {lines}, {beams})")
+        raise InputError(f"{label['lines']}/{label['beams']}: need at least 1 (got {lines}, {beams})")
     if lines * beams > 2e7:
-        raise InputError(f"--lines x --beams: {lines * beams:.3g} rays is more than the twin's 2e7 limit")
+        raise InputError(f"{label['lines']} x {label['beams']}: {lines * beams:.3g} rays is more than the twin's "
+                         "2e7 limit")
     if not spec.height > panel.max_height:
-        raise InputError(f"scan: the head ({spec.height} m) must be above the part ({panel.max_height:.3g} m)")
+        raise InputError(f"{label['height']}: the head ({spec.height} m) must be above the part "
+                         f"({panel.max_height:.3g} m)")
     if not 0 < spec.half_fov < np.radians(80):
-        raise InputError(f"scan: half field of view must be in (0, 80) deg, got {np.degrees(spec.half_fov):g}")
+        raise InputError(f"{label['half_fov']}: half field of view must be in (0, 80) deg, "
+                         f"got {np.degrees(spec.half_fov):g}")
     if spec.range_noise < 0:
-        raise InputError("--noise: must not be negative")
+        raise InputError(f"{label['range_noise']}: must not be negative")
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     xmin, xmax, _, _ = panel.bounds

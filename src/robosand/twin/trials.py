@@ -117,7 +117,8 @@ class TwinTrials:
 
 
 def generate_trials(cfg: Config, *, k_p: float | None = None, sigma: float | None = None, seed: int = 0,
-                    duration: float | None = None, order=APPENDIX_A) -> TwinTrials:
+                    duration: float | None = None, order=APPENDIX_A,
+                    names: dict[str, str] | None = None) -> TwinTrials:
     """Simulate the trials of App. A (module docstring); nothing is written.
 
     Parameters
@@ -129,6 +130,9 @@ def generate_trials(cfg: Config, *, k_p: float | None = None, sigma: float | Non
     seed : int
     duration : float, optional
         Length of each trial (s); default ``cfg.trials.duration``.
+    names : dict, optional
+        What an error calls ``k_p``, ``sigma`` and ``duration`` (a command passes its option names,
+        e.g. ``{"k_p": "--k-p"}``); default the parameter's name.
     """
     from .sander import SanderTwin
     from ..model import mean_velocity
@@ -137,15 +141,16 @@ def generate_trials(cfg: Config, *, k_p: float | None = None, sigma: float | Non
     k_p = cfg.material.k_p if k_p is None else float(k_p)
     sigma = cfg.material.k_p_sigma if sigma is None else float(sigma)
     duration = cfg.trials.duration if duration is None else float(duration)
+    label = {"k_p": "k_p", "sigma": "sigma", "duration": "duration", **(names or {})}
     if not (np.isfinite(k_p) and k_p > 0):
-        raise InputError(f"--k-p: must be a positive number, got {k_p!r}")
+        raise InputError(f"{label['k_p']}: must be a positive number, got {k_p!r}")
     if not (np.isfinite(sigma) and sigma >= 0):
-        raise InputError(f"--sigma: must not be negative, got {sigma!r}")
+        raise InputError(f"{label['sigma']}: must not be negative, got {sigma!r}")
     tt = cfg.twin_trials
     dt = 1.0 / cfg.motion.log_rate
     n = int(round(duration / dt))
     if n < 50 or duration < 4 * tt.lead_in:
-        raise InputError(f"--duration: {duration:g} s is too short (at least {max(50 * dt, 4 * tt.lead_in):g} s)")
+        raise InputError(f"{label['duration']}: {duration:g} s is too short (at least {max(50 * dt, 4 * tt.lead_in):g} s)")
     specs = appendix_a(order)
     B = len(specs)
     rng = np.random.default_rng(seed)
