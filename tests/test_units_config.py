@@ -38,12 +38,12 @@ def test_defaults_are_the_thesis_values():
 def test_toml_with_units(tmp_path):
     p = tmp_path / "cell.toml"
     p.write_text('[sander]\npad_radius = "2.5in"\norbit_speed = "5000rpm"\n[material]\nk_p = 1.5e-9\n'
-                 '[trials]\nforces = ["3lbf", 20]\n')
+                 '[controller]\nscales = [0.5, 2]\nd_max = "1in"\n')
     c = load_config(p)
     assert c.sander.pad_radius == pytest.approx(0.0635)
     assert c.sander.orbit_speed == pytest.approx(5000 * 2 * math.pi / 60)
     assert c.material.k_p == 1.5e-9
-    assert c.trials.forces == pytest.approx((3 * 4.4482216152605, 20.0))
+    assert c.controller.scales == (0.5, 2.0) and c.controller.d_max == pytest.approx(0.0254)
     assert c.sander.eccentricity == Config().sander.eccentricity
 
 
@@ -61,6 +61,42 @@ def test_toml_errors_name_the_key(tmp_path, body, needle):
     with pytest.raises(InputError) as ei:
         load_config(p)
     assert needle in str(ei.value) and "cell.toml" in str(ei.value)
+
+
+def test_removed_keys_are_ignored_with_a_warning(tmp_path, capsys):
+    """Keys that had no effect are gone; a file that still sets one loads, with one warning line each."""
+    from robosand.config import REMOVED_KEYS
+
+    p = tmp_path / "old.toml"
+    p.write_text('[sander]\npad_speed = "211rpm"\nmin_orbit_speed = 600\n[trials]\nforces = [13.3]\n')
+    assert load_config(p) == Config()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all("old.toml" in line and "ignored" in line for line in err)
+    assert {"sander.pad_speed", "sander.min_orbit_speed", "trials.forces", "trials.speeds"} <= set(REMOVED_KEYS)
+    assert not any(r["key"] in REMOVED_KEYS for r in Config().describe())
+
+
+def test_gamepad_deadbands_come_from_the_config(monkeypatch):
+    """devices.stick_deadband / trigger_deadband reach the driver (Gamepad.from_config), SDL's dummy video."""
+    pytest.importorskip("pygame")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    from robosand.devices.gamepad import Gamepad, radial_deadband
+
+    cfg = Config().replace("devices", stick_deadband=0.2, trigger_deadband=0.1)
+    gp = Gamepad.from_config(cfg)
+    try:
+        assert (gp.deadband, gp.trigger_db) == (0.2, 0.1)
+        assert radial_deadband(0.15, 0.0, gp.deadband) == (0.0, 0.0)      # inside the wider deadband
+        x, _ = radial_deadband(0.6, 0.0, gp.deadband)
+        assert x == pytest.approx((0.6 - 0.2) / (1 - 0.2))                 # rescaled past it to reach 1
+        default = Gamepad()
+    finally:
+        gp.close()
+    try:
+        assert (default.deadband, default.trigger_db) == (Config().devices.stick_deadband,
+                                                          Config().devices.trigger_deadband)
+    finally:
+        default.close()
 
 
 def test_missing_config_file(tmp_path):

@@ -52,10 +52,9 @@ class SanderConfig:
 
     pad_radius: float = q(0.0635, "length", "2.1: 5 in random orbit sander, R = 2.5 in")
     eccentricity: float = q(0.1875 * INCH, "length",
-                            "3.7: 3/16 in orbit; with it Eq. 3.17's error at 600 rad/s and 0.18 m/s is 0.099 % (Fig. 3.2)")
+                            "inferred, not stated in the thesis: 3/16 in is the E with which Eq. 3.17's error at "
+                            "600 rad/s and 0.18 m/s is the 0.099 % of Fig. 3.2 (3.7)")
     orbit_speed: float = q(5946 * RPM, "angular_velocity", "3.2: omega_m = 5946 rpm")
-    pad_speed: float = q(211 * RPM, "angular_velocity", "3.2: omega_p = 211 rpm, neglected (Eq. 3.3)")
-    min_orbit_speed: float = q(600.0, "angular_velocity", "3.7: logged omega_m rarely dips below 600 rad/s")
 
 
 @dataclass(frozen=True)
@@ -94,10 +93,9 @@ class StrokeConfig:
 
 @dataclass(frozen=True)
 class TrialsConfig:
-    """The k_p estimation trials (thesis ch. 4, App. A)."""
+    """The k_p estimation trials (thesis ch. 4, App. A). Their forces and speeds are App. A's list
+    (``robosand.twin.trials.APPENDIX_A``; trial 32 is reconstructed: the text lists 31)."""
 
-    forces: tuple = q((3.0 * LBF, 4.5 * LBF, 6.0 * LBF), "force", "App. A: 3.0, 4.5 and 6.0 lbf")
-    speeds: tuple = q((0.09, 0.135, 0.18), "speed", "App. A: 0.09, 0.135 and 0.18 m/s")
     duration: float = q(60.0, "time", "illustrative: the thesis does not give a trial's duration")
     rpm_pinned: float = q(6e7, None, "4.3: rpm readings pinned at 6e7")
     rpm_median_window: int = q(7, "count", "4.3: rolling median, 7 samples")
@@ -206,7 +204,8 @@ class PlantConfig:
     """
 
     stiffness: float = q(4000.0, "stiffness", "illustrative: DC gain of G (the thesis shows G only as plots, 5.1)")
-    tau_1: float = q(1.8, "time", "illustrative: slow SEA pole; feed-forward alone settles in ~5 s (Fig. 6.1)")
+    tau_1: float = q(1.8, "time", "tuned: slow SEA pole; feed-forward alone settles in ~5 s (Fig. 6.1); with the "
+                     "5 % band it gives K_P = 17.2 K_ff for 0.25 s (thesis: 18)")
     tau_2: float = q(0.01, "time", "illustrative: fast servo pole")
     tau_3: float = q(0.004, "time", "illustrative: fast servo pole")
     ft_noise: float = q(0.05, "force", "illustrative: F/T sensor noise on the normal force (1 sigma)")
@@ -235,8 +234,9 @@ class ControllerConfig:
 
     rate: float = q(1000.0, "frequency", "illustrative: control rate of the force loop (the thesis does not give it)")
     settling_target: float = q(0.25, "time", "6.1: K_P chosen for a settling time of about a quarter second")
-    settling_band: float = q(0.05, None, "illustrative: settling band (fraction of the step); the thesis does not "
-                             "state it; 5 % matches 'close to a quarter second in most cases' (6.1)")
+    settling_band: float = q(0.05, None, "tuned: settling band (fraction of the step); the thesis does not state "
+                             "it; 5 % with plant.tau_1 = 1.8 s is what gives K_P close to the thesis's 18 (17.2) "
+                             "and 'close to a quarter second in most cases' (6.1)")
     scales: tuple = q((0.5, 0.75, 1.0, 1.5, 2.0), None, "6.1, Fig. 6.5: plants multiplied by constants; range illustrative")
     d_min: float = q(-0.01, "length", "illustrative: push-depth command floor (pull away from the panel)", positive=False)
     d_max: float = q(0.03, "length", "illustrative: push-depth command ceiling")
@@ -375,8 +375,20 @@ def _convert_one(raw: Any, dim: str | None, where: str, positive: bool) -> float
     return x
 
 
+REMOVED_KEYS = {
+    "sander.pad_speed": "the pad's own rotation is neglected (Eq. 3.3): nothing read it",
+    "sander.min_orbit_speed": "nothing read it (safety.orbit_speed_min is the orbit-speed fault limit)",
+    "trials.forces": "the trials' forces are App. A's list (robosand.twin.trials.APPENDIX_A)",
+    "trials.speeds": "the trials' speeds are App. A's list (robosand.twin.trials.APPENDIX_A)",
+}
+"""Keys that had no effect and were removed: still accepted for one release, with a warning."""
+
+
 def config_from_dict(data: dict[str, Any], source: str = "config") -> Config:
-    """Build a :class:`Config` from a nested dict (as read from TOML)."""
+    """Build a :class:`Config` from a nested dict (as read from TOML).
+
+    A key of :data:`REMOVED_KEYS` is ignored with a one-line warning on stderr.
+    """
     cfg = Config()
     sections = {f.name: f for f in fields(Config)}
     for sec_name, values in data.items():
@@ -388,6 +400,12 @@ def config_from_dict(data: dict[str, Any], source: str = "config") -> Config:
         known = {g.name: g for g in fields(sec)}
         updates = {}
         for key, raw in values.items():
+            if key not in known and f"{sec_name}.{key}" in REMOVED_KEYS:
+                import sys
+
+                print(f"robosand: warning: {source}: '{sec_name}.{key}' is ignored: "
+                      f"{REMOVED_KEYS[f'{sec_name}.{key}']}", file=sys.stderr)
+                continue
             if key not in known:
                 raise InputError(f"{source}: unknown key '{sec_name}.{key}' (known: {', '.join(known)})")
             updates[key] = _convert(raw, known[key], f"{source}: {sec_name}.{key}")

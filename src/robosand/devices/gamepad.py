@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 
+from ..config import DevicesConfig
 from ..ports import TeleopInput
 from . import DeviceError
 
@@ -79,12 +80,20 @@ class Gamepad:
     index : int, optional
         SDL device index to open; default the first game controller (or the first plugged in later).
     deadband : float
-        Radial deadband of the left stick, fraction of full scale.
+        Radial deadband of the left stick, fraction of full scale (default ``devices.stick_deadband``).
     trigger_deadband : float
-        Deadband of the right trigger.
+        Deadband of the right trigger (default ``devices.trigger_deadband``).
+
+    :meth:`from_config` takes both from a configuration's ``[devices]`` section.
     """
 
-    def __init__(self, index: int | None = None, *, deadband: float = 0.12, trigger_deadband: float = 0.03):
+    @classmethod
+    def from_config(cls, cfg, index: int | None = None) -> "Gamepad":
+        """A gamepad with the deadbands of ``cfg.devices`` (``stick_deadband``, ``trigger_deadband``)."""
+        return cls(index, deadband=cfg.devices.stick_deadband, trigger_deadband=cfg.devices.trigger_deadband)
+
+    def __init__(self, index: int | None = None, *, deadband: float = DevicesConfig.stick_deadband,
+                 trigger_deadband: float = DevicesConfig.trigger_deadband):
         if not 0 <= deadband < 1 or not 0 <= trigger_deadband < 1:
             raise DeviceError("gamepad: deadbands must be in [0, 1)")
         self.deadband = float(deadband)
