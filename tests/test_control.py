@@ -141,7 +141,7 @@ def test_gains_from_an_identified_model_hold_on_the_true_plant(plant_values, see
         assert r.fit_percent >= 90
         d = design_controller(r.num, r.den, settling=0.25, band=cfg.controller.settling_band)
         ts, os_ = _true_plant_step(cfg, d)
-        assert ts <= 1.2 and os_ <= 30, (plant_values, seed, ts, os_)   # task: <= 1.2 s, <= 30 %
+        assert ts <= 1.2 and os_ <= 30, (plant_values, seed, ts, os_)   # target: <= 1.2 s, <= 30 %
         ts, os_ = _true_plant_step(cfg, d, f0=0.0, f1=20.0)            # from contact: saturates d_max
         assert ts <= 1.2 and os_ <= 30, (plant_values, seed, ts, os_)
 
@@ -179,7 +179,7 @@ def test_controller_step_is_cheap():
     for k in range(n):
         step(20.0, 19.5)
     per = (time.perf_counter() - t0) / n
-    assert per < 20e-6  # task: well under 20 us per step (a 1 kHz loop in Python)
+    assert per < 20e-6  # target: well under 20 us per step (a 1 kHz loop in Python)
 
 
 def test_mrr_force_is_the_fixed_point_of_eq_3_19_at_the_model_rpm(cfg):

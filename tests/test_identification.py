@@ -64,8 +64,8 @@ def test_identified_plant_has_the_twins_dc_gain_and_fits_the_sweep(sweeps):
     true = SeaPlant(cfg).dcgain
     for s in data:
         r = identify_plant(s.t, s.d, s.force, s.t[1] - s.t[0])
-        assert r.dc_gain == pytest.approx(true, rel=0.03)  # task: DC gain within 3 %
-        assert r.fit_percent >= 95.0                         # task: fit >= 95 % on noisy sweeps
+        assert r.dc_gain == pytest.approx(true, rel=0.03)  # target: DC gain within 3 %
+        assert r.fit_percent >= 95.0                         # target: fit >= 95 % on noisy sweeps
         # the dominant (slow SEA) pole is the twin's, within 5 %
         slow = max(np.roots(r.den).real)
         assert slow == pytest.approx(-1 / cfg.plant.tau_1, rel=0.05)

@@ -1,4 +1,4 @@
-"""Readers for the identification files (DESIGN.md formats), checked row by row.
+"""Readers for the identification files (the formats of docs/control.md), checked row by row.
 
 Every problem is an :class:`~robosand.errors.InputError` of one line naming the file, the
 row (the header is row 1) and the column, so the CLI can exit with status 2.
