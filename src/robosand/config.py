@@ -104,17 +104,6 @@ class TrialsConfig:
 
 
 @dataclass(frozen=True)
-class TwinSanderConfig:
-    """The twin's sander: rpm falling linearly with force (thesis 5.2, Fig. 5.4). Illustrative values."""
-
-    free_rpm: float = q(6100.0, None, "illustrative: orbit speed at zero force (Fig. 5.4 gives the fit only as a plot)")
-    rpm_drop_per_n: float = q(12.0, None, "illustrative: rpm lost per newton; keeps omega_m >= ~600 rad/s to 6 lbf (3.7)")
-    rpm_noise: float = q(15.0, None, "illustrative: tachometer noise, rpm (1 sigma)")
-    spike_probability: float = q(0.004, None, "illustrative: fraction of rpm samples that spike (4.3, 5.2)")
-    max_pinned_start: int = q(20, "count", "illustrative: up to this many initial readings pinned at 6e7 (4.3)")
-
-
-@dataclass(frozen=True)
 class SafetyConfig:
     """The safety supervisor's limits (robosand.runtime.safety). Illustrative: the thesis gives none."""
 
@@ -195,38 +184,131 @@ class TargetConfig:
 
 
 @dataclass(frozen=True)
-class PlantConfig:
-    """The twin's series-elastic arm, F/T sensor and identification data (thesis 5.1, 6.3). Illustrative values.
+class IdentificationConfig:
+    """The identification experiments the stack runs on a cell (thesis 5.1, 6.3): the push-depth
+    sweep's design and the force range of the manual normalizations. Illustrative values."""
 
-    The plant G from push depth d (m) to normal force f (N) is
-    ``stiffness / ((tau_1 s + 1)(tau_2 s + 1)(tau_3 s + 1))``: a spring preloaded through
-    position-controlled series elastic actuators, one slow real pole (the SEA preload) and two fast
-    ones (the joint servos). With it the thesis's procedure (6.1) gives K_P ~ 18 K_ff for ~0.25 s
-    and a closed loop with PI that is fourth order with real poles, as the thesis reports.
-    """
-
-    stiffness: float = q(4000.0, "stiffness", "illustrative: DC gain of G (the thesis shows G only as plots, 5.1)")
-    tau_1: float = q(1.8, "time", "illustrative: slow SEA pole; feed-forward alone settles in ~5 s (Fig. 6.1)")
-    tau_2: float = q(0.01, "time", "illustrative: fast servo pole")
-    tau_3: float = q(0.004, "time", "illustrative: fast servo pole")
-    ft_noise: float = q(0.05, "force", "illustrative: F/T sensor noise on the normal force (1 sigma)")
-    sanding_force_noise: float = q(1.5, "force", "illustrative: force noise while sanding (vibration), as in Fig. 5.3")
     sweep_f0: float = q(0.01, "frequency", "illustrative: start of the sinusoidal sweep of Fig. 5.1")
     sweep_f1: float = q(20.0, "frequency", "illustrative: end of the sinusoidal sweep of Fig. 5.1")
     sweep_duration: float = q(120.0, "time", "illustrative: duration of the sweep of Fig. 5.1")
     sweep_rate: float = q(500.0, "frequency", "illustrative: sample rate of the sweep (the F/T sensor's log rate)")
     sweep_offset: float = q(0.005, "length", "illustrative: mean push depth of the sweep (keeps contact)")
     sweep_amplitude: float = q(0.002, "length", "illustrative: push-depth amplitude of the sweep")
-    norm_slope_x: float = q(1.2e-3, None, "illustrative: normalization angle offset about x per newton, rad/N (6.3)",
-                            positive=False)
-    norm_slope_y: float = q(-0.7e-3, None, "illustrative: normalization angle offset about y per newton, rad/N (6.3)",
-                            positive=False)
-    norm_intercept_x: float = q(2.0e-3, "angle", "illustrative: angle offset about x at zero force", positive=False)
-    norm_intercept_y: float = q(-1.0e-3, "angle", "illustrative: angle offset about y at zero force", positive=False)
-    norm_scatter: float = q(1.0e-3, "angle", "illustrative: scatter of the manual normalization (1 sigma)")
     norm_force_min: float = q(5.0, "force", "illustrative: lowest force of the normalization data")
     norm_force_max: float = q(35.0, "force", "illustrative: highest force of the normalization data")
     norm_points: int = q(15, "count", "illustrative: number of manual normalizations")
+
+
+# --- the twin's truth: [twin.*], read only by robosand.twin -------------------------------------
+
+
+@dataclass(frozen=True)
+class TwinPlantConfig:
+    """The twin's series-elastic arm and F/T sensor (thesis 5.1). Illustrative values.
+
+    The plant G from push depth d (m) to normal force f (N) is
+    ``stiffness / ((tau_1 s + 1)(tau_2 s + 1)(tau_3 s + 1))`` after a transport ``delay``: a
+    spring preloaded through position-controlled series elastic actuators, one slow real pole
+    (the SEA preload) and two fast ones (the joint servos). With it the thesis's procedure (6.1)
+    gives K_P ~ 18 K_ff for ~0.25 s and a closed loop with PI that is fourth order with real
+    poles, as the thesis reports.
+    """
+
+    stiffness: float = q(4000.0, "stiffness", "illustrative: DC gain of G (the thesis shows G only as plots, 5.1)")
+    tau_1: float = q(1.8, "time", "illustrative: slow SEA pole; feed-forward alone settles in ~5 s (Fig. 6.1)")
+    tau_2: float = q(0.01, "time", "illustrative: fast servo pole")
+    tau_3: float = q(0.004, "time", "illustrative: fast servo pole")
+    delay: float = q(0.0, "time", "illustrative: transport delay from the push-depth command to the force",
+                     positive=False)
+    ft_noise: float = q(0.05, "force", "illustrative: F/T sensor noise on the normal force (1 sigma)")
+    sanding_force_noise: float = q(1.5, "force", "illustrative: force noise while sanding (vibration), as in Fig. 5.3")
+
+
+@dataclass(frozen=True)
+class TwinSanderConfig:
+    """The twin's sander: rpm falling linearly with force (thesis 5.2, Fig. 5.4). Illustrative values."""
+
+    free_rpm: float = q(6100.0, None, "illustrative: orbit speed at zero force (Fig. 5.4 gives the fit only as a plot)")
+    rpm_drop_per_n: float = q(12.0, None, "illustrative: rpm lost per newton; keeps omega_m >= ~600 rad/s to 6 lbf (3.7)")
+    rpm_noise: float = q(15.0, None, "illustrative: tachometer noise, rpm (1 sigma)")
+    spike_probability: float = q(0.004, None, "illustrative: fraction of rpm samples that spike (4.3, 5.2)")
+    max_pinned_start: int = q(20, "count", "illustrative: up to this many initial readings pinned at 6e7 (4.3)")
+
+
+@dataclass(frozen=True)
+class TwinMaterialConfig:
+    """The removal constant of the twin's Bondo: each trial draws its own from N(k_p, k_p_sigma) (ch. 4)."""
+
+    k_p: float = q(1.362e-9, "preston", "4.4: the thesis's k_p = 1.362e-9 m s^2/kg as the twin's mean")
+    k_p_sigma: float = q(2.263e-10, "preston", "4.4: the thesis's trial-to-trial sigma = 2.263e-10",
+                         positive=False)
+
+
+@dataclass(frozen=True)
+class TwinNormalizationConfig:
+    """The angle offsets that re-normalize the twin's pad, linear in force plus scatter (6.3). Illustrative."""
+
+    slope_x: float = q(1.2e-3, None, "illustrative: angle offset about x per newton, rad/N (6.3)", positive=False)
+    slope_y: float = q(-0.7e-3, None, "illustrative: angle offset about y per newton, rad/N (6.3)", positive=False)
+    intercept_x: float = q(2.0e-3, "angle", "illustrative: angle offset about x at zero force", positive=False)
+    intercept_y: float = q(-1.0e-3, "angle", "illustrative: angle offset about y at zero force", positive=False)
+    scatter: float = q(1.0e-3, "angle", "illustrative: scatter of the manual normalization (1 sigma)")
+
+
+@dataclass(frozen=True)
+class TwinConfig:
+    """The digital twin's truth (``[twin.plant]``, ``[twin.sander]``, ...): what the stack must discover."""
+
+    plant: TwinPlantConfig = field(default_factory=TwinPlantConfig)
+    sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
+    material: TwinMaterialConfig = field(default_factory=TwinMaterialConfig)
+    normalization: TwinNormalizationConfig = field(default_factory=TwinNormalizationConfig)
+    trials: TwinTrialsConfig = field(default_factory=TwinTrialsConfig)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Deprecated view ``cfg.plant`` (the old ``[plant]`` section): the twin's plant, its normalization
+    truth and the identification experiments, under their old names. Read ``cfg.twin.plant``,
+    ``cfg.twin.normalization`` (inside robosand.twin) or ``cfg.identification`` instead."""
+
+    stiffness: float
+    tau_1: float
+    tau_2: float
+    tau_3: float
+    ft_noise: float
+    sanding_force_noise: float
+    sweep_f0: float
+    sweep_f1: float
+    sweep_duration: float
+    sweep_rate: float
+    sweep_offset: float
+    sweep_amplitude: float
+    norm_slope_x: float
+    norm_slope_y: float
+    norm_intercept_x: float
+    norm_intercept_y: float
+    norm_scatter: float
+    norm_force_min: float
+    norm_force_max: float
+    norm_points: int
+
+
+# old section -> {old key: (new section path, new key)}; one release of deprecation
+_LEGACY: dict[str, dict[str, tuple[str, str]]] = {
+    "plant": {
+        **{k: ("twin.plant", k) for k in ("stiffness", "tau_1", "tau_2", "tau_3", "ft_noise", "sanding_force_noise")},
+        **{k: ("identification", k) for k in ("sweep_f0", "sweep_f1", "sweep_duration", "sweep_rate", "sweep_offset",
+                                               "sweep_amplitude", "norm_force_min", "norm_force_max", "norm_points")},
+        **{f"norm_{k}": ("twin.normalization", k) for k in ("slope_x", "slope_y", "intercept_x", "intercept_y",
+                                                             "scatter")},
+    },
+    "twin_sander": {k: ("twin.sander", k) for k in ("free_rpm", "rpm_drop_per_n", "rpm_noise", "spike_probability",
+                                                    "max_pinned_start")},
+    "twin_trials": {k: ("twin.trials", k) for k in ("lead_in", "trigger_time_constant", "trigger_min_fraction",
+                                                    "trigger_hold_min", "trigger_hold_max", "speed_min_fraction",
+                                                    "ft_noise", "position_noise", "scale_resolution", "panel_mass")},
+}
 
 
 @dataclass(frozen=True)
@@ -308,35 +390,96 @@ class Config:
     motion: MotionConfig = field(default_factory=MotionConfig)
     stroke: StrokeConfig = field(default_factory=StrokeConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
-    twin_sander: TwinSanderConfig = field(default_factory=TwinSanderConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
-    twin_trials: TwinTrialsConfig = field(default_factory=TwinTrialsConfig)
     devices: DevicesConfig = field(default_factory=DevicesConfig)
     target: TargetConfig = field(default_factory=TargetConfig)
-    plant: PlantConfig = field(default_factory=PlantConfig)
+    identification: IdentificationConfig = field(default_factory=IdentificationConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     scan: ScanConfig = field(default_factory=ScanConfig)
     teleop: TeleopConfig = field(default_factory=TeleopConfig)
+    twin: TwinConfig = field(default_factory=TwinConfig)
 
     def replace(self, section: str, **values: Any) -> "Config":
-        """A copy with some values of one section replaced (SI floats)."""
-        return dataclasses.replace(self, **{section: dataclasses.replace(getattr(self, section), **values)})
+        """A copy with some values of one section replaced (SI floats).
 
-    def to_dict(self) -> dict[str, dict[str, Any]]:
-        """Plain nested dict of SI values (for ``--json`` and reports)."""
-        return {f.name: {g.name: _plain(getattr(getattr(self, f.name), g.name))
-                         for g in fields(getattr(self, f.name))}
-                for f in fields(self)}
+        ``section`` is a section's name or dotted path (``"twin.plant"``); the deprecated names
+        ``plant``, ``twin_sander`` and ``twin_trials`` route each key to its new place."""
+        if section in _LEGACY:
+            cfg = self
+            for key, v in values.items():
+                if key not in _LEGACY[section]:
+                    raise TypeError(f"unknown key {section}.{key}")
+                path, new = _LEGACY[section][key]
+                cfg = cfg.replace(path, **{new: v})
+            return cfg
+        head, _, rest = section.partition(".")
+        sub = getattr(self, head)
+        if rest:
+            new_sub = _replace_path(sub, rest, values)
+        else:
+            new_sub = dataclasses.replace(sub, **values)
+        return dataclasses.replace(self, **{head: new_sub})
+
+    # deprecated views, kept one release so that code reading the old sections keeps working
+    @property
+    def plant(self) -> PlantConfig:
+        """Deprecated: the old ``[plant]`` section, assembled from ``twin.plant``, ``twin.normalization``
+        and ``identification``."""
+        tp, tn, ident = self.twin.plant, self.twin.normalization, self.identification
+        vals = {}
+        for old, (path, new) in _LEGACY["plant"].items():
+            vals[old] = getattr({"twin.plant": tp, "twin.normalization": tn, "identification": ident}[path], new)
+        return PlantConfig(**vals)
+
+    @property
+    def twin_sander(self) -> TwinSanderConfig:
+        """Deprecated: ``twin.sander``."""
+        return self.twin.sander
+
+    @property
+    def twin_trials(self) -> TwinTrialsConfig:
+        """Deprecated: ``twin.trials``."""
+        return self.twin.trials
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict of SI values (for ``--json`` and reports); ``twin`` nests its sections."""
+        return _section_dict(self)
 
     def describe(self) -> list[dict[str, Any]]:
         """Rows ``{key, value, dimension, source}`` for every value (README, ``config show``)."""
-        rows = []
-        for f in fields(self):
-            sec = getattr(self, f.name)
-            for g in fields(sec):
-                rows.append({"key": f"{f.name}.{g.name}", "value": _plain(getattr(sec, g.name)),
-                             "dimension": g.metadata.get("dimension"), "source": g.metadata.get("source", "")})
+        rows: list[dict[str, Any]] = []
+        _describe(self, "", rows)
         return rows
+
+
+def _is_group(obj: Any) -> bool:
+    """A dataclass whose fields are all sections (``Config``, ``TwinConfig``)."""
+    return dataclasses.is_dataclass(obj) and all(dataclasses.is_dataclass(getattr(obj, g.name)) for g in fields(obj))
+
+
+def _replace_path(obj: Any, path: str, values: dict[str, Any]) -> Any:
+    head, _, rest = path.partition(".")
+    sub = getattr(obj, head)
+    new = _replace_path(sub, rest, values) if rest else dataclasses.replace(sub, **values)
+    return dataclasses.replace(obj, **{head: new})
+
+
+def _section_dict(obj: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        out[f.name] = _section_dict(v) if dataclasses.is_dataclass(v) else _plain(v)
+    return out
+
+
+def _describe(obj: Any, prefix: str, rows: list[dict[str, Any]]) -> None:
+    for g in fields(obj):
+        v = getattr(obj, g.name)
+        if dataclasses.is_dataclass(v):
+            _describe(v, f"{prefix}{g.name}.", rows)
+        else:
+            rows.append({"key": f"{prefix}{g.name}", "value": _plain(v),
+                         "dimension": g.metadata.get("dimension"), "source": g.metadata.get("source", "")})
 
 
 def _plain(v: Any) -> Any:
@@ -376,23 +519,59 @@ def _convert_one(raw: Any, dim: str | None, where: str, positive: bool) -> float
 
 
 def config_from_dict(data: dict[str, Any], source: str = "config") -> Config:
-    """Build a :class:`Config` from a nested dict (as read from TOML)."""
+    """Build a :class:`Config` from a nested dict (as read from TOML).
+
+    ``[twin.plant]`` and the other twin tables arrive as ``data["twin"]["plant"]``. The old
+    ``[plant]``, ``[twin_sander]`` and ``[twin_trials]`` keys still work for one release: each
+    one prints a deprecation message on stderr naming its new place."""
     cfg = Config()
     sections = {f.name: f for f in fields(Config)}
     for sec_name, values in data.items():
+        if sec_name in _LEGACY:
+            if not isinstance(values, dict):
+                raise InputError(f"{source}: [{sec_name}] must be a table of key = value")
+            for key, raw in values.items():
+                if key not in _LEGACY[sec_name]:
+                    raise InputError(f"{source}: unknown key '{sec_name}.{key}' (known: {', '.join(_LEGACY[sec_name])})")
+                path, new = _LEGACY[sec_name][key]
+                _deprecated(f"{source}: [{sec_name}] {key} is deprecated; write [{path}] {new}")
+                cfg = _apply(cfg, path, {new: raw}, source)
+            continue
         if sec_name not in sections:
-            raise InputError(f"{source}: unknown section [{sec_name}] (known: {', '.join(sections)})")
-        if not isinstance(values, dict):
-            raise InputError(f"{source}: [{sec_name}] must be a table of key = value")
-        sec = getattr(cfg, sec_name)
-        known = {g.name: g for g in fields(sec)}
-        updates = {}
-        for key, raw in values.items():
-            if key not in known:
-                raise InputError(f"{source}: unknown key '{sec_name}.{key}' (known: {', '.join(known)})")
-            updates[key] = _convert(raw, known[key], f"{source}: {sec_name}.{key}")
-        cfg = cfg.replace(sec_name, **updates)
+            known = list(sections) + list(_LEGACY)
+            raise InputError(f"{source}: unknown section [{sec_name}] (known: {', '.join(known)})")
+        cfg = _apply(cfg, sec_name, values, source)
     return cfg
+
+
+def _deprecated(message: str) -> None:
+    import sys
+
+    print(f"robosand: warning: {message}", file=sys.stderr)
+
+
+def _apply(cfg: Config, path: str, values: Any, source: str) -> Config:
+    """Set the keys of the section at dotted ``path`` (a group such as ``twin`` recurses into its tables)."""
+    if not isinstance(values, dict):
+        raise InputError(f"{source}: [{path}] must be a table of key = value")
+    sec = cfg
+    for part in path.split("."):
+        sec = getattr(sec, part)
+    if _is_group(sec):
+        subs = {g.name for g in fields(sec)}
+        for name, sub_values in values.items():
+            if name not in subs:
+                raise InputError(f"{source}: unknown section [{path}.{name}] (known: "
+                                 f"{', '.join(f'{path}.{n}' for n in subs)})")
+            cfg = _apply(cfg, f"{path}.{name}", sub_values, source)
+        return cfg
+    known = {g.name: g for g in fields(sec)}
+    updates = {}
+    for key, raw in values.items():
+        if key not in known:
+            raise InputError(f"{source}: unknown key '{path}.{key}' (known: {', '.join(known)})")
+        updates[key] = _convert(raw, known[key], f"{source}: {path}.{key}")
+    return cfg.replace(path, **updates)
 
 
 def load_config(path: str | Path | None) -> Config:

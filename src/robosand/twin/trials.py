@@ -125,7 +125,7 @@ def generate_trials(cfg: Config, *, k_p: float | None = None, sigma: float | Non
     cfg : Config
     k_p, sigma : float, optional
         Mean and standard deviation of the trials' own constants (m s^2/kg); default the
-        thesis's 1.362e-9 and 2.263e-10 (4.4, ``cfg.material``).
+        twin's truth ``[twin.material]`` (by default the thesis's 1.362e-9 and 2.263e-10, 4.4).
     seed : int
     duration : float, optional
         Length of each trial (s); default ``cfg.trials.duration``.
@@ -134,14 +134,14 @@ def generate_trials(cfg: Config, *, k_p: float | None = None, sigma: float | Non
     from ..model import mean_velocity
 
     t0 = time.perf_counter()
-    k_p = cfg.material.k_p if k_p is None else float(k_p)
-    sigma = cfg.material.k_p_sigma if sigma is None else float(sigma)
+    k_p = cfg.twin.material.k_p if k_p is None else float(k_p)
+    sigma = cfg.twin.material.k_p_sigma if sigma is None else float(sigma)
     duration = cfg.trials.duration if duration is None else float(duration)
     if not (np.isfinite(k_p) and k_p > 0):
         raise InputError(f"--k-p: must be a positive number, got {k_p!r}")
     if not (np.isfinite(sigma) and sigma >= 0):
         raise InputError(f"--sigma: must not be negative, got {sigma!r}")
-    tt = cfg.twin_trials
+    tt = cfg.twin.trials
     dt = 1.0 / cfg.motion.log_rate
     n = int(round(duration / dt))
     if n < 50 or duration < 4 * tt.lead_in:
