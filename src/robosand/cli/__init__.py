@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("robosand.cli.calibrate:calibrate", "Estimate k_p from sanding trials (thesis ch. 4)."),
     "identify": ("robosand.cli.identify:identify", "System identification: plant, rpm model, normalization (ch. 5, 6.3)."),
     "design": ("robosand.cli.design:design", "Design the FF + PI force controller for a plant (ch. 6.1)."),
+    "commission": ("robosand.cli.commission:commission", "Commission a cell: calibrate, identify, design; write its profile."),
     "scan": ("robosand.cli.scan:scan", "LIDAR scans: simulate and process point clouds (2.2.1)."),
     "teleop": ("robosand.cli.teleop:teleop", "Run the operator loop (Fig. 2.1) on the twin or hardware."),
     "ft": ("robosand.cli.ft:ft", "ATI Net F/T sensor (RDT over UDP)."),

@@ -14,10 +14,12 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
 @click.option("--density", type=Quantity("density", positive=True), default=None,
               help="Density of the sanded material for every trial, e.g. 1.13g/cm^3 "
                    "(default: the manifest's density_g_cm3, else 1.13 g/cm^3, thesis 4.2).")
+@click.option("--save", type=click.Path(path_type=Path), default=None,
+              help="Write calibration.json into this profile folder (or to this .json file).")
 @config_option
 @json_option
 @out_option
-def calibrate(directory, density, config_path, as_json, out):
+def calibrate(directory, density, save, config_path, as_json, out):
     """Estimate k_p (Eq. 4.7 fit through the origin) and sigma from the trials in DIRECTORY.
 
     DIRECTORY holds manifest.csv (trial, panel, role, mass_before_g, mass_after_g
@@ -31,6 +33,7 @@ def calibrate(directory, density, config_path, as_json, out):
       robosand calibrate trials/
       robosand calibrate trials/ --density 1.13g/cm^3 --json
       robosand calibrate trials/ --out figs/
+      robosand calibrate trials/ --save cell/     # cell/calibration.json + cell/profile.json
     """
     import warnings
 
@@ -40,6 +43,10 @@ def calibrate(directory, density, config_path, as_json, out):
     cfg = load_cfg(config_path)
     if out is not None and out.exists() and not out.is_dir():
         ensure_out_dir(out)  # raises: --out is a file
+    if save is not None:
+        from ..profile import check_save_target
+
+        check_save_target(save)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         trials = load_trials(directory)
@@ -48,6 +55,10 @@ def calibrate(directory, density, config_path, as_json, out):
     cal = KpCalibration(density=density, rpm_median_window=cfg.trials.rpm_median_window,
                         pinned_rpm=cfg.trials.rpm_pinned, eccentricity=cfg.sander.eccentricity).fit(trials)
     res = cal.to_json()
+    if save is not None:
+        from ..profile import calibration_document, save as save_profile
+
+        res["saved"] = str(save_profile(save, "calibration", calibration_document(res)))
     if out is not None:
         from ..report import save_figure
         from ..report.figures_calibration import calibration_figures

@@ -20,10 +20,13 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
               help="Use this K_P in units of K_ff (the thesis's 18) instead of designing it.")
 @click.option("--k-i", "k_i", type=click.FloatRange(min=0), default=None,
               help="Use this K_I in units of K_ff per second (the thesis's 15) instead of designing it.")
+@click.option("--save", type=click.Path(path_type=Path), default=None,
+              help="Write controller.json (the gains and the plant's hash) into this profile folder "
+                   "(or to this .json file).")
 @config_option
 @json_option
 @out_option
-def design(plant_path, settling, band, k_p, k_i, config_path, as_json, out):
+def design(plant_path, settling, band, k_p, k_i, save, config_path, as_json, out):
     """Design K_ff (Eq. 6.1), K_P (settling target, Fig. 6.3) and K_I (Fig. 6.5) for a plant.
 
     \b
@@ -33,12 +36,17 @@ def design(plant_path, settling, band, k_p, k_i, config_path, as_json, out):
       robosand design --plant plant.json --json
       robosand design --plant plant.json --settling 0.25s --out design/
       robosand design --k-p 18 --k-i 15        # the thesis's gains on the twin's plant
+      robosand design --plant cell/plant.json --save cell/
     """
     from ..control.design import design_controller, feedforward_gain
     from ..errors import InputError
     from ..io import ensure_out_dir, write_json
 
     cfg = load_cfg(config_path)
+    if save is not None:
+        from ..profile import check_save_target
+
+        check_save_target(save)
     if plant_path is not None:
         from ..identification.readers import read_plant_json
 
@@ -63,6 +71,10 @@ def design(plant_path, settling, band, k_p, k_i, config_path, as_json, out):
         raise InputError(f"{plant_path or 'plant'}: cannot design: {exc}") from None
     res = d.to_json()
     res["plant_source"] = src
+    if save is not None:
+        from ..profile import controller_document, save as save_profile
+
+        save_profile(save, "controller", controller_document(res, num, den))
     if out is not None:
         from ..report import save_figure
         from ..report.figures_control import fig_6_1, fig_6_3, fig_6_4, fig_6_5

@@ -30,7 +30,8 @@ def _value_error(path, exc: Exception):
               help="ls: plain ARX least squares; iv: + instrumental variables; oe: + simulation-error refinement.")
 @click.option("--select", type=click.Choice(["none", "aic", "validation"]), default="none", show_default=True,
               help="Choose na, nb (<= 4) by Akaike's criterion or a 70/30 validation split instead.")
-@click.option("--save", type=click.Path(path_type=Path), default=None, help="Write the plant JSON to this file.")
+@click.option("--save", type=click.Path(path_type=Path), default=None,
+              help="Write plant.json into this profile folder (or to this .json file).")
 @json_option
 @out_option
 def plant(sweep, na, nb, nk, method, select, save, as_json, out):
@@ -46,11 +47,12 @@ def plant(sweep, na, nb, nk, method, select, save, as_json, out):
     """
     from ..identification.plant import identify_plant
     from ..identification.readers import read_sweep
-    from ..io import check_output_file, ensure_out_dir, write_json
+    from ..io import ensure_out_dir, write_json
+    from ..profile import check_save_target, plant_document, save as save_profile
 
     t, d, f, dt = read_sweep(sweep)
     if save is not None:
-        check_output_file(save, "--save")
+        check_save_target(save)
     if out is not None:
         out = ensure_out_dir(out)
     try:
@@ -60,7 +62,7 @@ def plant(sweep, na, nb, nk, method, select, save, as_json, out):
         raise _value_error(sweep, exc) from None
     res = r.to_json()
     if save is not None:
-        write_json(save, res)
+        save_profile(save, "plant", plant_document(res))
     if out is not None:
         from ..report import save_figure
         from ..report.figures_control import fig_5_1, fig_5_2
@@ -83,10 +85,12 @@ def plant(sweep, na, nb, nk, method, select, save, as_json, out):
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option("--tau", type=Quantity("time", positive=True), default=None, help="Force low-pass time constant (default 0.15s).")
 @click.option("--window", type=click.IntRange(min=1), default=None, help="rpm median window (default 31).")
+@click.option("--save", type=click.Path(path_type=Path), default=None,
+              help="Write rpm.json into this profile folder (or to this .json file).")
 @config_option
 @json_option
 @out_option
-def rpm(log, tau, window, config_path, as_json, out):
+def rpm(log, tau, window, save, config_path, as_json, out):
     """Fit the orbit speed against force from a log CSV (t_s, force_n, rpm), thesis 5.2.
 
     \b
@@ -94,13 +98,17 @@ def rpm(log, tau, window, config_path, as_json, out):
     Examples:
       robosand identify rpm log.csv --json
       robosand identify rpm log.csv --out ident/
+      robosand identify rpm log.csv --save cell/
     """
     from ..identification.readers import read_rpm_log
     from ..identification.rpm import fit_rpm
     from ..io import ensure_out_dir, write_json
+    from ..profile import check_save_target, rpm_document, save as save_profile
 
     cfg = load_cfg(config_path)
     t, f, r = read_rpm_log(log)
+    if save is not None:
+        check_save_target(save)
     if out is not None:
         out = ensure_out_dir(out)
     try:
@@ -110,6 +118,8 @@ def rpm(log, tau, window, config_path, as_json, out):
     except ValueError as exc:
         raise _value_error(log, exc) from None
     res = fit.to_json()
+    if save is not None:
+        save_profile(save, "rpm", rpm_document(res))
     if out is not None:
         from ..report import save_figure
         from ..report.figures_control import fig_5_3, fig_5_4
@@ -123,21 +133,27 @@ def rpm(log, tau, window, config_path, as_json, out):
 
 @click.command(name="normalization")
 @click.argument("data", type=click.Path(path_type=Path))
+@click.option("--save", type=click.Path(path_type=Path), default=None,
+              help="Write normalization.json into this profile folder (or to this .json file).")
 @json_option
 @out_option
-def normalization(data, as_json, out):
+def normalization(data, save, as_json, out):
     """Fit the normalization angle offsets against force (force_n, angle_x_rad, angle_y_rad), thesis 6.3.
 
     \b
     With --out: normalization.json, Fig. 6.9.
     Examples:
       robosand identify normalization norm.csv --json
+      robosand identify normalization norm.csv --save cell/
     """
     from ..identification.normalization import fit_normalization
     from ..identification.readers import read_normalization
     from ..io import ensure_out_dir, write_json
+    from ..profile import check_save_target, normalization_document, save as save_profile
 
     f, ax, ay = read_normalization(data)
+    if save is not None:
+        check_save_target(save)
     if out is not None:
         out = ensure_out_dir(out)
     try:
@@ -145,6 +161,8 @@ def normalization(data, as_json, out):
     except ValueError as exc:
         raise _value_error(data, exc) from None
     res = fit.to_json()
+    if save is not None:
+        save_profile(save, "normalization", normalization_document(res))
     if out is not None:
         from ..report import save_figure
         from ..report.figures_control import fig_6_9

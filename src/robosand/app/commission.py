@@ -1,0 +1,146 @@
+"""Commissioning a cell: the thesis's procedures in order, on the data the cell gives.
+
+1. the 32 sanding trials of App. A -> calibrate k_p and sigma (ch. 4);
+2. a push-depth frequency sweep -> identify the plant (5.1) -> design FF + PI (6.1);
+3. a force/rpm log -> identify the rpm model (5.2);
+4. manual normalizations -> fit the angle offsets (6.3).
+
+Each step sees only the data it is given, as on a real cell: the trials go through the trial
+folder's files and :func:`robosand.calibration.load_trials`, the other logs straight into the
+fits the ``identify`` commands use. The profile is written with :func:`robosand.profile.save`,
+the function behind every ``--save``. The twin is the only cell backend today; its data
+generators are the only code here that reads the twin's truth.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..config import Config
+
+
+@dataclass
+class CommissionResult:
+    """What a commissioning measured and wrote (the arrays feed the report's figures)."""
+
+    profile: Path
+    files: dict[str, Path]
+    calibration: Any              # robosand.calibration.KpCalibration
+    plant: Any                    # robosand.identification.plant.PlantIdentification
+    sweep: Any                    # (t, d, force)
+    design: Any                   # robosand.control.design.Design
+    rpm: Any                      # robosand.identification.rpm.RpmFit
+    normalization: Any            # robosand.identification.normalization.NormalizationFit
+    normalization_data: Any       # (force, angle_x, angle_y)
+    seed: int
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """The identified values (``robosand commission --json`` without ``truth``)."""
+        cal = self.calibration.to_json()
+        d = self.design.to_json()
+        from ..profile import _gains
+
+        kp, ki = _gains(d)
+        return {"profile": str(self.profile), "k_p": cal["k_p"], "k_p_sigma": cal["sigma"],
+                "plant": {"dc_gain": self.plant.dc_gain, "fit_percent": self.plant.fit_percent,
+                          "poles": [[float(p.real), float(p.imag)] for p in np.roots(self.plant.den)]},
+                "controller": {"k_ff": d["k_ff"], "k_p_gain": kp, "k_i_gain": ki,
+                               "k_p_normalized": kp / d["k_ff"], "k_i_normalized": ki / d["k_ff"],
+                               "settling_time_s": d["settling_time_s"]},
+                "rpm": {"intercept_rpm": self.rpm.model.intercept_rpm,
+                        "slope_rpm_per_n": self.rpm.model.slope_rpm_per_n, "r2": self.rpm.r2},
+                "normalization": self.normalization.to_json(),
+                "seed": self.seed, "timings_s": dict(self.timings)}
+
+
+def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
+                    progress: Callable[[str], None] | None = None) -> CommissionResult:
+    """Commission the digital twin of ``cfg`` and write its cell profile into the folder ``out``.
+
+    A bad ``out`` (a file, or a folder holding a broken profile.json) is an InputError before any
+    work is done; the profile's files are written only after every step succeeded.
+    """
+    from ..calibration import KpCalibration, load_trials
+    from ..control.design import design_controller
+    from ..identification.normalization import fit_normalization
+    from ..identification.plant import identify_plant
+    from ..identification.rpm import fit_rpm
+    from ..io import ensure_out_dir
+    from ..profile import (CHECKS, _manifest_for_update, calibration_document, controller_document,
+                           normalization_document, plant_document, rpm_document, save)
+    from ..twin.plant import normalization_data, rpm_log_data, sweep_data
+    from ..twin.trials import generate_trials, write_trials
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        ensure_out_dir(out)  # raises: --out is a file
+    _manifest_for_update(out)  # raises on a broken profile.json there, before any work
+    say = progress or (lambda _msg: None)
+    timings: dict[str, float] = {}
+    rng = np.random.default_rng(seed)
+
+    t0 = time.perf_counter()
+    say("trials (App. A) -> calibrate (ch. 4)")
+    tw = generate_trials(cfg, seed=seed)
+    with tempfile.TemporaryDirectory(prefix="robosand-trials-") as tmp:
+        write_trials(tw, tmp)
+        (Path(tmp) / "truth.json").unlink()  # the cell's logs, without the twin's answer key
+        trials = load_trials(tmp)
+    cal = KpCalibration(rpm_median_window=cfg.trials.rpm_median_window, pinned_rpm=cfg.trials.rpm_pinned,
+                        eccentricity=cfg.sander.eccentricity).fit(trials)
+    timings["calibrate"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    say("frequency sweep -> identify plant (5.1)")
+    ident = cfg.identification
+    sw = sweep_data(cfg, rng, duration=ident.sweep_duration, rate=ident.sweep_rate, f0=ident.sweep_f0,
+                    f1=ident.sweep_f1)
+    plant = identify_plant(sw.t, sw.d, sw.force, 1.0 / ident.sweep_rate)
+    timings["identify plant"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    say("design FF + PI (6.1)")
+    c = cfg.controller
+    design = design_controller(plant.num, plant.den, settling=c.settling_target, band=c.settling_band,
+                               scales=tuple(c.scales))
+    timings["design"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    say("force/rpm log -> identify rpm (5.2)")
+    log = rpm_log_data(cfg, rng, duration=c.rpm_log_duration, rate=c.rpm_log_rate)
+    rpm = fit_rpm(log.t, log.force, log.rpm, tau=c.rpm_force_tau, window=c.rpm_median_window,
+                  pinned=cfg.trials.rpm_pinned)
+    timings["identify rpm"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    say("normalization data -> identify normalization (6.3)")
+    nd = normalization_data(cfg, rng, points=ident.norm_points)
+    norm = fit_normalization(nd.force, nd.angle_x, nd.angle_y)
+    timings["identify normalization"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    docs = {"calibration": calibration_document(cal.to_json()),
+            "plant": plant_document(plant.to_json()),
+            "controller": controller_document(design.to_json(), plant.num, plant.den),
+            "rpm": rpm_document(rpm.to_json()),
+            "normalization": normalization_document(norm.to_json())}
+    for kind, doc in docs.items():  # every document checked before the first file is written
+        CHECKS[kind](doc, f"{kind}.json")
+    files = {kind: save(out, kind, doc, "--out") for kind, doc in docs.items()}
+    timings["write profile"] = time.perf_counter() - t0
+    return CommissionResult(out, files, cal, plant, (sw.t, sw.d, sw.force), design, rpm, norm,
+                            (nd.force, nd.angle_x, nd.angle_y), seed, timings)
+
+
+def twin_truth(cfg: Config) -> dict:
+    """The twin's truth table, for the report only (through :func:`robosand.twin.truth.truth_table`)."""
+    from ..twin.truth import truth_table
+
+    return truth_table(cfg)
