@@ -60,6 +60,59 @@ class CommissionResult:
                 "seed": self.seed, "timings_s": dict(self.timings)}
 
 
+def calibrate_step(cfg: Config, seed: int = 0):
+    """Ch. 4: the 32 trials of App. A, logged to files and read back, -> k_p and sigma (KpCalibration)."""
+    from ..calibration import KpCalibration, load_trials
+    from ..twin.trials import generate_trials, write_trials
+
+    tw = generate_trials(cfg, seed=seed)
+    with tempfile.TemporaryDirectory(prefix="robosand-trials-") as tmp:
+        write_trials(tw, tmp)
+        (Path(tmp) / "truth.json").unlink()  # the cell's logs, without the twin's answer key
+        trials = load_trials(tmp)
+    return KpCalibration(rpm_median_window=cfg.trials.rpm_median_window, pinned_rpm=cfg.trials.rpm_pinned,
+                         eccentricity=cfg.sander.eccentricity).fit(trials)
+
+
+def identify_plant_step(cfg: Config, rng: np.random.Generator):
+    """5.1: the push-depth sweep of ``[identification]`` -> ARX + Tustin; returns (identification, (t, d, f))."""
+    from ..identification.plant import identify_plant
+    from ..twin.plant import sweep_data
+
+    ident = cfg.identification
+    sw = sweep_data(cfg, rng, duration=ident.sweep_duration, rate=ident.sweep_rate, f0=ident.sweep_f0,
+                    f1=ident.sweep_f1)
+    return identify_plant(sw.t, sw.d, sw.force, 1.0 / ident.sweep_rate), (sw.t, sw.d, sw.force)
+
+
+def design_step(cfg: Config, num, den):
+    """6.1: K_ff, K_P for the settling target, K_I over the scaled plants, on the identified plant."""
+    from ..control.design import design_controller
+
+    c = cfg.controller
+    return design_controller(num, den, settling=c.settling_target, band=c.settling_band, scales=tuple(c.scales))
+
+
+def identify_rpm_step(cfg: Config, rng: np.random.Generator):
+    """5.2: a force/rpm log -> the linear rpm model."""
+    from ..identification.rpm import fit_rpm
+    from ..twin.plant import rpm_log_data
+
+    c = cfg.controller
+    log = rpm_log_data(cfg, rng, duration=c.rpm_log_duration, rate=c.rpm_log_rate)
+    return fit_rpm(log.t, log.force, log.rpm, tau=c.rpm_force_tau, window=c.rpm_median_window,
+                   pinned=cfg.trials.rpm_pinned)
+
+
+def identify_normalization_step(cfg: Config, rng: np.random.Generator):
+    """6.3: manual normalizations over ``[identification]``'s force range -> linear offsets."""
+    from ..identification.normalization import fit_normalization
+    from ..twin.plant import normalization_data
+
+    nd = normalization_data(cfg, rng, points=cfg.identification.norm_points)
+    return fit_normalization(nd.force, nd.angle_x, nd.angle_y), (nd.force, nd.angle_x, nd.angle_y)
+
+
 def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
                     progress: Callable[[str], None] | None = None) -> CommissionResult:
     """Commission the digital twin of ``cfg`` and write its cell profile into the folder ``out``.
@@ -67,16 +120,9 @@ def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
     A bad ``out`` (a file, or a folder holding a broken profile.json) is an InputError before any
     work is done; the profile's files are written only after every step succeeded.
     """
-    from ..calibration import KpCalibration, load_trials
-    from ..control.design import design_controller
-    from ..identification.normalization import fit_normalization
-    from ..identification.plant import identify_plant
-    from ..identification.rpm import fit_rpm
     from ..io import ensure_out_dir
     from ..profile import (CHECKS, _manifest_for_update, calibration_document, controller_document,
                            normalization_document, plant_document, rpm_document, save)
-    from ..twin.plant import normalization_data, rpm_log_data, sweep_data
-    from ..twin.trials import generate_trials, write_trials
 
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -86,44 +132,18 @@ def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
     timings: dict[str, float] = {}
     rng = np.random.default_rng(seed)
 
-    t0 = time.perf_counter()
-    say("trials (App. A) -> calibrate (ch. 4)")
-    tw = generate_trials(cfg, seed=seed)
-    with tempfile.TemporaryDirectory(prefix="robosand-trials-") as tmp:
-        write_trials(tw, tmp)
-        (Path(tmp) / "truth.json").unlink()  # the cell's logs, without the twin's answer key
-        trials = load_trials(tmp)
-    cal = KpCalibration(rpm_median_window=cfg.trials.rpm_median_window, pinned_rpm=cfg.trials.rpm_pinned,
-                        eccentricity=cfg.sander.eccentricity).fit(trials)
-    timings["calibrate"] = time.perf_counter() - t0
+    def step(name: str, fn, *args):
+        say(name)
+        t0 = time.perf_counter()
+        r = fn(*args)
+        timings[name] = time.perf_counter() - t0
+        return r
 
-    t0 = time.perf_counter()
-    say("frequency sweep -> identify plant (5.1)")
-    ident = cfg.identification
-    sw = sweep_data(cfg, rng, duration=ident.sweep_duration, rate=ident.sweep_rate, f0=ident.sweep_f0,
-                    f1=ident.sweep_f1)
-    plant = identify_plant(sw.t, sw.d, sw.force, 1.0 / ident.sweep_rate)
-    timings["identify plant"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    say("design FF + PI (6.1)")
-    c = cfg.controller
-    design = design_controller(plant.num, plant.den, settling=c.settling_target, band=c.settling_band,
-                               scales=tuple(c.scales))
-    timings["design"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    say("force/rpm log -> identify rpm (5.2)")
-    log = rpm_log_data(cfg, rng, duration=c.rpm_log_duration, rate=c.rpm_log_rate)
-    rpm = fit_rpm(log.t, log.force, log.rpm, tau=c.rpm_force_tau, window=c.rpm_median_window,
-                  pinned=cfg.trials.rpm_pinned)
-    timings["identify rpm"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    say("normalization data -> identify normalization (6.3)")
-    nd = normalization_data(cfg, rng, points=ident.norm_points)
-    norm = fit_normalization(nd.force, nd.angle_x, nd.angle_y)
-    timings["identify normalization"] = time.perf_counter() - t0
+    cal = step("calibrate", calibrate_step, cfg, seed)
+    plant, sweep = step("identify plant", identify_plant_step, cfg, rng)
+    design = step("design", design_step, cfg, plant.num, plant.den)
+    rpm = step("identify rpm", identify_rpm_step, cfg, rng)
+    norm, nd = step("identify normalization", identify_normalization_step, cfg, rng)
 
     t0 = time.perf_counter()
     docs = {"calibration": calibration_document(cal.to_json()),
@@ -135,8 +155,7 @@ def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
         CHECKS[kind](doc, f"{kind}.json")
     files = {kind: save(out, kind, doc, "--out") for kind, doc in docs.items()}
     timings["write profile"] = time.perf_counter() - t0
-    return CommissionResult(out, files, cal, plant, (sw.t, sw.d, sw.force), design, rpm, norm,
-                            (nd.force, nd.angle_x, nd.angle_y), seed, timings)
+    return CommissionResult(out, files, cal, plant, sweep, design, rpm, norm, nd, seed, timings)
 
 
 def twin_truth(cfg: Config) -> dict:

@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "identify": ("robosand.cli.identify:identify", "System identification: plant, rpm model, normalization (ch. 5, 6.3)."),
     "design": ("robosand.cli.design:design", "Design the FF + PI force controller for a plant (ch. 6.1)."),
     "commission": ("robosand.cli.commission:commission", "Commission a cell: calibrate, identify, design; write its profile."),
+    "profile": ("robosand.cli.profile_cmd:profile", "Check a cell profile and print what it knows (none: the thesis's values)."),
     "scan": ("robosand.cli.scan:scan", "LIDAR scans: simulate and process point clouds (2.2.1)."),
     "teleop": ("robosand.cli.teleop:teleop", "Run the operator loop (Fig. 2.1) on the twin or hardware."),
     "ft": ("robosand.cli.ft:ft", "ATI Net F/T sensor (RDT over UDP)."),

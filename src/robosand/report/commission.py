@@ -36,8 +36,8 @@ def comparison_rows(identified: dict, truth: dict | None) -> list[list]:
     return [[q, v, tr, _err(v, tr)] for q, v, tr in rows]
 
 
-def commission_sections(res, identified: dict, truth: dict | None, out: Path) -> list[Section]:
-    """Sections of the commissioning report; the figures are saved under ``out``."""
+def commission_sections(res, identified: dict, truth: dict | None, out: Path | None) -> list[Section]:
+    """Sections of the commissioning report; the figures are saved under ``out`` (PNG and SVG) if given."""
     from .figures_calibration import calibration_figures
     from .figures_control import fig_5_1, fig_5_2, fig_5_3, fig_5_4, fig_6_1, fig_6_3, fig_6_5, fig_6_9
 
@@ -74,13 +74,19 @@ def commission_sections(res, identified: dict, truth: dict | None, out: Path) ->
 
 
 def write_commission_report(res, identified: dict, truth: dict | None, out: Path) -> Path:
-    """Write ``out/report.html`` (figures embedded, PNG and SVG under ``out/figures``); returns its path."""
-    from ..io import atomic_write_text, ensure_out_dir
+    """Write ``out/report.html`` (figures embedded, and as PNG under ``out/figures``); returns its path."""
+    from ..io import atomic_write_bytes, atomic_write_text, ensure_out_dir
     from .html import render
+
+    from . import FigureBlock
 
     t0 = time.perf_counter()
     figs = ensure_out_dir(Path(out) / "figures")
-    sections = commission_sections(res, identified, truth, figs)
+    sections = commission_sections(res, identified, truth, None)  # PNG only: embedded, and written below
+    for s in sections:
+        for b in s.blocks:
+            if isinstance(b, FigureBlock):
+                b.files.append(atomic_write_bytes(figs / f"{b.name}.png", b.png))
     path = atomic_write_text(Path(out) / "report.html",
                              render(sections, "robosand commissioning report",
                                     f"Cell profile {res.profile}, seed {res.seed}."))
