@@ -72,7 +72,7 @@ def test_commission_finds_the_odd_twin(commissioned):
         assert key in r["controller"]
     assert set(r["normalization"]) == {"x", "y"} and r["profile"] == str(cell)
     html = (cell / "report.html").read_text()
-    assert "twin&#x27;s truth" in html and html.count("<img") >= 13
+    assert "twin&#x27;s truth" in html and html.count("<img") == 8
     _round_trip(cell, r)
     _gains_hold_on_the_true_plant(r)
 

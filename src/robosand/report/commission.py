@@ -38,8 +38,8 @@ def comparison_rows(identified: dict, truth: dict | None) -> list[list]:
 
 def commission_sections(res, identified: dict, truth: dict | None, out: Path | None) -> list[Section]:
     """Sections of the commissioning report; the figures are saved under ``out`` (PNG and SVG) if given."""
-    from .figures_calibration import calibration_figures
-    from .figures_control import fig_5_1, fig_5_2, fig_5_3, fig_5_4, fig_6_1, fig_6_3, fig_6_5, fig_6_9
+    from .figures_calibration import fig_4_1, fig_4_6
+    from .figures_control import fig_5_1, fig_5_2, fig_5_4, fig_6_3, fig_6_5, fig_6_9
 
     summary = Section("Identified values", "values",
                       "Every value the commissioning identified, beside the twin's truth (which no step read).")
@@ -51,9 +51,12 @@ def commission_sections(res, identified: dict, truth: dict | None, out: Path | N
                   f"FF + PI designed on the identified plant (6.1): settling {c['settling_time_s']:.3f} s.")
     summary.table(["step", "time (s)"], [[k, v] for k, v in res.timings.items()], "Time per step on this machine.")
 
-    cal = Section("Chapter 4: k_p from the 32 trials of App. A", "calibration")
-    for name, fig in calibration_figures(res.calibration):
-        cal.figure(fig, name, out, "Calibration of k_p from the trials' logs and masses.", f"Fig. {name[4:].replace('_', '.')}")
+    cal = Section("Chapter 4: k_p from the 32 trials of App. A", "calibration",
+                  "The fit through the origin and the validation trials; calibrate --out draws all six figures.")
+    cal.figure(fig_4_1(res.calibration), "fig_4_1", out, "Volume removed against W/mu, the fit through the origin "
+               "(Eq. 4.7).", "Fig. 4.1")
+    cal.figure(fig_4_6(res.calibration), "fig_4_6", out, "Validation trials: measured against predicted volume.",
+               "Fig. 4.6")
 
     ident = Section("Chapter 5: the plant and the rpm model", "identification")
     t, d, f = res.sweep
@@ -61,11 +64,9 @@ def commission_sections(res, identified: dict, truth: dict | None, out: Path | N
     ident.figure(fig_5_1(t, d, f), "fig_5_1", out, "The push-depth sweep and the measured force.", "Fig. 5.1")
     ident.figure(fig_5_2(t, p.y, p.y_sim, p.fit_percent), "fig_5_2", out,
                  "The identified plant simulated on the sweep.", "Fig. 5.2")
-    ident.figure(fig_5_3(res.rpm), "fig_5_3", out, "The force/rpm log, filtered (5.2).", "Fig. 5.3")
     ident.figure(fig_5_4(res.rpm), "fig_5_4", out, "The rpm model: orbit speed against force.", "Fig. 5.4")
 
     ctl = Section("Chapter 6: the force controller and the normalization", "control")
-    ctl.figure(fig_6_1(res.design), "fig_6_1", out, "Feed-forward alone on the identified plant.", "Fig. 6.1")
     ctl.figure(fig_6_3(res.design), "fig_6_3", out, "Settling time against K_P.", "Fig. 6.3")
     ctl.figure(fig_6_5(res.design), "fig_6_5", out, "FF + PI on the scaled plants.", "Fig. 6.5")
     fn, ax, ay = res.normalization_data
