@@ -82,6 +82,13 @@ def test_thesis_defaults():
     # the 6.1 procedure on the nominal plant lands near the thesis's K_P = 18 (measured 17.2; 10 % margin)
     num, den = nominal_plant()
     assert abs(design_controller(num, den, scales=(1.0,)).k_p_normalized - 18.0) < 1.8
+    # the stack's own sections, not the twin's truth: [material] and [sander] feed the defaults
+    from robosand.config import Config
+
+    cfg = Config().replace("material", k_p=1.5e-9).replace("sander", orbit_speed=5000 * 2 * math.pi / 60)
+    cfg = cfg.replace("twin.material", k_p=9e-9).replace("twin.sander", free_rpm=7000.0)
+    k = thesis_defaults(cfg)
+    assert k.k_p == 1.5e-9 and math.isclose(float(k.rpm.rpm(10.0)), 5000.0)
 
 
 def test_cli_profile_show(cell, run_cli):

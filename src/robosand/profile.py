@@ -102,15 +102,23 @@ def nominal_plant() -> tuple[list[float], list[float]]:
     return num, [float(x) for x in den]
 
 
-def thesis_defaults() -> CellKnowledge:
+def thesis_defaults(cfg=None) -> CellKnowledge:
     """The thesis's published values: k_p 1.362e-9 (sigma 2.263e-10, 4.4); K_P = 18 K_ff and
     K_I = 15 K_ff/s (6.1) on the nominal plant; the orbit speed 5946 rpm (3.2) whatever the force;
-    no normalization offsets (the thesis gives none)."""
+    no normalization offsets (the thesis gives none).
+
+    With a configuration, k_p and sigma come from its ``[material]`` and the orbit speed from its
+    ``[sander]`` (the stack's own sections, whose defaults are these same thesis values)."""
+    from .config import RPM
+
+    k_p, sigma, rpm = THESIS_K_P, THESIS_K_P_SIGMA, THESIS_RPM
+    if cfg is not None:
+        k_p, sigma, rpm = cfg.material.k_p, cfg.material.k_p_sigma, cfg.sander.orbit_speed / RPM
     num, den = nominal_plant()
     k_ff = den[-1] / num[-1]  # Eq. 6.1: 1/dcgain(G)
     zero = {"slope_rad_per_n": 0.0, "intercept_rad": 0.0}
-    return CellKnowledge(THESIS_K_P, THESIS_K_P_SIGMA, tuple(num), tuple(den), None, k_ff,
-                         THESIS_K_P_GAIN * k_ff, THESIS_K_I_GAIN * k_ff, RpmModel(THESIS_RPM, 0.0),
+    return CellKnowledge(k_p, sigma, tuple(num), tuple(den), None, k_ff,
+                         THESIS_K_P_GAIN * k_ff, THESIS_K_I_GAIN * k_ff, RpmModel(rpm, 0.0),
                          {"x": dict(zero), "y": dict(zero)}, None)
 
 
@@ -381,6 +389,6 @@ def load_profile(folder: str | Path) -> CellKnowledge:
                          RpmModel(rpm["intercept_rpm"], rpm["slope_rpm_per_n"]), vals["normalization"], str(d))
 
 
-def knowledge(profile: str | Path | None) -> CellKnowledge:
-    """The profile's knowledge, or the thesis's published values without one."""
-    return thesis_defaults() if profile is None else load_profile(profile)
+def knowledge(profile: str | Path | None, cfg=None) -> CellKnowledge:
+    """The profile's knowledge, or without one the thesis's published values (:func:`thesis_defaults`)."""
+    return thesis_defaults(cfg) if profile is None else load_profile(profile)
