@@ -24,10 +24,13 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
               help="Deprecated spelling of --k-p-gain (k_p is Preston's constant).")
 @click.option("--k-i", "old_k_i", type=click.FloatRange(min=0), default=None, hidden=True,
               help="Deprecated spelling of --k-i-gain.")
+@click.option("--save", type=click.Path(path_type=Path), default=None,
+              help="Write controller.json (the gains and the plant's hash) into this profile folder "
+                   "(or to this .json file).")
 @config_option
 @json_option
 @out_option
-def design(plant_path, settling, band, k_p_gain, k_i_gain, old_k_p, old_k_i, config_path, as_json, out):
+def design(plant_path, settling, band, k_p_gain, k_i_gain, old_k_p, old_k_i, save, config_path, as_json, out):
     """Design K_ff (Eq. 6.1), K_P (settling target, Fig. 6.3) and K_I (Fig. 6.5) for a plant.
 
     \b
@@ -37,6 +40,7 @@ def design(plant_path, settling, band, k_p_gain, k_i_gain, old_k_p, old_k_i, con
       robosand design --plant plant.json --json
       robosand design --plant plant.json --settling 0.25s --out design/
       robosand design --k-p-gain 18 --k-i-gain 15   # the thesis's gains on the twin's plant
+      robosand design --plant cell/plant.json --save cell/
 
     \b
     --k-p and --k-i still work for this release (deprecated: k_p is Preston's constant);
@@ -57,6 +61,10 @@ def design(plant_path, settling, band, k_p_gain, k_i_gain, old_k_p, old_k_i, con
     k_p_gain = old_k_p if k_p_gain is None else k_p_gain
     k_i_gain = old_k_i if k_i_gain is None else k_i_gain
     cfg = load_cfg(config_path)
+    if save is not None:
+        from ..profile import check_save_target
+
+        check_save_target(save)
     if plant_path is not None:
         from ..identification.readers import read_plant_json
 
@@ -82,6 +90,10 @@ def design(plant_path, settling, band, k_p_gain, k_i_gain, old_k_p, old_k_i, con
         raise InputError(f"{plant_path or 'plant'}: cannot design: {exc}") from None
     res = d.to_json()
     res["plant_source"] = src
+    if save is not None:
+        from ..profile import controller_document, save as save_profile
+
+        save_profile(save, "controller", controller_document(res, num, den))
     if out is not None:
         from ..report import save_figure
         from ..report.figures_control import fig_6_1, fig_6_3, fig_6_4, fig_6_5
