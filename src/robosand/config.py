@@ -56,6 +56,10 @@ class SanderConfig:
     orbit_speed: float = q(5946 * RPM, "angular_velocity", "3.2: omega_m = 5946 rpm")
     pad_speed: float = q(211 * RPM, "angular_velocity", "3.2: omega_p = 211 rpm, neglected (Eq. 3.3)")
     min_orbit_speed: float = q(600.0, "angular_velocity", "3.7: logged omega_m rarely dips below 600 rad/s")
+    pad_stiffness: float = q(1.41e6, None,
+                             "Pa/m, Winkler modulus of a 5 in soft interface pad (foam modulus over thickness, "
+                             "about 14 kPa / 10 mm); 1.41e6 Pa/m is the value of sanding_sim_v2, the later "
+                             "simulator by the thesis's author (8.1)")
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,14 @@ instead of O(samples x cells) for evaluating the whole grid at every step.
 
 :class:`RemovalMap` is the incremental form for a running loop: it stamps one
 footprint per tick into the cells under the pad.
+
+On a curved part (``surface=``, see :mod:`robosand.contact`) the pad's pressure is no longer
+uniform: each sample deposits its contact pressure's footprint, the relative pressure
+``p / (f / pi R^2)`` (which still integrates to ``pi R^2``, so volume is conserved). The footprint
+depends only on the force and the shape under the pad, so samples are grouped by shape
+(``surface.key``) and by force (geometric nodes ``f_max (1 + force_step)^-j``; a sample between two
+nodes splits its weight linearly in force, exact wherever the pressure is affine in the force, as
+in full contact) and each group is convolved once with its footprint.
 """
 
 from __future__ import annotations
@@ -30,7 +38,10 @@ from numpy.typing import ArrayLike
 from .errors import InputError
 from .model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
 
-__all__ = ["Grid", "removal_map", "sample_weights", "pad_kernel", "RemovalMap", "path_speed", "bin_points"]
+__all__ = ["Grid", "removal_map", "sample_weights", "pad_kernel", "RemovalMap", "path_speed", "bin_points",
+           "contact_footprint", "DEFAULT_PAD_STIFFNESS"]
+
+DEFAULT_PAD_STIFFNESS = 1.41e6  # Pa/m; the config's sander.pad_stiffness default (see config.SanderConfig)
 
 
 @dataclass(frozen=True)
@@ -218,7 +229,8 @@ def _fft_convolve_valid(D: np.ndarray, K: np.ndarray, R: float, dx: float) -> np
 
 
 def removal_map(grid: Grid, t: ArrayLike, xy: ArrayLike, force: ArrayLike, omega_m: ArrayLike,
-                k_p: float, R: float, E: float, *, exact: bool = True) -> np.ndarray:
+                k_p: float, R: float, E: float, *, exact: bool = True, surface=None,
+                pad_stiffness: float = DEFAULT_PAD_STIFFNESS, force_step: float = 0.05) -> np.ndarray:
     """Depth removed (m) in every cell of ``grid`` by a sanded path.
 
     Parameters
@@ -236,6 +248,13 @@ def removal_map(grid: Grid, t: ArrayLike, xy: ArrayLike, force: ArrayLike, omega
         Preston's constant (m s^2/kg), pad radius and orbit eccentricity (m).
     exact : bool
         Mean speed from Eq. 3.8 (default) or the simplified Eq. 3.17.
+    surface : None, Curvature or HeightField
+        The part's shape under the pad (:mod:`robosand.contact`); None is the flat part with
+        uniform pressure (the thesis's model, unchanged).
+    pad_stiffness : float
+        Winkler modulus of the pad's compliant layer (Pa/m), used with ``surface``.
+    force_step : float
+        Relative spacing of the force nodes at which footprints are solved, with ``surface``.
 
     Returns
     -------
@@ -253,6 +272,9 @@ def removal_map(grid: Grid, t: ArrayLike, xy: ArrayLike, force: ArrayLike, omega
     """
     w = sample_weights(t, xy, force, omega_m, k_p, R, E, exact=exact)
     xy = np.asarray(xy, dtype=float)[:-1]
+    if surface is not None:
+        f = np.maximum(_as_samples("force", force, xy.shape[0] + 1)[:-1], 0.0)
+        return _contact_map(grid, xy, w, f, float(R), surface, float(pad_stiffness), float(force_step))
     K = pad_kernel(float(R), float(grid.dx))
     h = K.shape[0] // 2
     D = _deposit(grid, h, xy, w)
@@ -262,6 +284,116 @@ def removal_map(grid: Grid, t: ArrayLike, xy: ArrayLike, force: ArrayLike, omega
     # FFT round-off leaves ~1e-16-relative noise where nothing was sanded; keep the map non-negative.
     np.maximum(out, 0.0, out=out)
     return out
+
+
+@lru_cache(maxsize=8)
+def _pad_points(R: float, dx: float):
+    """Offsets (m, 2) and areas (m,) of the cells of :func:`pad_kernel` the disk covers, and their mask."""
+    K = pad_kernel(R, dx)
+    h = K.shape[0] // 2
+    off = (np.arange(K.shape[0]) - h) * dx
+    X, Y = np.meshgrid(off, off)
+    mask = K > 0
+    return np.column_stack([X[mask], Y[mask]]), K[mask] * dx * dx, mask
+
+
+def contact_footprint(surface, centre, force: float, R: float, dx: float, k: float) -> np.ndarray:
+    """The relative pressure ``p / (f / pi R^2)`` of the pad centred at ``centre`` on ``surface``,
+    on the cells of :func:`pad_kernel` (same shape, cell-area weighted); sums to ``pi R^2 / dx^2``
+    wherever the part supports the pad, zeros where it does not at all."""
+    from .contact.pad import pressure, solve_approach
+
+    offs, area, mask = _pad_points(float(R), float(dx))
+    gap = surface.gap(np.asarray(centre, dtype=float).reshape(1, 2), offs)[0]
+    d = solve_approach(gap, area, force, k)
+    p = pressure(gap, d, k) * area
+    out = np.zeros(mask.shape)
+    tot = p.sum()
+    if tot > 0:
+        out[mask] = p * (math.pi * R * R / (dx * dx) / tot)
+    return out
+
+
+def _force_nodes(f: np.ndarray, anchor: float, step: float, fmin: float):
+    """Two (node index, node force, weight factor) entries per force: linear split between the
+    geometric nodes ``anchor r^-j`` around it (``r = 1 + step``; forces below ``fmin`` take its
+    nodes), weights scaled by ``f_node / f`` so that they sum to 1 (volume is kept exactly)."""
+    r = 1.0 + step
+    fc = np.maximum(f, fmin)
+    u = np.log(anchor / fc) / math.log(r)
+    j = np.floor(u + 1e-12).astype(np.int64)
+    f_hi = anchor * r ** (-j.astype(float))
+    f_lo = f_hi / r
+    a_hi = (fc - f_lo) / (f_hi - f_lo)  # 1 at f_hi, 0 at f_lo
+    a_hi = np.clip(a_hi, 0.0, 1.0)
+    return (j, f_hi, a_hi * f_hi / fc), (j + 1, f_lo, (1 - a_hi) * f_lo / fc)
+
+
+def _contact_map(grid: Grid, xy: np.ndarray, w: np.ndarray, f: np.ndarray, R: float, surface, k: float,
+                 step: float) -> np.ndarray:
+    import scipy.signal as ss
+
+    if not (k > 0 and math.isfinite(k)):
+        raise InputError(f"--pad-stiffness: must be positive, got {k!r}")
+    if not (step > 0 and math.isfinite(step)):
+        raise InputError(f"force_step: must be positive, got {step!r}")
+    out = np.zeros(grid.shape)
+    keep = (w != 0) & (f > 0)
+    if not np.any(keep):
+        return out
+    xy, w, f = xy[keep], w[keep], f[keep]
+    dx = float(grid.dx)
+    h = pad_kernel(R, dx).shape[0] // 2
+    shape_id = np.asarray(surface.key(xy, R), dtype=np.int64)
+    fmax = float(f.max())
+    (j1, F1, c1), (j2, F2, c2) = _force_nodes(f, fmax, step, 1e-3 * fmax)
+    sid = np.concatenate([shape_id, shape_id])
+    jj = np.concatenate([j1, j2])
+    Fn = np.concatenate([F1, F2])
+    ww = np.concatenate([w * c1, w * c2])
+    P = np.concatenate([xy, xy])
+    live = ww != 0
+    sid, jj, Fn, ww, P = sid[live], jj[live], Fn[live], ww[live], P[live]
+    jj = jj - int(jj.min())
+    gid = sid * (int(jj.max()) + 1) + jj
+    order = np.argsort(gid, kind="stable")
+    gid, Fn, ww, P = gid[order], Fn[order], ww[order], P[order]
+    cuts = np.flatnonzero(np.diff(gid)) + 1
+    fx = (P[:, 0] - grid.x0) / dx
+    fy = (P[:, 1] - grid.y0) / dx
+    ix = np.floor(fx).astype(np.int64)
+    iy = np.floor(fy).astype(np.int64)
+    ax, ay = fx - ix, fy - iy
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, gid.size]):
+        # the group's footprint, solved once at its samples' mean position (a shape within the surface's tolerance)
+        K = contact_footprint(surface, P[a:b].mean(0), float(Fn[a]), R, dx, k)
+        if not K.any():
+            continue  # nothing supports the pad here
+        gx, gy = ix[a:b], iy[a:b]
+        bx0, by0 = int(gx.min()), int(gy.min())
+        Lx, Ly = int(gx.max()) - bx0 + 2, int(gy.max()) - by0 + 2
+        L = np.zeros(Ly * Lx)
+        lx, ly, wg = gx - bx0, gy - by0, ww[a:b]
+        for ddx, ddy, bw in ((0, 0, (1 - ax[a:b]) * (1 - ay[a:b])), (1, 0, ax[a:b] * (1 - ay[a:b])),
+                             (0, 1, (1 - ax[a:b]) * ay[a:b]), (1, 1, ax[a:b] * ay[a:b])):
+            L += np.bincount((ly + ddy) * Lx + lx + ddx, weights=wg * bw, minlength=Ly * Lx)
+        C = ss.fftconvolve(L.reshape(Ly, Lx), K, mode="full") if L.size > 4 else _direct(L.reshape(Ly, Lx), K)
+        oy, ox = by0 - h, bx0 - h  # grid cell of C[0, 0]
+        y0, x0 = max(oy, 0), max(ox, 0)
+        y1, x1 = min(oy + C.shape[0], grid.ny), min(ox + C.shape[1], grid.nx)
+        if y0 < y1 and x0 < x1:
+            out[y0:y1, x0:x1] += C[y0 - oy:y1 - oy, x0 - ox:x1 - ox]
+    np.maximum(out, 0.0, out=out)
+    return out
+
+
+def _direct(L: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Full convolution of a tiny deposit (at most 2 x 2) with a footprint."""
+    C = np.zeros((L.shape[0] + K.shape[0] - 1, L.shape[1] + K.shape[1] - 1))
+    for (j, i), v in np.ndenumerate(L):
+        if v:
+            C[j:j + K.shape[0], i:i + K.shape[1]] += v * K
+    return C
 
 
 class RemovalMap:
@@ -274,9 +406,15 @@ class RemovalMap:
     ``(2h+1)^2`` window additions (about 16,000 cells for a 5 in pad on 1 mm).
     """
 
-    def __init__(self, grid: Grid, R: float):
+    def __init__(self, grid: Grid, R: float, *, surface=None, pad_stiffness: float = DEFAULT_PAD_STIFFNESS,
+                 force_step: float = 0.05):
         self.grid = grid
         self.R = float(R)
+        self.surface = surface
+        if surface is not None and not (pad_stiffness > 0 and math.isfinite(pad_stiffness)):
+            raise InputError(f"--pad-stiffness: must be positive, got {pad_stiffness!r}")
+        self.pad_stiffness, self.force_step = float(pad_stiffness), float(force_step)
+        self._footprints: dict = {}
         self.kernel = pad_kernel(self.R, float(grid.dx))
         self.h = self.kernel.shape[0] // 2
         p = self.h + 1
@@ -290,16 +428,40 @@ class RemovalMap:
         p = self._pad
         return self._buf[p:p + self.grid.ny, p:p + self.grid.nx]
 
-    def add(self, x: float, y: float, w: float) -> None:
-        """Add depth ``w`` under the pad centred at ``(x, y)``; off-grid parts are dropped."""
+    def add(self, x: float, y: float, w: float, force: float | None = None) -> None:
+        """Add depth ``w`` under the pad centred at ``(x, y)``; off-grid parts are dropped.
+
+        With a surface, ``force`` (N) selects the contact footprint: the pad's relative pressure
+        at the two force nodes ``(1 + force_step)^-j`` N around it, split linearly, one footprint
+        solved per node and shape (cached)."""
         if not w:
             return
+        if self.surface is not None:
+            if force is None or not force > 0:
+                return
+            (j1, F1, c1), (j2, F2, c2) = _force_nodes(np.array([float(force)]), 1.0, self.force_step, 1e-6)
+            row = self.surface.key_rows(np.array([[x, y]]), self.R)[0].tobytes()
+            for j, Fn, c in ((int(j1[0]), float(F1[0]), float(c1[0])), (int(j2[0]), float(F2[0]), float(c2[0]))):
+                if c == 0.0:
+                    continue
+                K = self._footprints.get((row, j))
+                if K is None:
+                    if len(self._footprints) > 4096:
+                        self._footprints.clear()
+                    K = contact_footprint(self.surface, (x, y), Fn, self.R, self.grid.dx, self.pad_stiffness)
+                    self._footprints[(row, j)] = K
+                self._stamp(x, y, w * c, K)
+            self.total_weight += w
+            return
+        self._stamp(x, y, w, self.kernel)
+        self.total_weight += w
+
+    def _stamp(self, x: float, y: float, w: float, K: np.ndarray) -> None:
         g = self.grid
         fx = (x - g.x0) / g.dx + self._pad
         fy = (y - g.y0) / g.dx + self._pad
         ix, iy = math.floor(fx), math.floor(fy)
         ax, ay = fx - ix, fy - iy
-        K = self.kernel
         n = K.shape[0]
         H, W = self._buf.shape
         for ddx, ddy, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)),
@@ -312,7 +474,6 @@ class RemovalMap:
             if x0 >= x1 or y0 >= y1:
                 continue
             self._buf[y0:y1, x0:x1] += (w * ww) * K[y0 - cy:y1 - cy, x0 - cx:x1 - cx]
-        self.total_weight += w
 
     def window(self, x: float, y: float) -> tuple[slice, slice]:
         """Slices of :attr:`depth` that the pad centred at ``(x, y)`` can touch."""

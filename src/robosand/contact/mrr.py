@@ -1,0 +1,146 @@
+"""Depth per pass and the constant-MRR force on a curved part (thesis 3.8, 6.2 and 8.1).
+
+A pad moving at ``v_l`` along the unit direction ``u`` cuts, on its path's centreline, the depth
+
+    h_c = (k_p vbar / v_l) I(F),   I(F) = integral over s of p(s u) ds                (C.1)
+
+(Preston's law, Eq. 3.1, integrated over the time each point of the centreline spends under the
+pad), with ``vbar`` the mean abrasive speed (Eq. 3.8, or Eq. 3.17) and ``p`` the contact pressure of
+:mod:`robosand.contact.pad`. On a flat part ``I = 2 F / (pi R)``, so the centreline gets ``4 / pi``
+times the depth per pass of Eq. 3.16 (its mean across the path). Closed forms on the paraboloid
+``gap = kx x^2 / 2 + ky y^2 / 2`` with motion along x (swap the curvatures for y):
+
+* full contact: ``I = 2 F / (pi R) + k R^3 ((kx + ky) / 4 - kx / 3)``, affine in F;
+* partial contact (convex): ``I = (4/3) k a d`` with ``a = sqrt(2 d / kx)`` and
+  ``d = sqrt(F sqrt(kx ky) / (pi k))``, so ``I`` grows as ``F^(3/4)``.
+
+Elsewhere ``I`` is integrated numerically from the sampled contact. The contact-aware constant-MRR
+law inverts C.1 for the force that keeps the centreline depth a flat part gets at the commanded
+depth per pass, ``h_c = (4 / pi) h``, at the rpm model's orbit speed (the same fixed point as
+:class:`robosand.control.mrr.MrrLaw`, which it equals on a flat part).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import mean_velocity, mean_velocity_simple
+from .pad import paraboloid_approach, pressure, solve_approach
+from .surface import Curvature
+
+__all__ = ["centreline_integral", "line_integral", "centreline_depth", "ContactMrrLaw", "disk_points"]
+
+
+def disk_points(R: float, n: int = 96) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoint quadrature of the disk on an ``n x n`` lattice: offsets (m, 2) and areas (m,)."""
+    h = 2.0 * R / n
+    s = -R + h * (np.arange(n) + 0.5)
+    X, Y = np.meshgrid(s, s)
+    inside = X * X + Y * Y <= R * R
+    A = np.full(int(inside.sum()), h * h * (math.pi * R * R) / (h * h * inside.sum()))
+    return np.column_stack([X[inside], Y[inside]]), A
+
+
+def centreline_integral(F, k: float, R: float, kx: float, ky: float, n: int = 96, ns: int = 801) -> np.ndarray:
+    """``I(F)`` of C.1 (N/m... Pa m) on the paraboloid, motion along x: closed forms where they hold."""
+    F = np.atleast_1d(np.maximum(np.asarray(F, dtype=float), 0.0))
+    out = np.empty(F.shape)
+    todo = []
+    for i, f in enumerate(F.ravel()):
+        cf = paraboloid_approach(float(f), k, R, kx, ky)
+        if cf is None:
+            todo.append(i)
+            continue
+        d, case = cf
+        if case == "full":
+            out.flat[i] = 2 * f / (math.pi * R) + k * R ** 3 * ((kx + ky) / 4 - kx / 3)
+        else:
+            out.flat[i] = 4.0 / 3.0 * k * math.sqrt(2 * d / kx) * d
+    if todo:
+        idx = np.array(todo)
+        out.flat[idx] = line_integral(Curvature(kx, ky), (0.0, 0.0), F.ravel()[idx], k, R, n=n, ns=ns)
+    return out
+
+
+def line_integral(surface, centre, F, k: float, R: float, heading: float = 0.0, n: int = 96,
+                  ns: int = 801) -> np.ndarray:
+    """``I(F)`` of C.1 at one pad position on any surface: the approach from the sampled disk
+    (``n x n`` lattice), then the pressure along the line through the centre at ``heading``
+    (rad from x) integrated by the trapezoidal rule on ``ns`` points. Vectorized over ``F``."""
+    F = np.atleast_1d(np.maximum(np.asarray(F, dtype=float), 0.0))
+    offs, A = disk_points(R, n)
+    c = np.asarray(centre, dtype=float).reshape(1, 2)
+    gap = surface.gap(c, offs)[0]
+    d = solve_approach(np.broadcast_to(gap, F.shape + gap.shape), A, F, k)
+    s = np.linspace(-R, R, ns)
+    line = np.column_stack([s * math.cos(heading), s * math.sin(heading)])
+    gl = surface.gap(c, line)[0]
+    p = pressure(np.broadcast_to(gl, F.shape + gl.shape), d, k)
+    return np.trapezoid(p, s, axis=-1) if hasattr(np, "trapezoid") else np.trapz(p, s, axis=-1)
+
+
+def centreline_depth(F, v_l, omega_m, k_p: float, R: float, E: float, k: float, surface=None, *,
+                     exact: bool = True) -> np.ndarray:
+    """C.1: depth (m) on the path's centreline per pass, motion along x (``surface`` None: flat)."""
+    v = mean_velocity(omega_m, v_l, E) if exact else mean_velocity_simple(omega_m, E)
+    if surface is None:
+        I = 2.0 * np.maximum(np.asarray(F, dtype=float), 0.0) / (math.pi * R)
+    elif isinstance(surface, Curvature):
+        I = centreline_integral(F, k, R, surface.kx, surface.ky)
+    else:
+        I = line_integral(surface, (0.0, 0.0), F, k, R)
+    vl = np.abs(np.asarray(v_l, dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(vl > 0, k_p * v * I / np.where(vl > 0, vl, 1.0), 0.0)
+
+
+class ContactMrrLaw:
+    """Force reference for a depth per pass on a curved part, at the rpm model's orbit speed.
+
+    Same call interface as :class:`robosand.control.mrr.MrrLaw` (``law(depth, v_l) -> force``,
+    ``force``, ``omega``). The depth ``h`` is the thesis's depth per pass on a flat part (Eq. 3.16);
+    on the curved part the law keeps the centreline depth that ``h`` gives on a flat one,
+    ``(4 / pi) h``, solving ``k_p E omega(F) I(F) = (4 / pi) h v_l`` (C.1 with Eq. 3.17's speed,
+    as :class:`MrrLaw` uses) on a table of ``I(F)`` for the surface's shape, monotone interpolation.
+    """
+
+    def __init__(self, rpm_model, k_p: float, R: float, E: float, k: float, surface=None,
+                 f_max: float = math.inf, *, f_table_max: float | None = None, n_table: int = 400,
+                 centre=(0.0, 0.0), heading: float = 0.0):
+        if not (k > 0 and math.isfinite(k)):
+            raise InputError(f"pad_stiffness: must be positive, got {k!r}")
+        self.rpm_model = rpm_model
+        self.k_p, self.R, self.E, self.k = float(k_p), float(R), float(E), float(k)
+        self.surface, self.f_max = surface, float(f_max)
+        top = f_table_max if f_table_max is not None else (f_max if math.isfinite(f_max) else 500.0)
+        self._F = np.concatenate([[0.0], np.geomspace(top * 1e-6, top, n_table - 1)])
+        if surface is None:
+            I = 2.0 * self._F / (math.pi * self.R)
+        elif isinstance(surface, Curvature) and heading == 0.0:
+            I = centreline_integral(self._F, self.k, self.R, surface.kx, surface.ky)
+        else:
+            I = line_integral(surface, centre, self._F, self.k, self.R, heading)
+        om = np.asarray(rpm_model.omega(self._F), dtype=float)
+        G = self.k_p * self.E * om * I  # = h_c v_l at F, increasing while the sander keeps its speed
+        peak = int(np.argmax(G))
+        self._G, self._Fg = G[:peak + 1], self._F[:peak + 1]
+        self._I = I
+
+    def __call__(self, depth: float, v_l: float) -> float:
+        """Scalar force (N) for ``depth`` (m per pass) at path speed ``v_l`` (m/s)."""
+        return float(self.force(depth, v_l))
+
+    def force(self, depth, v_l) -> np.ndarray:
+        """Vectorized :meth:`__call__`."""
+        target = (4.0 / math.pi) * np.asarray(depth, dtype=float) * np.abs(np.asarray(v_l, dtype=float))
+        f = np.interp(target, self._G, self._Fg)
+        f = np.where(target > self._G[-1], self.f_max, f)
+        f = np.where(target <= 0.0, 0.0, np.minimum(f, self.f_max))
+        return f if f.ndim else f[()]
+
+    def omega(self, force) -> np.ndarray:
+        """Orbit speed (rad/s) the rpm model gives at ``force``."""
+        return self.rpm_model.omega(force)
