@@ -230,7 +230,7 @@ def _fft_convolve_valid(D: np.ndarray, K: np.ndarray, R: float, dx: float) -> np
 
 def removal_map(grid: Grid, t: ArrayLike, xy: ArrayLike, force: ArrayLike, omega_m: ArrayLike,
                 k_p: float, R: float, E: float, *, exact: bool = True, surface=None,
-                pad_stiffness: float = DEFAULT_PAD_STIFFNESS, force_step: float = 0.05) -> np.ndarray:
+                pad_stiffness: float = DEFAULT_PAD_STIFFNESS, force_step: float = 0.1) -> np.ndarray:
     """Depth removed (m) in every cell of ``grid`` by a sanded path.
 
     Parameters
@@ -297,21 +297,23 @@ def _pad_points(R: float, dx: float):
     return np.column_stack([X[mask], Y[mask]]), K[mask] * dx * dx, mask
 
 
-def contact_footprint(surface, centre, force: float, R: float, dx: float, k: float) -> np.ndarray:
+def contact_footprint(surface, centre, force, R: float, dx: float, k: float) -> np.ndarray:
     """The relative pressure ``p / (f / pi R^2)`` of the pad centred at ``centre`` on ``surface``,
     on the cells of :func:`pad_kernel` (same shape, cell-area weighted); sums to ``pi R^2 / dx^2``
-    wherever the part supports the pad, zeros where it does not at all."""
+    wherever the part supports the pad, zeros where it does not at all. ``force`` may be an array
+    (one footprint per force, stacked on a first axis: one gap, one vectorized solve)."""
     from .contact.pad import pressure, solve_approach
 
     offs, area, mask = _pad_points(float(R), float(dx))
     gap = surface.gap(np.asarray(centre, dtype=float).reshape(1, 2), offs)[0]
-    d = solve_approach(gap, area, force, k)
-    p = pressure(gap, d, k) * area
-    out = np.zeros(mask.shape)
-    tot = p.sum()
-    if tot > 0:
-        out[mask] = p * (math.pi * R * R / (dx * dx) / tot)
-    return out
+    F = np.atleast_1d(np.asarray(force, dtype=float))
+    d = solve_approach(np.broadcast_to(gap, F.shape + gap.shape), area, F, k)
+    p = pressure(np.broadcast_to(gap, F.shape + gap.shape), d, k) * area
+    tot = p.sum(-1, keepdims=True)
+    p = np.where(tot > 0, p * (math.pi * R * R / (dx * dx)) / np.where(tot > 0, tot, 1.0), 0.0)
+    out = np.zeros(F.shape + mask.shape)
+    out[:, mask] = p
+    return out[0] if np.ndim(force) == 0 else out
 
 
 def _force_nodes(f: np.ndarray, anchor: float, step: float, fmin: float):
@@ -329,9 +331,12 @@ def _force_nodes(f: np.ndarray, anchor: float, step: float, fmin: float):
     return (j, f_hi, a_hi * f_hi / fc), (j + 1, f_lo, (1 - a_hi) * f_lo / fc)
 
 
+_TILE = (256, 1024)  # cells: samples of one shape are convolved per tile of this size
+
+
 def _contact_map(grid: Grid, xy: np.ndarray, w: np.ndarray, f: np.ndarray, R: float, surface, k: float,
                  step: float) -> np.ndarray:
-    import scipy.signal as ss
+    import scipy.fft as sfft
 
     if not (k > 0 and math.isfinite(k)):
         raise InputError(f"--pad-stiffness: must be positive, got {k!r}")
@@ -343,41 +348,64 @@ def _contact_map(grid: Grid, xy: np.ndarray, w: np.ndarray, f: np.ndarray, R: fl
         return out
     xy, w, f = xy[keep], w[keep], f[keep]
     dx = float(grid.dx)
-    h = pad_kernel(R, dx).shape[0] // 2
+    n = pad_kernel(R, dx).shape[0]
+    h = n // 2
     shape_id = np.asarray(surface.key(xy, R), dtype=np.int64)
     fmax = float(f.max())
     (j1, F1, c1), (j2, F2, c2) = _force_nodes(f, fmax, step, 1e-3 * fmax)
+    # two entries per sample (the force nodes around its force), grouped by shape, then tile
     sid = np.concatenate([shape_id, shape_id])
     jj = np.concatenate([j1, j2])
-    Fn = np.concatenate([F1, F2])
     ww = np.concatenate([w * c1, w * c2])
     P = np.concatenate([xy, xy])
     live = ww != 0
-    sid, jj, Fn, ww, P = sid[live], jj[live], Fn[live], ww[live], P[live]
-    jj = jj - int(jj.min())
-    gid = sid * (int(jj.max()) + 1) + jj
-    order = np.argsort(gid, kind="stable")
-    gid, Fn, ww, P = gid[order], Fn[order], ww[order], P[order]
-    cuts = np.flatnonzero(np.diff(gid)) + 1
+    sid, jj, ww, P = sid[live], jj[live], ww[live], P[live]
     fx = (P[:, 0] - grid.x0) / dx
     fy = (P[:, 1] - grid.y0) / dx
     ix = np.floor(fx).astype(np.int64)
     iy = np.floor(fy).astype(np.int64)
     ax, ay = fx - ix, fy - iy
-    for a, b in zip(np.r_[0, cuts], np.r_[cuts, gid.size]):
-        # the group's footprint, solved once at its samples' mean position (a shape within the surface's tolerance)
-        K = contact_footprint(surface, P[a:b].mean(0), float(Fn[a]), R, dx, k)
-        if not K.any():
-            continue  # nothing supports the pad here
+    tile = (iy // _TILE[0]) * (grid.nx // _TILE[1] + 3) + (ix // _TILE[1] + 1)
+    tile = tile - tile.min()
+    key = sid * (int(tile.max()) + 1) + tile
+    order = np.argsort(key, kind="stable")
+    key, sid, jj, ww, ix, iy, ax, ay, P = (a_[order] for a_ in (key, sid, jj, ww, ix, iy, ax, ay, P))
+    cuts = np.flatnonzero(np.diff(key)) + 1
+    r = 1.0 + step
+    foot: dict = {}
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, key.size]):
+        s_ = int(sid[a])
+        if s_ not in foot:  # all the force nodes of this shape: one gap, one vectorized solve
+            sel = sid == s_
+            nodes = np.unique(jj[sel])
+            Ks = contact_footprint(surface, P[sel].mean(0), fmax * r ** (-nodes.astype(float)), R, dx, k)
+            foot = {s_: dict(zip(nodes.tolist(), Ks))}  # shapes come in order: keep only the current one
+            spectra = {}
         gx, gy = ix[a:b], iy[a:b]
         bx0, by0 = int(gx.min()), int(gy.min())
         Lx, Ly = int(gx.max()) - bx0 + 2, int(gy.max()) - by0 + 2
-        L = np.zeros(Ly * Lx)
-        lx, ly, wg = gx - bx0, gy - by0, ww[a:b]
-        for ddx, ddy, bw in ((0, 0, (1 - ax[a:b]) * (1 - ay[a:b])), (1, 0, ax[a:b] * (1 - ay[a:b])),
-                             (0, 1, (1 - ax[a:b]) * ay[a:b]), (1, 1, ax[a:b] * ay[a:b])):
-            L += np.bincount((ly + ddy) * Lx + lx + ddx, weights=wg * bw, minlength=Ly * Lx)
-        C = ss.fftconvolve(L.reshape(Ly, Lx), K, mode="full") if L.size > 4 else _direct(L.reshape(Ly, Lx), K)
+        fs = (sfft.next_fast_len(Ly + n - 1, real=True), sfft.next_fast_len(Lx + n - 1, real=True))
+        acc = None
+        js = jj[a:b]
+        for j in np.unique(js):
+            K = foot[s_][int(j)]
+            if not K.any():
+                continue  # nothing supports the pad here
+            m = js == j
+            lx, ly, wg = gx[m] - bx0, gy[m] - by0, ww[a:b][m]
+            axm, aym = ax[a:b][m], ay[a:b][m]
+            L = np.zeros(Ly * Lx)
+            for ddx, ddy, bw in ((0, 0, (1 - axm) * (1 - aym)), (1, 0, axm * (1 - aym)),
+                                 (0, 1, (1 - axm) * aym), (1, 1, axm * aym)):
+                L += np.bincount((ly + ddy) * Lx + lx + ddx, weights=wg * bw, minlength=Ly * Lx)
+            ks = spectra.get((s_, int(j), fs))
+            if ks is None:
+                ks = spectra[(s_, int(j), fs)] = sfft.rfft2(K, fs, workers=-1)
+            term = sfft.rfft2(L.reshape(Ly, Lx), fs, workers=-1) * ks
+            acc = term if acc is None else acc + term
+        if acc is None:
+            continue
+        C = sfft.irfft2(acc, fs, workers=-1)[:Ly + n - 1, :Lx + n - 1]
         oy, ox = by0 - h, bx0 - h  # grid cell of C[0, 0]
         y0, x0 = max(oy, 0), max(ox, 0)
         y1, x1 = min(oy + C.shape[0], grid.ny), min(ox + C.shape[1], grid.nx)
@@ -385,15 +413,6 @@ def _contact_map(grid: Grid, xy: np.ndarray, w: np.ndarray, f: np.ndarray, R: fl
             out[y0:y1, x0:x1] += C[y0 - oy:y1 - oy, x0 - ox:x1 - ox]
     np.maximum(out, 0.0, out=out)
     return out
-
-
-def _direct(L: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """Full convolution of a tiny deposit (at most 2 x 2) with a footprint."""
-    C = np.zeros((L.shape[0] + K.shape[0] - 1, L.shape[1] + K.shape[1] - 1))
-    for (j, i), v in np.ndenumerate(L):
-        if v:
-            C[j:j + K.shape[0], i:i + K.shape[1]] += v * K
-    return C
 
 
 class RemovalMap:
@@ -407,7 +426,7 @@ class RemovalMap:
     """
 
     def __init__(self, grid: Grid, R: float, *, surface=None, pad_stiffness: float = DEFAULT_PAD_STIFFNESS,
-                 force_step: float = 0.05):
+                 force_step: float = 0.1):
         self.grid = grid
         self.R = float(R)
         self.surface = surface

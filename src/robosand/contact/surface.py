@@ -113,45 +113,51 @@ class HeightField:
 
     def heights(self, x, y) -> np.ndarray:
         """Bilinear heights at points (NaN off the map or next to a cell without part)."""
-        fx = (np.asarray(x, dtype=float) - self.x0) / self.dx
-        fy = (np.asarray(y, dtype=float) - self.y0) / self.dx
-        ny, nx = self.z.shape
-        ix = np.floor(fx).astype(np.int64)
-        iy = np.floor(fy).astype(np.int64)
-        ax, ay = fx - ix, fy - iy
-        ok = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
-        ix = np.clip(ix, 0, nx - 2)
-        iy = np.clip(iy, 0, ny - 2)
-        ax, ay = fx - ix, fy - iy
-        z = self.z
-        h = ((1 - ax) * (1 - ay) * z[iy, ix] + ax * (1 - ay) * z[iy, ix + 1]
-             + (1 - ax) * ay * z[iy + 1, ix] + ax * ay * z[iy + 1, ix + 1])
-        return np.where(ok, h, np.nan)
+        from scipy.ndimage import map_coordinates
+
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        fx = (x - self.x0) / self.dx
+        fy = (y - self.y0) / self.dx
+        return map_coordinates(self.z, [fy.ravel(), fx.ravel()], order=1, mode="constant",
+                               cval=np.nan).reshape(x.shape)
+
 
     def gap(self, centres, offsets, area=None) -> np.ndarray:
         c = np.asarray(centres, dtype=float).reshape(-1, 2)
         o = np.asarray(offsets, dtype=float).reshape(-1, 2)
         H = self.heights(c[:, :1] + o[None, :, 0], c[:, 1:] + o[None, :, 1])  # (n, m)
         sup = np.isfinite(H)
-        wgt = np.where(sup, 1.0 if area is None else np.broadcast_to(np.asarray(area, float), H.shape), 0.0)
-        # least-squares plane z = a + b x + c y over the supported points (weighted by area)
-        X, Y = o[None, :, 0], o[None, :, 1]
-        Hz = np.where(sup, H, 0.0)
-        s1, sx, sy = wgt.sum(1), (wgt * X).sum(1), (wgt * Y).sum(1)
-        sxx, syy, sxy = (wgt * X * X).sum(1), (wgt * Y * Y).sum(1), (wgt * X * Y).sum(1)
-        bz, bx, by = (wgt * Hz).sum(1), (wgt * X * Hz).sum(1), (wgt * Y * Hz).sum(1)
-        M = np.stack([np.stack([s1, sx, sy], -1), np.stack([sx, sxx, sxy], -1), np.stack([sy, sxy, syy], -1)], -2)
-        rhs = np.stack([bz, bx, by], -1)
-        good = np.linalg.det(M) > 1e-30 * np.maximum(s1, 1e-300) ** 3
-        M = np.where(good[:, None, None], M, np.eye(3))
-        coef = np.linalg.solve(M, rhs[..., None])[..., 0]
-        coef = np.where(good[:, None], coef, np.column_stack([bz / np.maximum(s1, 1e-300), 0 * s1, 0 * s1]))
-        plane = coef[:, :1] + coef[:, 1:2] * X + coef[:, 2:3] * Y
+        w = np.ones(o.shape[0]) if area is None else np.broadcast_to(np.asarray(area, float), (o.shape[0],))
+        B = np.column_stack([np.ones(o.shape[0]), o[:, 0], o[:, 1]])
+        # least-squares plane z = a + b x + c y over the supported points, weighted by area:
+        # one fixed linear map where the whole pad is supported, a 3 x 3 solve per row elsewhere
+        full = sup.all(1)
+        coef = np.zeros((c.shape[0], 3))
+        if np.any(full):
+            Pw = np.linalg.solve((B.T * w) @ B, B.T * w)  # (3, m)
+            coef[full] = H[full] @ Pw.T
+        part = np.flatnonzero(~full)
+        if part.size:
+            Wp = np.where(sup[part], w, 0.0)
+            Hp = np.where(sup[part], H[part], 0.0)
+            M = np.einsum("nm,mi,mj->nij", Wp, B, B)
+            rhs = np.einsum("nm,mi->ni", Wp * Hp, B)
+            s1 = Wp.sum(1)
+            good = np.abs(np.linalg.det(M)) > 1e-12 * np.maximum(s1, 1e-300) * np.max(np.abs(o)) ** 4 * np.maximum(s1, 1e-300) ** 2 / max(s1.max(), 1e-300) ** 2
+            M = np.where(good[:, None, None], M, np.eye(3))
+            cp = np.linalg.solve(M, rhs[..., None])[..., 0]
+            mean = (Wp * Hp).sum(1) / np.maximum(s1, 1e-300)
+            coef[part] = np.where(good[:, None], cp, np.column_stack([mean, 0 * mean, 0 * mean]))
+        plane = coef @ B.T
         return np.where(sup, plane - H, np.inf)
 
     def key(self, centres, R: float) -> np.ndarray:
         """Group ids (0..G-1) of :meth:`key_rows`."""
-        _, inv = np.unique(self.key_rows(centres, R), axis=0, return_inverse=True)
+        rows = self.key_rows(centres, R)
+        mult = np.random.default_rng(0x5eed).integers(1, 2 ** 62, rows.shape[1], dtype=np.int64) | 1
+        with np.errstate(over="ignore"):
+            hsh = (rows * mult).sum(1)  # a 64-bit hash of each row (wrapping); collisions ~ N^2 / 2^64
+        _, inv = np.unique(hsh, return_inverse=True)
         return inv.ravel().astype(np.int64)
 
     def key_rows(self, centres, R: float) -> np.ndarray:
