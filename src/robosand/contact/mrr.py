@@ -89,12 +89,13 @@ def centreline_depth(F, v_l, omega_m, k_p: float, R: float, E: float, k: float, 
     if surface is None:
         I = 2.0 * np.maximum(np.asarray(F, dtype=float), 0.0) / (math.pi * R)
     elif isinstance(surface, Curvature):
-        I = centreline_integral(F, k, R, surface.kx, surface.ky)
+        I = centreline_integral(F, k, R, surface.kx, surface.ky).reshape(np.shape(F))
     else:
-        I = line_integral(surface, (0.0, 0.0), F, k, R)
+        I = line_integral(surface, (0.0, 0.0), F, k, R).reshape(np.shape(F))
     vl = np.abs(np.asarray(v_l, dtype=float))
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(vl > 0, k_p * v * I / np.where(vl > 0, vl, 1.0), 0.0)
+        out = np.where(vl > 0, k_p * v * I / np.where(vl > 0, vl, 1.0), 0.0)
+    return out if out.ndim else out[()]
 
 
 class ContactMrrLaw:
