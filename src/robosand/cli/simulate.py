@@ -25,10 +25,16 @@ def simulate():
 @click.option("--rate", type=Quantity("frequency", positive=True), default=None, help="Sample rate of the path (default 1kHz).")
 @click.option("--ideal", is_flag=True, help="Force exactly as commanded, rpm constant (no force loop).")
 @click.option("--simple", is_flag=True, help="Use the simplified speed Eq. 3.17/3.18 instead of Eq. 3.8/3.16.")
+@click.option("--surface", "surface_spec", default="flat", show_default=True, metavar="SURFACE",
+              help="The part under the pad: flat, curvature:KX,KY (1/m, positive where the part falls away "
+                   "from the pad, as on a convex part) or panel:NAME (a test article's top surface).")
+@click.option("--pad-stiffness", type=float, default=None,
+              help="Winkler modulus of the pad's compliant layer, Pa/m (default: sander.pad_stiffness).")
 @config_option
 @json_option
 @out_option
-def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, simple, config_path, as_json, out):
+def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, simple, surface_spec, pad_stiffness,
+           config_path, as_json, out):
     """The sinusoidal stroke x = A sin(2 pi t / T) on y = 0 (thesis 6.2, 7.1).
 
     \b
@@ -36,7 +42,10 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
       robosand simulate stroke --ideal --mode constant-force --force 20N
       robosand simulate stroke --ideal --mode constant-mrr --depth 5um --json
       robosand simulate stroke --ideal --out figs/      # Figs. 7.1-7.3, both modes
+      robosand simulate stroke --ideal --mode constant-force --surface curvature:8,8 --json
+      robosand simulate stroke --ideal --surface panel:sidewall --pad-stiffness 1.41e6
     """
+    from ..errors import InputError
     from ..io import ensure_out_dir
 
     if ideal:
@@ -45,17 +54,21 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
         from ..closedloop import simulate_stroke  # the closed force loop of Fig. 6.6
 
     cfg = load_cfg(config_path)
+    k = cfg.sander.pad_stiffness if pad_stiffness is None else pad_stiffness
+    if not (k > 0 and k < float("inf")):
+        raise InputError(f"--pad-stiffness: must be positive (Pa/m), got {k!r}")
+    surface = _parse_surface(surface_spec)
     if out is not None:
         out = ensure_out_dir(out)
     kw = dict(force=force, depth=depth, periods=periods, dx=dx, amplitude=amplitude, peak_speed=peak_speed,
               rate=rate, exact=not simple)
-    r = simulate_stroke(cfg, mode, **kw)
+    r = _on_surface(simulate_stroke(cfg, mode, **kw), cfg, surface, k, not simple)
     if out is not None:
         from ..report import save_figure
         from ..report.figures import fig_centerlines, fig_removal_heatmap
 
         other = "constant-force" if mode == "constant-mrr" else "constant-mrr"
-        r2 = simulate_stroke(cfg, other, **kw)
+        r2 = _on_surface(simulate_stroke(cfg, other, **kw), cfg, surface, k, not simple)
         both = {mode: r, other: r2}
         for res in both.values():
             res.extra["R"] = cfg.sander.pad_radius
@@ -65,6 +78,8 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
             save_figure(fig_removal_heatmap(res, m_.replace("-", " ")), out, names[m_])
         save_figure(fig_centerlines({k.replace("-", " "): v for k, v in both.items()}), out, "fig_7_3")
     res = r.to_json()
+    res["surface"] = surface_spec if surface is None or surface_spec == "flat" else _describe(surface_spec, surface)
+    res["pad_stiffness"] = k
 
     def human(d):
         m = d["metrics"]
@@ -74,9 +89,70 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
                ("interior CoV", f"{m['interior_cov']:.4g}"),
                ("peak / interior mean", f"{m['peak_over_interior_mean']:.4g}"),
                ("max force", f"{m['max_force_n']:.4g} N"),
+               ("surface", f"{d['surface']} (pad {d['pad_stiffness']:.4g} Pa/m)"),
+               ("mean contact area", f"{m['contact_area_m2'] * 1e4:.4g} cm^2"),
                ("elapsed", f"{d['elapsed_s']:.3f} s")] + ([("figures", str(out))] if out is not None else []))
 
     emit(res, as_json, human)
+
+
+def _describe(spec, surface) -> str:
+    return spec if spec.startswith("panel:") else surface.describe()
+
+
+def _parse_surface(spec: str):
+    """``flat`` -> None; ``curvature:KX,KY`` -> Curvature; ``panel:NAME`` -> the panel's name (a string)."""
+    from ..contact import parse_curvature
+    from ..errors import InputError
+
+    if spec == "flat":
+        return None
+    kind, sep, arg = spec.partition(":")
+    if kind == "curvature" and sep:
+        return parse_curvature(arg)
+    if kind == "panel" and sep:
+        from ..twin.panels import get_panel
+
+        try:
+            return get_panel(arg)
+        except InputError:
+            from ..twin.panels import PANEL_NAMES
+
+            raise InputError(f"--surface: unknown panel {arg!r} (known: {', '.join(PANEL_NAMES)})") from None
+    raise InputError(f"--surface: expected flat, curvature:KX,KY or panel:NAME, got {spec!r}")
+
+
+def _on_surface(r, cfg, surface, k: float, exact: bool):
+    """The stroke's removal map redone with the contact pressure on ``surface`` (the forces and orbit
+    speeds as the run commanded them), its metrics, and the mean contact area over the run."""
+    import numpy as np
+
+    from ..contact.mrr import contact_area
+    from ..removal import removal_map
+    from ..scenarios import stroke_metrics
+
+    R, E = cfg.sander.pad_radius, cfg.sander.eccentricity
+    p = r.path
+    if surface is not None and not hasattr(surface, "gap"):  # a panel: its top surface as a height field
+        from ..contact import HeightField
+
+        panel, g = surface, r.grid
+        X, Y = np.meshgrid(g.x, g.y)
+        surface = HeightField(g.x0, g.y0, g.dx, panel.height(X, Y), name=f"panel:{panel.name}")
+    if surface is not None:
+        r.depth = removal_map(r.grid, p.t, p.xy, r.force, r.omega_m, cfg.material.k_p, R, E, exact=exact,
+                              surface=surface, pad_stiffness=k)
+        r.metrics = stroke_metrics(r.grid, r.depth, p.amplitude, R, r.force)
+    # mean contact area over the run: time-weighted over at most 400 evenly spaced samples
+    dt = np.diff(p.t)
+    idx = np.unique(np.linspace(0, dt.size - 1, min(400, dt.size)).round().astype(int))
+    f = np.asarray(r.force, dtype=float)[idx]
+    if surface is None or not hasattr(surface, "key_rows") or surface.__class__.__name__ == "Curvature":
+        a = contact_area(surface, np.zeros((1, 2)), f, k, R)
+    else:
+        a = np.array([contact_area(surface, p.xy[i], fi, k, R)[0] for i, fi in zip(idx, f)])
+    r.metrics["contact_area_m2"] = float(np.sum(a * dt[idx]) / np.sum(dt[idx])) if np.sum(dt[idx]) > 0 else 0.0
+    return r
 
 
 simulate.add_command(stroke)

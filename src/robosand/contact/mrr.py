@@ -31,7 +31,7 @@ from ..model import mean_velocity, mean_velocity_simple
 from .pad import paraboloid_approach, pressure, solve_approach
 from .surface import Curvature
 
-__all__ = ["centreline_integral", "line_integral", "centreline_depth", "ContactMrrLaw", "disk_points"]
+__all__ = ["centreline_integral", "line_integral", "centreline_depth", "ContactMrrLaw", "disk_points", "contact_area"]
 
 
 def disk_points(R: float, n: int = 96) -> tuple[np.ndarray, np.ndarray]:
@@ -145,3 +145,18 @@ class ContactMrrLaw:
     def omega(self, force) -> np.ndarray:
         """Orbit speed (rad/s) the rpm model gives at ``force``."""
         return self.rpm_model.omega(force)
+
+
+def contact_area(surface, centres, F, k: float, R: float, n: int = 64) -> np.ndarray:
+    """Area (m^2) of the pad in contact (``p > 0``) at each pad centre and force; ``surface`` None is
+    a flat part (the whole pad, ``pi R^2``, for any positive force)."""
+    F = np.maximum(np.atleast_1d(np.asarray(F, dtype=float)), 0.0)
+    offs, A = disk_points(R, n)
+    if surface is None:
+        return np.where(F > 0, A.sum(), 0.0)
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    gap = np.broadcast_to(surface.gap(c, offs), (F.size, offs.shape[0])) if c.shape[0] in (1, F.size) else None
+    if gap is None:
+        raise InputError(f"contact_area: {c.shape[0]} centres for {F.size} forces")
+    d = solve_approach(gap, A, F, k)
+    return (pressure(gap, d, k) > 0).astype(float) @ A

@@ -1,0 +1,44 @@
+"""`simulate stroke --surface/--pad-stiffness`: the JSON's new keys, the numbers, the bad inputs."""
+
+import json
+import math
+
+import pytest
+
+FAST = ("simulate", "stroke", "--ideal", "--mode", "constant-force", "--grid", "2mm", "--rate", "200Hz", "--json")
+
+
+def test_curvature_json_and_contact_area(run_cli):
+    code, out, err = run_cli(*FAST, "--surface", "curvature:8,8", "--pad-stiffness", "1.41e6")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["surface"] == "curvature:8,8" and d["pad_stiffness"] == 1.41e6
+    # partial contact at 20 N: the ellipse of semi-axes sqrt(2 d / k), d = sqrt(F sqrt(kx ky) / (pi k))
+    dd = math.sqrt(20 * 8 / (math.pi * 1.41e6))
+    assert d["metrics"]["contact_area_m2"] == pytest.approx(math.pi * 2 * dd / 8, rel=0.03)
+    flat = json.loads(run_cli(*FAST)[1])
+    assert flat["surface"] == "flat"
+    assert flat["metrics"]["contact_area_m2"] == pytest.approx(math.pi * 0.0635 ** 2, rel=1e-9)
+    zero = json.loads(run_cli(*FAST, "--surface", "curvature:0,0")[1])
+    assert zero["centerline"]["depth_m"] == pytest.approx(flat["centerline"]["depth_m"], rel=1e-9, abs=1e-18)
+
+
+def test_sidewall_panel_is_its_curvature(run_cli):
+    # the sidewall is a cylinder of radius 1.5 m about x: the stroke along x sees ky = 1/1.5 /m
+    a = json.loads(run_cli(*FAST, "--surface", "panel:sidewall")[1])
+    b = json.loads(run_cli(*FAST, "--surface", f"curvature:0,{1 / 1.5}")[1])
+    assert a["surface"] == "panel:sidewall"
+    assert a["metrics"]["mean_depth_m"] == pytest.approx(b["metrics"]["mean_depth_m"], rel=0.005)
+
+
+@pytest.mark.parametrize("args,needle", [(("--surface", "curvature:8"), "--surface"),
+                                         (("--surface", "curvature:a,b"), "--surface"),
+                                         (("--surface", "bumpy"), "--surface"),
+                                         (("--surface", "panel:nope"), "--surface"),
+                                         (("--pad-stiffness", "0"), "--pad-stiffness"),
+                                         (("--pad-stiffness", "-1e6"), "--pad-stiffness")])
+def test_bad_surface_options_exit_2(run_cli, args, needle, tmp_path):
+    code, out, err = run_cli(*FAST, *args, "--out", tmp_path / "figs")
+    assert code == 2
+    assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "figs").exists()
