@@ -331,7 +331,20 @@ def _force_nodes(f: np.ndarray, anchor: float, step: float, fmin: float):
     return (j, f_hi, a_hi * f_hi / fc), (j + 1, f_lo, (1 - a_hi) * f_lo / fc)
 
 
-_TILE = (256, 1024)  # cells: samples of one shape are convolved per tile of this size
+_DIRECT = 6  # at most this many samples of one footprint are stamped directly instead of by FFT
+_TILE = (128, 4096)  # cells: samples of one shape are convolved per tile of this size (a band of rows)
+
+
+def _stamp_window(out: np.ndarray, K: np.ndarray, cx: int, cy: int, w: float) -> None:
+    """``out[cy:cy+n, cx:cx+n] += w K``, clipped to the array."""
+    if not w:
+        return
+    n = K.shape[0]
+    H, W_ = out.shape
+    x0, y0 = max(cx, 0), max(cy, 0)
+    x1, y1 = min(cx + n, W_), min(cy + n, H)
+    if x0 < x1 and y0 < y1:
+        out[y0:y1, x0:x1] += w * K[y0 - cy:y1 - cy, x0 - cx:x1 - cx]
 
 
 def _contact_map(grid: Grid, xy: np.ndarray, w: np.ndarray, f: np.ndarray, R: float, surface, k: float,
@@ -394,6 +407,12 @@ def _contact_map(grid: Grid, xy: np.ndarray, w: np.ndarray, f: np.ndarray, R: fl
             m = js == j
             lx, ly, wg = gx[m] - bx0, gy[m] - by0, ww[a:b][m]
             axm, aym = ax[a:b][m], ay[a:b][m]
+            if m.sum() <= _DIRECT:  # a few samples: stamp the footprint directly
+                for px, py, pw, qx, qy in zip(gx[m], gy[m], wg, axm, aym):
+                    for ddx, ddy, bw in ((0, 0, (1 - qx) * (1 - qy)), (1, 0, qx * (1 - qy)),
+                                         (0, 1, (1 - qx) * qy), (1, 1, qx * qy)):
+                        _stamp_window(out, K, int(px) + ddx - h, int(py) + ddy - h, pw * bw)
+                continue
             L = np.zeros(Ly * Lx)
             for ddx, ddy, bw in ((0, 0, (1 - axm) * (1 - aym)), (1, 0, axm * (1 - aym)),
                                  (0, 1, (1 - axm) * aym), (1, 1, axm * aym)):
