@@ -211,3 +211,26 @@ def test_bad_stiffness_is_an_input_error():
     t = np.linspace(0, 1, 11)
     with pytest.raises(InputError, match="pad-stiffness"):
         removal_map(g, t, np.zeros((11, 2)), 20.0, W, KP, R, E, surface=Curvature(1, 1), pad_stiffness=-1.0)
+
+
+def test_volume_based_k_p_does_not_see_the_pressure_distribution():
+    """Chapter 4's k_p is a volume over W/mu (Eqs. 4.7, 4.8): under Preston's linear law the pressure
+    integrates to the force, so curvature cannot bias it, while the depth maps differ strongly."""
+    from robosand.calibration.estimator import fit_through_origin, work_over_mu
+
+    g = Grid.covering(-0.25, 0.25, -0.1, 0.1, 1e-3)
+    trials = [(12.0, 0.05), (20.0, 0.08), (30.0, 0.12)]
+    for surface in (None, Curvature(8, 8), Curvature(2, -2), Curvature(-1, -1)):
+        V, Wm, peak = [], [], []
+        for F, v in trials:
+            t = np.arange(0, 0.3 / v, 0.01)
+            xy = np.column_stack([-0.15 + v * t, np.zeros_like(t)])
+            d = removal_map(g, t, xy, F, W, KP, R, E, surface=surface, pad_stiffness=K)
+            V.append(d.sum() * g.dx ** 2)
+            Wm.append(work_over_mu(t, np.full(t.size, F), np.full(t.size, W), np.full(t.size, v), E))
+            peak.append(d.max())
+        assert fit_through_origin(Wm, V) == pytest.approx(KP, rel=1e-9)
+        if surface is None:
+            flat_peak = peak
+        elif surface == Curvature(8, 8):
+            assert min(p / q for p, q in zip(peak, flat_peak)) > 1.5
