@@ -53,7 +53,8 @@ def test_simulate_stroke_json_and_figures(run_cli, tmp_path):
     assert code == 0, err
     d = json.loads(out)
     assert set(d) >= {"mode", "grid", "centerline", "metrics", "elapsed_s"}
-    assert set(d["metrics"]) == {"interior_cov", "peak_over_interior_mean", "mean_depth_m", "max_force_n"}
+    assert set(d["metrics"]) == {"interior_cov", "peak_over_interior_mean", "mean_depth_m", "max_force_n",
+                                 "contact_area_m2"}
     assert len(d["centerline"]["x_m"]) == len(d["centerline"]["depth_m"]) == d["grid"]["nx"]
     for n in ("fig_7_1", "fig_7_2", "fig_7_3"):
         assert (tmp_path / "figs" / f"{n}.png").stat().st_size > 1000
