@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["flat_approach", "paraboloid_approach", "solve_approach", "pressure", "tilted_contact",
-           "torque_pressure", "contact_radius_partial", "paraboloid_force"]
+           "torque_pressure", "contact_radius_partial", "paraboloid_force", "fit_pad_stiffness"]
 
 
 def _check(F, k, R):
@@ -175,3 +175,28 @@ def torque_pressure(F: float, Tx: float, Ty: float, R: float, x, y) -> np.ndarra
     I = math.pi * R ** 4 / 4.0
     p = F / (math.pi * R * R) + x * Ty / I - y * Tx / I
     return np.where(x * x + y * y <= R * R, p, 0.0)
+
+
+def fit_pad_stiffness(approach, force, R: float, kx: float = 0.0, ky: float = 0.0) -> float:
+    """Winkler modulus (Pa/m) from a force-versus-approach sweep, least squares through the origin:
+    on a flat part ``F = k pi R^2 delta`` (full contact); on a convex paraboloid in partial contact
+    ``F = pi k delta^2 / sqrt(kx ky)``. Points with ``delta <= 0`` (not touching) are left out."""
+    d = np.asarray(approach, dtype=float).ravel()
+    F = np.asarray(force, dtype=float).ravel()
+    if d.shape != F.shape or d.size == 0:
+        raise InputError(f"pad sweep: approach and force must be the same non-empty length, got {d.size} and {F.size}")
+    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(F))):
+        raise InputError("pad sweep: approach and force contain NaN or infinite values")
+    ok = d > 0
+    if not np.any(ok):
+        raise InputError("pad sweep: no point with a positive approach")
+    if kx == 0.0 and ky == 0.0:
+        x = math.pi * R * R * d[ok]
+    elif kx > 0 and ky > 0:
+        x = math.pi * d[ok] ** 2 / math.sqrt(kx * ky)
+    else:
+        raise InputError(f"pad sweep: needs a flat part or a convex paraboloid, got curvatures {kx}, {ky}")
+    k = float(np.dot(x, F[ok]) / np.dot(x, x))
+    if not k > 0:
+        raise InputError(f"pad sweep: the fitted modulus is not positive ({k:.4g} Pa/m)")
+    return k
