@@ -143,7 +143,7 @@ class HeightField:
             M = np.einsum("nm,mi,mj->nij", Wp, B, B)
             rhs = np.einsum("nm,mi->ni", Wp * Hp, B)
             s1 = Wp.sum(1)
-            good = np.abs(np.linalg.det(M)) > 1e-12 * np.maximum(s1, 1e-300) * np.max(np.abs(o)) ** 4 * np.maximum(s1, 1e-300) ** 2 / max(s1.max(), 1e-300) ** 2
+            good = (s1 > 0) & (np.linalg.cond(M + (s1 <= 0)[:, None, None] * np.eye(3)) < 1e10)
             M = np.where(good[:, None, None], M, np.eye(3))
             cp = np.linalg.solve(M, rhs[..., None])[..., 0]
             mean = (Wp * Hp).sum(1) / np.maximum(s1, 1e-300)
