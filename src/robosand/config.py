@@ -55,6 +55,10 @@ class SanderConfig:
                             "inferred, not stated in the thesis: 3/16 in is the E with which Eq. 3.17's error at "
                             "600 rad/s and 0.18 m/s is the 0.099 % of Fig. 3.2 (3.7)")
     orbit_speed: float = q(5946 * RPM, "angular_velocity", "3.2: omega_m = 5946 rpm")
+    pad_stiffness: float = q(1.41e6, None,
+                             "Pa/m, Winkler modulus of a 5 in soft interface pad (foam modulus over thickness, "
+                             "about 14 kPa / 10 mm); 1.41e6 Pa/m is the value of sanding_sim_v2, the later "
+                             "simulator by the thesis's author (8.1)")
 
 
 @dataclass(frozen=True)
