@@ -152,7 +152,144 @@ def test_gaps_and_malformed_are_counted():
         # one sequence number lost per 10 records, and one per malformed datagram (every 25th)
         assert st.dropped / total == pytest.approx(1 / 10 + 1 / 25, abs=0.02)
         assert st.malformed / total == pytest.approx(1 / 25, abs=0.01)
-        assert ft.read().fresh in (True, False)  # still readable
+        assert st.late == 0 and st.out_of_window == 0 and st.resyncs == 0  # gaps only, no reordering
+        w = ft.read()  # the newest record taken: its sequence number and the responder's wrench
+        assert w.seq == st.last_seq and w.status == 0
+        np.testing.assert_allclose(w.force, srv.wrench[:3], atol=1e-6)
+
+
+def _rec(seq, wrench, status=0):
+    counts = np.rint(np.asarray(wrench, dtype=float) * CPF).astype(np.int64).tolist()
+    return struct.pack("!IIIiiiiii", seq, 10 * seq & 0xFFFFFFFF, status, *counts)
+
+
+class ScriptedSender:
+    """A Net F/T that answers the start command with a given list of datagrams at ``rate`` Hz, then falls silent."""
+
+    def __init__(self, datagrams, rate=2000.0, delay=0.0):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(3.0)
+        self.port = self.sock.getsockname()[1]
+        self.datagrams, self.rate, self.delay = list(datagrams), rate, delay
+        self.done = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        try:
+            data, peer = self.sock.recvfrom(64)
+        except OSError:
+            return
+        time.sleep(self.delay)
+        t0 = time.monotonic()
+        for k, d in enumerate(self.datagrams):
+            while time.monotonic() - t0 < k / self.rate:
+                time.sleep(0.0002)
+            self.sock.sendto(d, peer)
+        self.done.set()
+
+    def close(self):
+        self._thread.join(5)
+        self.sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _take_all(ft, srv):
+    """Every sample the driver takes until the sender is done (the driver's buffer holds them all)."""
+    assert srv.done.wait(5)
+    time.sleep(0.05)
+    return np.array([s[3] for s in ft._buf]) / CPF if ft._buf else np.zeros((0, 6))
+
+
+A, B, WILD = (1.0, -2.0, 30.0, 0.1, 0.2, -0.3), (0.5, 0.5, 12.0, 0.0, 0.0, 0.05), (0, 0, 999.0, 0, 0, 0)
+
+
+@pytest.mark.parametrize("start", [1, 5_000, 0xFFFFFFFF - 100])  # across the 32-bit wrap too
+def test_wild_datagram_is_never_taken_and_the_stream_goes_on(start):
+    seqs = [(start + k) & 0xFFFFFFFF for k in range(400)]
+    grams = [_rec(s, A) for s in seqs[:200]] + [_rec((seqs[199] + 1_000_000_000) & 0xFFFFFFFF, WILD)]
+    grams += [_rec(s, A) for s in seqs[200:]]
+    with ScriptedSender(grams) as srv, NetFT("127.0.0.1", srv.port, timeout=2.0) as ft:
+        taken = _take_all(ft, srv)
+        st = ft.stats
+        assert st.received == 400 and st.out_of_window == 1 and st.resyncs == 0 and st.dropped == 0
+        assert taken.shape == (400, 6) and np.abs(taken[:, 2]).max() == pytest.approx(30.0)  # never 999 N
+        w = ft.read()
+        assert w.seq == seqs[-1] and w.force[2] == pytest.approx(30.0)
+
+
+@pytest.mark.parametrize("uptime", [300, 20_000])
+def test_sensor_reboot_resynchronises_after_three(uptime):
+    """The sequence restarts at 1 (a reboot): after 3 in-sequence datagrams the driver follows it."""
+    before = [_rec(s, A) for s in range(uptime - 299, uptime + 1)]
+    after = [_rec(s, B) for s in range(1, 301)]
+    with ScriptedSender(before + after) as srv, NetFT("127.0.0.1", srv.port, timeout=2.0) as ft:
+        taken = _take_all(ft, srv)
+        st = ft.stats
+        assert st.resyncs == 1 and st.out_of_window == 2  # the reboot's seq 1 and 2 wait; seq 3 resyncs
+        assert st.received == 300 + 298 and st.dropped == 0
+        np.testing.assert_allclose(taken[:300, 2], 30.0, atol=1e-6)
+        np.testing.assert_allclose(taken[300:, 2], 12.0, atol=1e-6)
+        w = ft.read()
+        assert w.seq == 300 and w.force[2] == pytest.approx(12.0)
+
+
+def test_reordered_datagrams_are_late_not_lost():
+    """Pairs swapped on the wire (2, 1, 4, 3, ...): nothing is lost; every second datagram came late."""
+    order = [s for k in range(1, 401, 2) for s in (k + 1, k)]
+    with ScriptedSender([_rec(s, A) for s in order]) as srv, NetFT("127.0.0.1", srv.port, timeout=2.0) as ft:
+        _take_all(ft, srv)
+        st = ft.stats
+        # taken: 2, 4, ..., 400 (each skips one, counted lost until it comes late); late: 1, 3, ..., 399
+        assert st.dropped == 0 and st.late == 200 and st.received == 200 and st.out_of_window == 0
+
+
+def test_status_word_is_a_sensor_fault_read_as_nan():
+    grams = [_rec(s, A) for s in range(1, 51)] + [_rec(s, (0, 0, 2000.0, 0, 0, 0), 0x80010000) for s in range(51, 61)]
+    with ScriptedSender(grams) as srv, NetFT("127.0.0.1", srv.port, timeout=2.0) as ft:
+        taken = _take_all(ft, srv)
+        w = ft.read()
+        st = ft.stats
+    assert w.status == 0x80010000 and np.isnan(w.force).all()  # never 2000 N
+    assert st.status_faults == 10 and st.status_seen == 0x80010000 and st.received == 60
+    assert np.isnan(taken[50:]).all() and np.allclose(taken[:50, 2], 30.0)
+
+
+def test_cli_status_fault_exit_1_names_the_bits(run_cli):
+    grams = [_rec(s, (0, 0, -2000.0, 0, 0, 0), 0x80010000 if s % 2 else 0) for s in range(1, 101)]
+    with ScriptedSender(grams) as srv:
+        code, out, err = run_cli("ft", "read", "--address", f"127.0.0.1:{srv.port}", "--samples", "100", "--json")
+    assert code == 1 and out == "" and "Traceback" not in err
+    assert "0x80010000" in err and "bits 31, 16" in err and "in 50 of 100 samples" in err
+
+
+def test_timeout_message_counts_what_arrived():
+    """5 good, 4 malformed, 3 late (behind the newest), 2 far out of the window, then silence."""
+    grams = [_rec(s, A) for s in range(10, 15)] + [b"\x00" * 20] * 4 + [_rec(s, A) for s in (11, 12, 13)]
+    grams += [_rec(9_000_000, A), _rec(5_000_000, A)]
+    with ScriptedSender(grams, delay=0.15) as srv, NetFT("127.0.0.1", srv.port, timeout=0.6) as ft:
+        with pytest.raises(SensorTimeout) as ei:
+            ft.collect(100)  # from before the first datagram
+    msg = str(ei.value)
+    assert "got 5 of 100 samples" in msg
+    for part in ("5 taken", "4 malformed", "3 late", "2 out of the sequence window"):
+        assert part in msg, msg
+    assert "lost" not in msg  # 10..14 in sequence: nothing lost
+
+
+@pytest.mark.parametrize("value", ["inf", "1e-320", "nan", "0", "-1", "1e12"])
+def test_counts_per_unit_must_be_plausible(run_cli, value):
+    for opt in ("--counts-per-force", "--counts-per-torque"):
+        code, out, err = run_cli("ft", "read", "--address", "127.0.0.1:9", opt, value)
+        assert code == 2 and opt in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(InputError, match="counts_per_force"):
+        NetFT("127.0.0.1", 9, counts_per_force=float(value), start=False)
 
 
 def test_silent_sensor_times_out_quickly():

@@ -21,6 +21,19 @@ sample came since the last read, and raises :class:`~robosand.devices.SensorTime
 when none came within ``timeout``. Sequence gaps (dropped datagrams),
 malformed datagrams and stale reads are counted in :attr:`NetFT.stats`.
 
+Sequence numbers: a datagram is taken only when its RDT sequence number is
+ahead of the newest one taken by at most ``window``. One at most
+:data:`LATE_WINDOW` behind it arrived late (reordered or duplicated: never
+taken, and a gap it fills is no longer counted as lost); one further away is
+out of the window (a wild datagram, or a
+sensor that rebooted with its sequence back at 1) and is never taken either.
+``resync`` consecutive out-of-window datagrams that follow one another within
+the window are a new stream: the driver resynchronises on it (a reboot), so a
+single wild datagram never reaches the loop and a reboot costs ``resync - 1``
+samples. A record whose RDT status word is not 0 is a sensor fault: it reads
+as NaN (the force is unknown; the supervisor's non-finite-sample fault
+retracts) with the status in :attr:`Wrench.status <robosand.ports.Wrench>`.
+
 Examples
 --------
 >>> with NetFT("192.168.1.1") as ft:          # doctest: +SKIP
@@ -31,6 +44,7 @@ Examples
 from __future__ import annotations
 
 import collections
+import math
 import socket
 import struct
 import threading
@@ -43,7 +57,8 @@ from ..errors import InputError, require_positive
 from ..ports import Wrench
 from . import DeviceError, SensorTimeout
 
-__all__ = ["NetFT", "NetFTStats", "parse_record", "parse_records", "request", "parse_address",
+__all__ = ["NetFT", "NetFTStats", "parse_record", "parse_records", "request", "parse_address", "check_counts",
+           "status_bits",
            "RDT_PORT", "HEADER", "CMD_STOP", "CMD_START_REALTIME", "CMD_SET_BIAS", "RECORD"]
 
 RDT_PORT = 49152
@@ -53,6 +68,8 @@ CMD_START_REALTIME = 0x0002
 CMD_SET_BIAS = 0x0042
 REQUEST = struct.Struct("!HHI")
 RECORD = struct.Struct("!IIIiiiiii")
+LATE_WINDOW = 64  # a datagram at most this far behind the newest came late (reordered); further is out of window
+COUNTS_RANGE = (1.0, 1e9)  # counts per N or N m: ATI calibrations are 1e6 (Net F/T default) up to a few 1e6
 RECORD_DTYPE = np.dtype([("rdt_seq", ">u4"), ("ft_seq", ">u4"), ("status", ">u4"), ("ft", ">i4", 6)])
 
 
@@ -73,6 +90,25 @@ def parse_records(buf: bytes) -> np.ndarray:
     if len(buf) % RECORD.size:
         raise ValueError(f"{len(buf)} bytes is not a whole number of {RECORD.size}-byte RDT records")
     return np.frombuffer(buf, dtype=RECORD_DTYPE)
+
+
+def check_counts(value, option: str) -> float:
+    """A counts-per-force/torque value: finite and within :data:`COUNTS_RANGE`, else an InputError naming ``option``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{option}: expected a number of counts per unit, got {value!r}") from None
+    lo, hi = COUNTS_RANGE
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise InputError(f"{option}: {value!r} counts per unit is not plausible (expected a finite value in "
+                         f"{lo:g}..{hi:g}; the Net F/T's default is 1e6)")
+    return v
+
+
+def status_bits(status: int) -> str:
+    """``0x80010000 (bits 31, 16)``: an RDT status word and the numbers of its set bits."""
+    bits = [b for b in range(31, -1, -1) if status >> b & 1]
+    return f"0x{status:08x} (bit{'s' if len(bits) > 1 else ''} {', '.join(map(str, bits))})"
 
 
 def parse_address(address: str, default_port: int = RDT_PORT, option: str = "--address") -> tuple[str, int]:
@@ -107,15 +143,37 @@ def parse_address(address: str, default_port: int = RDT_PORT, option: str = "--a
 class NetFTStats:
     """What the reader thread saw."""
 
-    received: int = 0  # good records
-    dropped: int = 0  # missing RDT sequence numbers (lost datagrams)
+    received: int = 0  # records taken (in sequence)
+    dropped: int = 0  # RDT sequence numbers skipped and never seen (lost datagrams)
     malformed: int = 0  # datagrams that are not one 36-byte record
+    late: int = 0  # behind the newest record taken (reordered or duplicated): not taken
+    out_of_window: int = 0  # too far from the stream (wild, or a reboot before the resync): not taken
+    resyncs: int = 0  # times the driver followed a new sequence (a sensor reboot)
     stale_reads: int = 0  # read() calls with no new sample
-    out_of_order: int = 0
+    status_faults: int = 0  # records taken with a status word != 0
+    status_seen: int = 0  # OR of the nonzero status words
+    last_seq: int | None = None
     first_t: float | None = None
     last_t: float | None = None
     last_status: int = 0
     errors: list[str] = field(default_factory=list)
+
+    @property
+    def out_of_order(self) -> int:
+        """Datagrams not taken for their sequence number (late + out of the window)."""
+        return self.late + self.out_of_window
+
+    def summary(self) -> str:
+        """``5 taken, 4 malformed, 3 late, ...``: what arrived, for error messages."""
+        parts = [f"{self.received} taken"]
+        for n, what in ((self.malformed, "malformed"), (self.late, "late (behind the newest)"),
+                        (self.out_of_window, "out of the sequence window"), (self.dropped, "lost in sequence"),
+                        (self.resyncs, "resynchronisations")):
+            if n:
+                parts.append(f"{n} {what}")
+        if self.status_faults:
+            parts.append(f"{self.status_faults} with sensor status {status_bits(self.status_seen)}")
+        return ", ".join(parts)
 
     @property
     def rate_hz(self) -> float:
@@ -134,25 +192,32 @@ class NetFT:
     port : int
         RDT port (49152).
     counts_per_force, counts_per_torque : float
-        Counts per N and per N m (the sensor's calibration page; default 1e6).
+        Counts per N and per N m (the sensor's calibration page; default 1e6); finite, in 1..1e9.
     timeout : float
         Seconds without a sample before :meth:`read` raises :class:`SensorTimeout`.
     clock : callable
         The loop's clock (s) used to stamp samples.
     buffer : int
         Samples kept for :meth:`collect` and :meth:`tare`.
+    window : int
+        Sequence numbers ahead of the newest record that are still the same stream.
+    resync : int
+        Consecutive out-of-window records (in sequence among themselves) that make a new stream.
     start : bool
         Start streaming at once (command 2).
     """
 
     def __init__(self, host: str, port: int = RDT_PORT, *, counts_per_force: float = 1e6,
                  counts_per_torque: float = 1e6, timeout: float = 0.5, clock=time.monotonic,
-                 buffer: int = 65536, start: bool = True):
+                 buffer: int = 65536, start: bool = True, window: int = 10_000, resync: int = 3):
         if host.startswith("[") or host.count(":") == 1:
             host, port = parse_address(host, port)
-        if not counts_per_force > 0 or not counts_per_torque > 0:
-            raise InputError("counts per force and per torque must be positive")
+        counts_per_force = check_counts(counts_per_force, "counts_per_force")
+        counts_per_torque = check_counts(counts_per_torque, "counts_per_torque")
         require_positive("timeout", timeout)
+        if int(window) < 1 or int(resync) < 2:
+            raise InputError(f"window, resync: need window >= 1 and resync >= 2, got {window!r}, {resync!r}")
+        self.window, self.resync = int(window), int(resync)
         self.host, self.port = host, int(port)
         self.counts_per_force = float(counts_per_force)
         self.counts_per_torque = float(counts_per_torque)
@@ -176,6 +241,8 @@ class NetFT:
         self._latest: tuple | None = None  # (t, seq, status, counts(6,))
         self._read_seq: int | None = None
         self._buf: collections.deque = collections.deque(maxlen=int(buffer))
+        self._candidates: list[int] = []  # out-of-window sequence numbers that may be a new stream
+        self._missing: set[int] = set()  # sequence numbers counted lost (a late one removes itself)
         self._stop = threading.Event()
         self._error: str | None = None
         self._started_at: float | None = None
@@ -209,8 +276,6 @@ class NetFT:
     def _reader(self) -> None:
         size = RECORD.size
         unpack = RECORD.unpack
-        last_seq = None
-        st = self.stats
         while not self._stop.is_set():
             try:
                 data = self._sock.recv(2048)
@@ -226,30 +291,62 @@ class NetFT:
                 self._error = f"receive failed ({exc.strerror or exc})"
                 time.sleep(0.01)
                 continue
-            t = self.clock()
             if len(data) != size:
-                st.malformed += 1
+                self.stats.malformed += 1
                 continue
-            rec = unpack(data)
-            seq = rec[0]
-            if last_seq is not None:
-                gap = (seq - last_seq) & 0xFFFFFFFF
-                if gap == 0 or gap > 0x7FFFFFFF:
-                    st.out_of_order += 1
-                    continue  # a duplicate or a late datagram: keep the newer sample
-                st.dropped += gap - 1
-            last_seq = seq
-            counts = np.array(rec[3:], dtype=float)
-            st.received += 1
-            self._last_wall = time.monotonic()
-            if st.first_t is None:
-                st.first_t = t
-            st.last_t = t
-            st.last_status = rec[2]
-            sample = (t, seq, rec[2], counts)
-            self._latest = sample  # one reference assignment: atomic for the loop's thread
-            self._buf.append(sample)
-            self._error = None
+            self._take(self.clock(), unpack(data))
+
+    def _take(self, t: float, rec: tuple) -> None:
+        """Sort one record by its sequence number (see the module docstring) and keep it if it is in sequence."""
+        st = self.stats
+        seq = rec[0]
+        last = st.last_seq
+        if last is not None:
+            ahead = (seq - last) & 0xFFFFFFFF
+            if ahead == 0 or ahead > 0x7FFFFFFF:  # at or behind the newest: late (reordered) or a duplicate
+                behind = (last - seq) & 0xFFFFFFFF
+                if behind <= LATE_WINDOW:
+                    st.late += 1
+                    if seq in self._missing:  # it was counted lost; it only came late
+                        self._missing.discard(seq)
+                        st.dropped -= 1
+                    return
+            if not 0 < ahead <= self.window:
+                cand = self._candidates
+                if cand and 0 < (seq - cand[-1]) & 0xFFFFFFFF <= self.window:
+                    cand.append(seq)
+                else:
+                    cand[:] = [seq]
+                if len(cand) < self.resync:
+                    st.out_of_window += 1
+                    return
+                st.resyncs += 1  # a new stream (the sensor rebooted): follow it from this record on
+                cand.clear()
+                self._missing.clear()
+                last = None
+            else:
+                self._candidates.clear()
+                if ahead > 1:
+                    st.dropped += ahead - 1
+                    if len(self._missing) < 4 * self.window:
+                        self._missing.update((last + k) & 0xFFFFFFFF for k in range(1, ahead))
+        st.last_seq = seq
+        status = rec[2]
+        counts = np.array(rec[3:], dtype=float)
+        if status:
+            st.status_faults += 1
+            st.status_seen |= status
+            counts[:] = np.nan  # the sensor says its reading is not valid: the force is unknown
+        st.received += 1
+        self._last_wall = time.monotonic()
+        if st.first_t is None:
+            st.first_t = t
+        st.last_t = t
+        st.last_status = status
+        sample = (t, seq, status, counts)
+        self._latest = sample  # one reference assignment: atomic for the loop's thread
+        self._buf.append(sample)
+        self._error = None
 
     # -- reading
     def read(self) -> Wrench:
@@ -280,9 +377,16 @@ class NetFT:
         else:
             late = now - self._last_wall > self.timeout
         if late:
-            why = f": {self._error}" if self._error else ""
             what = "no data" if s is None else "no new data"
-            raise SensorTimeout(f"Net F/T {self.host}:{self.port}: timeout, {what} within {self.timeout:g} s{why}")
+            raise SensorTimeout(f"Net F/T {self.host}:{self.port}: timeout, {what} within {self.timeout:g} s"
+                                f"{self._why()}")
+
+    def _why(self) -> str:
+        """What arrived (by kind) and the last socket error, for a timeout's message."""
+        st = self.stats
+        arrived = st.received + st.malformed + st.late + st.out_of_window
+        s = f" ({st.summary()})" if arrived else " (no datagram arrived)"
+        return s + (f": {self._error}" if self._error else "")
 
     def collect(self, n: int, timeout: float | None = None) -> np.ndarray:
         """The next ``n`` samples as an (n, 7) array: t, fx, fy, fz, tx, ty, tz (SI, bias removed).
@@ -301,9 +405,8 @@ class NetFT:
                 last = time.monotonic()
                 continue
             if time.monotonic() - last > timeout:
-                why = f": {self._error}" if self._error else ""
                 raise SensorTimeout(f"Net F/T {self.host}:{self.port}: timeout, got {len(out)} of {n} samples, "
-                                    f"then none within {timeout:g} s{why}")
+                                    f"then none within {timeout:g} s{self._why()}")
             time.sleep(0.0005)
         t = np.array([s[0] for s in out])
         v = np.array([s[3] for s in out]) * self._scale - self.bias
@@ -324,6 +427,10 @@ class NetFT:
         except Exception:
             self.bias = old
             raise
+        if not np.isfinite(data[:, 1:]).all():
+            self.bias = old
+            raise DeviceError(f"Net F/T {self.host}:{self.port}: cannot tare, the sensor reports status "
+                              f"{status_bits(self.stats.status_seen)}")
         self.bias = data[:, 1:].mean(axis=0)
         return self.bias.copy()
 
