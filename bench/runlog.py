@@ -1,8 +1,10 @@
 """Run-log and device costs: per-message logging, chunk flushes, reading back, RDT parsing.
 
-Prints small tables: microseconds per ``RunLogger.log_*`` call (amortized over
-chunk flushes), read-back speed, Net F/T record parse rate and the driver's
-receive rate on loopback at the sensor's 7 kHz.
+Prints small tables: microseconds per ``RunLogger.log_*`` call on the loop's
+side (the enqueue, with the pipe hand-over every 20 ms amortized; the encoding
+and writing happen in the writer process), the writer process's own rate,
+read-back speed, Net F/T record parse rate and the driver's receive rate on
+loopback at the sensor's 7 kHz.
 """
 
 from __future__ import annotations
@@ -52,17 +54,26 @@ def logging_costs() -> list[tuple]:
             with RunLogger(os.path.join(d, f"b{rep}.mcap"), chunk_seconds=0.5) as log:
                 best.append(per_call(make(log), n))
         rows.append((name, f"{min(best):.2f}", f"{sorted(best)[1]:.2f}"))
-    # a whole 100 Hz tick: force + rpm + pose + input + safety
-    with RunLogger(os.path.join(d, "tick.mcap")) as log:
-        def tick(i):
-            t = i * 0.01
-            log.log_force(t, 20.0, 19.9, 1e-3)
-            log.log_rpm(t, 5900.0)
-            log.log_pose(t, (0.1, 0.2, 0.0))
-            log.log_input(t, inp)
-            log.log_safety(t, "running", [])
-        us = per_call(tick, 20_000)
-    rows.append(("one tick (force, rpm, pose, input, safety)", f"{us:.2f}", ""))
+    # a whole tick as the loop logs it: force + rpm + pose + joints + input + safety, numpy arrays as the loop has them
+    pos, quat, q = np.array([0.1, 0.2, 0.0]), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(7)
+    names = list("xyzabcd")
+    ticks = []
+    for rep in range(5):
+        with RunLogger(os.path.join(d, f"tick{rep}.mcap")) as log:
+            def tick(i):
+                t = i * 1e-3
+                log.log_force(t, 20.0, 19.9, 1e-3)
+                log.log_rpm(t, 5900.0)
+                log.log_pose(t, pos, quat)
+                log.log_joints(t, names, q)
+                log.log_input(t, inp)
+                log.log_safety(t, "running", [])
+            ticks.append(per_call(tick, 20_000))
+            t0 = time.perf_counter()
+        drain = time.perf_counter() - t0  # close: the writer encodes what is still queued, then the summary
+    rows.append(("one tick (force, rpm, pose, joints, input, safety)", f"{min(ticks):.2f}",
+                 f"{sorted(ticks)[2]:.2f}"))
+    rows.append(("close after 120k messages (writer drains, summary)", f"{drain * 1e3:.0f} ms", ""))
     return rows
 
 
@@ -114,8 +125,8 @@ def netft_rates() -> list[tuple]:
 
 
 def main():
-    print_table("RunLogger: cost per call (us, amortized over 0.5 s chunk flushes)", logging_costs(),
-                ("call", "best of 3", "median"))
+    print_table("RunLogger: loop-side cost per call (us; encoding and writing are in the writer process)",
+                logging_costs(), ("call", "best", "median"))
     print_table("Reading a run log back", [read_speed()], ("what", "speed", "size"))
     print_table("ATI Net F/T (RDT) parsing and receive", netft_rates(), ("what", "rate"))
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -142,43 +143,168 @@ def test_logger_bad_args(tmp_path):
 
 
 _CHILD = textwrap.dedent("""
-    import sys, time
+    import os, sys, time
     from robosand.runtime.runlog import RunLogger
-    log = RunLogger(sys.argv[1], chunk_seconds=0.25)
-    t0 = time.monotonic()
-    i = 0
-    print("ready", flush=True)
+    log = RunLogger(sys.argv[1], chunk_seconds=float(sys.argv[2]))
+    period = 1.0 / 500                      # a 500 Hz loop: force, rpm and safety every tick
+    t0 = time.monotonic()                   # the same clock as the test's (CLOCK_MONOTONIC)
+    print(log._proc.pid, t0, flush=True)
+    k = 0
     while True:
         t = time.monotonic() - t0
-        log.log_force(t, 20.0, 19.0, 1e-3)
+        log.log_force(t, 20.0, 19.0 + (k % 7), 1e-3)
         log.log_rpm(t, 5900.0)
-        i += 1
-        time.sleep(0.004)   # ~200 Hz
+        log.log_safety(t, "sanding", [])
+        k += 1
+        time.sleep(max(t0 + k * period - time.monotonic(), 0.0))
 """)
 
 
-def test_kill_minus_9_loses_at_most_about_a_second(tmp_path):
-    """A SIGKILLed logger leaves a readable log with everything up to <= ~1 s before the kill."""
-    p = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(p)], stdout=subprocess.PIPE, text=True)
+def _run_and_kill(path, *, chunk_seconds, seconds, kill_writer):
+    """Start a 500 Hz logging loop in a child process; SIGKILL it (and its writer) after ``seconds``.
+
+    Returns the kill time on the child's clock (both read CLOCK_MONOTONIC)."""
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(path), str(chunk_seconds)], stdout=subprocess.PIPE,
+                            text=True)
     try:
-        assert proc.stdout.readline().strip() == "ready"
-        t_start = time.monotonic()
-        time.sleep(2.0)
-        t_kill = time.monotonic() - t_start
+        pid, t0 = proc.stdout.readline().split()
+        writer_pid, t0 = int(pid), float(t0)
+        time.sleep(seconds)
+        if kill_writer:
+            os.kill(writer_pid, signal.SIGKILL)  # both at once: the writer first, so it cannot finish
+        t_kill = time.monotonic() - t0
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
+    if not kill_writer:  # the writer sees its pipe close and finishes the file
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            try:
+                os.kill(writer_pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.02)
+    return t_kill
+
+
+def _default_reader_messages(path):
+    """All messages through the mcap library's default (indexed) reader."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as fh:
+        return list(make_reader(fh).iter_messages())
+
+
+def test_kill_minus_9_of_loop_and_writer_then_recover(tmp_path, run_cli):
+    """kill -9 of a 500 Hz run (writer too): the default reader fails; after `log recover` it opens the log,
+    which holds the data up to at most 0.5 s (the chunk time) before the kill."""
+    p = tmp_path / "killed.mcap"
+    t_kill = _run_and_kill(p, chunk_seconds=0.5, seconds=2.2, kill_writer=True)
+    partial = tmp_path / "killed.partial.mcap"
+    assert not p.exists() and partial.exists()
+    with pytest.raises(Exception):  # RecordLengthLimitExceeded, EndOfFile...: a killed log has no summary
+        _default_reader_messages(partial)
     with pytest.warns(TruncatedLogWarning):
-        run = read_run(p)
-    assert run.truncated
-    assert run.force.t.size > 100  # the loop ran at ~200 Hz for 2 s
-    last = run.force.t[-1]
-    # the child's clock starts just before "ready"; the gap to the kill is the loss
-    assert last > t_kill - 1.0, (last, t_kill)
-    assert np.all(np.diff(run.force.t) > 0)
+        streamed = read_run(partial)  # the stream reader reads it as it is
+    code, out, err = run_cli("log", "recover", str(p), "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["out"] == str(p) and not d["complete"] and not partial.exists()
+    msgs = _default_reader_messages(p)
+    assert len(msgs) == d["messages"] == streamed.messages
+    run = read_run(p)
+    assert not run.truncated
+    t = run.force.t
+    # the three topics up to the same tick (a chunk may end between a tick's messages)
+    assert 0 <= t.size - run.rpm.t.size <= 1 and 0 <= t.size - len(run.safety.state) <= 1
+    assert np.all(np.diff(t) > 0)
+    assert t_kill - 0.5 - 0.05 <= t[-1] <= t_kill + 0.05, (t[-1], t_kill)  # 50 ms: the kill's own latency
+    # 500 Hz up to there: no tick missing from what was written
+    assert t.size == pytest.approx(t[-1] * 500, rel=0.03)
+    np.testing.assert_array_equal(run.force.measured_n, 19.0 + np.arange(t.size) % 7)
+
+
+def test_kill_minus_9_of_the_loop_alone_the_writer_finishes(tmp_path):
+    """The loop's process killed, its writer alive: the partial log is finished, indexed, within 20 ms of the kill."""
+    p = tmp_path / "run.mcap"
+    p.write_bytes(b"an older log")
+    t_kill = _run_and_kill(p, chunk_seconds=0.5, seconds=1.5, kill_writer=False)
+    assert p.read_bytes() == b"an older log"  # a run that did not finish never replaces a log
+    msgs = _default_reader_messages(tmp_path / "run.partial.mcap")
+    force = [m for m in msgs if m[1].topic == T.FORCE]
+    t_last = max(m[2].log_time for m in force) / 1e9
+    assert t_kill - 0.02 - 0.05 <= t_last <= t_kill + 0.05, (t_last, t_kill)
+    assert len(force) == pytest.approx(t_last * 500, rel=0.03)
+
+
+def test_a_failed_run_never_touches_the_existing_log(tmp_path):
+    p = tmp_path / "run.mcap"
+    _full_log(p, n=50)
+    before = p.read_bytes()
+    with pytest.raises(ZeroDivisionError):
+        with RunLogger(p) as log:  # a run that fails after logging
+            log.log_force(0.0, 20.0, 19.0, 1e-3)
+            1 / 0
+    assert p.read_bytes() == before
+    kept = read_run(tmp_path / "run.partial.mcap")  # the failed run's own log, finished
+    assert kept.force.measured_n.tolist() == [19.0] and not kept.truncated
+    with pytest.raises(InputError, match="did not finish"):  # and it is never overwritten either
+        RunLogger(p)
+    (tmp_path / "run.partial.mcap").unlink()
+    try:  # a failure before anything was logged (a bad option): no partial file is left
+        log = RunLogger(p)
+        raise ValueError("bad option")
+    except ValueError:
+        log.close()
+    assert p.read_bytes() == before and not (tmp_path / "run.partial.mcap").exists()
+    with RunLogger(p) as log:  # a clean close replaces it
+        log.log_rpm(0.0, 6000.0)
+    assert read_run(p).rpm.rpm.tolist() == [6000.0]
+
+
+@pytest.mark.parametrize("bad", [["--trigger", "nan"], ["--input", "script:missing.csv"]])
+def test_teleop_bad_option_keeps_the_log(tmp_path, run_cli, bad):
+    p = tmp_path / "existing.mcap"
+    _full_log(p, n=40)
+    before = p.read_bytes()
+    code, out, err = run_cli("teleop", "--fast", "--duration", "0.5", "--log", str(p), *bad)
+    assert code == 2 and "Traceback" not in err
+    assert p.read_bytes() == before and not (tmp_path / "existing.partial.mcap").exists()
+
+
+def test_recover_a_truncated_finished_log_in_place(tmp_path, run_cli):
+    """A finished log cut in the middle (copied off a full disk): recovered in place, a prefix of the original."""
+    p = tmp_path / "run.mcap"
+    _full_log(p, n=200, chunk_bytes=2048)
+    full = read_run(p)
+    data = p.read_bytes()
+    p.write_bytes(data[: int(len(data) * 0.6)])
+    code, out, err = run_cli("log", "recover", str(p), "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    run = read_run(p)
+    assert not run.truncated and 0 < run.force.t.size < 200 and d["messages"] == run.messages
+    k = run.force.t.size
+    np.testing.assert_array_equal(run.force.measured_n, full.force.measured_n[:k])
+    assert len(_default_reader_messages(p)) == run.messages
+    assert run.metadata["robosand"]["k_p"] == "1.362e-9"
+
+
+def test_recover_bad_input(tmp_path, run_cli):
+    code, out, err = run_cli("log", "recover", str(tmp_path / "none.mcap"))
+    assert code == 2 and "none.mcap" in err
+    q = tmp_path / "x.mcap"
+    q.write_bytes(b"not an mcap at all")
+    code, out, err = run_cli("log", "recover", str(q))
+    assert code == 2 and "not an MCAP" in err and q.read_bytes() == b"not an mcap at all"
+    # the partial of RUN.mcap when RUN.mcap exists: never overwritten without --out
+    _full_log(tmp_path / "a.mcap", n=10)
+    (tmp_path / "a.partial.mcap").write_bytes((tmp_path / "a.mcap").read_bytes()[:300])
+    before = (tmp_path / "a.mcap").read_bytes()
+    code, out, err = run_cli("log", "recover", str(tmp_path / "a.partial.mcap"))
+    assert code == 2 and "--out" in err and (tmp_path / "a.mcap").read_bytes() == before
 
 
 from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402

@@ -149,12 +149,13 @@ def test_bad_fault_spec_writes_nothing(run_cli, tmp_path):
 
 def test_kill_9_during_a_run_leaves_a_readable_log(tmp_path):
     log = tmp_path / "run.mcap"
+    partial = tmp_path / "run.partial.mcap"  # the log's name until a clean close
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "robosand.cli", "teleop", "--duration", "30", "--log", str(log)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
         deadline = time.time() + 60
-        while time.time() < deadline and (not log.exists() or log.stat().st_size < 20000):
+        while time.time() < deadline and (not partial.exists() or partial.stat().st_size < 20000):
             time.sleep(0.1)
         time.sleep(2.0)
     finally:
@@ -162,9 +163,12 @@ def test_kill_9_during_a_run_leaves_a_readable_log(tmp_path):
         proc.wait(timeout=10)
     from robosand.runtime.runlog import read_run
 
-    run = read_run(log, warn=False)
+    deadline = time.time() + 20  # the writer process sees the loop gone and finishes the file
+    while time.time() < deadline and read_run(partial, warn=False).truncated:
+        time.sleep(0.1)
+    run = read_run(partial, warn=False)
     assert run.force.t.size > 100  # real time at 100 Hz: seconds of data survived
-    assert run.truncated
+    assert not run.truncated and not log.exists()
 
 
 def test_map_aware_mode_runs_and_stops_at_the_target():

@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "teleop": ("robosand.cli.teleop:teleop", "Run the operator loop (Fig. 2.1) on the twin or hardware."),
     "ft": ("robosand.cli.ft:ft", "ATI Net F/T sensor (RDT over UDP)."),
     "analyze": ("robosand.cli.analyze:analyze", "Analyze a run log (MCAP): force tracking, removal, safety."),
+    "log": ("robosand.cli.log:log", "Run logs (MCAP): recover a killed log."),
     "config": ("robosand.cli.config_cmd:config", "Show the configuration and the sources of its defaults."),
     "demo": ("robosand.cli.demo:demo", "Run the main job on the digital twin and write an HTML report."),
 }

@@ -1,12 +1,17 @@
-"""Run logs: an MCAP writer that survives a kill, and a reader that reads any log.
+"""Run logs: an MCAP writer off the loop's thread that survives a kill, and a reader that reads any log.
 
-:class:`RunLogger` writes the topics of :mod:`.topics` with the ``mcap``
-library's :class:`mcap.writer.Writer`. Messages go into a chunk in memory and
-the chunk is closed, compressed and written to the file every
-``chunk_seconds`` of wall time (or when it passes ``chunk_bytes``), so a
-``kill -9`` (or a crash) loses at most the last ``chunk_seconds`` of data: what
-was written is a valid MCAP prefix. A clean :meth:`RunLogger.close` adds the
-summary (indexes, statistics).
+:class:`RunLogger` is the loop's side: each ``log_*`` call appends its numbers
+to a list that goes, every 20 ms and without blocking, down a pipe to a writer
+process (:mod:`.service`). That process encodes the topics of :mod:`.topics`,
+writes them with the ``mcap`` library's :class:`mcap.writer.Writer` in chunks
+closed every ``chunk_seconds`` of wall time (or past ``chunk_bytes``), and
+adds the summary (indexes, statistics) at the end. The file is
+``RUN.partial.mcap`` until a clean :meth:`RunLogger.close` renames it over
+``RUN.mcap``, so a run that fails never touches an existing log. A ``kill -9``
+of the loop loses at most the last 20 ms (the writer then finishes the
+partial file, indexed); a kill of both loses at most ``chunk_seconds`` (what
+was written is a valid MCAP prefix, read by :func:`read_run` and rewritten
+as an indexed MCAP by :func:`recover`, ``robosand log recover``).
 
 :func:`read_run` reads a log (finished, killed, truncated or corrupt) record by
 record with CRC checks and stops at the first bad or missing byte, keeping every
@@ -26,7 +31,8 @@ Examples
 
 from .reader import (DepthFrame, ForceSeries, InputSeries, JointSeries, PoseSeries, RpmSeries, Run, SafetySeries,
                      Scan, read_run)
-from .writer import PROFILE, RunLogger, TruncatedLogWarning
+from .recover import recover
+from .writer import PROFILE, LogWriterError, RunLogger, TruncatedLogWarning, partial_path
 
-__all__ = ["RunLogger", "read_run", "Run", "ForceSeries", "RpmSeries", "PoseSeries", "JointSeries", "InputSeries",
+__all__ = ["RunLogger", "read_run", "recover", "partial_path", "LogWriterError", "Run", "ForceSeries", "RpmSeries", "PoseSeries", "JointSeries", "InputSeries",
            "SafetySeries", "DepthFrame", "Scan", "TruncatedLogWarning", "PROFILE"]

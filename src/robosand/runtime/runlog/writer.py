@@ -1,31 +1,80 @@
-"""The run log writer: MCAP in small chunks (see the package docstring)."""
+"""The run log writer: the loop enqueues, a writer process encodes and writes (see the package docstring)."""
 
 from __future__ import annotations
 
+import marshal
+import os
+import pickle
+import struct
+import subprocess
+import sys
 import time
 from pathlib import Path
 
-from ...errors import InputError, require_positive
+from ...errors import InputError, RobosandError, require_positive
 from .. import topics as T
 from ..topics import TopicSink
 
-
 PROFILE = "robosand"
+
+# record codes on the pipe to the writer process (robosand.runtime.runlog.service decodes them)
+FORCE, RPM, POSE, JOINTS, INPUT, SAFETY, DEPTH, SCAN, RAW, META, CLOSE = range(11)
+FRAME = struct.Struct("<IB")  # body length, body kind
+MARSHAL, PICKLE = 0, 1
+SEND_SECONDS = 0.02  # the loop hands its queue to the writer at least this often (the most a kill -9 of the loop loses)
+START_TIMEOUT = 60.0  # s for the writer process to start (it imports mcap; slow on a loaded machine)
+MAX_PENDING = 256 << 20  # bytes the writer may fall behind before messages are dropped (and counted)
 
 
 class TruncatedLogWarning(UserWarning):
     """A run log ended early (killed run) or has a corrupt record; it was read up to there."""
 
 
+class LogWriterError(RobosandError):
+    """The writer process failed (CLI: one line, exit status 1); the partial log is kept."""
+
+    exit_code = 1
+
+
+def partial_path(path: str | Path) -> Path:
+    """Where a run's log is written until its clean close: ``RUN.partial.mcap`` beside ``RUN.mcap``."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}.partial{p.suffix or '.mcap'}")
+
+
+def _floats(v) -> list:
+    tl = getattr(v, "tolist", None)
+    return tl() if tl is not None else [float(x) for x in v]
+
+
 class RunLogger(TopicSink):
-    """Write a run log (MCAP, JSON messages with JSON Schemas), incrementally.
+    """Write a run log (MCAP, JSON messages with JSON Schemas) from a writer process.
+
+    The loop's ``log_*`` calls only append the call's numbers to a list (well
+    under a microsecond each); every ``SEND_SECONDS`` (20 ms) the list goes down
+    a pipe, without ever blocking, to a writer process
+    (:mod:`robosand.runtime.runlog.service`) that encodes the JSON messages,
+    writes MCAP chunks (flushed every ``chunk_seconds``) and the summary. The
+    loop's thread never encodes, compresses or writes a file, so the log adds
+    no jitter to the loop.
+
+    The log is written to :func:`partial_path` (``RUN.partial.mcap``) and
+    renamed over ``path`` only at a clean :meth:`close`: one called while an
+    exception propagates (a bad option, a failed run) leaves an existing
+    ``path`` untouched (the failed run's messages, if any, stay in the partial
+    file, finished and indexed). If the loop's process is killed, the writer
+    process sees its pipe close, writes what it received (all but the last
+    ``SEND_SECONDS``) and finishes the partial file as an indexed MCAP. If both
+    are killed, the partial file is a valid MCAP prefix (at most
+    ``chunk_seconds`` lost) that :func:`~robosand.runtime.runlog.read_run`
+    reads and ``robosand log recover`` rewrites.
 
     Parameters
     ----------
     path : str or Path
         The ``.mcap`` file to write (its folder must exist).
     chunk_seconds : float
-        Wall time between chunk flushes: the most a ``kill -9`` can lose.
+        Wall time between chunk flushes in the writer: the most a ``kill -9`` of the writer loses.
     chunk_bytes : int
         A chunk is also flushed when it grows past this size.
     compression : {"zstd", "lz4", "none"}
@@ -35,85 +84,227 @@ class RunLogger(TopicSink):
 
     Notes
     -----
-    Every ``log_*`` call costs a few microseconds (the message's JSON text and
-    an append to the open chunk); every ``chunk_seconds`` one call also
-    compresses and writes the chunk. Times are the loop's clock in seconds,
-    stored as integer nanoseconds (log time = publish time). Not thread-safe:
-    call it from the loop's thread (or guard it with a lock).
+    Times are the loop's clock in seconds, stored as integer nanoseconds (log
+    time = publish time). Call it from one thread (the loop's).
     """
 
     def __init__(self, path: str | Path, *, chunk_seconds: float = 0.5, chunk_bytes: int = 1 << 20,
                  compression: str = "zstd", metadata: dict[str, str] | None = None):
-        from mcap.writer import CompressionType, Writer
-
         from ...io import check_output_file
 
         require_positive("chunk_seconds", chunk_seconds)
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
-        if compression not in comp:
+        if compression not in ("zstd", "lz4", "none"):
             raise InputError(f"compression: expected one of zstd, lz4, none, got {compression!r}")
         self.path = check_output_file(path, "run log")
-        self.chunk_seconds = float(chunk_seconds)
+        self.partial = partial_path(self.path)
+        if self.partial.exists():
+            raise InputError(f"{self.partial}: holds the log of a run that did not finish; recover it first "
+                             f"(robosand log recover {self.path}) or move it away")
         try:
-            self._fh = open(self.path, "wb")
+            open(self.partial, "xb").close()
         except OSError as exc:
-            raise InputError(f"{self.path}: cannot write the run log ({exc.strerror})") from None
-        self._w = Writer(self._fh, chunk_size=int(chunk_bytes), compression=comp[compression])
+            raise InputError(f"{self.partial}: cannot write the run log ({exc.strerror})") from None
+        self.chunk_seconds = float(chunk_seconds)
+        self.messages = 0
+        self.dropped = 0  # messages dropped because the writer fell MAX_PENDING behind
+        self.closed = False
+        self.kept_as: Path | None = None  # the partial file, when a failed run's close kept it
         from ... import __version__ as ver
 
-        self._w.start(profile=PROFILE, library=f"robosand {ver}")
+        args = [sys.executable, "-m", "robosand.runtime.runlog.service", str(self.partial),
+                f"{self.chunk_seconds!r}", str(int(chunk_bytes)), compression, f"robosand {ver}"]
+        try:
+            self._proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                          stderr=subprocess.PIPE, close_fds=True)
+        except OSError as exc:
+            self.partial.unlink(missing_ok=True)
+            raise LogWriterError(f"{self.path}: cannot start the log writer ({exc.strerror or exc})") from None
+        # wait until the writer has the file open with its header written: from here on, what the loop logs
+        # survives a kill of the loop's process
+        import select
+
+        ready, _, _ = select.select([self._proc.stdout], [], [], START_TIMEOUT)
+        line = self._proc.stdout.readline() if ready else b""
+        self._proc.stdout.close()
+        if line.strip() != b"ready":
+            self._proc.kill()
+            self._proc.wait()
+            err = self._proc.stderr.read().decode(errors="replace").strip().splitlines()
+            self.partial.unlink(missing_ok=True)
+            raise LogWriterError(f"{self.path}: the log writer did not start within {START_TIMEOUT:g} s"
+                                 f"{' (' + err[-1] + ')' if err else ''}")
+        self._fd = self._proc.stdin.fileno()
+        os.set_blocking(self._fd, False)
+        self._q: list = []
+        self._out = bytearray()
+        self._lost = False
+        self._next_send = time.monotonic() + SEND_SECONDS
         if metadata:
-            self._w.add_metadata("robosand", {str(k): str(v) for k, v in metadata.items()})
-        self._channels: dict[str, int] = {}
-        self._seq: dict[int, int] = {}
-        self._next_flush = time.monotonic() + self.chunk_seconds
-        self.messages = 0
-        self.closed = False
-        self._fh.flush()
+            self._q.append((META, {str(k): str(v) for k, v in metadata.items()}))
+        self._send()
 
-    def _channel(self, topic: str) -> int:
-        name, data = T.topic_schema(topic)
-        sid = self._w.register_schema(name=name, encoding="jsonschema", data=data)
-        cid = self._w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-        self._channels[topic] = cid
-        self._seq[cid] = 0
-        return cid
+    # -- the loop's side: append, and now and then hand the list to the writer
+    def _put(self, rec: tuple) -> None:
+        q = self._q
+        q.append(rec)
+        if len(q) >= 1024 or time.monotonic() >= self._next_send:
+            self._send()
 
-    def _emit(self, topic: str, t_ns: int, payload: bytes) -> None:
+    def _send(self) -> None:
+        q, self._q = self._q, []
+        self._next_send = time.monotonic() + SEND_SECONDS
+        if self._lost or not q:
+            return
+        try:
+            body, kind = marshal.dumps(q), MARSHAL
+        except ValueError:  # a numpy scalar or an object marshal does not know
+            body, kind = pickle.dumps(q, protocol=pickle.HIGHEST_PROTOCOL), PICKLE
+        if len(self._out) > MAX_PENDING:
+            self.dropped += len(q)
+        else:
+            self._out += FRAME.pack(len(body), kind)
+            self._out += body
+        self._write()
+
+    def _write(self) -> None:
+        out = self._out
+        while out:
+            try:
+                n = os.write(self._fd, out)
+            except BlockingIOError:
+                return  # the pipe is full: the rest goes next time
+            except (BrokenPipeError, OSError):
+                self._lost = True
+                out.clear()
+                return
+            del out[:n]
+
+    def _check_open(self) -> None:
         if self.closed:
             raise RuntimeError(f"{self.path}: the run log is closed")
-        cid = self._channels.get(topic)
-        if cid is None:
-            cid = self._channel(topic)
-        seq = self._seq[cid]
-        self._seq[cid] = seq + 1
-        self._w.add_message(cid, t_ns, payload, t_ns, seq)
+
+    def log_force(self, t, reference_n, measured_n, push_depth_m=0.0) -> None:
+        self._check_open()
         self.messages += 1
-        now = time.monotonic()
-        if now >= self._next_flush:
-            self.flush()
-            self._next_flush = now + self.chunk_seconds
+        self._put((FORCE, float(t), float(reference_n), float(measured_n), float(push_depth_m)))
+
+    def log_rpm(self, t, rpm) -> None:
+        self._check_open()
+        self.messages += 1
+        self._put((RPM, float(t), float(rpm)))
+
+    def log_pose(self, t, position, quaternion=(0.0, 0.0, 0.0, 1.0)) -> None:
+        self._check_open()
+        self.messages += 1
+        self._put((POSE, float(t), _floats(position), _floats(quaternion)))
+
+    def log_joints(self, t, names, q) -> None:
+        self._check_open()
+        self.messages += 1
+        self._put((JOINTS, float(t), [str(n) for n in names], _floats(q)))
+
+    def log_input(self, t, inp) -> None:
+        self._check_open()
+        self.messages += 1
+        self._put((INPUT, float(t), float(inp.stick_x), float(inp.stick_y), float(inp.trigger),
+                   [str(b) for b in inp.buttons], bool(inp.connected)))
+
+    def log_safety(self, t, state, faults=()) -> None:
+        self._check_open()
+        self.messages += 1
+        self._put((SAFETY, float(t), str(state), [str(f) for f in (faults or ())]))
+
+    def log_depth(self, t, grid, depth) -> None:
+        import numpy as np
+
+        self._check_open()
+        d = np.ascontiguousarray(np.asarray(depth, dtype="<f4"))
+        if d.shape != (grid.ny, grid.nx):
+            raise InputError(f"{T.DEPTH}: depth shape {d.shape} does not match the grid ({grid.ny}, {grid.nx})")
+        self.messages += 1
+        self._put((DEPTH, float(t), float(grid.x0), float(grid.y0), float(grid.dx), int(grid.nx), int(grid.ny),
+                   d.tobytes()))
+
+    def log_scan(self, t, points, normals=None) -> None:
+        import numpy as np
+
+        self._check_open()
+        p = np.ascontiguousarray(np.asarray(points, dtype="<f8"))
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise InputError(f"{T.SCAN}: points must have shape (N, 3), got {p.shape}")
+        n = None
+        if normals is not None:
+            nn = np.ascontiguousarray(np.asarray(normals, dtype="<f8"))
+            if nn.shape != p.shape:
+                raise InputError(f"{T.SCAN}: normals shape {nn.shape} does not match points {p.shape}")
+            n = nn.tobytes()
+        self.messages += 1
+        self._put((SCAN, float(t), p.tobytes(), n))
+
+    def _emit(self, topic: str, t_ns: int, payload: bytes) -> None:
+        """An encoded message (the generic :meth:`log`, and :class:`~robosand.runtime.topics.Tee`)."""
+        self._check_open()
+        self.messages += 1
+        self._put((RAW, str(topic), int(t_ns), bytes(payload)))
 
     def flush(self) -> None:
-        """Close the open chunk and hand it to the OS (it survives a kill of this process)."""
+        """Hand everything queued to the writer process now."""
         if not self.closed:
-            self._w.flush()
+            self._send()
 
-    def close(self) -> None:
-        """Finish the log (summary, indexes, footer). Safe to call twice."""
+    # -- closing
+    def close(self, ok: bool | None = None) -> None:
+        """Finish the log and rename it over ``path``; safe to call twice.
+
+        ``ok=None``: a clean close unless an exception (other than the operator's
+        Ctrl-C) is propagating; then the existing ``path`` is left untouched, and
+        the partial file is kept (finished) if the run logged anything, else removed.
+        """
         if self.closed:
             return
+        if ok is None:
+            exc = sys.exc_info()[1]
+            ok = exc is None or isinstance(exc, KeyboardInterrupt)
+        self._send()
         self.closed = True
+        proc = self._proc
         try:
-            self._w.finish()
-        finally:
-            self._fh.close()
+            if not self._lost:
+                os.set_blocking(self._fd, True)
+                body = marshal.dumps([(CLOSE, bool(ok))])
+                self._out += FRAME.pack(len(body), MARSHAL) + body
+                self._write()
+            proc.stdin.close()
+        except OSError:
+            self._lost = True
+        try:
+            proc.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        err = proc.stderr.read()
+        proc.stderr.close()
+        if proc.returncode != 0 or self._lost:
+            why = (err or b"").decode(errors="replace").strip().splitlines()
+            raise LogWriterError(f"{self.path}: the log writer failed ({why[-1] if why else f'exit {proc.returncode}'})"
+                                 f"; what it wrote is in {self.partial}")
+        if ok:
+            os.replace(self.partial, self.path)
+        elif self.messages == 0:
+            self.partial.unlink(missing_ok=True)
+        else:
+            self.kept_as = self.partial
 
     def __enter__(self) -> "RunLogger":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(ok=exc_type is None or issubclass(exc_type, KeyboardInterrupt))
 
-
-# ---------------------------------------------------------------- reading
+    def __del__(self):  # an abandoned logger: let the writer finish the partial file
+        proc = getattr(self, "_proc", None)
+        if proc is not None and not self.closed:
+            try:
+                proc.stdin.close()
+            except OSError:
+                pass
