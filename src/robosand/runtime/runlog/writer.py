@@ -42,9 +42,22 @@ def partial_path(path: str | Path) -> Path:
     return p.with_name(f"{p.stem}.partial{p.suffix or '.mcap'}")
 
 
+_mono = time.monotonic
+BATCH = 1024  # records: a longer queue goes to the writer at once
+
+
+class _Closed(list):
+    """The queue of a closed log: appending is an error."""
+
+    def append(self, rec):
+        raise RuntimeError("the run log is closed")
+
+
 def _floats(v) -> list:
-    tl = getattr(v, "tolist", None)
-    return tl() if tl is not None else [float(x) for x in v]
+    try:
+        return v.tolist()  # a numpy array (the loop's poses and joints)
+    except AttributeError:
+        return [float(x) for x in v]
 
 
 class RunLogger(TopicSink):
@@ -144,16 +157,14 @@ class RunLogger(TopicSink):
         self._send()
 
     # -- the loop's side: append, and now and then hand the list to the writer
-    def _put(self, rec: tuple) -> None:
-        q = self._q
-        q.append(rec)
-        if len(q) >= 1024 or time.monotonic() >= self._next_send:
-            self._send()
-
     def _send(self) -> None:
-        q, self._q = self._q, []
-        self._next_send = time.monotonic() + SEND_SECONDS
-        if self._lost or not q:
+        q = self._q
+        self._q = []
+        self._next_send = _mono() + SEND_SECONDS
+        if not q:
+            return
+        self.messages += sum(1 for r in q if r[0] < META)
+        if self._lost:
             return
         try:
             body, kind = marshal.dumps(q), MARSHAL
@@ -173,46 +184,54 @@ class RunLogger(TopicSink):
                 n = os.write(self._fd, out)
             except BlockingIOError:
                 return  # the pipe is full: the rest goes next time
-            except (BrokenPipeError, OSError):
+            except OSError:  # the writer is gone (BrokenPipeError)
                 self._lost = True
                 out.clear()
                 return
             del out[:n]
 
+    # The log_* calls below are the loop's whole cost: a tuple appended to a list (after close the list is
+    # a _Closed that raises), and every SEND_SECONDS one marshal + os.write.
+    def log_force(self, t, reference_n, measured_n, push_depth_m=0.0) -> None:
+        q = self._q
+        q.append((FORCE, float(t), float(reference_n), float(measured_n), float(push_depth_m)))
+        if len(q) >= BATCH or _mono() >= self._next_send:
+            self._send()
+
+    def log_rpm(self, t, rpm) -> None:
+        q = self._q
+        q.append((RPM, float(t), float(rpm)))
+        if len(q) >= BATCH or _mono() >= self._next_send:
+            self._send()
+
+    def log_pose(self, t, position, quaternion=(0.0, 0.0, 0.0, 1.0)) -> None:
+        q = self._q
+        q.append((POSE, float(t), _floats(position), _floats(quaternion)))
+        if len(q) >= BATCH or _mono() >= self._next_send:
+            self._send()
+
+    def log_joints(self, t, names, q_) -> None:
+        q = self._q
+        q.append((JOINTS, float(t), tuple(names), _floats(q_)))
+        if len(q) >= BATCH or _mono() >= self._next_send:
+            self._send()
+
+    def log_input(self, t, inp) -> None:
+        q = self._q
+        q.append((INPUT, float(t), float(inp.stick_x), float(inp.stick_y), float(inp.trigger),
+                  tuple(inp.buttons), bool(inp.connected)))
+        if len(q) >= BATCH or _mono() >= self._next_send:
+            self._send()
+
+    def log_safety(self, t, state, faults=()) -> None:
+        q = self._q
+        q.append((SAFETY, float(t), str(state), tuple(faults) if faults else ()))
+        if len(q) >= BATCH or _mono() >= self._next_send:
+            self._send()
+
     def _check_open(self) -> None:
         if self.closed:
             raise RuntimeError(f"{self.path}: the run log is closed")
-
-    def log_force(self, t, reference_n, measured_n, push_depth_m=0.0) -> None:
-        self._check_open()
-        self.messages += 1
-        self._put((FORCE, float(t), float(reference_n), float(measured_n), float(push_depth_m)))
-
-    def log_rpm(self, t, rpm) -> None:
-        self._check_open()
-        self.messages += 1
-        self._put((RPM, float(t), float(rpm)))
-
-    def log_pose(self, t, position, quaternion=(0.0, 0.0, 0.0, 1.0)) -> None:
-        self._check_open()
-        self.messages += 1
-        self._put((POSE, float(t), _floats(position), _floats(quaternion)))
-
-    def log_joints(self, t, names, q) -> None:
-        self._check_open()
-        self.messages += 1
-        self._put((JOINTS, float(t), [str(n) for n in names], _floats(q)))
-
-    def log_input(self, t, inp) -> None:
-        self._check_open()
-        self.messages += 1
-        self._put((INPUT, float(t), float(inp.stick_x), float(inp.stick_y), float(inp.trigger),
-                   [str(b) for b in inp.buttons], bool(inp.connected)))
-
-    def log_safety(self, t, state, faults=()) -> None:
-        self._check_open()
-        self.messages += 1
-        self._put((SAFETY, float(t), str(state), [str(f) for f in (faults or ())]))
 
     def log_depth(self, t, grid, depth) -> None:
         import numpy as np
@@ -221,8 +240,7 @@ class RunLogger(TopicSink):
         d = np.ascontiguousarray(np.asarray(depth, dtype="<f4"))
         if d.shape != (grid.ny, grid.nx):
             raise InputError(f"{T.DEPTH}: depth shape {d.shape} does not match the grid ({grid.ny}, {grid.nx})")
-        self.messages += 1
-        self._put((DEPTH, float(t), float(grid.x0), float(grid.y0), float(grid.dx), int(grid.nx), int(grid.ny),
+        self._q.append((DEPTH, float(t), float(grid.x0), float(grid.y0), float(grid.dx), int(grid.nx), int(grid.ny),
                    d.tobytes()))
 
     def log_scan(self, t, points, normals=None) -> None:
@@ -238,14 +256,12 @@ class RunLogger(TopicSink):
             if nn.shape != p.shape:
                 raise InputError(f"{T.SCAN}: normals shape {nn.shape} does not match points {p.shape}")
             n = nn.tobytes()
-        self.messages += 1
-        self._put((SCAN, float(t), p.tobytes(), n))
+        self._q.append((SCAN, float(t), p.tobytes(), n))
 
     def _emit(self, topic: str, t_ns: int, payload: bytes) -> None:
         """An encoded message (the generic :meth:`log`, and :class:`~robosand.runtime.topics.Tee`)."""
         self._check_open()
-        self.messages += 1
-        self._put((RAW, str(topic), int(t_ns), bytes(payload)))
+        self._q.append((RAW, str(topic), int(t_ns), bytes(payload)))
 
     def flush(self) -> None:
         """Hand everything queued to the writer process now."""
@@ -267,6 +283,7 @@ class RunLogger(TopicSink):
             ok = exc is None or isinstance(exc, KeyboardInterrupt)
         self._send()
         self.closed = True
+        self._q = _Closed()
         proc = self._proc
         try:
             if not self._lost:
