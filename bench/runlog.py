@@ -27,10 +27,11 @@ from robosand.runtime.runlog import RunLogger, read_run  # noqa: E402
 
 
 def per_call(fn, n: int) -> float:
-    t0 = time.perf_counter()
+    """Microseconds of this thread's CPU per call (thread_time: robust to other jobs on the machine)."""
+    t0 = time.thread_time()
     for i in range(n):
         fn(i)
-    return (time.perf_counter() - t0) / n * 1e6
+    return (time.thread_time() - t0) / n * 1e6
 
 
 def logging_costs() -> list[tuple]:
@@ -57,8 +58,11 @@ def logging_costs() -> list[tuple]:
     # a whole tick as the loop logs it: force + rpm + pose + joints + input + safety, numpy arrays as the loop has them
     pos, quat, q = np.array([0.1, 0.2, 0.0]), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(7)
     names = list("xyzabcd")
-    ticks = []
+    import resource
+
+    ticks, writer_cpu = [], []
     for rep in range(5):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         with RunLogger(os.path.join(d, f"tick{rep}.mcap")) as log:
             def tick(i):
                 t = i * 1e-3
@@ -71,9 +75,13 @@ def logging_costs() -> list[tuple]:
             ticks.append(per_call(tick, 20_000))
             t0 = time.perf_counter()
         drain = time.perf_counter() - t0  # close: the writer encodes what is still queued, then the summary
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)  # the writer process, once it has exited
+        writer_cpu.append((after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime) / (6 * 20_000) * 1e6)
     rows.append(("one tick (force, rpm, pose, joints, input, safety)", f"{min(ticks):.2f}",
                  f"{sorted(ticks)[2]:.2f}"))
     rows.append(("close after 120k messages (writer drains, summary)", f"{drain * 1e3:.0f} ms", ""))
+    rows.append(("writer process CPU per message (start, encode, write, close)", f"{min(writer_cpu):.1f}",
+                 f"{sorted(writer_cpu)[2]:.1f}"))
     return rows
 
 

@@ -54,10 +54,8 @@ class _Closed(list):
 
 
 def _floats(v) -> list:
-    try:
-        return v.tolist()  # a numpy array (the loop's poses and joints)
-    except AttributeError:
-        return [float(x) for x in v]
+    tl = getattr(v, "tolist", None)  # a numpy array (the loop's poses and joints)
+    return tl() if tl is not None else [float(x) for x in v]
 
 
 class RunLogger(TopicSink):
