@@ -28,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "analyze": ("robosand.cli.analyze:analyze", "Analyze a run log (MCAP): force tracking, removal, safety."),
     "config": ("robosand.cli.config_cmd:config", "Show the configuration and the sources of its defaults."),
     "demo": ("robosand.cli.demo:demo", "Run the main job on the digital twin and write an HTML report."),
+    "sweep": ("robosand.cli.sweep:sweep", "A study of many runs on Dask (results.parquet); sweep report DIR."),
 }
 
 # Subcommands of groups, by group: name -> ("module:attribute", short help)
