@@ -76,6 +76,17 @@ def run(spec_path, out, scheduler, workers, save_maps, as_json):
     return 0
 
 
+def _edges(values: list[float], bins: int = 30):
+    """Common bin edges for every law's histogram (a range of one value gets a bin around it)."""
+    import numpy as np
+
+    lo, hi = (min(values), max(values)) if values else (0.0, 1.0)
+    if not hi - lo > 1e-9 * max(abs(lo), abs(hi), 1e-30):
+        half = 0.05 * max(abs(lo), 1e-30)
+        lo, hi = lo - half, hi + half
+    return np.linspace(lo, hi, bins + 1)
+
+
 @sweep.command(name="report")
 @click.argument("folder", metavar="DIR", type=click.Path(path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), required=True, help="Folder for the HTML page and figures.")
@@ -98,9 +109,10 @@ def report(folder, out, threshold, as_json):
                   f"{len(rows)} cases from {folder}; {sum(1 for r in rows if r.get('status') != 'ok')} failed.")
     for k, label in METRICS.items():
         fig, ax = plt.subplots(figsize=(7, 3.6))
+        edges = _edges([v * 1e6 for d in groups.values() for v in d.get(k, [])])
         for m, d in groups.items():
             if d.get(k):
-                ax.hist([v * 1e6 for v in d[k]], bins=30, alpha=0.55, label=f"{m} ({len(d[k])})")
+                ax.hist([v * 1e6 for v in d[k]], bins=edges, alpha=0.55, label=f"{m} ({len(d[k])})")
         if k == "oversand_max_m":
             ax.axvline(threshold * 1e6, color="k", ls="--", lw=1, label=f"threshold {threshold * 1e6:.3g} um")
         ax.set_xlabel(f"{label} (um)")

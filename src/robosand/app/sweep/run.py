@@ -21,6 +21,7 @@ from ...errors import InputError
 from .case import Task, clean, make_tasks, run_case
 from .spec import Spec
 
+CONNECT_TIMEOUT_S = 5  # a scheduler that does not answer within this is a device that does not answer (exit 1)
 RETRIES = 2  # a case whose worker dies is run again elsewhere; this many more times on an error inside Dask
 
 
@@ -107,7 +108,7 @@ def _client(scheduler: str, workers: int | None):
                                silence_logs=logging.ERROR)
         return Client(cluster), cluster
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
     except (OSError, TimeoutError) as exc:
         raise DeviceError(f"--scheduler: no Dask scheduler answers at {scheduler} ({exc})") from None
     if workers:

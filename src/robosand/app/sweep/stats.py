@@ -44,7 +44,7 @@ def by_mode(rows: list[dict], folder: str | Path) -> dict[str, dict[str, list[fl
     out: dict[str, dict[str, list[float]]] = {}
     cols = set().union(*(r.keys() for r in ok)) if ok else set()
     per_mode = sorted({c[len("metrics."):-len(".rms_error_m")] for c in cols
-                       if c.startswith("metrics.") and c.endswith(".rms_error_m")})
+                       if c.startswith("metrics.") and c.endswith(".rms_error_m") and c.count(".") >= 2})
     for r in ok:
         if per_mode:
             for m in per_mode:
