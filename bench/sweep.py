@@ -43,17 +43,19 @@ ideal = true
 def study(cases: int, workers: int) -> None:
     import pyarrow.parquet as pq
 
-    from robosand.app.sweep import parse_spec, run_study
     import tomllib
 
+    from robosand.app.sweep import parse_spec, run_study
+    from robosand.cli import cli, main
+
     text = SPEC.format(cases=cases)
-    spec = parse_spec(tomllib.loads(text), "bench", text)
+    spec = parse_spec(tomllib.loads(text), "bench", text, root=cli)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        s = run_study(spec, Path(tmp) / "serial", scheduler="serial")
+        s = run_study(spec, Path(tmp) / "serial", scheduler="serial", runner=main)
         t_serial = time.perf_counter() - t0
         t0 = time.perf_counter()
-        d = run_study(spec, Path(tmp) / "local", scheduler="local", workers=workers)
+        d = run_study(spec, Path(tmp) / "local", scheduler="local", workers=workers, runner=main)
         t_dist = time.perf_counter() - t0
         rs = pq.read_table(Path(tmp) / "serial" / "results.parquet").to_pylist()
         rd = pq.read_table(Path(tmp) / "local" / "results.parquet").to_pylist()

@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
 import click
 
-from .common import Quantity, emit, json_option, progress, table
+from .common import Quantity, emit, json_option, table
+
+
+@contextlib.contextmanager
+def _progress(enabled: bool, total: int):
+    """A rich progress bar bound to this terminal's stderr (a serial case captures sys.stderr meanwhile)."""
+    if not enabled:
+        yield lambda n=1: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=Console(file=sys.stderr), transient=True) as bar:
+        task = bar.add_task("sweep", total=total)
+        yield lambda n=1: bar.advance(task, n)
 
 
 class _SweepGroup(click.Group):
@@ -50,27 +66,25 @@ def run(spec_path, out, scheduler, workers, save_maps, as_json):
     """
     from ..app.sweep import load_spec, run_study
     from ..errors import InputError
+    from . import cli as root, main
 
     if scheduler not in ("local", "serial") and "://" not in scheduler:
         raise InputError(f"--scheduler: expected local, serial or an address tcp://HOST:PORT, got {scheduler!r}")
-    spec = load_spec(spec_path)
+    spec = load_spec(spec_path, root=root)
     bar = (not as_json) and sys.stdout.isatty() and sys.stderr.isatty()
-    with progress(bar, "sweep", total=None) as advance:
-        state = {"n": None}
+    with _progress(bar, len(spec.cases()) if bar else 0) as advance:
+        seen = [0]
 
         def on_progress(done, total):
-            if state["n"] is None:
-                advance(0)
-                state["n"] = 0
-            advance(done - state["n"])
-            state["n"] = done
+            advance(done - seen[0])
+            seen[0] = done
 
-        res = run_study(spec, out, scheduler=scheduler, workers=workers, save_maps=save_maps,
+        res = run_study(spec, out, runner=main, scheduler=scheduler, workers=workers, save_maps=save_maps,
                         progress=on_progress if bar else None)
 
     def human(d):
         table([("cases", d["cases"]), ("failed", d["failed"]), ("elapsed", f"{d['elapsed_s']:.1f} s"),
-               ("scheduler", f"{d['scheduler']} ({d['workers']} workers)"), ("results", f"{d['out']}/results.parquet")])
+               ("scheduler", d["scheduler"]), ("workers", d["workers"]), ("results", f"{d['out']}/results.parquet")])
 
     emit(res, as_json, human)
     return 0

@@ -1,7 +1,9 @@
 """One case of a study: the command run in-process with ``--json``, its result as one row.
 
-A task is plain data (picklable, so Dask ships it to any worker); :func:`run_case`
-needs nothing on the worker but robosand itself: the case's configuration is a
+A task is plain data (picklable, so Dask ships it to any worker) and the command
+line's entry point (``runner``, e.g. ``robosand.cli.main``, which the caller hands
+down: this layer does not import the command line); :func:`run_case` needs nothing
+on the worker but robosand itself: the case's configuration is a
 TOML file in a temporary folder of the worker, and the maps come back in the
 result, so the workers need no file system shared with the client.
 """
@@ -17,6 +19,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from .spec import Case, Spec, case_value_text, option_args, toml_text, _options, resolve_command
 
@@ -31,11 +34,12 @@ class Task:
     config_toml: str  # the case's configuration ("" for none)
     inputs: dict  # varied key -> SI value (the row's inputs)
     maps: bool  # pass --save-maps and return the arrays
+    runner: Callable[[list[str]], int]  # argv -> exit status, printing the --json result on stdout
 
 
-def make_tasks(spec: Spec, cases: list[Case], save_maps: bool = False) -> list[Task]:
+def make_tasks(spec: Spec, cases: list[Case], runner, save_maps: bool = False) -> list[Task]:
     """The tasks of ``cases``: arguments and configuration text, all checked by the command's types."""
-    cmd, ctx = resolve_command(spec.command, spec.source)
+    cmd, ctx = resolve_command(spec.root, spec.command, spec.source)
     options = _options(cmd)
     base_args: list[str] = []
     base_cfg: dict = {}
@@ -56,7 +60,7 @@ def make_tasks(spec: Spec, cases: list[Case], save_maps: bool = False) -> list[T
             else:
                 cfg[k] = x
         tasks.append(Task(c.number, tuple(spec.command) + tuple(args), toml_text(cfg) if cfg else "", dict(c.si),
-                          bool(save_maps and spec.maps)))
+                          bool(save_maps and spec.maps), runner))
     return tasks
 
 
@@ -86,8 +90,6 @@ def _last_line(text: str) -> str:
 
 def run_case(task: Task) -> dict:
     """Run one case; a failure is a row with ``status`` "error" and the command's one-line message."""
-    from ...cli import main
-
     t0 = time.perf_counter()
     row: dict = {"case": task.number, **task.inputs}
     maps = None
@@ -103,7 +105,7 @@ def run_case(task: Task) -> dict:
         out, err = io.StringIO(), io.StringIO()
         with _LOCK, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             try:
-                rc = main(argv)
+                rc = task.runner(argv)
             except Exception as exc:  # a bug in a command must not end the study
                 rc, err = 3, io.StringIO(f"{type(exc).__name__}: {exc}")
         if rc == 0:

@@ -120,9 +120,12 @@ def _client(scheduler: str, workers: int | None):
     return client, None
 
 
-def run_study(spec: Spec, out: str | Path, *, scheduler: str = "local", workers: int | None = None,
-              save_maps: bool = False, progress: Callable[[int, int], None] | None = None) -> dict:
+def run_study(spec: Spec, out: str | Path, *, runner: Callable[[list[str]], int], scheduler: str = "local",
+              workers: int | None = None, save_maps: bool = False,
+              progress: Callable[[int, int], None] | None = None) -> dict:
     """Run every case of ``spec`` not yet finished in ``out``; return the summary.
+
+    ``runner`` runs one command line in-process and returns its exit status (``robosand.cli.main``).
 
     ``scheduler``: "local" (an embedded LocalCluster of ``workers`` processes, one per
     core by default), "serial" (in this process, no Dask) or a scheduler address
@@ -135,7 +138,7 @@ def run_study(spec: Spec, out: str | Path, *, scheduler: str = "local", workers:
     if workers is not None and workers < 1:
         raise InputError(f"--workers: expected at least 1, got {workers}")
     cases = spec.cases()
-    tasks = make_tasks(spec, cases, save_maps)
+    tasks = make_tasks(spec, cases, runner, save_maps)
     t0 = time.perf_counter()
     (out / "cases").mkdir(parents=True, exist_ok=True)
     if not (out / "spec.toml").exists():

@@ -33,7 +33,7 @@ import itertools
 import json
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -86,6 +86,7 @@ class Spec:
     vary: tuple[Vary, ...]
     params: dict  # key -> Param, for fixed and varied keys
     maps: bool  # the command writes maps (--save-maps FILE.npz)
+    root: Any = field(default=None, repr=False, compare=False)  # the click group the command is under
 
     def cases(self) -> list[Case]:
         """Every case, numbered from 0; the same spec always gives the same cases."""
@@ -133,14 +134,12 @@ def si_value(p: Param, x: Any, where: str) -> Any:
     return x
 
 
-def resolve_command(words: tuple[str, ...], where: str):
-    """The click command named by ``words`` (e.g. ``("simulate", "target")``)."""
+def resolve_command(root, words: tuple[str, ...], where: str):
+    """The click command named by ``words`` (e.g. ``("simulate", "target")``) under the group ``root``."""
     import click
 
-    from ...cli import cli
-
-    cmd = cli
-    ctx = click.Context(cli, info_name="robosand")
+    cmd = root
+    ctx = click.Context(root, info_name="robosand")
     for i, w in enumerate(words):
         sub = cmd.get_command(ctx, w) if isinstance(cmd, click.Group) else None
         if sub is None:
@@ -296,8 +295,9 @@ def case_value_text(p: Param, x: Any) -> Any:
     return x
 
 
-def load_spec(path: str | Path) -> Spec:
-    """Read and check a spec; every error names the spec file and the key."""
+def load_spec(path: str | Path, *, root) -> Spec:
+    """Read and check a spec against the commands of the click group ``root`` (``robosand.cli.cli``);
+    every error names the spec file and the key."""
     from ...io import read_input_text
 
     p = Path(path)
@@ -306,10 +306,10 @@ def load_spec(path: str | Path) -> Spec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{p}: not valid TOML ({exc})") from None
-    return parse_spec(data, str(p), text)
+    return parse_spec(data, str(p), text, root=root)
 
 
-def parse_spec(data: dict, source: str = "spec", text: str = "") -> Spec:
+def parse_spec(data: dict, source: str = "spec", text: str = "", *, root) -> Spec:
     for sec in data:
         if sec not in ("sweep", "fixed", "vary"):
             raise InputError(f"{source}: unknown section [{sec}] (known: sweep, fixed, vary)")
@@ -336,7 +336,7 @@ def parse_spec(data: dict, source: str = "spec", text: str = "") -> Spec:
     for name, t in (("fixed", fixed), ("vary", vary_t)):
         if not isinstance(t, dict):
             raise InputError(f"{source}: [{name}] must be a table of key = value")
-    cmd, ctx = resolve_command(words, f"{source}: sweep.command")
+    cmd, ctx = resolve_command(root, words, f"{source}: sweep.command")
     options = _options(cmd)
     params: dict = {}
     for k in list(fixed) + list(vary_t):
@@ -394,4 +394,4 @@ def parse_spec(data: dict, source: str = "spec", text: str = "") -> Spec:
     if not vary:
         raise InputError(f"{source}: [vary] is empty: a study varies at least one key")
     maps = "save-maps" in options
-    return Spec(source, text, words, samples, seed, dict(fixed), tuple(vary), params, maps)
+    return Spec(source, text, words, samples, seed, dict(fixed), tuple(vary), params, maps, root)
