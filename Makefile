@@ -7,7 +7,11 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.robosand-installed
 OUT    ?= out/demo
 
-.PHONY: test demo bench install clean
+.PHONY: test demo bench install clean franka-sim
+
+# franka-sim (the FCI simulator the Franka backend's tests run against) pins numpy 1.26.4: own venv
+FRANKA_SIM_VENV  ?= .venv-franka-sim
+FRANKA_SIM_STAMP := $(FRANKA_SIM_VENV)/.franka-sim-installed
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -19,8 +23,15 @@ $(STAMP): pyproject.toml | $(PY)
 
 install: $(STAMP)
 
-test: $(STAMP)
-	$(PY) -m pytest -n 2 --dist loadfile
+$(FRANKA_SIM_STAMP):
+	$(PYTHON) -m venv $(FRANKA_SIM_VENV)
+	$(FRANKA_SIM_VENV)/bin/python -m pip install --quiet 'franka-sim==1.1.7'
+	@touch $(FRANKA_SIM_STAMP)
+
+franka-sim: $(FRANKA_SIM_STAMP)
+
+test: $(STAMP) $(FRANKA_SIM_STAMP)
+	ROBOSAND_FRANKA_SIM=$(abspath $(FRANKA_SIM_VENV)) $(PY) -m pytest -n 2 --dist loadfile
 
 demo: $(STAMP)
 	@$(VENV)/bin/robosand demo --out $(OUT)
@@ -31,4 +42,4 @@ bench: $(STAMP)
 	@for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .hypothesis
+	rm -rf $(VENV) $(FRANKA_SIM_VENV) out .pytest_cache .hypothesis

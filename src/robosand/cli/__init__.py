@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scan": ("robosand.cli.scan:scan", "LIDAR scans: simulate and process point clouds (2.2.1)."),
     "teleop": ("robosand.cli.teleop:teleop", "Run the operator loop (Fig. 2.1) on the twin or hardware."),
     "ft": ("robosand.cli.ft:ft", "ATI Net F/T sensor (RDT over UDP)."),
+    "arm": ("robosand.cli.arm:arm", "The arm on its own (Franka FR3 through libfranka): status, home."),
     "analyze": ("robosand.cli.analyze:analyze", "Analyze a run log (MCAP): force tracking, removal, safety."),
     "config": ("robosand.cli.config_cmd:config", "Show the configuration and the sources of its defaults."),
     "demo": ("robosand.cli.demo:demo", "Run the main job on the digital twin and write an HTML report."),
