@@ -11,7 +11,8 @@ of the robot's, and the robot's own 1 kHz servo stays in charge of stability: a 
 torque law would have to meet every 1 ms deadline itself.
 
 :class:`FrankaArm` connects (a TCP probe of the FCI port first, so an unreachable robot is
-an error naming the host within ``connect_timeout``), then runs a control thread that reads
+an error naming the host within ``connect_timeout``; libfranka's own handshake, which holds the
+interpreter while it waits, only starts once the port answers), then runs a control thread that reads
 the robot state once per robot cycle (``readOnce``, 1 kHz) and writes the next position of
 :class:`~robosand.devices.franka.motion.JointTargetFilter` (``writeOnce``). ``command(q)``
 only replaces the target. Any libfranka exception in the thread -- a reflex
@@ -133,7 +134,7 @@ class FrankaArm:
 
     def read(self) -> ArmState:
         """One robot state (outside a motion: ``Robot.read_once``; during one: the control thread's latest)."""
-        if self._running.is_set():
+        if self._running.is_set() or self.fault is not None:
             return self._check_latest()
         if self.robot is None:
             raise DeviceError(f"franka: robot {self.host}: not connected")

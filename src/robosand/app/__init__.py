@@ -1,0 +1,1 @@
+"""The application layer: assembles runs from the knowledge, the world, the loop and the drivers."""

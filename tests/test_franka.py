@@ -1,0 +1,365 @@
+"""The Franka FR3 backend against franka-sim, a third-party FCI (protocol v10) server on MuJoCo.
+
+The simulator runs from its own virtual environment (``make test`` creates ``.venv-franka-sim``
+and sets ``ROBOSAND_FRANKA_SIM``), on loopback, with a model this file builds at test time from
+the URDF franka-sim ships (``tools/franka_model/build_fr3_mjcf.py``: no meshes; link 8, the F/T
+sensor and the sander with their masses; joint damping and armature), and with the FCI's motion
+limits and communication constraints enforced. The FCI port is fixed (1337), so the tests that
+need a simulator run one after the other in this one file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILDER = ROOT / "tools" / "franka_model" / "build_fr3_mjcf.py"
+ROBOSAND = [sys.executable, "-m", "robosand.cli"]
+
+
+def _sim_venv() -> Path | None:
+    env = os.environ.get("ROBOSAND_FRANKA_SIM")
+    venv = Path(env) if env else ROOT / ".venv-franka-sim"
+    return venv if (venv / "bin" / "run-franka-sim-server").exists() else None
+
+
+def _require_sim() -> Path:
+    venv = _sim_venv()
+    if venv is None:
+        if os.environ.get("ROBOSAND_FRANKA_SIM"):
+            pytest.fail(f"ROBOSAND_FRANKA_SIM={os.environ['ROBOSAND_FRANKA_SIM']} has no franka-sim (make franka-sim)")
+        pytest.skip("franka-sim's environment .venv-franka-sim is absent (make franka-sim creates it; make test does)")
+    pytest.importorskip("pylibfranka")
+    return venv
+
+
+def _port_free(port: int = 1337) -> bool:
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+            return True
+        except OSError:
+            return False
+
+
+def _wait_port_free(timeout: float = 10.0) -> None:
+    t_end = time.monotonic() + timeout
+    while not _port_free():
+        if time.monotonic() > t_end:
+            pytest.fail("port 1337 stays in use: another FCI server is running on this machine")
+        time.sleep(0.1)
+
+
+def _cli(*args, timeout: float = 60.0):
+    t0 = time.monotonic()
+    p = subprocess.run([*ROBOSAND, *map(str, args)], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    return p.returncode, p.stdout, p.stderr, time.monotonic() - t0
+
+
+@pytest.fixture(scope="module")
+def fr3_model(tmp_path_factory):
+    from robosand.devices.franka.model import Mount
+
+    venv = _require_sim()
+    out = tmp_path_factory.mktemp("fr3") / "fr3_sander.xml"
+    subprocess.run([str(venv / "bin" / "python"), str(BUILDER), str(out), "--mount", json.dumps(Mount().as_dict())],
+                   check=True, capture_output=True, text=True, timeout=120)
+    return out
+
+
+class Sim:
+    """franka-sim on loopback (a subprocess of the test; its log in ``log``)."""
+
+    def __init__(self, venv: Path, model: Path, log: Path):
+        _wait_port_free()
+        cmd = [str(venv / "bin" / "run-franka-sim-server"), "--no-gripper", "--enforce-motion-limits",
+               "--enforce-comm-constraints"]
+        # The FCI needs the simulator's 1 ms step on time: give it a real-time priority where allowed
+        if shutil.which("chrt") and subprocess.run(["chrt", "-f", "50", "true"], capture_output=True).returncode == 0:
+            cmd = ["chrt", "-f", "50", *cmd]
+        self.log = log
+        self.proc = subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
+                                     env={**os.environ, "FR3_MJCF": str(model)})
+        t_end = time.monotonic() + 60
+        while "Server ready for new client connection" not in self.text():
+            if self.proc.poll() is not None or time.monotonic() > t_end:
+                raise RuntimeError(f"franka-sim did not start:\n{self.text()[-2000:]}")
+            time.sleep(0.1)
+
+    def text(self) -> str:
+        return self.log.read_text(errors="replace") if self.log.exists() else ""
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGKILL)
+            self.proc.wait(10)
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.kill()
+
+
+@pytest.fixture
+def new_sim(fr3_model, tmp_path):
+    sims = []
+
+    def start():
+        sims.append(Sim(_sim_venv(), fr3_model, tmp_path / f"sim{len(sims)}.log"))
+        return sims[-1]
+
+    yield start
+    for s in sims:
+        s.stop()
+
+
+# ---- an independent FK: Franka's modified DH table of the FR3, written out here -----------------
+DH = [(0.0, 0.333, 0.0), (0.0, 0.0, -math.pi / 2), (0.0, 0.316, math.pi / 2), (0.0825, 0.0, math.pi / 2),
+      (-0.0825, 0.384, -math.pi / 2), (0.0, 0.0, math.pi / 2), (0.088, 0.0, math.pi / 2)]
+
+
+def dh_fk(q, flange: float = 0.107) -> np.ndarray:
+    """Base -> frame 7 (then ``flange`` m along its z) by Craig's modified DH convention."""
+    T = np.eye(4)
+    for (a, d, alpha), qi in zip(DH, q):
+        ca, sa, cq, sq = math.cos(alpha), math.sin(alpha), math.cos(qi), math.sin(qi)
+        T = T @ np.array([[cq, -sq, 0, a], [sq * ca, cq * ca, -sa, -d * sa], [sq * sa, cq * sa, ca, d * ca], [0, 0, 0, 1]])
+    F = np.eye(4)
+    F[2, 3] = flange
+    return T @ F
+
+
+# ---- no simulator needed -----------------------------------------------------------------------
+def _stream(filt, targets, dt=0.001):
+    qs = [filt.q.copy()]
+    for target, n in targets:
+        for _ in range(n):
+            qs.append(filt.step(target, dt).copy())
+    return np.array(qs)
+
+
+@pytest.mark.parametrize("limits_name", ["fr3", "panda"])
+def test_command_stream_within_limits_for_random_targets(limits_name):
+    """Finite differences of the commanded stream (what the FCI checks) stay within the limits."""
+    from robosand.devices.franka.model import FR3, FR3Limits
+    from robosand.devices.franka.motion import JointTargetFilter
+
+    # Panda: a twin with other limits (Franka's published Panda joint limits)
+    panda = FR3Limits(q_min=(-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973),
+                      q_max=(2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973),
+                      dq_max=(2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61),
+                      ddq_max=(15, 7.5, 10, 12.5, 15, 20, 20), dddq_max=(7500, 3750, 5000, 6250, 7500, 10000, 10000))
+    lim = FR3 if limits_name == "fr3" else panda
+    lo, hi = np.array(lim.q_min), np.array(lim.q_max)
+    dt = 0.001
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        q0 = lo + (hi - lo) * rng.uniform(0.2, 0.8, 7)
+        vf, af, jf = rng.uniform(0.1, 0.9, 3)
+        filt = JointTargetFilter(q0, limits=lim, velocity_fraction=vf, acceleration_fraction=af, jerk_fraction=jf)
+        # big jumps, small jumps, a target outside the limits, and a last one held to rest
+        targets = [(lo + (hi - lo) * rng.uniform(0, 1, 7), int(rng.integers(50, 800))) for _ in range(5)]
+        targets.append((hi + 1.0, 300))
+        last = lo + (hi - lo) * rng.uniform(0.3, 0.7, 7)
+        qs = _stream(filt, targets)
+        # long enough to arrive from anywhere: the distance at v_max plus speeding up and braking
+        vmax, amax = vf * np.array(lim.dq_max), af * np.array(lim.ddq_max)
+        hold = int(1000 * (np.max(np.abs(last - qs[-1]) / vmax) + np.max(3 * vmax / amax) + 0.5))
+        qs = np.vstack([qs, _stream(filt, [(last, hold)])[1:]])
+        v = np.diff(qs, axis=0) / dt
+        a = np.diff(v, axis=0) / dt
+        j = np.diff(a, axis=0) / dt
+        tol = 1 + 1e-6
+        assert np.all(np.abs(v) <= vf * np.array(lim.dq_max) * tol + 1e-9), seed
+        assert np.all(np.abs(a) <= af * np.array(lim.ddq_max) * tol + 1e-6), seed
+        assert np.all(np.abs(j) <= jf * np.array(lim.dddq_max) * tol + 1e-3), seed
+        assert np.all(qs >= lo) and np.all(qs <= hi), seed
+        np.testing.assert_allclose(qs[-1], last, atol=1e-6)
+        assert filt.at_rest(last)
+
+
+def test_fr3_kinematics_match_the_dh_table():
+    """pinocchio on the generated URDF (flange link8, pad 0.15 m on, z reversed) == the DH table here."""
+    from robosand.devices.franka.model import FR3, HOME_Q, Mount, Part, fr3_kinematics
+
+    rng = np.random.default_rng(3)
+    for mount in (Mount(), Mount(sensor=Part(0.045, 0.05, 0.4), sander=Part(0.2, 0.08, 2.2))):
+        kin = fr3_kinematics(mount)
+        for q in [HOME_Q, *(np.array(FR3.q_min) + (np.array(FR3.q_max) - np.array(FR3.q_min)) * rng.uniform(0, 1, 7)
+                            for _ in range(20))]:
+            T = dh_fk(q)
+            p, R = kin.frame(q, "link8")
+            np.testing.assert_allclose(p, T[:3, 3], atol=1e-12)
+            np.testing.assert_allclose(R, T[:3, :3], atol=1e-12)
+            pad_p, pad_R = kin.fk(q)
+            np.testing.assert_allclose(pad_p, T[:3, 3] + T[:3, 2] * mount.pad_offset_m, atol=1e-12)
+            np.testing.assert_allclose(pad_R[:, 2], -T[:3, 2], atol=1e-12)  # pad z points back at the arm
+    # the home pose: the flange 0.307 m in front of the base, 0.590 m up, pointing down
+    T = dh_fk(HOME_Q)
+    np.testing.assert_allclose(T[:3, 3], [0.307, 0.0, 0.590], atol=1e-3)  # Franka's "ready" pose
+    np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-12)
+
+
+def _full_backlog_listener():
+    """A listener on 127.0.0.1:1337 whose accept queue is full: new SYNs go unanswered, as on a
+    host that does not answer at all."""
+    srv = socket.socket()
+    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    srv.bind(("127.0.0.1", 1337))
+    srv.listen(0)
+    fillers = []
+    for _ in range(3):
+        c = socket.socket()
+        c.setblocking(False)
+        try:
+            c.connect(("127.0.0.1", 1337))
+        except BlockingIOError:
+            pass
+        fillers.append(c)
+    time.sleep(0.2)
+    return srv, fillers
+
+
+def test_unreachable_robot_exit_1_within_5_s():
+    pytest.importorskip("pylibfranka")
+    _wait_port_free()
+    # nothing listening: refused at once
+    code, out, err, dt = _cli("arm", "status", "--backend", "franka", "--robot-ip", "127.0.0.1")
+    assert code == 1 and dt < 5.0, (code, dt, err)
+    assert "127.0.0.1" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    # an address that does not answer: the probe's timeout (3 s by default), with --json
+    srv, fillers = _full_backlog_listener()
+    try:
+        code, out, err, dt = _cli("arm", "status", "--robot-ip", "127.0.0.1", "--json")
+    finally:
+        for c in fillers:
+            c.close()
+        srv.close()
+    assert code == 1 and dt < 5.0, (code, dt, err)
+    assert "127.0.0.1" in err and "no answer" in err and "Traceback" not in err
+    doc = json.loads(out)
+    assert doc["connected"] is False and doc["q"] is None and "127.0.0.1" in doc["errors"][0]
+
+
+# ---- against the simulator ---------------------------------------------------------------------
+def test_status_home_and_kinematics_against_the_simulator(new_sim):
+    from robosand.devices.franka.model import FR3, HOME_Q
+
+    sim = new_sim()
+    code, out, err, _ = _cli("arm", "status", "--backend", "franka", "--robot-ip", "127.0.0.1", "--json")
+    assert code == 0, err
+    st = json.loads(out)
+    assert set(st) == {"connected", "robot_mode", "q", "flange_pose", "errors"}
+    assert st["connected"] is True and st["robot_mode"] == "Idle" and st["errors"] == []
+    q0 = np.array(st["q"])
+    np.testing.assert_allclose(st["flange_pose"]["position_m"], dh_fk(q0)[:3, 3], atol=1e-6)
+
+    code, out, err, dt = _cli("arm", "home", "--robot-ip", "127.0.0.1", "--json")
+    assert code == 0, err
+    home = json.loads(out)
+    assert home["reached"] is True and home["max_error_rad"] < 2e-3
+    # the stream's peaks: within the filter's fractions (0.4, 0.3, 0.2) of the FR3's limits
+    assert home["peak_command"]["velocity_rad_s"] <= 0.4 * max(FR3.dq_max) + 1e-9
+    assert home["peak_command"]["acceleration_rad_s2"] <= 0.3 * max(FR3.ddq_max) + 1e-9
+    assert home["peak_command"]["jerk_rad_s3"] <= 0.2 * max(FR3.dddq_max) + 1e-6
+
+    code, out, err, _ = _cli("arm", "status", "--robot-ip", "127.0.0.1", "--json")
+    assert code == 0, err
+    st = json.loads(out)
+    np.testing.assert_allclose(st["q"], HOME_Q, atol=2e-3)
+    np.testing.assert_allclose(st["flange_pose"]["position_m"], dh_fk(st["q"])[:3, 3], atol=1e-6)
+    assert st["robot_mode"] == "Idle" and st["errors"] == []
+    log = sim.text()
+    assert "violation" not in log.lower() and "aborting the motion" not in log, log[-3000:]
+
+
+def test_driver_streams_at_1khz_names_a_reflex_and_the_simulators_own_pose(new_sim):
+    """The control thread answers every robot cycle; the simulator's O_T_EE (MuJoCo's link7 pose)
+    equals the DH table's; a command stream that breaks the jerk limit is a named reflex."""
+    from robosand.devices import DeviceError
+    from robosand.devices.franka.arm import FrankaArm
+    from robosand.devices.franka.model import HOME_Q
+
+    new_sim()
+    arm = FrankaArm("127.0.0.1").connect()
+    st = arm.read()
+    np.testing.assert_allclose(st.O_T_EE, dh_fk(st.q, flange=0.0), atol=1e-5)
+    arm.start()
+    t0, c0 = time.monotonic(), arm.cycles
+    arm.move_to(HOME_Q, timeout=20)
+    time.sleep(1.0)
+    rate = (arm.cycles - c0) / (time.monotonic() - t0)
+    assert 900 < rate < 1100, rate  # one command per 1 ms robot cycle
+    assert arm.missed_cycles < 0.02 * arm.cycles, (arm.missed_cycles, arm.cycles)
+    arm.stop()
+    assert arm.fault is None and arm.read().robot_mode == "Idle"
+    arm.close()  # the FCI serves one client at a time
+
+    # 10x the FR3's jerk limit allowed in the filter: the simulator's limit check fires a reflex
+    bad = FrankaArm("127.0.0.1", filter_options={"jerk_fraction": 10.0, "acceleration_fraction": 1.0,
+                                                 "velocity_fraction": 0.9}).connect()
+    bad.start()
+    target = np.array(HOME_Q)
+    target[0] += 1.0
+    with pytest.raises(DeviceError, match="reflex on robot 127.0.0.1: .*(discontinuity|limits_violation)"):
+        bad.move_to(target, timeout=10)
+    assert not bad.running
+    with pytest.raises(DeviceError):
+        bad.command(HOME_Q)
+    bad.close()
+
+
+def test_simulator_killed_mid_run_is_the_fault_path(new_sim):
+    from robosand.devices import DeviceError
+    from robosand.devices.franka.arm import FrankaArm
+    from robosand.devices.franka.model import HOME_Q
+
+    sim = new_sim()
+    arm = FrankaArm("127.0.0.1").connect()
+    arm.start()
+    arm.command(HOME_Q)
+    time.sleep(0.5)
+    assert arm.running and arm.fault is None
+    sim.kill()
+    t_end = time.monotonic() + 5
+    while arm.running and time.monotonic() < t_end:
+        time.sleep(0.01)
+    assert not arm.running, "the control thread still commands a robot that is gone"
+    assert "connection lost to robot 127.0.0.1" in arm.fault
+    n = arm.cycles
+    time.sleep(0.1)
+    assert arm.cycles == n  # nothing more is sent
+    with pytest.raises(DeviceError, match="connection lost"):
+        arm.command(HOME_Q)
+    with pytest.raises(DeviceError, match="connection lost"):
+        arm.joints()
+    arm.close()
+
+    # the same through the CLI: `arm home` with the simulator killed during the move -> exit 1
+    sim = new_sim()
+    p = subprocess.Popen([*ROBOSAND, "arm", "home", "--robot-ip", "127.0.0.1"], cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t_end = time.monotonic() + 20
+    while "Switching control mode" not in sim.text() and time.monotonic() < t_end:  # the motion has started
+        time.sleep(0.02)
+    time.sleep(0.3)
+    sim.kill()
+    out, err = p.communicate(timeout=20)
+    assert p.returncode == 1, (p.returncode, out, err)
+    assert "connection lost to robot 127.0.0.1" in err and "Traceback" not in err
