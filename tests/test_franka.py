@@ -363,3 +363,50 @@ def test_simulator_killed_mid_run_is_the_fault_path(new_sim):
     out, err = p.communicate(timeout=20)
     assert p.returncode == 1, (p.returncode, out, err)
     assert "connection lost to robot 127.0.0.1" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("panel_at,mount", [
+    ((0.50, 0.0, 0.10), None),
+    ((0.40, 0.15, 0.05), ((0.045, 0.05, 0.4), (0.20, 0.08, 2.2))),
+])
+def test_part_frame_robot_goal_pose_of_2_2_2(panel_at, mount):
+    """Surface point, normal and push depth -> joints whose pad (by the DH table here) is the point
+    pushed d along -n, the sander's axis along n; lift_joints raises the pad by dz."""
+    from robosand.app.franka import FrankaPartRobot
+    from robosand.devices.franka.model import FR3, Mount, Part
+
+    m = Mount() if mount is None else Mount(sensor=Part(*mount[0]), sander=Part(*mount[1]))
+    robot = FrankaPartRobot(panel_at=panel_at, mount=m)
+    lo, hi = np.array(FR3.q_min), np.array(FR3.q_max)
+    q = robot.q_home.copy()
+    reached = 0
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        point = np.array([rng.uniform(-0.12, 0.12), rng.uniform(-0.12, 0.12), rng.uniform(0.0, 0.03)])
+        tilt = rng.uniform(0, 0.25)  # up to 14 deg off vertical
+        phi = rng.uniform(0, 2 * math.pi)
+        n = np.array([math.sin(tilt) * math.cos(phi), math.sin(tilt) * math.sin(phi), math.cos(tilt)])
+        d = rng.uniform(0.0, 0.004)
+        pos, axis = robot.pose_for_contact(point, n, d)
+        assert robot.in_workspace(pos, axis)
+        res = None
+        for _ in range(20):  # the loop calls ik once per tick, warm-started
+            res = robot.ik(pos, axis, q)
+            q = res.q
+            if res.ok:
+                break
+        assert res.ok, (seed, res)
+        reached += 1
+        assert np.all(q >= lo) and np.all(q <= hi)
+        T = dh_fk(q)
+        pad = T[:3, 3] + T[:3, 2] * m.pad_offset_m
+        np.testing.assert_allclose(pad - np.array(panel_at), point - d * n, atol=2e-5)
+        np.testing.assert_allclose(-T[:3, 2], n, atol=2e-5)
+        p_part, R = robot.fk(q)
+        np.testing.assert_allclose(p_part, point - d * n, atol=2e-5)
+        q_up = robot.lift_joints(q, 0.05)
+        T_up = dh_fk(q_up)
+        np.testing.assert_allclose(T_up[:3, 3] + T_up[:3, 2] * m.pad_offset_m, pad + [0, 0, 0.05], atol=2e-5)
+    assert reached == 30
+    # beyond the reach: 1.2 m out
+    assert not robot.in_workspace(np.array([1.2, 0.0, 0.2]))
