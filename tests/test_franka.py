@@ -410,3 +410,52 @@ def test_part_frame_robot_goal_pose_of_2_2_2(panel_at, mount):
     assert reached == 30
     # beyond the reach: 1.2 m out
     assert not robot.in_workspace(np.array([1.2, 0.0, 0.2]))
+
+
+def test_twin_contact_at_the_arms_measured_pose_through_the_control_process(new_sim):
+    """--ft twin's wiring: the twin's penetration is the panel's height over the pad that the
+    DH table puts at the arm's *measured* joints (streamed by the control process)."""
+    from robosand.app.franka import build_franka_run
+    from robosand.config import Config
+    from robosand.devices.franka.process import FrankaArmProcess
+
+    sim = new_sim()
+    cfg = Config()
+    arm = FrankaArmProcess("127.0.0.1")
+    run, q_hover = build_franka_run(cfg, arm, rate=500)
+    robot, backend, world = run.loop.robot, run.backend, run.loop.world
+    arm.start()
+    try:
+        arm.move_to(q_hover, timeout=20, tol=2e-3)
+
+        def expected_penetration():
+            T = dh_fk(arm.joints())
+            pad = T[:3, 3] + T[:3, 2] * robot.mount.pad_offset_m - robot.origin
+            h, hx, hy = run.panel.surface(pad[0], pad[1])
+            return (float(h) - pad[2]) / math.sqrt(1 + float(hx) ** 2 + float(hy) ** 2)
+
+        world.step(0.002)
+        assert backend.penetration == pytest.approx(expected_penetration(), abs=2e-5)
+        assert backend.penetration == pytest.approx(-cfg.teleop.hover_gap, abs=1.5e-3)
+        assert backend.force_true == 0.0
+        # press 2 mm into the part at the start point, the sander along the normal
+        x0, y0 = run.loop.start_xy
+        px, py, pz, nx, ny, nz, _ = run.surface.query1(x0, y0)
+        pos, axis = robot.pose_for_contact((px, py, pz), (nx, ny, nz), 0.002)
+        q = arm.joints()
+        for _ in range(50):
+            res = robot.ik(pos, axis, q)
+            q = res.q
+            if res.ok:
+                break
+        assert res.ok
+        arm.move_to(q, timeout=20, tol=5e-4)
+        for _ in range(200):
+            world.step(0.002)
+        assert backend.penetration == pytest.approx(expected_penetration(), abs=2e-5)
+        assert backend.penetration == pytest.approx(0.002, abs=1e-3)
+        assert backend.force_true > 0.0
+    finally:
+        arm.stop()
+    assert arm.fault is None
+    assert "aborting the motion" not in sim.text()

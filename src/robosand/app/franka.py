@@ -67,3 +67,65 @@ class FrankaPartRobot:
         """Pad position in the part frame and orientation."""
         p, R = self.robot.fk(q)
         return p - self.origin, R
+
+
+class TwinContactAtArm:
+    """The twin's world (panel, contact, plant G, F/T noise, sander, removal) evaluated at the
+    arm's *measured* joints: each tick the twin's pad is where the FR3's forward kinematics of
+    the robot state puts it, so the loop runs against the real protocol with a virtual part.
+
+    ``backend`` is a :class:`~robosand.twin.backend.TwinBackend` built on a
+    :class:`FrankaPartRobot`; it is also the run's ``ForceSensor`` and ``SanderDevice``.
+    """
+
+    def __init__(self, backend, arm):
+        self.backend, self.arm = backend, arm
+        self.grid = backend.grid
+        self.removal = backend.removal
+
+    @property
+    def force_true(self) -> float:
+        return self.backend.force_true
+
+    def step(self, dt: float | None = None) -> None:
+        self.backend.q = np.array(self.arm.joints(), dtype=float)
+        self.backend.step(dt)
+
+
+def build_franka_run(cfg, arm, *, panel_at=DEFAULT_PANEL_AT, mode: str = "constant-mrr",
+                     input_spec: str = "script:stroke", rate: float | None = None, seed: int = 0, logger=None,
+                     **kwargs):
+    """An operator-loop run on the arm with ``--ft twin``: the twin cell's scan, surface map,
+    controller design and input (:func:`robosand.runtime.session.build_twin_run`), with the
+    FR3 as the manipulator (:class:`FrankaPartRobot` for the goal pose and IK) and the twin's
+    contact evaluated at the arm's measured pose (:class:`TwinContactAtArm`).
+
+    Returns ``(run, q_hover)``: move the arm to ``q_hover`` (the hover pose over the start
+    point) before ``run.loop.run``; ``arm`` must be started.
+    """
+    from ..runtime.session import TwinRun, build_twin_run
+    from ..twin.backend import TwinBackend
+
+    twin = build_twin_run(cfg, mode=mode, input_spec=input_spec, rate=rate, seed=seed, logger=logger, **kwargs)
+    loop = twin.loop
+    robot = FrankaPartRobot(panel_at=panel_at)
+    backend = TwinBackend(cfg, twin.panel, robot, 1.0 / loop.s.rate, np.random.default_rng(seed),
+                          grid_dx=cfg.teleop.removal_cell)
+    world = TwinContactAtArm(backend, arm)
+    x0, y0 = loop.start_xy
+    px, py, pz, nx, ny, nz, _ = twin.surface.query1(x0, y0)
+    pos, axis = robot.pose_for_contact((px, py, pz), (nx, ny, nz), -loop.s.hover_gap)
+    q = robot.q_home.copy()
+    for _ in range(50):
+        res = robot.ik(pos, axis, q)
+        q = res.q
+        if res.ok:
+            break
+    if not res.ok:
+        from ..errors import InputError
+
+        raise InputError(f"--panel-at {tuple(float(v) for v in panel_at)}: the start point is out of the arm's reach")
+    backend.q = q.copy()
+    backend.step()
+    loop.robot, loop.manipulator, loop.force_sensor, loop.sander, loop.world = robot, arm, backend, backend, world
+    return TwinRun(loop, backend, twin.surface, twin.panel, twin.scan_points, twin.scan_normals, twin.design), q

@@ -117,6 +117,7 @@ class FrankaArm:
         self.missed_cycles = 0  # robot cycles beyond one per readOnce (the robot extrapolated)
         self.max_command_step = np.zeros(3)  # max |dq|, |ddq|, |dddq| of the commanded stream
         self.model = None
+        self._on_cycle = None  # called by the control thread after each robot state (see .process)
 
     # ---- connection ------------------------------------------------------------------------
     def connect(self) -> "FrankaArm":
@@ -150,8 +151,12 @@ class FrankaArm:
         return self.model
 
     # ---- motion ----------------------------------------------------------------------------
-    def start(self) -> "FrankaArm":
-        """Start joint position control and the 1 kHz control thread (holds the current pose)."""
+    def start(self, *, thread: bool = True) -> "FrankaArm":
+        """Start joint position control and the 1 kHz control thread (holds the current pose).
+
+        ``thread=False`` runs the control loop in the calling thread until :meth:`stop` is
+        requested from elsewhere or a fault ends it (what :mod:`.process` does in its own process).
+        """
         pf = self._pf
         if self.robot is None:
             self.connect()
@@ -169,6 +174,9 @@ class FrankaArm:
         self._stop.clear()
         self.fault = None
         self._running.set()
+        if not thread:
+            self._run(ctl, filt)
+            return self
         self._thread = threading.Thread(target=self._run, args=(ctl, filt), name=f"franka-{self.host}", daemon=True)
         self._thread.start()
         return self
@@ -208,6 +216,8 @@ class FrankaArm:
                 steps = max(1, int(round(dur.to_sec() / CYCLE_S)))
                 self.missed_cycles += steps - 1
                 self._latest = _state(st)
+                if self._on_cycle is not None:
+                    self._on_cycle(self)
         except Exception as exc:  # a reflex, a lost connection: stop commanding, name it
             self.fault = self._name_fault(exc)
         finally:

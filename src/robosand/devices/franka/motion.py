@@ -29,7 +29,7 @@ from .model import FR3, FR3Limits
 class JointTargetFilter:
     """Per-joint jerk-limited tracking of a joint target (see the module docstring)."""
 
-    def __init__(self, q0, *, limits: FR3Limits = FR3, velocity_fraction: float = 0.4,
+    def __init__(self, q0, *, limits: FR3Limits = FR3, velocity_fraction: float = 0.3,
                  acceleration_fraction: float = 0.3, jerk_fraction: float = 0.2,
                  bandwidth: float = 40.0, position_margin: float = 0.05):
         self.q = np.array(q0, dtype=float)
