@@ -459,3 +459,24 @@ def test_twin_contact_at_the_arms_measured_pose_through_the_control_process(new_
         arm.stop()
     assert arm.fault is None
     assert "aborting the motion" not in sim.text()
+
+
+def test_control_process_reports_a_killed_simulator(new_sim):
+    from robosand.devices import DeviceError
+    from robosand.devices.franka.model import HOME_Q
+    from robosand.devices.franka.process import FrankaArmProcess
+
+    sim = new_sim()
+    arm = FrankaArmProcess("127.0.0.1").start()
+    arm.command(HOME_Q)
+    time.sleep(0.3)
+    assert arm.running and arm.cycles > 100
+    sim.kill()
+    t_end = time.monotonic() + 5
+    while arm.running and time.monotonic() < t_end:
+        time.sleep(0.01)
+    assert not arm.running
+    assert "connection lost to robot 127.0.0.1" in arm.fault
+    with pytest.raises(DeviceError, match="connection lost"):
+        arm.command(HOME_Q)
+    arm.close()
