@@ -274,8 +274,8 @@ def test_status_home_and_kinematics_against_the_simulator(new_sim):
     assert code == 0, err
     home = json.loads(out)
     assert home["reached"] is True and home["max_error_rad"] < 2e-3
-    # the stream's peaks: within the filter's fractions (0.4, 0.3, 0.2) of the FR3's limits
-    assert home["peak_command"]["velocity_rad_s"] <= 0.4 * max(FR3.dq_max) + 1e-9
+    # the stream's peaks: within the filter's fractions (0.3, 0.3, 0.2) of the FR3's limits
+    assert home["peak_command"]["velocity_rad_s"] <= 0.3 * max(FR3.dq_max) + 1e-9
     assert home["peak_command"]["acceleration_rad_s2"] <= 0.3 * max(FR3.ddq_max) + 1e-9
     assert home["peak_command"]["jerk_rad_s3"] <= 0.2 * max(FR3.dddq_max) + 1e-6
 
