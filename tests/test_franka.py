@@ -470,7 +470,7 @@ def test_control_process_reports_a_killed_simulator(new_sim):
     arm = FrankaArmProcess("127.0.0.1").start()
     arm.command(HOME_Q)
     time.sleep(0.3)
-    assert arm.running and arm.cycles > 100
+    assert arm.running and arm.cycles > 100, (arm.fault, arm.cycles)
     sim.kill()
     t_end = time.monotonic() + 5
     while arm.running and time.monotonic() < t_end:
