@@ -96,14 +96,14 @@ def build_franka_run(cfg, arm, *, panel_at=DEFAULT_PANEL_AT, mode: str = "consta
                      input_spec: str = "script:stroke", rate: float | None = None, seed: int = 0, logger=None,
                      **kwargs):
     """An operator-loop run on the arm with ``--ft twin``: the twin cell's scan, surface map,
-    controller design and input (:func:`robosand.runtime.session.build_twin_run`), with the
+    controller design and input (:func:`robosand.app.session.build_twin_run`), with the
     FR3 as the manipulator (:class:`FrankaPartRobot` for the goal pose and IK) and the twin's
     contact evaluated at the arm's measured pose (:class:`TwinContactAtArm`).
 
     Returns ``(run, q_hover)``: move the arm to ``q_hover`` (the hover pose over the start
     point) before ``run.loop.run``; ``arm`` must be started.
     """
-    from ..runtime.session import TwinRun, build_twin_run
+    from .session import TwinRun, build_twin_run
     from ..twin.backend import TwinBackend
 
     twin = build_twin_run(cfg, mode=mode, input_spec=input_spec, rate=rate, seed=seed, logger=logger, **kwargs)
