@@ -53,15 +53,20 @@ def test_loop_speed_60_s_at_1_khz(cfg):
     assert time.perf_counter() - t0 < 2.0  # task: 60 s of stroke in <= 1 s (loose here: a loaded test machine)
 
 
-@pytest.mark.parametrize("num,den", [([2.0], [1.0, 3.0, 2.0]), ([5.0, 1.0], [1.0, 0.4, 4.0])])  # real, complex poles
-def test_generic_loop_path_matches_the_vectorized_plant(num, den):
+@pytest.mark.parametrize("num,den", [([2.0], [1.0, 3.0, 2.0]), ([5.0, 1.0], [1.0, 0.4, 4.0]),  # real, complex poles
+                                     ([6.0], [1.0, 6.0, 11.0, 6.0])])  # third order, real: the unrolled path
+def test_loop_paths_match_the_vectorized_plant_while_the_pad_presses(num, den):
     from robosand.closedloop import run_force_loop
     from robosand.control import ForceController
-    from robosand.twin.plant import DiscretePlant
+    from robosand.lti import DiscretePlant
 
     dt = 1e-3
-    u = np.sin(np.arange(3000) * dt * 2.0)
+    u = 30.0 + 0.5 * np.sin(np.arange(3000) * dt * 2.0)  # a push that keeps the pad on the part
     ctrl = ForceController(1.0, 0.0, 0.0, dt)  # d = f_ref: the loop is open, the plant alone
-    f, fm, d = run_force_loop(ctrl, DiscretePlant(num, den, dt), u, f0=0.0)
-    ref = DiscretePlant(num, den, dt).simulate(u)
+    ref_plant = DiscretePlant(num, den, dt)
+    f0 = 30.0 * ref_plant.dc_gain  # at rest under the mean push
+    f, fm, d = run_force_loop(ctrl, DiscretePlant(num, den, dt), u, f0=f0)
+    ref_plant.reset(u0=30.0)
+    ref = ref_plant.simulate(u)
+    assert ref.min() >= 0.0
     assert np.allclose(f, ref, atol=1e-10) and np.allclose(d, u)

@@ -5,12 +5,14 @@ Blocks (each a plain object with no hidden coupling, testable alone):
 * MRR law (:class:`~robosand.control.MrrLaw`): depth per pass and v_l -> f_ref, at the
   orbit speed the rpm model gives at f_ref (Eq. 3.19 x pad area, 5.2);
 * force controller (:class:`~robosand.control.ForceController`): f_ref, measured f -> d;
-* plant (:class:`~robosand.twin.plant.DiscretePlant`): d -> f (the SEA arm, 5.1);
+* plant (:class:`~robosand.lti.SeriesElasticContact`): d -> f, the SEA arm (5.1) pressing on the
+  part, one-sided;
 * F/T sensor: f -> f + noise;
 * sander: f -> omega_m (the rpm model, 5.2).
 
-:func:`run_force_loop` steps controller and plant in one tight loop of Python floats (the
-plant in modal form: a few multiply-adds per step). :func:`simulate_mrr` is Figs. 6.7-6.8;
+:func:`run_force_loop` steps controller and contact in one tight loop of Python floats
+(:meth:`~robosand.lti.SeriesElasticContact.drive`, the plant in modal form: a few multiply-adds
+per step). :func:`simulate_mrr` is Figs. 6.7-6.8;
 :func:`simulate_stroke` is the thesis's stroke under these dynamics (Figs. 7.1-7.5), which
 ``robosand simulate stroke`` runs without ``--ideal``.
 """
@@ -25,13 +27,13 @@ import numpy as np
 from .config import Config
 from .control import ForceController, MrrLaw
 from .control.design import Design, design_controller
+from .lti import DiscretePlant, SeriesElasticContact, series_elastic_tf
 from .model import depth_per_pass
 from . import scenarios
-from .twin.plant import DiscretePlant, SeaPlant
 from .rpm import RpmModel
 
 
-def run_force_loop(controller: ForceController, plant: DiscretePlant, f_ref, noise=None,
+def run_force_loop(controller: ForceController, plant: DiscretePlant | SeriesElasticContact, f_ref, noise=None,
                    f0: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Step controller and plant once per sample of ``f_ref`` (both at ``controller.dt``).
 
@@ -39,8 +41,10 @@ def run_force_loop(controller: ForceController, plant: DiscretePlant, f_ref, noi
     ----------
     controller : ForceController
         Its ``step`` is called once per sample (the same code as the runtime loop).
-    plant : DiscretePlant
-        Sampled at the controller's period; reset here to steady state at ``f0``.
+    plant : DiscretePlant or SeriesElasticContact
+        Sampled at the controller's period; a bare plant is pressed on the part through the
+        one-sided contact (:class:`~robosand.lti.SeriesElasticContact`). Reset here to rest
+        at ``f0``.
     f_ref : array_like
         Force reference per sample (N).
     noise : array_like, optional
@@ -53,57 +57,20 @@ def run_force_loop(controller: ForceController, plant: DiscretePlant, f_ref, noi
     -------
     force, force_measured, d : ndarray
     """
+    contact = plant if isinstance(plant, SeriesElasticContact) else SeriesElasticContact(plant)
     f_ref = np.asarray(f_ref, dtype=float)
-    n = f_ref.size
-    noise = np.zeros(n) if noise is None else np.asarray(noise, dtype=float)
     if f0 is None:
-        f0 = float(f_ref[0]) if n else 0.0
-    g0 = sum(b / (1.0 - a) for a, b in zip(*plant.modal()[:2])).real + plant.modal()[2]
-    plant.reset(u0=f0 / g0 if g0 else 0.0)
+        f0 = float(f_ref[0]) if f_ref.size else 0.0
+    contact.reset(f0)
     controller.reset()
-    a_s, b_s, D = plant.modal()
-    x = list(plant._x)
-    real = all(abs(complex(v).imag) < 1e-14 for v in a_s + b_s + x)
-    if real:
-        a_s = [complex(v).real for v in a_s]
-        b_s = [complex(v).real for v in b_s]
-        x = [complex(v).real for v in x]
-    step = controller.step
-    fr = f_ref.tolist()
-    nz = noise.tolist()
-    f_out = [0.0] * n
-    fm_out = [0.0] * n
-    d_out = [0.0] * n
-    d_prev = 0.0
-    if len(x) == 3 and real:  # the twin's third-order plant, unrolled
-        a1, a2, a3 = a_s
-        b1, b2, b3 = b_s
-        x1, x2, x3 = x
-        for k in range(n):
-            f = x1 + x2 + x3 + D * d_prev
-            fm = f + nz[k]
-            d = step(fr[k], fm)
-            x1 = a1 * x1 + b1 * d
-            x2 = a2 * x2 + b2 * d
-            x3 = a3 * x3 + b3 * d
-            f_out[k] = f
-            fm_out[k] = fm
-            d_out[k] = d
-            d_prev = d
-        plant._x = [complex(x1), complex(x2), complex(x3)]
-    else:
-        ab = list(zip(a_s, b_s))
-        for k in range(n):
-            f = (sum(x).real if not real else sum(x)) + D * d_prev
-            fm = f + nz[k]
-            d = step(fr[k], fm)
-            x = [a * xi + b * d for (a, b), xi in zip(ab, x)]
-            f_out[k] = f
-            fm_out[k] = fm
-            d_out[k] = d
-            d_prev = d
-        plant._x = [complex(v) for v in x]
-    return np.array(f_out), np.array(fm_out), np.array(d_out)
+    f, fm, d = contact.drive(controller.step, f_ref, noise)
+    return np.array(f), np.array(fm), np.array(d)
+
+
+def plant_tf(cfg: Config, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of the plant G of config section ``plant`` (thesis 5.1), times ``scale``."""
+    p = cfg.plant
+    return series_elastic_tf(scale * p.stiffness, (p.tau_1, p.tau_2, p.tau_3))
 
 
 @functools.lru_cache(maxsize=16)
@@ -113,9 +80,9 @@ def _design_for(num: tuple, den: tuple, settling: float, band: float, scales: tu
 
 def twin_design(cfg: Config) -> Design:
     """The FF + PI design (6.1) on the twin's plant from ``cfg`` (cached per plant)."""
-    p = SeaPlant(cfg)
+    num, den = plant_tf(cfg)
     c = cfg.controller
-    return _design_for(tuple(p.num.tolist()), tuple(p.den.tolist()), c.settling_target, c.settling_band,
+    return _design_for(tuple(num.tolist()), tuple(den.tolist()), c.settling_target, c.settling_band,
                        tuple(c.scales))
 
 
@@ -145,7 +112,7 @@ def _parts(cfg: Config, design: Design | None, rpm_model: RpmModel | None, plant
     rpm_model = RpmModel.from_config(cfg) if rpm_model is None else rpm_model
     dt = 1.0 / c.rate
     ctrl = design.controller(dt, d_min=c.d_min, d_max=c.d_max)
-    plant = SeaPlant(cfg, plant_scale).discrete(dt)
+    plant = SeriesElasticContact(DiscretePlant(*plant_tf(cfg, plant_scale), dt))
     return design, rpm_model, ctrl, plant, dt
 
 

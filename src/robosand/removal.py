@@ -322,3 +322,14 @@ class RemovalMap:
         h = self.h + 1
         return (slice(max(j - h, 0), max(min(j + h + 1, g.ny), 0)),
                 slice(max(i - h, 0), max(min(i + h + 1, g.nx), 0)))
+
+
+def tick_depth(force: float, omega_m: float, v_l: float, dt: float, k_p: float, R: float, E: float, *,
+               exact: bool = True) -> float:
+    """Depth (m) removed under the pad over one tick held at ``force`` (N), orbit speed ``omega_m``
+    (rad/s) and path speed ``v_l`` (m/s): one sample of :func:`sample_weights` on plain floats,
+    ``k_p (f / pi R^2) v dt`` (Eqs. 3.1, 3.9; ``v`` from Eq. 3.8, or Eq. 3.17 when not ``exact``)."""
+    if not force > 0.0:  # a pad pulled off the surface removes nothing
+        return 0.0
+    v = mean_velocity(omega_m, v_l, E) if exact else mean_velocity_simple(omega_m, E)
+    return float(removal_rate(k_p, force / float(pad_area(R)), v)) * dt

@@ -118,8 +118,8 @@ class TwinForceLoop:
     def __init__(self, cfg, dt: float = 0.01, seed: int = 0, rate_feedforward: bool = True):
         import numpy as np
 
-        from ..closedloop import twin_design
-        from ..twin.plant import SeaPlant
+        from ..closedloop import plant_tf, twin_design
+        from ..lti import DiscretePlant, SeriesElasticContact
         from ..rpm import RpmModel
 
         if not dt > 0:
@@ -131,42 +131,41 @@ class TwinForceLoop:
         self.dt = float(dt)
         self.controller = design.controller(ctrl_dt, d_min=cfg.controller.d_min, d_max=cfg.controller.d_max,
                                             tau_ff=design.slowest_time_constant if rate_feedforward else 0.0)
-        self.plant = SeaPlant(cfg).discrete(ctrl_dt)
+        self.contact = SeriesElasticContact(DiscretePlant(*plant_tf(cfg), ctrl_dt))  # the arm on the part (5.1)
         self.rpm = RpmModel.from_config(cfg)
         self._sigma = cfg.plant.ft_noise
         self._rng = np.random.default_rng(seed)
         self._noise: list = []
-        self.f = 0.0
+        self._left = 0
         self._ref = 0.0
+        self._ramp = [(k + 1) / self.substeps for k in range(self.substeps)]
+
+    @property
+    def f(self) -> float:
+        """The force (N) at the end of the last tick."""
+        return self.contact.force
 
     def reset(self) -> None:
         self.controller.reset()
-        self.plant.reset()
-        self.f = 0.0
+        self.contact.reset()
         self._ref = 0.0
 
     def step(self, f_ref: float) -> tuple[float, float]:
-        if len(self._noise) < self.substeps:
+        n = self.substeps
+        if self._left < n:
             self._noise = (self._sigma * self._rng.standard_normal(4096)).tolist()
-        ctrl, plant = self.controller, self.plant
-        f = self.f
-        acc = 0.0
+            self._left = len(self._noise)
+        i = self._left
+        self._left = i - n
         r0 = self._ref
-        dr = (float(f_ref) - r0) / self.substeps
+        dr = float(f_ref) - r0
         self._ref = float(f_ref)
-        for k in range(1, self.substeps + 1):
-            d = ctrl.step(r0 + k * dr, f + self._noise.pop())
-            y = plant.output(d)
-            plant.update(d)
-            if y < 0.0:  # one-sided contact: a pad pulled off the part has relaxed springs
-                plant.reset()
-                y = 0.0
-            f = y
-            acc += f
-        self.f = f
-        fm = acc / self.substeps
+        # the reference ramps over the control steps (a first-order hold); the force returned is the mean
+        # of the forces held over them (what the pad removed with)
+        f, _, _ = self.contact.drive(self.controller.step, [r0 + s * dr for s in self._ramp],
+                                     self._noise[i - n:i][::-1])
+        fm = sum(f) / n
         return fm, float(self.rpm.omega(fm))
-
 
 @dataclass(frozen=True)
 class LoopResponse:

@@ -16,8 +16,7 @@ import math
 import numpy as np
 
 from ..config import Config
-from ..model import mean_velocity, pad_area
-from ..removal import Grid, RemovalMap
+from ..removal import Grid, RemovalMap, tick_depth
 from ..ports import Wrench
 
 
@@ -60,7 +59,8 @@ class TwinBackend:
         from .sander import SanderTwin
 
         self.cfg, self.panel, self.robot, self.dt = cfg, panel, robot, float(dt)
-        self.plant = SeaPlant(cfg, plant_scale).discrete(dt)
+        self.contact = SeaPlant(cfg, plant_scale).contact(dt)  # G (5.1) pressed on the part, one-sided
+        self.plant = self.contact.plant
         self.sander = SanderTwin(cfg, rng)
         self.noise = _Noise(rng)
         self.q = np.array(robot.q_home, dtype=float)
@@ -76,7 +76,7 @@ class TwinBackend:
         R = cfg.sander.pad_radius
         self.grid = Grid.covering(xmin - R, xmax + R, ymin - R, ymax + R, grid_dx)
         self.removal = RemovalMap(self.grid, R)
-        self._area = float(pad_area(R))
+        self._k_p, self._R, self._E = cfg.material.k_p, R, cfg.sander.eccentricity
         self._ft_sigma = cfg.plant.ft_noise
         self._rpm_sigma = cfg.twin_sander.rpm_noise
         self._model = self.sander.model
@@ -131,22 +131,15 @@ class TwinBackend:
             pen = -1.0
         self.penetration = pen
         # The plant G (5.1) maps the commanded push along the normal to the springs' preload, i.e. the
-        # contact force. Contact is one-sided: the preload never goes below zero (a pad lifted off
-        # the part has relaxed springs, so the plant restarts from rest when it touches again).
-        u = max(pen, -0.05)
-        f = self.plant.output(u)
-        self.plant.update(u)
-        if self.plant.output(u) < 0.0:
-            self.plant.reset()
-        self.force_true = f if f > 0.0 else 0.0
+        # contact force; the contact is one-sided (lti.SeriesElasticContact: the pad cannot pull).
+        self.force_true = self.contact.step(pen)
         self.omega_true = float(max(self._model.omega(self.force_true), 0.0))
-        # removal under the pad while it is in contact (Eq. 3.1 with Eq. 3.8's speed, as removal_map)
+        # removal under the pad while it is in contact (Preston's rate x dt, as removal_map)
         if self._prev_xy is not None and self.force_true > 0.0:
             px, py = self._prev_xy
             v_l = math.hypot(x - px, y - py) / dt
-            w = self.cfg.material.k_p * (self.force_true / self._area) * float(
-                mean_velocity(self.omega_true, v_l, self.cfg.sander.eccentricity)) * dt
-            self.removal.add(x, y, w)
+            self.removal.add(x, y, tick_depth(self.force_true, self.omega_true, v_l, dt, self._k_p, self._R,
+                                              self._E))
         self._prev_xy = (x, y)
         self.t += dt
         self.seq += 1

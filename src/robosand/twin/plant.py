@@ -5,9 +5,10 @@ The plant is ``G(s) = k / ((tau_1 s + 1)(tau_2 s + 1)(tau_3 s + 1))`` (config se
 goal location deeper changes the preload of the series elastic actuators; the slow pole is
 that preload building up, the fast ones the joint servos.
 
-:class:`DiscretePlant` is any strictly proper continuous transfer function sampled with a
-zero-order hold and written in modal (diagonal) form, so one step is a few multiply-adds on
-Python floats: the closed-loop simulation and the runtime twin step it at the control rate.
+:meth:`SeaPlant.discrete` samples it as a :class:`~robosand.lti.DiscretePlant` (modal form, a few
+multiply-adds a step) and :meth:`SeaPlant.contact` wraps that in the one-sided series-elastic
+contact (:class:`~robosand.lti.SeriesElasticContact`) that the twin backend, the closed-loop
+simulation and the map-aware law's loop model step at the control rate.
 
 Data generators (``robosand twin sweep | rpm-log | normalization``):
 :func:`sweep_data` (Fig. 5.1), :func:`rpm_log_data` (Fig. 5.3), :func:`normalization_data`
@@ -16,91 +17,20 @@ Data generators (``robosand twin sweep | rpm-log | normalization``):
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..config import Config
+from ..lti import DiscretePlant, SeriesElasticContact
 
 
 def plant_coefficients(cfg: Config, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of the twin's plant G(s), highest power first, times ``scale``."""
-    p = cfg.plant
-    taus = (p.tau_1, p.tau_2, p.tau_3)
-    den = np.poly([-1.0 / t for t in taus])  # monic
-    num = np.array([scale * p.stiffness * float(np.prod([1.0 / t for t in taus]))])
-    return num, den
+    from ..closedloop import plant_tf
 
-
-class DiscretePlant:
-    """A continuous SISO plant ``num/den`` sampled with a zero-order hold at ``dt``, in modal form.
-
-    ``x_i[k+1] = a_i x_i[k] + b_i u[k]``, ``y[k] = sum_i x_i[k] + D u[k]``. Poles must be
-    distinct (complex poles are carried in complex arithmetic; the output is real).
-
-    Parameters
-    ----------
-    num, den : array_like
-        Continuous transfer function, highest power first (proper).
-    dt : float
-        Sample time (s).
-    """
-
-    def __init__(self, num, den, dt: float):
-        from scipy import signal
-
-        num = np.atleast_1d(np.asarray(num, dtype=float))
-        den = np.atleast_1d(np.asarray(den, dtype=float))
-        if not dt > 0:
-            raise ValueError("dt must be positive")
-        self.dt = float(dt)
-        self.num, self.den = num, den
-        r, p, k = signal.residue(num, den)  # G = sum r_i / (s - p_i) + k
-        if len(np.unique(np.round(p, 9))) != len(p):
-            raise ValueError("DiscretePlant needs distinct poles")
-        self._a = [complex(cmath.exp(pi * dt)) for pi in p]
-        # ZOH of r/(s - p): b = r (e^{p dt} - 1) / p (r dt at p = 0)
-        self._b = [complex(ri * (ai - 1.0) / pi) if abs(pi) > 1e-12 else complex(ri * dt)
-                   for ri, pi, ai in zip(r, p, self._a)]
-        self._d = float(k[0]) if len(k) else 0.0
-        self.reset()
-
-    def reset(self, y0: float = 0.0, u0: float | None = None) -> None:
-        """Zero state, or the steady state for a constant input ``u0``."""
-        if u0 is None:
-            self._x = [0j] * len(self._a)
-        else:
-            self._x = [b * u0 / (1.0 - a) if abs(1.0 - a) > 1e-15 else 0j for a, b in zip(self._a, self._b)]
-
-    def output(self, u: float = 0.0) -> float:
-        """y[k] for the current state (and input, if the plant has a direct term)."""
-        return sum(self._x).real + self._d * u
-
-    def update(self, u: float) -> None:
-        """Advance one sample with input ``u`` held over it."""
-        self._x = [a * x + b * u for a, b, x in zip(self._a, self._b, self._x)]
-
-    def modal(self) -> tuple[list[complex], list[complex], float]:
-        """(a_i, b_i, D): the modal coefficients, for loops that inline the step."""
-        return list(self._a), list(self._b), self._d
-
-    def simulate(self, u) -> np.ndarray:
-        """Response to a whole input sequence from the current state (vectorized; keeps the state)."""
-        from scipy import signal
-
-        u = np.asarray(u, dtype=float)
-        y = np.full(u.shape, self._d) * u
-        xs = []
-        for i, (a, b) in enumerate(zip(self._a, self._b)):
-            # x[k] = a x[k-1] + b u[k-1]: an IIR filter with one sample of delay; zi is x[0]
-            xi = signal.lfilter([0.0, b], [1.0, -a], u.astype(complex), zi=np.array([self._x[i]]))[0]
-            y = y + xi.real
-            xs.append(a * xi[-1] + b * u[-1] if u.size else self._x[i])
-        if u.size:
-            self._x = [complex(x) for x in xs]
-        return y
+    return plant_tf(cfg, scale)
 
 
 class SeaPlant:
@@ -122,7 +52,12 @@ class SeaPlant:
         return control.tf(self.num.tolist(), self.den.tolist())
 
     def discrete(self, dt: float) -> DiscretePlant:
+        """G sampled with a zero-order hold at ``dt``."""
         return DiscretePlant(self.num, self.den, dt)
+
+    def contact(self, dt: float) -> SeriesElasticContact:
+        """The arm pressing on a part at ``dt``: G driven by the penetration, one-sided."""
+        return SeriesElasticContact(self.discrete(dt))
 
 
 @dataclass
