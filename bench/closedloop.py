@@ -1,7 +1,8 @@
 """Benchmark: the closed force loop of Fig. 6.6 -- 60 s of the stroke at a 1 kHz control rate.
 
-Target (task): <= 1 s. The loop is per step (the controller is in it): ForceController.step
-on Python floats and the plant in modal form, unrolled (a few multiply-adds per step).
+Target: <= 1 s. The loop is per step (the controller is in it): ForceController.step on Python
+floats driving robosand.lti's one-sided series-elastic contact (the plant in modal form, unrolled:
+a few multiply-adds per step).
 """
 
 from __future__ import annotations

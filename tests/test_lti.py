@@ -95,3 +95,23 @@ def test_drive_closes_the_same_contact_as_step():
         assert a.force == pytest.approx(b.force, abs=1e-12)
     f = np.asarray(fa)
     assert np.any(f[800:2300] == 0.0)  # lifted off while asked for nothing
+
+
+def test_the_law_model_and_the_closed_loop_simulation_step_the_same_contact():
+    """TwinForceLoop (the loop the map-aware law measures) at the control rate equals run_force_loop (the loop
+    of `simulate stroke`) on the same reference: one plant, one contact, one reset rule."""
+    from robosand.closedloop import plant_tf, run_force_loop, twin_design
+    from robosand.config import Config
+    from robosand.depthmap.forceloop import TwinForceLoop
+
+    cfg = Config().replace("plant", stiffness=2500.0, tau_1=1.2)  # a twin that differs from the defaults
+    dt = 1.0 / cfg.controller.rate
+    loop = TwinForceLoop(cfg, dt)
+    loop._sigma = 0.0  # noiseless: the same numbers expected to round-off
+    ref = np.concatenate([np.full(1500, 30.0), np.zeros(2500), np.full(1000, 12.0)])
+    got = np.array([loop.step(r)[0] for r in ref])
+    d = twin_design(cfg)
+    ctrl = d.controller(dt, d_min=cfg.controller.d_min, d_max=cfg.controller.d_max, tau_ff=d.slowest_time_constant)
+    f, _, _ = run_force_loop(ctrl, DiscretePlant(*plant_tf(cfg), dt), ref, f0=0.0)
+    np.testing.assert_allclose(got, f, atol=1e-9)
+    assert f.min() >= 0.0 and f[-1] == pytest.approx(12.0, abs=0.5)  # never pulls; settles on the new level

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from robosand.config import Config
+from robosand.control.laws import ForceLaw, LawInput
 from robosand.removal import Grid
 from robosand.depthmap import (FirstOrderForceLoop, ForceLoop, IdealForceLoop, MapAwareLaw, RobustPolySurface,
                              target_from_heights, uniform_target)
@@ -33,7 +34,16 @@ def test_robust_fit_recovers_a_polynomial_under_a_bump():
     assert np.max(np.abs(fit.predict(X, Y) - panel)) < 1.5e-6  # within the scan noise (2 um)
     ols = np.linalg.lstsq(np.column_stack([X.ravel() ** i * Y.ravel() ** j for i in range(3) for j in range(3 - i)]),
                           h.ravel(), rcond=None)[0]
-    assert ols is not None  # plain least squares is biased by the bump (checked below through the target)
+    basis = lambda x, y: np.column_stack([np.ravel(x) ** i * np.ravel(y) ** j for i in range(3) for j in range(3 - i)])  # noqa: E731
+    # plain least squares with a constant term fits the mean exactly: it lifts the nominal by the bump's mean
+    # height over the scan (2 pi sigma^2 H / area), and by more under the bump's peak
+    lift = float(np.mean(basis(X, Y) @ ols - panel.ravel()))
+    assert lift == pytest.approx(2 * math.pi * 0.04 ** 2 * 80e-6 / 0.6 ** 2, rel=0.1)
+    px, py = 0.05, -0.03
+    peak_panel = 1e-3 + 2e-3 * px - 1e-3 * py + 0.05 * px * px + 0.02 * px * py - 0.03 * py * py
+    ols_bias = float((basis(px, py) @ ols)[0]) - peak_panel
+    robust_err = abs(float(fit.predict(px, py)) - peak_panel)
+    assert ols_bias > 2 * lift and ols_bias > 5 * robust_err  # 7.2 um against 0.7 um here
     tm = target_from_heights(g, h)
     assert tm.max == pytest.approx(80e-6, abs=6e-6)
 
@@ -137,9 +147,10 @@ def test_planned_law_respects_the_limits_and_presses_on_the_bump(cfg):
     prev, seen = 0.0, []
     for i in range(160):  # one lane through the bump's centre, left to right
         x = -0.12 + 0.15 * 0.01 * i
-        f = law.command(x, 0.0, 0.15, 0.0, prev, sd.orbit_speed, 0.01)
+        s = LawInput(dt=0.01, x=x, vx=0.15, v_l=0.15, force=prev, omega=sd.orbit_speed)
+        f = law.command(s)
         assert 0.0 <= f <= 35.0 and abs(f - prev) <= 300.0 * 0.01 + 1e-9  # force and rate limits
-        law.record(x, 0.0, 0.15, f, sd.orbit_speed, 0.01)
+        law.record(s, f, sd.orbit_speed)
         prev = f
         seen.append((abs(x), f))
     near = max(f for ax, f in seen if ax < 0.02)
@@ -152,11 +163,17 @@ def test_map_aware_law_hovers_at_target_and_presses_where_material_remains(cfg):
     sd = cfg.sander
     law = MapAwareLaw(uniform_target(g, 20e-6, np.ones(g.shape, bool)), k_p=cfg.material.k_p, R=sd.pad_radius,
                       E=sd.eccentricity, max_force=35.0)
-    f = law.command(0.0, 0.0, 0.15, 0.0, 0.0, sd.orbit_speed, 0.01)
+    s = LawInput(dt=0.01, vx=0.15, v_l=0.15, omega=sd.orbit_speed)
+    assert isinstance(law, ForceLaw) and law.name == "map-aware"
+    f = law.command(s)
     assert f > 0
     zero = MapAwareLaw(uniform_target(g, 0.0, np.ones(g.shape, bool)), k_p=cfg.material.k_p, R=sd.pad_radius,
                        E=sd.eccentricity, max_force=35.0)
-    assert zero.command(0.0, 0.0, 0.15, 0.0, 0.0, sd.orbit_speed, 0.01) == 0.0
+    assert zero.command(s) == 0.0
+    # the deprecated positional form gives the same reference on a fresh law
+    again = MapAwareLaw(uniform_target(g, 20e-6, np.ones(g.shape, bool)), k_p=cfg.material.k_p, R=sd.pad_radius,
+                        E=sd.eccentricity, max_force=35.0)
+    assert again.command(0.0, 0.0, 0.15, 0.0, 0.0, sd.orbit_speed, 0.01) == f
 
 
 def _default_run(make_scenario):

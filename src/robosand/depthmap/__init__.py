@@ -2,7 +2,8 @@
 
 * :mod:`.maps`: the target ``T = max(scan - nominal, 0)`` with a robust nominal fit;
 * :mod:`.forceloop`: the :class:`ForceLoop` protocol and its stand-ins;
-* :mod:`.law`: the map-aware per-tick force law;
+* :mod:`.law`: the map-aware per-tick force law (a ``control.laws.ForceLaw``): the removal estimate and
+  a choice, :mod:`.plan`'s field or :mod:`.footprint`'s footprint; :mod:`.guard`: its over-sand guard;
 * :mod:`.forecast`: coverage forecasts from the operator's plan (by direction of motion);
 * :mod:`.plan`: the planned force field the law follows;
 * :mod:`.optimum`: the bounded least-squares yardstick for a known path, and the same under a loop's slew limits;

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["footprint_force"]
+__all__ = ["footprint_force", "FootprintChoice"]
 
 
 def footprint_force(X: np.ndarray, Y: np.ndarray, remaining: np.ndarray, vx: float, vy: float, force: float,
@@ -64,3 +64,41 @@ def footprint_force(X: np.ndarray, Y: np.ndarray, remaining: np.ndarray, vx: flo
         f = min(f, cap)
     return f
 
+
+
+class FootprintChoice:
+    """The map-aware law's choice without a forecast: :func:`footprint_force` over the pad's footprint.
+
+    Parameters: the loop's time constant ``tau`` (s), the look-ahead ``horizon`` (s), the ``share`` of
+    the remaining aimed for per visit, the over-sand ``tolerance`` (m), the pad radius ``R`` (m) and
+    ``visit`` (``"rest"`` or ``"crossing"``).
+    """
+
+    def __init__(self, *, R: float, tau: float = 0.0, horizon: float = 0.5, share: float = 1.0,
+                 tolerance: float = 0.0, visit: str = "rest"):
+        if not share > 0:
+            raise ValueError(f"share must be positive, got {share!r}")
+        if visit not in ("rest", "crossing"):
+            raise ValueError(f"visit: expected 'rest' or 'crossing', got {visit!r}")
+        self.R, self.tau, self.horizon = float(R), float(tau), float(horizon)
+        self.share, self.tolerance, self.visit = float(share), float(tolerance), visit
+
+    def reset(self, estimate) -> None:
+        return None
+
+    def plan(self, estimate, rho: float) -> None:
+        return None
+
+    def choose(self, s, estimate, rho: float, f_prev: float) -> float:
+        """The reference (N, before the force and rate limits) at the pad's state ``s`` (a LawInput)."""
+        sy, sx = estimate.window(s.x, s.y)
+        X = estimate.gx[sx] - s.x
+        Y = estimate.gy[sy] - s.y
+        if X.size == 0 or Y.size == 0:  # off the map: nothing to sand
+            return 0.0
+        return footprint_force(X, Y, estimate.target[sy, sx] - estimate.depth[sy, sx], s.vx, s.vy, s.force, rho,
+                               R=self.R, tau=self.tau, horizon=self.horizon, share=self.share,
+                               tolerance=self.tolerance, visit=self.visit)
+
+    def spend(self, s, w: float) -> None:
+        return None

@@ -3,18 +3,18 @@
 A force law commands a reference ``f_ref`` every tick; the pad then presses with
 the force the loop actually delivers and the sander orbits at the speed that
 force allows. :class:`ForceLoop` is that interface: ``step(f_ref) -> (force,
-omega_m)``, one call per tick. Two stand-ins live here until the digital twin's
-closed force loop (FF + PI controller on the series-elastic plant, thesis 6.1,
-Fig. 6.6) is plugged in through the same protocol:
+omega_m)``, one call per tick. Three loops implement it:
 
 * :class:`IdealForceLoop`: the force exactly as commanded, the orbit speed constant
   (``--ideal``);
+* :class:`TwinForceLoop`: the twin's closed force loop (FF + PI controller on the
+  series-elastic plant, thesis 6.1, Fig. 6.6), stepping the one-sided contact of
+  :mod:`robosand.lti` that the twin backend and the closed-loop simulation step too;
 * :class:`FirstOrderForceLoop`: an APPROXIMATION of a closed force loop's bandwidth
   as a first-order lag ``tau df/dt = f_ref - f`` (exact zero-order-hold
   discretization), with the orbit speed a function of the actual force (e.g. the
-  linear rpm model of 5.2). The thesis's loop settles in about 0.25 s (6.1), i.e.
-  ``tau`` = 0.25 s / 4. It has no overshoot, no integral action and no plant
-  resonance: replace it with the real loop when that is available.
+  linear rpm model of 5.2): no overshoot, no integral action, no plant resonance,
+  no saturation; a loop of another shape for the tests.
 
 A force law needs to know what the loop can follow: :func:`measure_response`
 steps a copy of any loop through a full step up, a full step down and a ramp and
@@ -66,9 +66,9 @@ class IdealForceLoop:
 class FirstOrderForceLoop:
     """First-order lag ``tau df/dt = f_ref - f`` sampled every ``dt``; ``omega = omega_fn(f)``.
 
-    An approximation of a closed force loop's bandwidth, used only until the twin's
-    closed loop is plugged in. The force returned is the force at the end of the
-    tick (held over the next interval, like a sampled measurement).
+    An approximation of a closed force loop's bandwidth (:class:`TwinForceLoop` is the
+    twin's loop itself). The force returned is the force at the end of the tick (held
+    over the next interval, like a sampled measurement).
 
     Parameters
     ----------
@@ -104,7 +104,8 @@ class TwinForceLoop:
     """The twin's closed force loop as a :class:`ForceLoop`: the blocks of Fig. 6.6.
 
     The FF + PI controller designed on the twin's plant (6.1, ``closedloop.twin_design``)
-    steps the series-elastic plant (5.1) at the controller's rate (``controller.rate``,
+    steps the series-elastic contact (5.1, :class:`~robosand.lti.SeriesElasticContact`:
+    one-sided, the pad cannot pull) at the controller's rate (``controller.rate``,
     1 kHz) with F/T noise on the measured force; the orbit speed comes from the rpm model
     (5.2). One :meth:`step` is one tick of the law (``dt``): the reference ramps from the
     last tick's to the new one over its control steps (a first-order hold, so the

@@ -49,7 +49,7 @@ import scipy.fft as _fft
 from ..removal import Grid, RemovalMap, pad_kernel
 from .forecast import as_forecast
 
-__all__ = ["ForceField"]
+__all__ = ["ForceField", "FieldChoice"]
 
 class _Conv:
     """Same-size 2-D convolution with a fixed symmetric kernel, by cached real FFTs."""
@@ -306,3 +306,114 @@ class ForceField:
             if 0 <= i < g.nx and 0 <= j < g.ny and ww:
                 s += ww * gl[j, i]
         return s
+
+
+class FieldChoice:
+    """The map-aware law's choice with a coverage forecast: follow the planned :class:`ForceField`.
+
+    The field is planned over the forecast on a grid of ``plan_cell`` (default ``R / 4``) before
+    the pad touches the part (``plan_iterations``), then iterated once a tick (``tick_iterations``)
+    with the measured remaining; the reference is the field one loop time constant ``tau`` ahead of
+    the pad (lag compensation), held by the over-sand guard (:mod:`.guard`) to the target plus the
+    plan's own predicted over-sand (its allowance) plus ``tolerance``. With a ``response`` that
+    slews, the field's slew steps are the loop's rise and fall rates times the time the pad takes
+    across a plan cell at ``plan_speed`` (m/s, or per cell of the target's grid), and the guard
+    also looks ahead (:func:`.guard.brake_bound`). See docs/target.md for the measurements.
+    """
+
+    def __init__(self, target, forecast, *, R: float, max_force: float, tau: float = 0.0, tolerance: float = 0.0,
+                 plan_cell: float | None = None, plan_iterations: int = 300, tick_iterations: int = 1,
+                 smooth: float = 5e-3, used_radius: float | None = None, response=None, plan_speed=None,
+                 slew_weight: float = 0.3):
+        g = target.grid
+        self.forecast = as_forecast(forecast)
+        if self.forecast.time.shape[1:] != g.shape:
+            raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.time.shape[1:]}")
+        self.R, self.max_force, self.tau, self.tolerance = float(R), float(max_force), float(tau), float(tolerance)
+        self.plan_cell = self.R / 4 if plan_cell is None else float(plan_cell)
+        if not self.plan_cell > 0:
+            raise ValueError(f"plan_cell must be positive, got {plan_cell!r}")
+        self.plan_iterations, self.tick_iterations = int(plan_iterations), int(tick_iterations)
+        self.smooth, self.slew_weight = float(smooth), float(slew_weight)
+        self.used_radius = self.plan_cell if used_radius is None else float(used_radius)
+        self.response = response if response is not None and response.limited else None
+        if plan_speed is not None:
+            plan_speed = np.asarray(plan_speed, dtype=float)
+            if plan_speed.ndim and plan_speed.shape != g.shape:
+                raise ValueError(f"plan_speed: expected a number or shape {g.shape}, got {plan_speed.shape}")
+        if self.response is not None and not (plan_speed is not None and np.all(plan_speed > 0)):
+            raise ValueError("a slew-limited loop needs plan_speed > 0")
+        self.plan_speed = plan_speed
+        self.target = target
+
+    def reset(self, estimate) -> None:
+        """A fresh field over the whole forecast (planned at the next :meth:`choose` or :meth:`plan`)."""
+        from .forecast import Forecast, block_mean, coarse_of
+
+        cg, k = coarse_of(self.target.grid, self.plan_cell)
+        fc = Forecast(np.stack([np.nan_to_num(block_mean(t, k, cg.shape)) * (k * k)  # time per plan cell (s)
+                                for t in self.forecast.time]), self.forecast.directions)
+        self._k = k
+        self._Tc = np.nan_to_num(block_mean(np.asarray(self.target.depth, dtype=float), k, cg.shape))
+        fall = rise = None
+        if self.response is not None:
+            # time the pad takes across one plan cell: cell x the mean of 1 / v over it
+            cell_time = (cg.dx / float(self.plan_speed) if not self.plan_speed.ndim else
+                         cg.dx * np.nan_to_num(block_mean(1.0 / self.plan_speed, k, cg.shape)))
+            fall = lambda lo, r=self.response: r.fall_rate(lo) * cell_time  # noqa: E731
+            rise = lambda hi, r=self.response: r.rise_rate(hi) * cell_time  # noqa: E731
+        self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth,
+                                used_radius=self.used_radius, slew_step=fall, rise_step=rise,
+                                slew_weight=self.slew_weight)
+        self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
+        self.allowance = None
+        self._planned = False
+        self._v = (0.0, 0.0)
+
+    def plan(self, estimate, rho: float) -> None:
+        """Solve the field for the whole job, and the over-sand the plan accepts (the guard's allowance)."""
+        from scipy.ndimage import maximum_filter
+
+        F = self.field
+        F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
+        over = np.maximum(F.predicted(rho) - self._Tc, 0.0)
+        over = maximum_filter(over, size=3, mode="nearest")  # the plan's cells are coarse: spread by one
+        k = self._k
+        T = estimate.target
+        big = np.repeat(np.repeat(over, k, axis=0), k, axis=1)
+        self.allowance = big[:T.shape[0], :T.shape[1]]
+        self._ceiling = T + self.allowance  # the guard's bound on the depth
+        self._planned = True
+
+    def _room(self, estimate, x: float, y: float, step: int = 1) -> float | None:
+        from .guard import least_room
+
+        return least_room(self._ceiling, estimate.depth, estimate.gx, estimate.gy, estimate.window(x, y), x, y,
+                          self.R, step)
+
+    def choose(self, s, estimate, rho: float, f_prev: float) -> float:
+        """The reference (N, before the force and rate limits) at the pad's state ``s`` (a LawInput)."""
+        from .guard import brake_bound, memory_bound, memory_gains
+
+        self._v = (s.vx, s.vy)  # the tick's motion, for spend()
+        if not self._planned:
+            self.plan(estimate, rho)
+        else:
+            self.field.iterate(self._Tc - self._coarse.depth, rho, self.tick_iterations, momentum=False)
+        x, y, vx, vy = s.x, s.y, s.vx, s.vy
+        f = self.field.at(x + vx * self.tau, y + vy * self.tau, vx, vy)  # lag compensation: where the force lands
+        room = self._room(estimate, x, y)
+        if room is None:  # off the map
+            return f
+        a, b = memory_gains(rho, s.force, self.tau, s.dt)
+        f = min(f, memory_bound(room, self.tolerance, a, b))
+        if self.response is not None:
+            stride = max(1, int(round(self.R / 16.0 / estimate.grid.dx)))
+            f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
+                                   x, y, vx, vy, a, s.dt, self.tolerance, self.max_force, self.plan_cell / 2.0))
+        return f
+
+    def spend(self, s, w: float) -> None:
+        """Book the tick just done: its removal ``w`` on the plan's grid, its time out of the forecast."""
+        self._coarse.add(s.x, s.y, w)
+        self.field.spend(s.x, s.y, s.dt, *self._v)

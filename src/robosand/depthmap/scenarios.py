@@ -1,7 +1,8 @@
 """Target scenarios (the thesis's stroke, a Bondo bump under a raster) and the tick loop.
 
 Every mode runs through the same tick loop at the cell's rate: each tick the force
-law picks a reference from the pad's state, the :class:`~.forceloop.ForceLoop`
+law (a :class:`~robosand.control.laws.ForceLaw`, built before the loop) picks a reference from
+the pad's state, the :class:`~.forceloop.ForceLoop`
 turns it into an actual force and orbit speed, and the removal of that tick is
 what the actual force did. The same actuator limits (``max_force``, ``force_rate``)
 apply to every mode. The final map of every mode is the batch
@@ -12,9 +13,9 @@ How the constant laws are set, as a sensible operator would: both are planned on
 the ideal loop, where the map is linear in the setting, so a unit run scales
 exactly. *Constant force*: the least force that takes the peak off, i.e. whose
 removal reaches the target's maximum over the target's peak (the cells within 2 %
-of its maximum). *Constant MRR* (Eq. 3.19 x pad area at every tick, with the
-measured orbit speed): the depth per pass whose removal after all the passes
-reaches the target's maximum over the same cells.
+of its maximum). *Constant MRR* (:class:`~robosand.control.laws.ConstantMrrLaw`, the operator loop's
+law: Eq. 3.19 x pad area at the orbit speed the rpm model gives at that force, 5.2): the depth
+per pass whose removal after all the passes reaches the target's maximum over the same cells.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 
 from ..config import Config
 from ..errors import InputError, require_positive
-from ..model import force_for_depth
+from ..control.laws import ConstantForceLaw, ConstantMrrLaw, ForceLaw, LawInput
 from ..removal import Grid, removal_map
 from .forceloop import ForceLoop, IdealForceLoop, measure_response
 from .law import MapAwareLaw
@@ -36,11 +37,12 @@ from .optimum import optimum_forces, slew_limited_optimum
 from .paths import Path, raster_path, stroke_target_path
 from .forecast import raster_forecast, stroke_forecast, stroke_speed
 
-__all__ = ["MODES", "ISSUE_MODES", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario",
+__all__ = ["MODES", "IDEAL_MODES", "ISSUE_MODES", "make_law", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario",
            "scan_scenario", "run_mode", "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]
 
 MODES = ("constant-force", "constant-mrr", "map-aware", "optimum", "optimum-loop")
-ISSUE_MODES = MODES[:4]  # "all" with --ideal (where optimum-loop is the optimum)
+IDEAL_MODES = MODES[:4]  # "all" with --ideal (where optimum-loop is the optimum)
+ISSUE_MODES = IDEAL_MODES  # the former name
 PEAK_FRACTION = 0.98  # "the peak": cells within 2 % of the target's maximum
 
 
@@ -263,16 +265,56 @@ def _peak_scale(sc: TargetScenario, unit_depth: np.ndarray) -> float:
     return T.max() / reach if reach > 0 else 0.0
 
 
-def _plan(cfg: Config, sc: TargetScenario, mode: str, exact: bool) -> float:
+def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool) -> float:
+    """The constant law's setting (force N, or depth per pass m) that takes the peak off on the ideal loop."""
     sd, k_p = cfg.sander, cfg.material.k_p
     p = sc.path
+
+    def unit_map(setting):
+        if mode == "constant-force":
+            f = setting
+        else:  # the MRR law's forces along the path (Eq. 3.19 x area at the rpm model's orbit speed)
+            f = mrr.force(setting, np.append(np.hypot(*p.velocity.T), 0.0))
+        return removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
+
+    if mode == "constant-force":  # the map is linear in the force: one unit run scales exactly
+        return _peak_scale(sc, unit_map(1.0))
+    # the MRR law's force is c / (a + b f) (5.2): nearly linear in the depth; a few fixed-point steps
+    # of the scaling reach the target's maximum over its peak (to 1e-9)
+    h = 1e-6
+    for _ in range(8):
+        k = _peak_scale(sc, unit_map(h))
+        h *= k
+        if abs(k - 1.0) < 1e-9 or k == 0.0:
+            break
+    return h
+
+
+def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max_force: float, dt: float,
+             share: float | None = None, tolerance: float | None = None, exact: bool = True,
+             law_kw: dict | None = None) -> tuple[ForceLaw, dict]:
+    """The force law of ``mode`` for a scenario (:mod:`robosand.control.laws`), and what was set for it.
+
+    Constant force and constant MRR are set to take the target's peak off on the ideal loop
+    (module docstring); the map-aware law gets the scenario's forecast and what ``loop`` can follow.
+    """
+    from ..control import MrrLaw
+    from ..rpm import RpmModel
+
+    tc, sd = cfg.target, cfg.sander
+    if mode == "map-aware":
+        resp = measure_response(loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
+        law = MapAwareLaw.from_config(cfg, sc.target, forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed,
+                                      max_force=max_force, tolerance=tolerance, share=share, exact=exact,
+                                      **(law_kw or {}))
+        return law, {"tau_s": resp.lag, "slew_limited": resp.limited}
     if mode == "constant-force":
-        d1 = removal_map(sc.grid, p.t, p.xy, 1.0, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
-    else:
-        v = np.append(np.hypot(*p.velocity.T), 0.0)
-        f1 = force_for_depth(1.0, v, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
-        d1 = removal_map(sc.grid, p.t, p.xy, f1, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
-    return _peak_scale(sc, d1)
+        setting = _plan(cfg, sc, mode, None, exact)
+        return ConstantForceLaw(setting, max_force=max_force, force_rate=tc.force_rate), {"force_n": setting}
+    mrr = MrrLaw(RpmModel.from_config(cfg), cfg.material.k_p, sd.pad_radius, sd.eccentricity, f_max=max_force)
+    setting = _plan(cfg, sc, mode, mrr, exact)
+    return (ConstantMrrLaw(mrr, setting, max_force=max_force, force_rate=tc.force_rate),
+            {"depth_per_pass_m": setting})
 
 
 def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, loop: ForceLoop | None = None,
@@ -280,8 +322,10 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
              exact: bool = True, law_kw: dict | None = None) -> TargetResult:
     """Run one force law on a scenario through the tick loop (or solve the optimum).
 
-    The map-aware law gets the scenario's coverage forecast (``sc.forecast``, from its
-    plan, never its path; ``None`` gives the footprint law); ``law_kw`` passes further
+    The law is built before the loop (:func:`make_law`); the loop itself is the same for every
+    law: :class:`~robosand.control.laws.LawInput` -> ``command`` -> the force loop -> ``record``.
+    The map-aware law gets the scenario's coverage forecast (``sc.forecast``, from its plan, never
+    its path; ``None`` gives the footprint choice); ``law_kw`` passes further
     :class:`~.law.MapAwareLaw` parameters.
     """
     if mode not in MODES:
@@ -310,53 +354,34 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
         return TargetResult(mode, True, d, f, f.copy(), om, target_metrics(d, sc.target.depth, sc.swept, f),
                             time.perf_counter() - t0, info)
     loop = loop if loop is not None else make_loop(cfg, ideal, dt0)
+    law, info = make_law(cfg, sc, mode, loop, max_force=fmax, dt=dt0, share=share, tolerance=tolerance, exact=exact,
+                         law_kw=law_kw)
+    info = {"loop": type(loop).__name__, **info}
     vel = p.velocity
     speed = np.hypot(vel[:, 0], vel[:, 1])
-    info: dict = {"loop": type(loop).__name__}
-    law = None
-    if mode == "map-aware":
-        resp = measure_response(loop, fmax, dt0)  # what the loop can follow: lag, rise and fall rates
-        info["tau_s"] = resp.lag
-        info["slew_limited"] = resp.limited
-        law = MapAwareLaw(sc.target, k_p=k_p, R=R, E=E, max_force=fmax, force_rate=tc.force_rate,
-                          tolerance=tc.tolerance if tolerance is None else tolerance,
-                          share=tc.share if share is None else share, horizon=tc.horizon, exact=exact,
-                          forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed if sc.plan_speed is not None else cfg.target.raster_speed,
-                          slew_weight=tc.slew_weight, **(law_kw or {}))
-    else:
-        setting = _plan(cfg, sc, mode, exact)
-        info["force_n" if mode == "constant-force" else "depth_per_pass_m"] = setting
+    t_, xy, vx, vy, sp, dl = p.t.tolist(), p.xy.tolist(), vel[:, 0].tolist(), vel[:, 1].tolist(), speed.tolist(), \
+        dts.tolist()
+    law.reset()
     loop.reset()
     f_ref = np.zeros(n)
     f_act = np.zeros(n)
     om = np.zeros(n)
     f_now, w_now = 0.0, float(sd.orbit_speed)
-    f_prev = 0.0
     tick = np.zeros(n - 1)
+    clock = time.perf_counter
     for i in range(n - 1):
-        a = time.perf_counter()
-        x, y = p.xy[i]
-        dt = dts[i]
-        if law is not None:
-            fr = law.command(x, y, vel[i, 0], vel[i, 1], f_now, w_now, dt)
-        else:
-            if mode == "constant-force":
-                fr = setting
-            else:  # Eq. 3.19 x pad area at the measured orbit speed
-                fr = float(force_for_depth(setting, speed[i], w_now, k_p, R, E, exact=exact))
-            step = tc.force_rate * dt
-            fr = min(max(min(max(fr, 0.0), fmax), f_prev - step), f_prev + step)
-            f_prev = fr
+        a = clock()
+        s = LawInput(t_[i], dl[i], xy[i][0], xy[i][1], vx[i], vy[i], sp[i], 1.0, f_now, w_now, True)
+        fr = law.command(s)
         f_now, w_now = loop.step(fr)
-        if law is not None:
-            law.record(x, y, speed[i], f_now, w_now, dt)
-        tick[i] = time.perf_counter() - a
+        law.record(s, f_now, w_now)
+        tick[i] = clock() - a
         f_ref[i], f_act[i], om[i] = fr, f_now, w_now
     f_ref[-1], f_act[-1], om[-1] = f_ref[-2], f_act[-2], om[-2]
     d = removal_map(sc.grid, p.t, p.xy, f_act, om, k_p, R, E, exact=exact)
     info["tick_mean_s"] = float(tick.mean())
     info["tick_p99_s"] = float(np.quantile(tick, 0.99))
-    if law is not None:
+    if isinstance(law, MapAwareLaw):
         info["incremental_vs_batch_max_m"] = float(np.max(np.abs(law.depth - d)))
     return TargetResult(mode, ideal, d, f_act, f_ref, om, target_metrics(d, sc.target.depth, sc.swept, f_act),
                         time.perf_counter() - t0, info)
@@ -367,7 +392,7 @@ def run_modes(cfg: Config, sc: TargetScenario, modes=None, **kw) -> dict[str, Ta
     optimum); adds ``rms_over_optimum`` to each when the optimum is among them, and
     ``rms_over_loop_optimum`` when optimum-loop is."""
     if modes is None:
-        modes = ISSUE_MODES if kw.get("ideal", True) and kw.get("loop") is None else MODES
+        modes = IDEAL_MODES if kw.get("ideal", True) and kw.get("loop") is None else MODES
     out = {m: run_mode(cfg, sc, m, **kw) for m in modes}
     for ref_mode, key in (("optimum", "rms_over_optimum"), ("optimum-loop", "rms_over_loop_optimum")):
         if ref_mode in out:
