@@ -97,12 +97,10 @@ KNOWLEDGE = ("removal", "rpm", "config", "perception", "kinematics", "calibratio
 
 def test_physics_and_knowledge_never_import_the_world_the_loop_or_above():
     # closedloop.py -> twin.plant is checked apart (below): it goes when DiscretePlant moves to robosand.lti
-    bad = _violations(KNOWLEDGE, FACES_ABOVE_KNOWLEDGE, skip_files=("closedloop.py",))
+    bad = _violations(KNOWLEDGE, FACES_ABOVE_KNOWLEDGE)
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.xfail(strict=True, reason="closedloop.py imports twin/plant.py's DiscretePlant until it moves to "
-                                       "robosand.lti")
 def test_closedloop_never_imports_the_twin():
     assert not _violations(("closedloop",), FACES_ABOVE_KNOWLEDGE)
 
@@ -119,13 +117,10 @@ def test_devices_never_import_the_loop_the_world_or_above():
 
 def test_depthmap_never_imports_the_world_the_loop_or_above():
     # depthmap/forceloop.py -> twin.plant is checked apart (below)
-    bad = _violations(("depthmap",), ("twin", "runtime", "devices", "app", "report", "cli"),
-                      skip_files=("depthmap/forceloop.py",))
+    bad = _violations(("depthmap",), ("twin", "runtime", "devices", "app", "report", "cli"))
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.xfail(strict=True, reason="depthmap/forceloop.py imports twin/plant.py (the twin's force loop) until "
-                                       "the map-aware law's loop model uses robosand.lti")
 def test_depthmap_forceloop_never_imports_the_twin():
     assert not _violations(("depthmap",), ("twin", "runtime", "devices", "app", "report", "cli"))
 

@@ -170,10 +170,6 @@ def test_map_aware_law_hovers_at_target_and_presses_where_material_remains(cfg):
     zero = MapAwareLaw(uniform_target(g, 0.0, np.ones(g.shape, bool)), k_p=cfg.material.k_p, R=sd.pad_radius,
                        E=sd.eccentricity, max_force=35.0)
     assert zero.command(s) == 0.0
-    # the deprecated positional form gives the same reference on a fresh law
-    again = MapAwareLaw(uniform_target(g, 20e-6, np.ones(g.shape, bool)), k_p=cfg.material.k_p, R=sd.pad_radius,
-                        E=sd.eccentricity, max_force=35.0)
-    assert again.command(0.0, 0.0, 0.15, 0.0, 0.0, sd.orbit_speed, 0.01) == f
 
 
 def _default_run(make_scenario):

@@ -97,27 +97,6 @@ def open_input(spec: str, raster=None, **stroke_kw):
                      f"got {spec!r}")
 
 
-class MapAwareForceLaw:  # adapter until MapAwareLaw implements ForceLaw
-    """The map-aware law behind the :class:`~robosand.control.laws.ForceLaw` protocol."""
-
-    name = "map-aware"
-
-    def __init__(self, law):
-        self.law = law
-
-    def command(self, s) -> float:
-        return self.law.command(s.x, s.y, s.vx, s.vy, s.force, s.omega, s.dt)
-
-    def record(self, s, force: float, omega: float) -> None:
-        self.law.record(s.x, s.y, s.v_l, force, omega, s.dt)
-
-    def follow_from(self, force: float) -> None:
-        self.law.follow_from(force)
-
-    def reset(self) -> None:
-        raise NotImplementedError("the map-aware law keeps its map for the run")
-
-
 def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str = "script:stroke",
                    rate: float | None = None, faults=(), logger=None, seed: int = 0,
                    panel: str | None = None, target_depth: float | None = None, bump=None,
@@ -213,7 +192,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     laws = {"constant-force": ConstantForceLaw(tc.trigger_force),
             "constant-mrr": ConstantMrrLaw(mrr_law, tc.trigger_depth)}
     if map_law is not None:
-        laws["map-aware"] = MapAwareForceLaw(map_law)
+        laws["map-aware"] = map_law
     injector = FaultInjector.parse(faults)
     dev = inject(injector, force_sensor=backend, sander=backend, input_device=device, robot=robot,
                  abort_force=cfg.safety.abort_force)
@@ -259,13 +238,10 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     if plan:
         forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"],
                                    by_direction=True)
-    sd, tg = cfg.sander, cfg.target
     fmax = cfg.safety.max_force
     resp = measure_response(TwinForceLoop(cfg, dt, rate_feedforward=rate_feedforward), fmax, dt)
-    speed = plan["speed"] if plan else tg.raster_speed
-    return MapAwareLaw(target, k_p=cfg.material.k_p, R=sd.pad_radius, E=sd.eccentricity,
-                       max_force=fmax, force_rate=tg.force_rate, tolerance=tg.tolerance,
-                       forecast=forecast, response=resp, plan_speed=speed, slew_weight=tg.slew_weight)
+    speed = plan["speed"] if plan else None
+    return MapAwareLaw.from_config(cfg, target, forecast=forecast, response=resp, plan_speed=speed, max_force=fmax)
 
 
 def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> dict:

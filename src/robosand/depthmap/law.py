@@ -160,14 +160,8 @@ class MapAwareLaw:
         first :meth:`command` plans otherwise; about 0.1 s on a 1 mm map)."""
         self.choice.plan(self.estimate, self.estimate.rho(omega, 0.0))
 
-    def command(self, s: LawInput, *positional) -> float:
-        """The force reference (N) for the tick that ``s`` begins.
-
-        The positional form ``command(x, y, vx, vy, force, omega, dt)`` is deprecated.
-        """
-        if positional:
-            x, (y, vx, vy, force, omega, dt) = s, positional
-            s = LawInput(dt=dt, x=x, y=y, vx=vx, vy=vy, v_l=math.hypot(vx, vy), force=force, omega=omega)
+    def command(self, s: LawInput) -> float:
+        """The force reference (N) for the tick that ``s`` begins."""
         f_prev = self.limiter.prev
         f = self.choice.choose(s, self.estimate, self.estimate.rho(s.omega, s.v_l), f_prev)
         f = min(max(f, 0.0), self.max_force)
@@ -176,15 +170,9 @@ class MapAwareLaw:
                                 float(self.response.fall_rate(f_prev)) * s.dt)
         return self.limiter(f, s.dt)
 
-    def record(self, s: LawInput, force: float, omega: float, *positional) -> float:
+    def record(self, s: LawInput, force: float, omega: float) -> float:
         """Book the tick that ``s`` began at the force (N) and orbit speed (rad/s) the loop delivered;
-        returns its depth (m).
-
-        The positional form ``record(x, y, v_l, force, omega, dt)`` is deprecated.
-        """
-        if positional:
-            x, y, v_l, (force, omega, dt) = s, force, omega, positional
-            s = LawInput(dt=dt, x=x, y=y, v_l=v_l)
+        returns its depth (m)."""
         w = self.estimate.add(s, force, omega)
         self.choice.spend(s, w)
         return w
