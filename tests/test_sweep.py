@@ -275,9 +275,21 @@ mode = { values = ["constant-force", "constant-mrr"] }
         assert r["metrics.residual_max_m"] == pytest.approx(float((t - d)[t > 0].max()), rel=1e-9)
         depth[r["case"]] = d
     # a law planned with the k_p it removes with: Eq. 3.19 inverts Eq. 3.16, so the map does not depend on
-    # k_p, but for the force ramps (the force scales with 1/k_p, its rate limit does not; a ramp is ~1e-4 of it)
+    # k_p, but for the force's first ramp: from 0 at the configured rate r to a force F that scales with 1/k_p.
+    # Against a step to F the ramp misses at most F^2 / (2 r) of force x time, and a cell under the pad loses
+    # at most k_p p |v_rel| of depth per second, p = F / (pi R^2) (Eq. 3.16), |v_rel| <= omega e + v (the pad's
+    # orbit at the free orbit speed plus the stroke's peak speed). Either map misses at most that; they differ
+    # by at most the larger. A plan that ignored k_p would differ by ~16 % of the 25 um peak instead.
+    from robosand.config import Config
+
+    cfg = Config()
+    v_rel = cfg.sander.orbit_speed * cfg.sander.eccentricity + cfg.stroke.peak_speed
     for a, b in ((0, 1), (2, 3)):
-        assert np.max(np.abs(depth[a] - depth[b])) < 1e-3 * np.max(depth[a])
+        missed = [rows[i]["material.k_p"] * v_rel / (math.pi * R_PAD**2)
+                  * rows[i]["metrics.max_force_n"] ** 2 / (2 * cfg.target.force_rate) for i in (a, b)]
+        assert rows[a]["metrics.max_force_n"] * K_P == pytest.approx(rows[b]["metrics.max_force_n"] * 1.5883e-9,
+                                                                      rel=1e-3)  # F ~ 1/k_p
+        assert np.max(np.abs(depth[a] - depth[b])) <= max(missed)
     thr = 1e-6
     code, out, err = run_cli("sweep", "report", tmp_path / "o", "--out", tmp_path / "rep", "--threshold", "1um",
                              "--json")
