@@ -1,7 +1,11 @@
 """Benchmark: a study of map-aware bump jobs (4 mm cells, ideal loop), serial against a 2-worker LocalCluster.
 
-Target: speed-up >= 1.8x on 2 cores. Also the per-task overhead (the cluster's wall time x its
-workers, less the time the cases themselves took, per case) and that both give identical rows.
+Target: speed-up >= 1.8x on 2 cores. Also the per-task overhead, from wall time (the cluster's
+wall time x its workers, less the time the cases themselves took, per case) and from CPU time (the
+CPU the cluster run spent in this process and its worker processes, less the serial run's, per
+case: pickling, scheduling, the workers' own start-up and imports), and that both give identical
+rows. The load average before and after each run is printed: wall times on a shared machine are
+noisy, CPU times much less so.
 
 Second table: the over-sand when the true k_p is one sigma (2.263e-10, thesis 4.4) above the
 k_p the stack plans with, map-aware against constant MRR, on the ideal loop and the twin's loop.
@@ -40,6 +44,20 @@ ideal = true
 """
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished (waited-for) child processes."""
+    import resource
+
+    me, ch = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + ch.ru_utime + ch.ru_stime
+
+
+def _load() -> str:
+    import os
+
+    return "/".join(f"{x:.1f}" for x in os.getloadavg())
+
+
 def study(cases: int, workers: int) -> None:
     import pyarrow.parquet as pq
 
@@ -51,24 +69,31 @@ def study(cases: int, workers: int) -> None:
     text = SPEC.format(cases=cases)
     spec = parse_spec(tomllib.loads(text), "bench", text, root=cli)
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        load = [_load()]
+        c0, t0 = _cpu(), time.perf_counter()
         s = run_study(spec, Path(tmp) / "serial", scheduler="serial", runner=main)
-        t_serial = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        t_serial, cpu_serial = time.perf_counter() - t0, _cpu() - c0
+        load.append(_load())
+        c0, t0 = _cpu(), time.perf_counter()
         d = run_study(spec, Path(tmp) / "local", scheduler="local", workers=workers, runner=main)
-        t_dist = time.perf_counter() - t0
+        t_dist, cpu_dist = time.perf_counter() - t0, _cpu() - c0  # the workers have exited: their CPU is counted
+        load.append(_load())
         rs = pq.read_table(Path(tmp) / "serial" / "results.parquet").to_pylist()
         rd = pq.read_table(Path(tmp) / "local" / "results.parquet").to_pylist()
     strip = lambda rows: [{k: v for k, v in r.items() if k != "elapsed_s"} for r in rows]  # noqa: E731
     busy = sum(r["elapsed_s"] for r in rd)
     overhead = (t_dist * workers - busy) / cases
+    overhead_cpu = (cpu_dist - cpu_serial) / cases
     ser_case = sum(r["elapsed_s"] for r in rs) / cases
-    rows = [("serial", cases, f"{t_serial:.1f}", f"{ser_case:.2f}", "1.00", "-", s["failed"]),
-            (f"LocalCluster, {workers} workers", cases, f"{t_dist:.1f}", f"{busy / cases:.2f}",
-             f"{t_serial / t_dist:.2f}", f"{overhead * 1e3:.0f}", d["failed"])]
+    rows = [("serial", cases, f"{t_serial:.1f}", f"{cpu_serial:.1f}", f"{ser_case:.2f}", "1.00", "-", "-",
+             s["failed"]),
+            (f"LocalCluster, {workers} workers", cases, f"{t_dist:.1f}", f"{cpu_dist:.1f}", f"{busy / cases:.2f}",
+             f"{t_serial / t_dist:.2f}", f"{overhead * 1e3:.0f}", f"{overhead_cpu * 1e3:.0f}", d["failed"])]
     print_table(f"robosand sweep: {cases} map-aware bump cases, 4 mm cells, ideal loop (bump height and k_p drawn); "
-                f"identical rows: {strip(rs) == strip(rd)}", rows,
-                ("run", "cases", "wall s", "s per case", "speed-up", "overhead ms/task", "failed"))
+                f"identical rows: {strip(rs) == strip(rd)}; load average (1/5/15 min) before, between, after: "
+                f"{' | '.join(load)}", rows,
+                ("run", "cases", "wall s", "CPU s", "s per case", "speed-up", "overhead ms/task (wall)",
+                 "overhead ms/task (CPU)", "failed"))
 
 
 def one_sigma() -> None:
