@@ -110,5 +110,9 @@ def section_sweep(ctx) -> Section:
               f"{'6 mm cells, a 30 mm bump' if ctx.quick else '4 mm cells'}, ideal force loop; errors over the cells the pad swept. The "
               "full distribution over many drawn k_p: `robosand sweep` with `\"twin.material.k_p\" = { normal = "
               f"[{k:.4g}, {s:.4g}] }}` and `robosand sweep report`.")
-    sec.text("The spec:\n\n" + text)
+    import tomllib
+
+    spec = tomllib.loads(text)
+    sec.table(["table", "key", "value"], [[t, k_, json.dumps(v)] for t, d in spec.items() for k_, v in d.items()],
+              "The study's spec (`robosand sweep SPEC.toml --out DIR --workers 2`).")
     return sec
