@@ -42,3 +42,23 @@ def test_bad_surface_options_exit_2(run_cli, args, needle, tmp_path):
     assert code == 2
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "figs").exists()
+
+
+LAW = ("simulate", "stroke", "--ideal", "--mode", "constant-mrr", "--grid", "2mm", "--rate", "200Hz", "--json")
+
+
+@pytest.mark.parametrize("surface", ["curvature:8,8", "panel:sidewall", "panel:moose-nose"])
+def test_contact_law_keeps_the_flat_centreline_depth(run_cli, surface):
+    # the flat part's depth per pass at constant MRR is the target; the contact-aware law keeps it
+    # (interior CoV <= 1 %, mean within 2 %), the flat model's force on the same surface misses it
+    flat = json.loads(run_cli(*LAW)[1])["metrics"]
+    code, out, err = run_cli(*LAW, "--surface", surface)
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["law"] == "contact"
+    m = d["metrics"]
+    assert m["interior_cov"] <= 0.01
+    assert m["mean_depth_m"] == pytest.approx(flat["mean_depth_m"], rel=0.02)
+    f = json.loads(run_cli(*LAW, "--surface", surface, "--flat-law")[1])
+    assert f["law"] == "flat"
+    assert abs(f["metrics"]["mean_depth_m"] / flat["mean_depth_m"] - 1) > 0.05

@@ -30,11 +30,14 @@ def simulate():
                    "from the pad, as on a convex part) or panel:NAME (a test article's top surface).")
 @click.option("--pad-stiffness", type=float, default=None,
               help="Winkler modulus of the pad's compliant layer, Pa/m (default: sander.pad_stiffness).")
+@click.option("--flat-law", is_flag=True,
+              help="constant-mrr on a curved --surface: command the flat model's force (Eq. 3.19) instead of the "
+                   "contact-aware law that keeps a flat part's centreline depth per pass (for comparison).")
 @config_option
 @json_option
 @out_option
 def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, simple, surface_spec, pad_stiffness,
-           config_path, as_json, out):
+           flat_law, config_path, as_json, out):
     """The sinusoidal stroke x = A sin(2 pi t / T) on y = 0 (thesis 6.2, 7.1).
 
     \b
@@ -44,6 +47,12 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
       robosand simulate stroke --ideal --out figs/      # Figs. 7.1-7.3, both modes
       robosand simulate stroke --ideal --mode constant-force --surface curvature:8,8 --json
       robosand simulate stroke --ideal --surface panel:sidewall --pad-stiffness 1.41e6
+      robosand simulate stroke --ideal --surface curvature:8,8 --flat-law   # the flat model's force
+
+    \b
+    With --mode constant-mrr and a --surface other than flat, the force is the contact-aware law's
+    (the force that cuts a flat part's centreline depth per pass on this surface, thesis 8.1);
+    --flat-law keeps the flat model's Eq. 3.19 force.
     """
     from ..errors import InputError
     from ..io import ensure_out_dir
@@ -62,13 +71,25 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
         out = ensure_out_dir(out)
     kw = dict(force=force, depth=depth, periods=periods, dx=dx, amplitude=amplitude, peak_speed=peak_speed,
               rate=rate, exact=not simple)
-    r = _on_surface(simulate_stroke(cfg, mode, **kw), cfg, surface, k, not simple)
+    if surface is not None:
+        from ..scenarios import stroke_grid
+
+        surface = _realize(surface, stroke_grid(cfg.stroke.amplitude if amplitude is None else amplitude,
+                                                cfg.sander.pad_radius, cfg.stroke.grid if dx is None else dx))
+
+    def run(m):
+        contact = m == "constant-mrr" and surface is not None and not flat_law
+        r_ = contact_stroke(cfg, surface, k, ideal, **kw) if contact else simulate_stroke(cfg, m, **kw)
+        r_.extra["law"] = "contact" if contact else ("flat" if m == "constant-mrr" else "constant-force")
+        return _on_surface(r_, cfg, surface, k, not simple)
+
+    r = run(mode)
     if out is not None:
         from ..report import save_figure
         from ..report.figures import fig_centerlines, fig_removal_heatmap
 
         other = "constant-force" if mode == "constant-mrr" else "constant-mrr"
-        r2 = _on_surface(simulate_stroke(cfg, other, **kw), cfg, surface, k, not simple)
+        r2 = run(other)
         both = {mode: r, other: r2}
         for res in both.values():
             res.extra["R"] = cfg.sander.pad_radius
@@ -80,10 +101,11 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
     res = r.to_json()
     res["surface"] = surface_spec if surface is None or surface_spec == "flat" else _describe(surface_spec, surface)
     res["pad_stiffness"] = k
+    res["law"] = r.extra["law"]
 
     def human(d):
         m = d["metrics"]
-        table([("mode", d["mode"] + (" (ideal)" if d["ideal"] else " (closed loop)")),
+        table([("mode", d["mode"] + (" (ideal)" if d["ideal"] else " (closed loop)") + f", {d['law']} law"),
                ("grid", f"{d['grid']['nx']} x {d['grid']['ny']} cells of {d['grid']['dx'] * 1e3:g} mm"),
                ("interior mean depth", f"{m['mean_depth_m'] * 1e6:.4g} um"),
                ("interior CoV", f"{m['interior_cov']:.4g}"),
@@ -122,6 +144,57 @@ def _parse_surface(spec: str):
     raise InputError(f"--surface: expected flat, curvature:KX,KY or panel:NAME, got {spec!r}")
 
 
+def _realize(surface, grid):
+    """A panel (a twin article) becomes its top surface sampled on ``grid`` as a height field."""
+    if surface is None or hasattr(surface, "gap"):
+        return surface
+    import numpy as np
+
+    from ..contact import HeightField
+
+    X, Y = np.meshgrid(grid.x, grid.y)
+    return HeightField(grid.x0, grid.y0, grid.dx, surface.height(X, Y), name=f"panel:{surface.name}")
+
+
+def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: float = 4e-3, **kw):
+    """The stroke at constant MRR with the contact-aware law (:class:`robosand.contact.mrr.PathContactMrrLaw`).
+
+    Ideal: the flat model's force (Eq. 3.19 at the nominal rpm) mapped to the force with the same
+    centreline integral on ``surface``, so the centreline depth per pass is a flat part's. Closed
+    loop: the law's force at the rpm model (the fixed point of the MRR law) is the loop's reference.
+    Stations every ``station`` metres along the stroke.
+    """
+    import numpy as np
+
+    from .. import scenarios
+    from ..contact.mrr import PathContactMrrLaw
+    from ..rpm import RpmModel
+
+    sd = cfg.sander
+    A = cfg.stroke.amplitude if kw.get("amplitude") is None else kw["amplitude"]
+    xs = np.arange(-A, A + 0.5 * station, station)
+    centres = np.column_stack([xs, np.zeros_like(xs)])
+    law = PathContactMrrLaw(RpmModel.from_config(cfg), cfg.material.k_p, sd.pad_radius, sd.eccentricity, k,
+                            surface, centres, cfg.controller.f_max)
+    if ideal:
+        r = scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=True, **kw)
+        r.force = law.equivalent(r.force, r.path.xy)
+        r.f_ref = r.force  # the map is redone on the surface by the caller
+        return r
+
+    from ..closedloop import simulate_loop
+
+    def loop(cfg_, path, mode, f_ref_ideal, depth_):
+        h = cfg.stroke.depth if depth_ is None else depth_
+        f_ref = law.force(h, path.v_l, path.xy)
+        lr = simulate_loop(cfg_, path.t, path.v_l, f_ref)
+        if lr.t.size == path.t.size:
+            return lr.force, lr.omega_m, lr.f_ref
+        return (np.interp(path.t, lr.t, lr.force), np.interp(path.t, lr.t, lr.omega_m), f_ref)
+
+    return scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=False, closed_loop=loop, **kw)
+
+
 def _on_surface(r, cfg, surface, k: float, exact: bool):
     """The stroke's removal map redone with the contact pressure on ``surface`` (the forces and orbit
     speeds as the run commanded them), its metrics, and the mean contact area over the run."""
@@ -133,12 +206,7 @@ def _on_surface(r, cfg, surface, k: float, exact: bool):
 
     R, E = cfg.sander.pad_radius, cfg.sander.eccentricity
     p = r.path
-    if surface is not None and not hasattr(surface, "gap"):  # a panel: its top surface as a height field
-        from ..contact import HeightField
-
-        panel, g = surface, r.grid
-        X, Y = np.meshgrid(g.x, g.y)
-        surface = HeightField(g.x0, g.y0, g.dx, panel.height(X, Y), name=f"panel:{panel.name}")
+    surface = _realize(surface, r.grid)
     if surface is not None:
         r.depth = removal_map(r.grid, p.t, p.xy, r.force, r.omega_m, cfg.material.k_p, R, E, exact=exact,
                               surface=surface, pad_stiffness=k)

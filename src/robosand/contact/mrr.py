@@ -31,7 +31,8 @@ from ..model import mean_velocity, mean_velocity_simple
 from .pad import paraboloid_approach, pressure, solve_approach
 from .surface import Curvature
 
-__all__ = ["centreline_integral", "line_integral", "centreline_depth", "ContactMrrLaw", "disk_points", "contact_area"]
+__all__ = ["centreline_integral", "line_integral", "centreline_depth", "ContactMrrLaw", "PathContactMrrLaw", "disk_points",
+           "contact_area"]
 
 
 def disk_points(R: float, n: int = 96) -> tuple[np.ndarray, np.ndarray]:
@@ -73,11 +74,14 @@ def line_integral(surface, centre, F, k: float, R: float, heading: float = 0.0, 
     F = np.atleast_1d(np.maximum(np.asarray(F, dtype=float), 0.0))
     offs, A = disk_points(R, n)
     c = np.asarray(centre, dtype=float).reshape(1, 2)
-    gap = surface.gap(c, offs)[0]
-    d = solve_approach(np.broadcast_to(gap, F.shape + gap.shape), A, F, k)
     s = np.linspace(-R, R, ns)
     line = np.column_stack([s * math.cos(heading), s * math.sin(heading)])
-    gl = surface.gap(c, line)[0]
+    if isinstance(surface, Curvature):
+        gap, gl = surface.gap(c, offs)[0], surface.gap(c, line)[0]
+    else:  # the backing plane is fitted to the disk alone: the line's points carry no weight
+        both = surface.gap(c, np.vstack([offs, line]), area=np.concatenate([A, np.zeros(ns)]))[0]
+        gap, gl = both[:A.size], both[A.size:]
+    d = solve_approach(np.broadcast_to(gap, F.shape + gap.shape), A, F, k)
     p = pressure(np.broadcast_to(gl, F.shape + gl.shape), d, k)
     return np.trapezoid(p, s, axis=-1) if hasattr(np, "trapezoid") else np.trapz(p, s, axis=-1)
 
@@ -110,7 +114,7 @@ class ContactMrrLaw:
 
     def __init__(self, rpm_model, k_p: float, R: float, E: float, k: float, surface=None,
                  f_max: float = math.inf, *, f_table_max: float | None = None, n_table: int = 400,
-                 centre=(0.0, 0.0), heading: float = 0.0):
+                 centre=(0.0, 0.0), heading: float = 0.0, n_disk: int = 96):
         if not (k > 0 and math.isfinite(k)):
             raise InputError(f"pad_stiffness: must be positive, got {k!r}")
         self.rpm_model = rpm_model
@@ -123,7 +127,7 @@ class ContactMrrLaw:
         elif isinstance(surface, Curvature) and heading == 0.0:
             I = centreline_integral(self._F, self.k, self.R, surface.kx, surface.ky)
         else:
-            I = line_integral(surface, centre, self._F, self.k, self.R, heading)
+            I = line_integral(surface, centre, self._F, self.k, self.R, heading, n=n_disk)
         om = np.asarray(rpm_model.omega(self._F), dtype=float)
         G = self.k_p * self.E * om * I  # = h_c v_l at F, increasing while the sander keeps its speed
         peak = int(np.argmax(G))
@@ -160,3 +164,64 @@ def contact_area(surface, centres, F, k: float, R: float, n: int = 64) -> np.nda
         raise InputError(f"contact_area: {c.shape[0]} centres for {F.size} forces")
     d = solve_approach(gap, A, F, k)
     return (pressure(gap, d, k) > 0).astype(float) @ A
+
+
+class PathContactMrrLaw:
+    """:class:`ContactMrrLaw` along a path over a surface whose shape changes under the pad.
+
+    One table of ``I(F)`` (C.1) per station ``centres`` (m, (P, 2)), one per distinct shape where the
+    surface groups positions (``key``: a cylinder needs one); a sample takes the table of its
+    nearest station. ``force(depth, v_l, xy)`` is the constant-MRR force at the rpm model's orbit
+    speed (the fixed point of :class:`ContactMrrLaw`); :meth:`equivalent` maps a force on a flat
+    part to the force that gives the same centreline integral on the surface (the same centreline
+    depth at the same orbit speed, Eq. 3.8 or 3.17 alike, since C.1's speed factor cancels).
+    """
+
+    def __init__(self, rpm_model, k_p: float, R: float, E: float, k: float, surface, centres,
+                 f_max: float = math.inf, *, f_table_max: float | None = None, n_table: int = 96,
+                 heading: float = 0.0, n_disk: int = 64):
+        self.centres = np.asarray(centres, dtype=float).reshape(-1, 2)
+        self.R, self.f_max = float(R), float(f_max)
+        if isinstance(surface, Curvature):  # one shape everywhere: one table
+            group = np.zeros(self.centres.shape[0], dtype=np.int64)
+        elif hasattr(surface, "key") and heading == 0.0:
+            group = np.asarray(surface.key(self.centres, self.R), dtype=np.int64)
+        else:
+            group = np.arange(self.centres.shape[0])
+        _, first, self._group = np.unique(group, return_index=True, return_inverse=True)
+        self._group = self._group.ravel()
+        self.laws = [ContactMrrLaw(rpm_model, k_p, R, E, k, surface, f_max, f_table_max=f_table_max,
+                                   n_table=n_table, centre=tuple(self.centres[i]), heading=heading, n_disk=n_disk)
+                     for i in first]
+
+    def _station(self, xy) -> np.ndarray:
+        p = np.asarray(xy, dtype=float).reshape(-1, 2)
+        if len(self.laws) == 1:
+            return np.zeros(p.shape[0], dtype=np.int64)
+        from scipy.spatial import cKDTree
+
+        return self._group[cKDTree(self.centres).query(p)[1]]
+
+    def force(self, depth, v_l, xy) -> np.ndarray:
+        """Constant-MRR force (N) at each sample (positions ``xy`` (n, 2), speeds ``v_l`` (n,))."""
+        v = np.broadcast_to(np.asarray(v_l, dtype=float), (np.asarray(xy).reshape(-1, 2).shape[0],))
+        h = np.broadcast_to(np.asarray(depth, dtype=float), v.shape)
+        st = self._station(xy)
+        out = np.empty(v.shape)
+        for j in np.unique(st):
+            m = st == j
+            out[m] = self.laws[j].force(h[m], v[m])
+        return out
+
+    def equivalent(self, f_flat, xy) -> np.ndarray:
+        """Force on the surface with the centreline integral ``2 f_flat / (pi R)`` of a flat part."""
+        f0 = np.maximum(np.asarray(f_flat, dtype=float).ravel(), 0.0)
+        st = self._station(xy)
+        out = np.empty(f0.shape)
+        for j in np.unique(st):
+            m = st == j
+            law = self.laws[j]
+            target = 2.0 * f0[m] / (math.pi * self.R)
+            f = np.interp(target, law._I, law._F)  # I(F) increases with F
+            out[m] = np.where(target > law._I[-1], self.f_max, np.minimum(f, self.f_max))
+        return out

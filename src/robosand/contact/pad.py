@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["flat_approach", "paraboloid_approach", "solve_approach", "pressure", "tilted_contact",
-           "torque_pressure", "contact_radius_partial", "paraboloid_force", "fit_pad_stiffness"]
+           "torque_pressure", "contact_radius_partial", "paraboloid_force", "fit_pad_stiffness", "fit_pad_sweep"]
 
 
 def _check(F, k, R):
@@ -200,3 +200,27 @@ def fit_pad_stiffness(approach, force, R: float, kx: float = 0.0, ky: float = 0.
     if not k > 0:
         raise InputError(f"pad sweep: the fitted modulus is not positive ({k:.4g} Pa/m)")
     return k
+
+
+def fit_pad_sweep(approach, force, R: float, surface=None, where: str = "pad sweep") -> dict:
+    """The pad modulus from a force-versus-approach sweep (thesis 8.1), as ``identify pad`` reports it.
+
+    Flat part: ``F = k pi R^2 delta`` (full contact). Convex paraboloid: ``F = pi k delta^2 /
+    sqrt(kx ky)`` while the contact ellipse stays inside the pad (``delta <= R^2 min(kx, ky) / 2``);
+    deeper points are left out of the fit.
+    """
+    d = np.asarray(approach, dtype=float)
+    f = np.asarray(force, dtype=float)
+    kx, ky = (0.0, 0.0) if surface is None else (surface.kx, surface.ky)
+    use = d > 0
+    if surface is not None:
+        if not (kx > 0 and ky > 0):
+            raise InputError(f"--surface: the pad fit needs a flat or a convex part (KX, KY > 0), got {kx:g}, {ky:g}")
+        use &= d <= R * R * min(kx, ky) / 2.0
+    if use.sum() < 2:
+        raise InputError(f"{where}: fewer than 2 rows with a positive approach inside the fit's contact case")
+    k = fit_pad_stiffness(d[use], f[use], R, kx, ky)
+    model = k * math.pi * R * R * d[use] if surface is None else math.pi * k * d[use] ** 2 / math.sqrt(kx * ky)
+    return {"pad_stiffness": k, "surface": "flat" if surface is None else surface.describe(),
+            "contact": "full" if surface is None else "partial", "rows": int(d.size), "rows_fitted": int(use.sum()),
+            "rms_residual_n": float(np.sqrt(np.mean((f[use] - model) ** 2))), "pad_radius_m": R}
