@@ -11,6 +11,7 @@ plant.json           ``identify plant --save`` (5.1)       G(s) and its ARX form
 controller.json      ``design --save`` (6.1)               K_ff, K_P, K_I (SI), the plant's hash
 rpm.json             ``identify rpm --save`` (5.2)         rpm = intercept + slope f
 normalization.json   ``identify normalization --save``     angle offsets against force (6.3)
+pad.json             ``identify pad --save`` (optional)    the pad's Winkler modulus (8.1)
 profile.json         every ``--save`` into a folder        the files, the date, the version
 ==================== ===================================== =========================
 
@@ -33,13 +34,15 @@ from .errors import InputError
 from .rpm import RpmModel
 
 KINDS = ("calibration", "plant", "controller", "rpm", "normalization")
-SCHEMAS = {kind: f"robosand.{kind}/1" for kind in KINDS + ("profile",)}
+OPTIONAL_KINDS = ("pad",)  # a profile without it takes sander.pad_stiffness
+SCHEMAS = {kind: f"robosand.{kind}/1" for kind in KINDS + OPTIONAL_KINDS + ("profile",)}
 UNITS = {
     "calibration": {"k_p": "m s^2/kg", "k_p_sigma": "m s^2/kg"},
     "plant": {"input": "m", "output": "N", "time": "s"},
     "controller": {"k_ff": "m/N", "k_p_gain": "m/N", "k_i_gain": "m/(N s)", "settling_time_s": "s"},
     "rpm": {"intercept_rpm": "rpm", "slope_rpm_per_n": "rpm/N"},
     "normalization": {"intercept": "rad", "slope": "rad/N"},
+    "pad": {"pad_stiffness": "Pa/m", "rms_residual_n": "N", "pad_radius_m": "m"},
 }
 MANIFEST = "profile.json"
 
@@ -70,6 +73,7 @@ class CellKnowledge:
     rpm: RpmModel
     normalization: dict         # {"x": {"slope_rad_per_n", "intercept_rad"}, "y": {...}}
     source: str | None
+    pad_stiffness: float | None = None  # Pa/m from pad.json (None: not identified)
 
     @property
     def plant_dc_gain(self) -> float:
@@ -90,7 +94,7 @@ class CellKnowledge:
                           "dc_gain": self.plant_dc_gain},
                 "controller": {"k_ff": self.k_ff, "k_p_gain": self.k_p_gain, "k_i_gain": self.k_i_gain},
                 "rpm": {"intercept_rpm": self.rpm.intercept_rpm, "slope_rpm_per_n": self.rpm.slope_rpm_per_n},
-                "normalization": self.normalization}
+                "normalization": self.normalization, "pad_stiffness": self.pad_stiffness}
 
 
 def nominal_plant() -> tuple[list[float], list[float]]:
@@ -168,6 +172,11 @@ def _gains(design_json: dict) -> tuple[float, float]:
 def rpm_document(rpm_json: dict) -> dict:
     """rpm.json from ``identify rpm``'s result."""
     return _doc("rpm", dict(rpm_json))
+
+
+def pad_document(pad_json: dict) -> dict:
+    """pad.json from ``identify pad``'s result."""
+    return _doc("pad", dict(pad_json))
 
 
 def normalization_document(norm_json: dict) -> dict:
@@ -280,8 +289,13 @@ def check_normalization(doc: dict, where: str) -> dict:
                  "intercept_rad": _number(doc, f"{ax}.intercept_rad", where)} for ax in ("x", "y")}
 
 
+def check_pad(doc: dict, where: str) -> dict:
+    _header(doc, "pad", where)
+    return {"pad_stiffness": _number(doc, "pad_stiffness", where, positive=True)}
+
+
 CHECKS = {"calibration": check_calibration, "plant": check_plant, "controller": check_controller,
-          "rpm": check_rpm, "normalization": check_normalization}
+          "rpm": check_rpm, "normalization": check_normalization, "pad": check_pad}
 
 
 def _read(path: Path) -> Any:
@@ -346,7 +360,7 @@ def _manifest_for_update(folder: Path) -> dict:
         files = old.get("files")
         if not isinstance(files, dict):
             raise InputError(f"{p}: key 'files': expected an object naming the profile's files")
-        m["files"] = {k: v for k, v in files.items() if k in KINDS}
+        m["files"] = {k: v for k, v in files.items() if k in KINDS + OPTIONAL_KINDS}
     m["date"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     m["robosand_version"] = __version__
     return m
@@ -384,9 +398,17 @@ def load_profile(folder: str | Path) -> CellKnowledge:
         raise InputError(f"{d / files['controller']}: key 'plant_hash': the controller was designed for another "
                          f"plant than {files['plant']} (run design --plant {files['plant']} --save again)")
     cal, rpm = vals["calibration"], vals["rpm"]
+    pad = None
+    if "pad" in files:  # optional
+        name = files["pad"]
+        if not isinstance(name, str) or not name or Path(name).name != name:
+            raise InputError(f"{mpath}: key 'files.pad': expected a file name such as pad.json")
+        if not (d / name).exists():
+            raise InputError(f"{d / name}: missing (named by {mpath} key 'files.pad')")
+        pad = check_pad(_read(d / name), str(d / name))["pad_stiffness"]
     return CellKnowledge(cal["k_p"], cal["k_p_sigma"] if cal["k_p_sigma"] is not None else float("nan"),
                          tuple(pl["num"]), tuple(pl["den"]), pl["dt"], ct["k_ff"], ct["k_p_gain"], ct["k_i_gain"],
-                         RpmModel(rpm["intercept_rpm"], rpm["slope_rpm_per_n"]), vals["normalization"], str(d))
+                         RpmModel(rpm["intercept_rpm"], rpm["slope_rpm_per_n"]), vals["normalization"], str(d), pad)
 
 
 def knowledge(profile: str | Path | None, cfg=None) -> CellKnowledge:

@@ -4,6 +4,7 @@
 2. a push-depth frequency sweep -> identify the plant (5.1) -> design FF + PI (6.1);
 3. a force/rpm log -> identify the rpm model (5.2);
 4. manual normalizations -> fit the angle offsets (6.3).
+5. a force-versus-approach sweep of the pad on a flat part -> its Winkler modulus (8.1).
 
 Each step sees only the data it is given, as on a real cell: the trials go through the trial
 folder's files and :func:`robosand.calibration.load_trials`, the other logs straight into the
@@ -40,6 +41,8 @@ class CommissionResult:
     normalization_data: Any       # (force, angle_x, angle_y)
     seed: int
     timings: dict[str, float] = field(default_factory=dict)
+    pad: dict | None = None       # robosand.contact.pad.fit_pad_sweep's result
+    pad_data: Any = None          # (approach, force)
 
     def to_json(self) -> dict:
         """The identified values (``robosand commission --json`` without ``truth``)."""
@@ -57,6 +60,7 @@ class CommissionResult:
                 "rpm": {"intercept_rpm": self.rpm.model.intercept_rpm,
                         "slope_rpm_per_n": self.rpm.model.slope_rpm_per_n, "r2": self.rpm.r2},
                 "normalization": self.normalization.to_json(),
+                **({"pad": dict(self.pad)} if self.pad is not None else {}),
                 "seed": self.seed, "timings_s": dict(self.timings)}
 
 
@@ -113,6 +117,15 @@ def identify_normalization_step(cfg: Config, rng: np.random.Generator):
     return fit_normalization(nd.force, nd.angle_x, nd.angle_y), (nd.force, nd.angle_x, nd.angle_y)
 
 
+def identify_pad_step(cfg: Config, rng: np.random.Generator):
+    """8.1: the pad pressed onto a flat part in steps of approach -> ``F = k pi R^2 delta``."""
+    from ..contact.pad import fit_pad_sweep
+    from ..twin.pad import pad_sweep_data
+
+    s = pad_sweep_data(cfg, rng)
+    return fit_pad_sweep(s.approach, s.force, cfg.sander.pad_radius), (s.approach, s.force)
+
+
 def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
                     progress: Callable[[str], None] | None = None) -> CommissionResult:
     """Commission the digital twin of ``cfg`` and write its cell profile into the folder ``out``.
@@ -122,7 +135,7 @@ def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
     """
     from ..io import ensure_out_dir
     from ..profile import (CHECKS, _manifest_for_update, calibration_document, controller_document,
-                           normalization_document, plant_document, rpm_document, save)
+                           normalization_document, pad_document, plant_document, rpm_document, save)
 
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -144,22 +157,27 @@ def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
     design = step("design", design_step, cfg, plant.num, plant.den)
     rpm = step("identify rpm", identify_rpm_step, cfg, rng)
     norm, nd = step("identify normalization", identify_normalization_step, cfg, rng)
+    pad, pd = step("identify pad", identify_pad_step, cfg, rng)
 
     t0 = time.perf_counter()
     docs = {"calibration": calibration_document(cal.to_json()),
             "plant": plant_document(plant.to_json()),
             "controller": controller_document(design.to_json(), plant.num, plant.den),
             "rpm": rpm_document(rpm.to_json()),
-            "normalization": normalization_document(norm.to_json())}
+            "normalization": normalization_document(norm.to_json()),
+            "pad": pad_document(pad)}
     for kind, doc in docs.items():  # every document checked before the first file is written
         CHECKS[kind](doc, f"{kind}.json")
     files = {kind: save(out, kind, doc, "--out") for kind, doc in docs.items()}
     timings["write profile"] = time.perf_counter() - t0
-    return CommissionResult(out, files, cal, plant, sweep, design, rpm, norm, nd, seed, timings)
+    return CommissionResult(out, files, cal, plant, sweep, design, rpm, norm, nd, seed, timings, pad, pd)
 
 
 def twin_truth(cfg: Config) -> dict:
     """The twin's truth table, for the report only (through :func:`robosand.twin.truth.truth_table`)."""
+    from ..twin.pad import pad_modulus
     from ..twin.truth import truth_table
 
-    return truth_table(cfg)
+    t = truth_table(cfg)
+    t.setdefault("pad_stiffness", pad_modulus(cfg))
+    return t

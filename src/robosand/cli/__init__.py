@@ -46,6 +46,7 @@ SUBCOMMANDS: dict[str, dict[str, tuple[str, str]]] = {
         "sweep": ("robosand.cli.twin_ident:sweep", "A sinusoidal frequency sweep of push depth (Fig. 5.1)."),
         "rpm-log": ("robosand.cli.twin_ident:rpm_log", "A force and rpm log (Fig. 5.3)."),
         "normalization": ("robosand.cli.twin_ident:normalization", "Manual normalization data (Fig. 6.9)."),
+        "pad-sweep": ("robosand.cli.twin_ident:pad_sweep", "Force against approach of the pad on a test part (8.1)."),
     },
 }
 

@@ -14,13 +14,13 @@ from .common import config_option, emit, json_option, load_cfg, show_progress, t
               help="The cell to commission (the digital twin of --config).")
 @config_option
 @click.option("--out", type=click.Path(path_type=Path), required=True,
-              help="Profile folder: calibration.json, plant.json, controller.json, rpm.json, normalization.json, "
+              help="Profile folder: calibration.json, plant.json, controller.json, rpm.json, normalization.json, pad.json, "
                    "profile.json, and report.html with its figures.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Random seed of the twin's data.")
 @json_option
 def commission(backend, config_path, out, seed, as_json):
     """Commission a cell: trials -> calibrate (ch. 4), sweep -> identify plant (5.1) -> design (6.1),
-    rpm log -> identify rpm (5.2), normalizations -> identify normalization (6.3).
+    rpm log -> identify rpm (5.2), normalizations -> identify normalization (6.3), pad sweep -> identify pad (8.1).
 
     \b
     Each step uses only the data the cell gives; the profile is what the

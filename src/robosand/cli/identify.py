@@ -1,4 +1,4 @@
-"""``robosand identify plant | rpm | normalization``: system identification (thesis 5.1, 5.2, 6.3)."""
+"""``robosand identify plant | rpm | normalization | pad``: system identification (thesis 5.1, 5.2, 6.3, 8.1)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from . import lazy_group
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
 
 
-@lazy_group("identify", "System identification: plant, rpm model, normalization (ch. 5, 6.3).")
+@lazy_group("identify", "System identification: plant, rpm model, normalization, pad (ch. 5, 6.3, 8.1).")
 def identify():
     pass
 
@@ -178,3 +178,43 @@ def normalization(data, save, as_json, out):
 identify.add_command(plant)
 identify.add_command(rpm)
 identify.add_command(normalization)
+
+
+@click.command(name="pad")
+@click.argument("sweep", type=click.Path(path_type=Path))
+@click.option("--surface", "surface_spec", default="flat", show_default=True, metavar="SURFACE",
+              help="The test part of the sweep: flat or curvature:KX,KY (1/m, convex).")
+@click.option("--save", type=click.Path(path_type=Path), default=None,
+              help="Write pad.json into this profile folder (or to this .json file).")
+@config_option
+@json_option
+def pad(sweep, surface_spec, save, config_path, as_json):
+    """Fit the pad's Winkler modulus (Pa/m) to a force-versus-approach sweep (approach_m, force_n), 8.1.
+
+    \b
+    The approach counts from first touch; the pad radius is sander.pad_radius.
+    Examples:
+      robosand twin pad-sweep pad.csv && robosand identify pad pad.csv --save cell/
+      robosand identify pad curved.csv --surface curvature:8,8 --json
+    """
+    from ..contact.pad import fit_pad_sweep
+    from ..identification.readers import read_columns
+    from ..profile import check_save_target, pad_document, save as save_profile
+    from .twin_ident import _sweep_surface
+
+    cfg = load_cfg(config_path)
+    surface = _sweep_surface(surface_spec)
+    cols = read_columns(sweep, ("approach_m", "force_n"), min_rows=2)
+    if save is not None:
+        check_save_target(save)
+    res = fit_pad_sweep(cols["approach_m"], cols["force_n"], cfg.sander.pad_radius, surface, str(sweep))
+    if save is not None:
+        save_profile(save, "pad", pad_document(res))
+    emit(res, as_json, lambda x: table([
+        ("pad modulus", f"{x['pad_stiffness']:.4g} Pa/m"),
+        ("test part", f"{x['surface']} ({x['contact']} contact)"),
+        ("rows fitted", f"{x['rows_fitted']} of {x['rows']}"),
+        ("rms residual", f"{x['rms_residual_n']:.3g} N")], "pad modulus"))
+
+
+identify.add_command(pad)

@@ -134,3 +134,48 @@ def normalization(out, seed, points, noise, config_path, as_json):
            "true": {"slope_x": p.norm_slope_x, "intercept_x": p.norm_intercept_x,
                     "slope_y": p.norm_slope_y, "intercept_y": p.norm_intercept_y}}
     emit(res, as_json, lambda r: table([(k, v) for k, v in r.items()], "normalization data"))
+
+
+def _sweep_surface(spec: str, option: str = "--surface"):
+    """``flat`` -> None, ``curvature:KX,KY`` -> Curvature (the pad sweep's test part)."""
+    from ..contact import parse_curvature
+    from ..errors import InputError
+
+    if spec == "flat":
+        return None
+    kind, sep, arg = spec.partition(":")
+    if kind == "curvature" and sep:
+        return parse_curvature(arg, option)
+    raise InputError(f"{option}: expected flat or curvature:KX,KY, got {spec!r}")
+
+
+@click.command(name="pad-sweep")
+@click.argument("out", type=click.Path(path_type=Path))
+@seed_option
+@click.option("--surface", "surface_spec", default="flat", show_default=True, metavar="SURFACE",
+              help="The test part: flat or curvature:KX,KY (1/m, convex: KX, KY > 0).")
+@click.option("--points", type=click.IntRange(min=3), default=20, show_default=True, help="Approach steps.")
+@click.option("--force-max", type=Quantity("force", positive=True), default=40.0, show_default=True,
+              help="Force at the deepest step.")
+@click.option("--noise", type=Quantity("force", nonnegative=True), default=None,
+              help="F/T noise, 1 sigma (default [twin.plant] ft_noise).")
+@config_option
+@json_option
+def pad_sweep(out, seed, surface_spec, points, force_max, noise, config_path, as_json):
+    """Press the pad onto a test part in steps of approach: columns approach_m, force_n (thesis 8.1).
+
+    \b
+    The approach counts from first touch. Fit it with `robosand identify pad`.
+    Examples:
+      robosand twin pad-sweep pad.csv
+      robosand twin pad-sweep pad_curved.csv --surface curvature:8,8 --seed 2 --json
+    """
+    from ..twin.pad import pad_modulus, pad_sweep_data
+
+    cfg = load_cfg(config_path)
+    surface = _sweep_surface(surface_spec)
+    s = pad_sweep_data(cfg, _rng(seed), surface=surface, points=points, force_max=force_max, noise=noise)
+    path = _write(out, _csv(("approach_m", "force_n"), (s.approach, s.force)))
+    res = {"file": str(path), "rows": int(s.approach.size), "surface": surface_spec, "seed": seed,
+           "max_approach_m": float(s.approach.max()), "true_pad_stiffness_pa_per_m": pad_modulus(cfg)}
+    emit(res, as_json, lambda d: table([(k, v) for k, v in d.items()], "pad sweep"))

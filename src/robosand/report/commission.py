@@ -29,6 +29,8 @@ def comparison_rows(identified: dict, truth: dict | None) -> list[list]:
     for ax in ("x", "y"):
         for key, label in (("slope_rad_per_n", "slope (rad/N)"), ("intercept_rad", "intercept (rad)")):
             rows.append([f"normalization {ax} {label}", norm[ax][key], tn.get(ax, {}).get(key, nan)])
+    if "pad" in identified:
+        rows.append(["pad modulus (Pa/m)", identified["pad"]["pad_stiffness"], t.get("pad_stiffness", nan)])
     poles = sorted(p[0] for p in identified["plant"]["poles"])
     tp = sorted(t.get("plant_poles", []))
     for i, p in enumerate(poles):
