@@ -217,8 +217,8 @@ def _on_surface(r, cfg, surface, k: float, exact: bool):
     f = np.asarray(r.force, dtype=float)[idx]
     if surface is None or not hasattr(surface, "key_rows") or surface.__class__.__name__ == "Curvature":
         a = contact_area(surface, np.zeros((1, 2)), f, k, R)
-    else:
-        a = np.array([contact_area(surface, p.xy[i], fi, k, R)[0] for i, fi in zip(idx, f)])
+    else:  # one contact per sample, solved together
+        a = contact_area(surface, p.xy[idx], f, k, R)
     r.metrics["contact_area_m2"] = float(np.sum(a * dt[idx]) / np.sum(dt[idx])) if np.sum(dt[idx]) > 0 else 0.0
     return r
 

@@ -28,6 +28,7 @@ SECTIONS: list[str] = [
     "robosand.report.sections_scan:section_scan",
     "robosand.report.sections_teleop:section_teleop",
     "robosand.report.sections_target:section_target",
+    "robosand.report.sections_contact:section_contact",
 ]
 
 
