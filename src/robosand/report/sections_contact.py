@@ -73,7 +73,7 @@ def section_contact(ctx) -> Section:
     """Thesis 8.1: the Winkler pad's pressure on curved parts, and the stroke under three force laws."""
     import time
 
-    from ..cli.simulate import _realize, contact_stroke
+    from ..app.contoured import contact_stroke, realize_surface as _realize
     from ..removal import removal_map
     from ..scenarios import simulate_stroke, stroke_grid, stroke_metrics
     from ..contact import Curvature

@@ -1,0 +1,59 @@
+"""The thesis stroke on a contoured part with the contact-aware constant-MRR law (thesis 6.2, 8.1).
+
+Used by ``robosand simulate stroke --surface`` and the report's "Contoured panels" section.
+"""
+
+from __future__ import annotations
+
+__all__ = ["realize_surface", "contact_stroke"]
+
+
+def realize_surface(surface, grid):
+    """A panel (a twin article) becomes its top surface sampled on ``grid`` as a height field."""
+    if surface is None or hasattr(surface, "gap"):
+        return surface
+    import numpy as np
+
+    from ..contact import HeightField
+
+    X, Y = np.meshgrid(grid.x, grid.y)
+    return HeightField(grid.x0, grid.y0, grid.dx, surface.height(X, Y), name=f"panel:{surface.name}")
+
+
+def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: float = 4e-3, **kw):
+    """The stroke at constant MRR with the contact-aware law (:class:`robosand.contact.mrr.PathContactMrrLaw`).
+
+    Ideal: the flat model's force (Eq. 3.19 at the nominal rpm) mapped to the force with the same
+    centreline integral on ``surface``, so the centreline depth per pass is a flat part's. Closed
+    loop: the law's force at the rpm model (the fixed point of the MRR law) is the loop's reference.
+    Stations every ``station`` metres along the stroke.
+    """
+    import numpy as np
+
+    from .. import scenarios
+    from ..contact.mrr import PathContactMrrLaw
+    from ..rpm import RpmModel
+
+    sd = cfg.sander
+    A = cfg.stroke.amplitude if kw.get("amplitude") is None else kw["amplitude"]
+    xs = np.arange(-A, A + 0.5 * station, station)
+    centres = np.column_stack([xs, np.zeros_like(xs)])
+    law = PathContactMrrLaw(RpmModel.from_config(cfg), cfg.material.k_p, sd.pad_radius, sd.eccentricity, k,
+                            surface, centres, cfg.controller.f_max)
+    if ideal:
+        r = scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=True, **kw)
+        r.force = law.equivalent(r.force, r.path.xy)
+        r.f_ref = r.force  # the map is redone on the surface by the caller
+        return r
+
+    from ..closedloop import simulate_loop
+
+    def loop(cfg_, path, mode, f_ref_ideal, depth_):
+        h = cfg.stroke.depth if depth_ is None else depth_
+        f_ref = law.force(h, path.v_l, path.xy)
+        lr = simulate_loop(cfg_, path.t, path.v_l, f_ref)
+        if lr.t.size == path.t.size:
+            return lr.force, lr.omega_m, lr.f_ref
+        return (np.interp(path.t, lr.t, lr.force), np.interp(path.t, lr.t, lr.omega_m), f_ref)
+
+    return scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=False, closed_loop=loop, **kw)
