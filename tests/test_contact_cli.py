@@ -62,3 +62,16 @@ def test_contact_law_keeps_the_flat_centreline_depth(run_cli, surface):
     f = json.loads(run_cli(*LAW, "--surface", surface, "--flat-law")[1])
     assert f["law"] == "flat"
     assert abs(f["metrics"]["mean_depth_m"] / flat["mean_depth_m"] - 1) > 0.05
+
+
+def test_contact_law_in_the_closed_loop(run_cli):
+    # the twin's force loop tracks the contact-aware law's reference (at the rpm model): the 8, 8 /m
+    # part gets the flat part's centreline depth per pass, where the flat-model law cuts about twice it
+    args = ("simulate", "stroke", "--mode", "constant-mrr", "--grid", "2mm", "--json")
+    flat = json.loads(run_cli(*args)[1])["metrics"]
+    code, out, err = run_cli(*args, "--surface", "curvature:8,8")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["law"] == "contact" and d["ideal"] is False
+    assert d["metrics"]["mean_depth_m"] == pytest.approx(flat["mean_depth_m"], rel=0.02)
+    assert d["metrics"]["interior_cov"] <= 0.01
