@@ -30,11 +30,14 @@ def simulate():
                    "from the pad, as on a convex part) or panel:NAME (a test article's top surface).")
 @click.option("--pad-stiffness", type=float, default=None,
               help="Winkler modulus of the pad's compliant layer, Pa/m (default: sander.pad_stiffness).")
+@click.option("--flat-law", is_flag=True,
+              help="constant-mrr on a curved --surface: command the flat model's force (Eq. 3.19) instead of the "
+                   "contact-aware law that keeps a flat part's centreline depth per pass (for comparison).")
 @config_option
 @json_option
 @out_option
 def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, simple, surface_spec, pad_stiffness,
-           config_path, as_json, out):
+           flat_law, config_path, as_json, out):
     """The sinusoidal stroke x = A sin(2 pi t / T) on y = 0 (thesis 6.2, 7.1).
 
     \b
@@ -44,6 +47,12 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
       robosand simulate stroke --ideal --out figs/      # Figs. 7.1-7.3, both modes
       robosand simulate stroke --ideal --mode constant-force --surface curvature:8,8 --json
       robosand simulate stroke --ideal --surface panel:sidewall --pad-stiffness 1.41e6
+      robosand simulate stroke --ideal --surface curvature:8,8 --flat-law   # the flat model's force
+
+    \b
+    With --mode constant-mrr and a --surface other than flat, the force is the contact-aware law's
+    (the force that cuts a flat part's centreline depth per pass on this surface, thesis 8.1);
+    --flat-law keeps the flat model's Eq. 3.19 force.
     """
     from ..errors import InputError
     from ..io import ensure_out_dir
@@ -62,13 +71,27 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
         out = ensure_out_dir(out)
     kw = dict(force=force, depth=depth, periods=periods, dx=dx, amplitude=amplitude, peak_speed=peak_speed,
               rate=rate, exact=not simple)
-    r = _on_surface(simulate_stroke(cfg, mode, **kw), cfg, surface, k, not simple)
+    from ..app.contoured import contact_stroke, realize_surface as _realize
+
+    if surface is not None:
+        from ..scenarios import stroke_grid
+
+        surface = _realize(surface, stroke_grid(cfg.stroke.amplitude if amplitude is None else amplitude,
+                                                cfg.sander.pad_radius, cfg.stroke.grid if dx is None else dx))
+
+    def run(m):
+        contact = m == "constant-mrr" and surface is not None and not flat_law
+        r_ = contact_stroke(cfg, surface, k, ideal, **kw) if contact else simulate_stroke(cfg, m, **kw)
+        r_.extra["law"] = "contact" if contact else ("flat" if m == "constant-mrr" else "constant-force")
+        return _on_surface(r_, cfg, surface, k, not simple)
+
+    r = run(mode)
     if out is not None:
         from ..report import save_figure
         from ..report.figures import fig_centerlines, fig_removal_heatmap
 
         other = "constant-force" if mode == "constant-mrr" else "constant-mrr"
-        r2 = _on_surface(simulate_stroke(cfg, other, **kw), cfg, surface, k, not simple)
+        r2 = run(other)
         both = {mode: r, other: r2}
         for res in both.values():
             res.extra["R"] = cfg.sander.pad_radius
@@ -80,10 +103,11 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
     res = r.to_json()
     res["surface"] = surface_spec if surface is None or surface_spec == "flat" else _describe(surface_spec, surface)
     res["pad_stiffness"] = k
+    res["law"] = r.extra["law"]
 
     def human(d):
         m = d["metrics"]
-        table([("mode", d["mode"] + (" (ideal)" if d["ideal"] else " (closed loop)")),
+        table([("mode", d["mode"] + (" (ideal)" if d["ideal"] else " (closed loop)") + f", {d['law']} law"),
                ("grid", f"{d['grid']['nx']} x {d['grid']['ny']} cells of {d['grid']['dx'] * 1e3:g} mm"),
                ("interior mean depth", f"{m['mean_depth_m'] * 1e6:.4g} um"),
                ("interior CoV", f"{m['interior_cov']:.4g}"),
@@ -132,13 +156,10 @@ def _on_surface(r, cfg, surface, k: float, exact: bool):
     from ..scenarios import stroke_metrics
 
     R, E = cfg.sander.pad_radius, cfg.sander.eccentricity
-    p = r.path
-    if surface is not None and not hasattr(surface, "gap"):  # a panel: its top surface as a height field
-        from ..contact import HeightField
+    from ..app.contoured import realize_surface
 
-        panel, g = surface, r.grid
-        X, Y = np.meshgrid(g.x, g.y)
-        surface = HeightField(g.x0, g.y0, g.dx, panel.height(X, Y), name=f"panel:{panel.name}")
+    p = r.path
+    surface = realize_surface(surface, r.grid)
     if surface is not None:
         r.depth = removal_map(r.grid, p.t, p.xy, r.force, r.omega_m, cfg.material.k_p, R, E, exact=exact,
                               surface=surface, pad_stiffness=k)
@@ -149,8 +170,8 @@ def _on_surface(r, cfg, surface, k: float, exact: bool):
     f = np.asarray(r.force, dtype=float)[idx]
     if surface is None or not hasattr(surface, "key_rows") or surface.__class__.__name__ == "Curvature":
         a = contact_area(surface, np.zeros((1, 2)), f, k, R)
-    else:
-        a = np.array([contact_area(surface, p.xy[i], fi, k, R)[0] for i, fi in zip(idx, f)])
+    else:  # one contact per sample, solved together
+        a = contact_area(surface, p.xy[idx], f, k, R)
     r.metrics["contact_area_m2"] = float(np.sum(a * dt[idx]) / np.sum(dt[idx])) if np.sum(dt[idx]) > 0 else 0.0
     return r
 
