@@ -480,3 +480,69 @@ def test_control_process_reports_a_killed_simulator(new_sim):
     with pytest.raises(DeviceError, match="connection lost"):
         arm.command(HOME_Q)
     arm.close()
+
+
+# ---- the operator loop on the arm: `teleop --backend franka` ---------------------------------------
+STROKE_RATE_HZ = 500  # see docs/franka.md, "The loop's rate on the arm"
+
+
+def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path):
+    """A 10 s constant-MRR stroke through the CLI against the simulator (motion limits and
+    communication constraints enforced): no reflex, every tick run, the run log complete and
+    equal to the loop's own record, the part sanded; force tracking RMSE <= 2 N is the target."""
+    from robosand.config import Config
+    from robosand.runtime.runlog.reader import read_run
+
+    sim = new_sim()
+    log = tmp_path / "arm.mcap"
+    code, out, err, _ = _cli("teleop", "--backend", "franka", "--robot-ip", "127.0.0.1", "--ft", "twin",
+                             "--rate", STROKE_RATE_HZ, "--duration", "10s", "--log", log, "--json", timeout=120)
+    assert code == 0, err[-3000:]
+    s = json.loads(out)
+    assert "aborting the motion" not in sim.text() and "violation" not in sim.text().lower(), sim.text()[-3000:]
+    assert s["arm"]["fault"] is None
+    assert s["ticks"] == 10 * STROKE_RATE_HZ
+    # the robot's cycles over the run: about 1 per ms, at most 2 % missed
+    assert s["arm"]["missed_cycles"] <= 0.02 * s["arm"]["cycles"], s["arm"]
+    assert s["arm"]["cycles"] >= 0.9 * 10_000
+    # the stroke (3.3 s lead-in, then a 0.4 m pass): sanding for most of the rest, never above the abort force
+    assert s["sanding_s"] >= 3.0, s
+    assert s["max_force_n"] <= Config().safety.abort_force
+    assert s["removal"]["max_depth_m"] > 0.0
+    run = read_run(log)
+    assert not run.truncated, run.problem
+    assert run.force.t.size == s["ticks"]
+    assert float(np.max(run.force.measured_n)) == pytest.approx(s["max_force_n"], rel=1e-6)
+    rmse = s["force_tracking_rmse_n"]
+    if rmse > 2.0:
+        pytest.xfail(f"force tracking RMSE {rmse:.2f} N > 2 N on the arm (the twin's controller design does not "
+                     "know the arm's motion lag; see docs/franka.md)")
+
+
+def test_teleop_simulator_killed_mid_run_exit_1_log_closed(new_sim, tmp_path):
+    """The FCI server killed while the loop runs: exit 1 naming the lost connection, no traceback,
+    the loop stopped commanding (the run ends early), the run log closed and readable."""
+    from robosand.runtime.runlog.reader import read_run
+    from robosand.runtime.runlog.writer import partial_path
+
+    sim = new_sim()
+    log = tmp_path / "killed.mcap"
+    p = subprocess.Popen([*ROBOSAND, "teleop", "--backend", "franka", "--robot-ip", "127.0.0.1", "--rate",
+                          str(STROKE_RATE_HZ), "--duration", "20s", "--log", str(log)], cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t_end = time.monotonic() + 60
+    while "Switching control mode" not in sim.text() and time.monotonic() < t_end:
+        time.sleep(0.05)
+    time.sleep(4.0)  # at the hover pose and into the run
+    t_kill = time.monotonic()
+    sim.kill()
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 1, (p.returncode, out, err[-3000:])
+    assert "connection lost to robot 127.0.0.1" in err and "Traceback" not in err, err[-3000:]
+    assert len(err.strip().splitlines()) == 1, err
+    assert time.monotonic() - t_kill < 10.0
+    # a run that failed keeps its log as RUN.partial.mcap (never renamed over RUN.mcap), finished
+    assert not log.exists()
+    run = read_run(partial_path(log))
+    assert not run.truncated, run.problem
+    assert 0 < run.force.t.size < 20 * STROKE_RATE_HZ

@@ -10,8 +10,14 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
 
 
 @click.command(name="teleop")
-@click.option("--backend", type=click.Choice(["twin", "hardware"]), default="twin", show_default=True,
-              help="The digital twin, or the real cell through its drivers.")
+@click.option("--backend", type=click.Choice(["twin", "hardware", "franka"]), default="twin", show_default=True,
+              help="The digital twin, the real cell through its drivers, or a Franka FR3 (--robot-ip).")
+@click.option("--robot-ip", "robot_ip", default=None, metavar="HOST", help="franka: the robot's FCI address.")
+@click.option("--ft", "ft_spec", default="twin", show_default=True, metavar="twin|franka|netft:HOST[:PORT]",
+              help="franka: the force the loop controls on: the twin's part at the arm's measured pose, the arm's "
+                   "estimated external wrench, or an ATI Net F/T at the flange.")
+@click.option("--panel-at", "panel_at", default=None, metavar="X,Y,Z",
+              help="franka: the part frame's origin in the arm's base frame (m; default 0.57,0,0.05).")
 @click.option("--input", "input_spec", default="script:stroke", show_default=True,
               help="script:stroke | script:FILE.csv | gamepad | keyboard.")
 @click.option("--mode", type=click.Choice(["constant-force", "constant-mrr", "map-aware"]), default="constant-mrr",
@@ -49,7 +55,7 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
 @config_option
 @json_option
 @out_option
-def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
+def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
            panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, with_optimum, seed,
            config_path,
            as_json, out):
@@ -61,6 +67,7 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
       robosand teleop --mode constant-force --rate 500 --log run.mcap
       robosand teleop --fast --fault ft-dropout@3 --fault rpm-pin@5:0.2 --json
       robosand teleop --mode map-aware --target 25um --input script:stroke --periods 4 --fast
+      robosand teleop --backend franka --robot-ip 172.16.0.2 --ft twin --rate 1000 --log run.mcap
     """
     from ..errors import InputError
     from ..io import check_output_file, ensure_out_dir
@@ -72,6 +79,18 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
     if backend == "hardware":
         raise InputError("--backend hardware: no arm driver is installed in this build (the interfaces are in "
                          "robosand.ports; see docs/devices.md)")
+    arm_at = None
+    if backend == "franka":
+        from ..app.franka import parse_ft, parse_panel_at
+
+        if not robot_ip:
+            raise InputError("--backend franka: give --robot-ip HOST")
+        parse_ft(ft_spec)
+        arm_at = parse_panel_at(panel_at)
+        if fast or faults:
+            raise InputError("--backend franka: runs in real time, without injected faults (drop --fast / --fault)")
+    elif robot_ip or ft_spec != "twin" or panel_at:
+        raise InputError("--robot-ip, --ft, --panel-at: only with --backend franka")
     FaultInjector.parse(faults)  # validate before anything is written
     if log_path is not None:
         check_output_file(log_path, "--log")
@@ -101,13 +120,18 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
             view = LiveView(viz_host, viz_port)
             if not as_json:
                 click.echo(f"live view: {view.url} (Foxglove: open connection)", err=True)
-        run = build_twin_run(cfg, mode=mode, input_spec=input_spec, rate=rate, faults=faults,
-                             logger=_tee(logger, view), seed=seed, panel=panel, target_depth=target_depth,
-                             bump=bump, stroke_periods=periods, trigger=trigger,
-                             rate_feedforward=False if thesis_controller else None)
-        if duration is None:
-            duration = run.script.t_end + 1.0 if input_spec.startswith("script:") else 20.0
-        summary = run.loop.run(duration, realtime=not fast)
+        common = dict(mode=mode, input_spec=input_spec, rate=rate, logger=_tee(logger, view), seed=seed, panel=panel,
+                      target_depth=target_depth, bump=bump, stroke_periods=periods, trigger=trigger,
+                      rate_feedforward=False if thesis_controller else None)
+        if backend == "franka":
+            from ..app.franka import run_on_arm
+
+            run, summary = run_on_arm(cfg, robot_ip, ft=ft_spec, panel_at=arm_at, duration=duration, **common)
+        else:
+            run = build_twin_run(cfg, faults=faults, **common)
+            if duration is None:
+                duration = run.script.t_end + 1.0 if input_spec.startswith("script:") else 20.0
+            summary = run.loop.run(duration, realtime=not fast)
     finally:
         if logger is not None:
             logger.close()

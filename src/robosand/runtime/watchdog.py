@@ -25,6 +25,7 @@ class Watchdog:
         self._thread = None
         self._stop = threading.Event()
         self._clock = None
+        self.error = None  # what the retract raised in the thread (a device gone), if it did
 
     def kick(self, t: float, q) -> None:
         """The loop ticked at ``t`` and commanded joints ``q`` (the retract is derived from them if it stalls)."""
@@ -49,7 +50,11 @@ class Watchdog:
         def run():
             period = max(self.timeout / 4.0, 1e-4)
             while not self._stop.wait(period):
-                self.check(clock())
+                try:
+                    self.check(clock())
+                except Exception as exc:  # noqa: BLE001 -- a device that faulted: the loop's next command raises it
+                    self.error = exc
+                    return
 
         self._thread = threading.Thread(target=run, name="robosand-watchdog", daemon=True)
         self._thread.start()

@@ -29,7 +29,8 @@ _TIME, _CYCLES, _MISSED, _RUNNING = 29, 30, 31, 32
 _PEAK = slice(33, 36)
 _POSE = slice(36, 52)
 _SSEQ = 52                                      # state sequence (odd while writing)
-_N = 53
+_WRENCH = slice(53, 59)                         # O_F_ext_hat_K: the estimated external wrench, base frame
+_N = 59
 
 
 def _child(host, options, shared, stop, conn):
@@ -56,6 +57,7 @@ def _child(host, options, shared, stop, conn):
         buf[_SSEQ] += 1
         buf[_Q], buf[_DQ], buf[_QD] = st.q, st.dq, st.q_d
         buf[_POSE] = st.O_T_EE.reshape(-1)
+        buf[_WRENCH] = st.wrench_ext
         buf[_TIME], buf[_CYCLES], buf[_MISSED] = st.time_s, a.cycles, a.missed_cycles
         buf[_SSEQ] += 1
         if stop.is_set():
@@ -166,10 +168,11 @@ class FrankaArmProcess:
         while True:
             s0 = b[_SSEQ]
             q, dq, qd, pose, t = b[_Q].copy(), b[_DQ].copy(), b[_QD].copy(), b[_POSE].copy(), float(b[_TIME])
+            wrench = b[_WRENCH].copy()
             if s0 == b[_SSEQ] and int(s0) % 2 == 0:
                 break
         return ArmState(time_s=t, q=q, dq=dq, q_d=qd, O_T_EE=pose.reshape(4, 4), tau_ext=np.zeros(7),
-                        wrench_ext=np.zeros(6), robot_mode="Move", errors=())
+                        wrench_ext=wrench, robot_mode="Move", errors=())
 
     def command(self, q) -> None:
         if not self.running:
