@@ -546,3 +546,45 @@ def test_teleop_simulator_killed_mid_run_exit_1_log_closed(new_sim, tmp_path):
     run = read_run(partial_path(log))
     assert not run.truncated, run.problem
     assert 0 < run.force.t.size < 20 * STROKE_RATE_HZ
+
+
+def test_teleop_franka_options_are_checked_before_anything_runs():
+    """Bad --robot-ip / --ft / --panel-at: one line naming the option, exit 2; an unreachable
+    robot: exit 1 within 5 s, naming the host."""
+    for args, option in [(("--backend", "franka"), "--robot-ip"),
+                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--ft", "ati"), "--ft"),
+                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,0"), "--panel-at"),
+                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,nan,0"), "--panel-at"),
+                         (("--ft", "franka"), "--ft")]:
+        code, out, err, _ = _cli("teleop", *args)
+        assert code == 2 and option in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, (args, err)
+    pytest.importorskip("pylibfranka")
+    _wait_port_free()
+    code, out, err, dt = _cli("teleop", "--backend", "franka", "--robot-ip", "127.0.0.1")
+    assert code == 1 and dt < 5.0 and "127.0.0.1" in err and "Traceback" not in err, (code, dt, err)
+
+
+def test_flange_netft_reads_the_contact_force_in_the_pad_frame():
+    """An ATI Net F/T (over RDT, from a loopback responder) bolted to the flange: the pad frame is
+    the sensor's turned half a turn about x, so the contact force (the part pressing the pad back
+    toward the arm, -Fz on the sensor) is the pad frame's +z."""
+    import importlib.util
+
+    from robosand.app.franka import FlangeNetFT
+    from robosand.devices.netft import NetFT
+
+    spec = importlib.util.spec_from_file_location("netft_peer", ROOT / "tests" / "test_netft.py")
+    peer = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(peer)
+    Rx = np.array([[1.0, 0, 0], [0, math.cos(math.pi), -math.sin(math.pi)], [0, math.sin(math.pi), math.cos(math.pi)]])
+    for wrench in [(1.0, -2.0, -30.0, 0.1, 0.2, -0.3), (-4.0, 0.5, -12.5, -0.02, 0.3, 0.05)]:
+        with peer.RdtResponder(rate=1000, wrench=wrench) as srv:
+            ft = FlangeNetFT(NetFT("127.0.0.1", srv.port, timeout=1.0))
+            try:
+                ft.sensor.collect(20)
+                w = ft.read()
+            finally:
+                ft.close()
+        np.testing.assert_allclose(w.force, Rx.T @ np.array(wrench[:3]), atol=1e-6)
+        np.testing.assert_allclose(w.torque, Rx.T @ np.array(wrench[3:]), atol=1e-6)
+        assert w.force[2] == pytest.approx(-wrench[2], abs=1e-6) and w.force[2] > 0
