@@ -7,7 +7,10 @@ physics and the log are timed apart. Each real-time configuration runs ``--repea
 (default 3) and the table gives the median and the range; the machine's load average (1 min)
 before and after each run is printed, since the loop shares the cores with whatever else runs.
 
-    python bench/loop.py [--repeats 3] [--duration 10] [--busy-wait]
+    python bench/loop.py [--repeats 3] [--duration 10] [--busy-wait] [--fifo]
+
+``--fifo`` runs the real-time loops under SCHED_FIFO 40 (as ``teleop --backend franka`` does,
+where the kernel permits it): what a loaded machine's other processes then take from the loop.
 """
 
 from __future__ import annotations
@@ -28,7 +31,9 @@ from robosand.config import Config  # noqa: E402
 from robosand.app.session import build_twin_run  # noqa: E402
 
 
-def one(rate, realtime, duration, log=False, busy=False):
+def one(rate, realtime, duration, log=False, busy=False, fifo=False):
+    from robosand.app.franka import LOOP_PRIORITY, loop_priority
+
     cfg = Config().replace("teleop", busy_wait=busy)
     logger = None
     if log:
@@ -36,9 +41,12 @@ def one(rate, realtime, duration, log=False, busy=False):
 
         logger = RunLogger(Path(tempfile.mkdtemp()) / "run.mcap")
     run = build_twin_run(cfg, rate=rate, logger=logger)
-    t0 = time.perf_counter()
-    s = run.loop.run(duration, realtime=realtime)
-    wall = time.perf_counter() - t0
+    with loop_priority(LOOP_PRIORITY if (fifo and realtime) else None) as prio:
+        t0 = time.perf_counter()
+        s = run.loop.run(duration, realtime=realtime)
+        wall = time.perf_counter() - t0
+    if fifo and realtime and not prio.realtime:
+        print("note: SCHED_FIFO not permitted here; the loop ran at normal priority", file=sys.stderr)
     if logger is not None:
         logger.close()
     return s, wall
@@ -54,6 +62,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--busy-wait", action="store_true", help="also the busy-wait configurations")
+    ap.add_argument("--fifo", action="store_true", help="real-time loops under SCHED_FIFO 40")
     a = ap.parse_args(argv)
     rows = []
     for rate in (100.0, 500.0, 1000.0):
@@ -67,7 +76,7 @@ def main(argv=None):
         comp, jit, over, per_tick, rmse, loads = [], [], [], [], [], []
         for _ in range(a.repeats):
             l0 = os.getloadavg()[0]
-            s, wall = one(rate, True, a.duration, log, busy)
+            s, wall = one(rate, True, a.duration, log, busy, a.fifo)
             loads.append((l0, os.getloadavg()[0]))
             comp.append(s["tick_compute_p99_ms"])
             jit.append(s["period_jitter_p99_ms"])
@@ -77,7 +86,8 @@ def main(argv=None):
         load = f"{min(min(x) for x in loads):.1f}-{max(max(x) for x in loads):.1f}"
         rows.append((f"{rate:g} Hz, real time{', busy-wait' if busy else ''}{' + MCAP log' if log else ''}",
                      _med(comp), _med(jit), f"{int(np.median(over))}", _med(per_tick), _med(rmse), load))
-    print_table(f"Operator loop on the twin: the stroke in constant-MRR mode ({a.duration:g} s; real time: "
+    print_table(f"Operator loop on the twin: the stroke in constant-MRR mode ({a.duration:g} s; real time"
+                f"{' under SCHED_FIFO' if a.fifo else ''}: "
                 f"median (range) of {a.repeats} runs)", rows,
                 ("run", "tick compute p99 (ms)", "period jitter p99 (ms)", "overruns", "wall per tick (ms)",
                  "force RMSE (N)", "load avg (1 min)"))
