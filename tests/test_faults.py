@@ -1,6 +1,7 @@
 """Fault injection: --fault KIND@T[:DURATION] specs and the per-sample appliers."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -67,10 +68,10 @@ def test_injector_windows_and_stall():
     assert inj.active(3.69) == {"ft-nan"} and inj.active(3.7) == frozenset()
     assert inj.active(4.01) == {"loop-stall"} and inj.is_active("loop-stall", 4.0)
     assert inj.active(1e6) == {"ft-dropout"}
-    # the stall is applied once, on the tick whose interval contains its start
-    assert inj.stall_between(3.999, 4.0) == 0.0
-    assert inj.stall_between(4.0, 4.001) == pytest.approx(0.05)
-    assert inj.stall_between(4.001, 4.002) == 0.0
+    # the stall is applied once, on the first tick at or after its start
+    assert inj.stall_due(3.999) == 0.0
+    assert inj.stall_due(4.0) == pytest.approx(0.05)
+    assert inj.stall_due(4.001) == 0.0 and inj.stall_due(9.0) == 0.0
     assert not F.FaultInjector() and inj
     with pytest.raises(InputError, match="--my-fault"):
         F.FaultInjector.parse(["nope@1"], option="--my-fault")
@@ -121,3 +122,140 @@ def test_injector_apply_helpers():
     assert not inj.apply_wrench(6.5, _w(), held, 50.0).fresh
     assert inj.apply_wrench(7.5, _w(), held, 50.0).force[2] > 50.0
     assert np.isnan(inj.apply_wrench(8.5, _w(), held, 50.0).force[2])
+
+
+# ---- every fault fires exactly once, on the first tick at or after its start -----------------------
+
+
+def _ticks(rate, n, stalls=()):
+    """Tick times as the simulated pacer makes them (ticks x period + the stalled seconds)."""
+    period, stalled = 1.0 / rate, 0.0
+    for k in range(n):
+        yield k, k * period + stalled
+
+
+def _stall_fires(start, rate=100.0, n=1000):
+    inj = F.FaultInjector([F.FaultSpec("loop-stall", start, 0.05)])
+    hits = [(k, t) for k, t in _ticks(rate, n) if inj.stall_due(t) > 0]
+    return hits, inj
+
+
+@pytest.mark.parametrize("rate", [100.0, 1000.0])
+def test_stall_fires_once_on_every_grid_offset(rate):
+    # every 0.01 s start in [3, 7] (3.4, 6.8, 5.01 among them: float gaps skipped them) and the
+    # thousandths next to them: one firing, on the first tick whose time is at or after the start
+    n = int(8 * rate)
+    starts = [round(3.0 + 0.01 * i, 10) for i in range(401)] + [round(5.0 + 0.001 * i, 10) for i in range(20)]
+    for start in starts:
+        hits, inj = _stall_fires(start, rate, n)
+        assert len(hits) == 1, (start, hits)
+        k = hits[0][0]
+        # independent: the first integer tick index k with k / rate >= start (to a nanosecond)
+        k_expected = math.ceil(start * rate - 1e-6)
+        assert k == k_expected, (start, k, k_expected)
+        assert inj.fired()[0][1] == pytest.approx(k_expected / rate, abs=1e-9)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(0.0, 9.99, allow_nan=False), st.sampled_from([100.0, 250.0, 1000.0]))
+def test_stall_fires_once_for_random_starts(start, rate):
+    hits, _ = _stall_fires(start, rate, int(10 * rate))
+    assert len(hits) == 1
+    k, t = hits[0]
+    assert t >= start - F.EPS and (k == 0 or (k - 1) / rate < start - F.EPS)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(0.0, 4.99, allow_nan=False), st.floats(1e-6, 0.02), st.sampled_from(F.FAULT_KINDS[:-1]))
+def test_short_timed_faults_act_on_at_least_one_tick(start, duration, kind):
+    # a fault shorter than the 10 ms tick still acts on the first tick at or after its start
+    # (and on no tick before it), and fires once
+    kind = kind if kind != "loop-stall" else "ft-nan"
+    inj = F.FaultInjector([F.FaultSpec(kind, start, duration)])
+    on = [k for k in range(500) if inj.is_active(kind, k * 0.01)]
+    first = math.ceil(start * 100 - 1e-7)
+    assert on and on[0] == first
+    # independent count: the ticks inside [start, start + duration), at least the first
+    inside = [k for k in range(500) if start - 1e-9 <= k * 0.01 < start + duration - 1e-9]
+    assert on == (inside if inside else [first])
+
+
+def test_outcomes_each_fault_reported():
+    t = np.arange(0, 3.0, 0.01)
+    state = np.where(t < 1.0, "idle", "sanding").astype(object)
+    fired = [(F.FaultSpec("ik-fail", 0.5, 0.1), 0.5), (F.FaultSpec("ft-nan", 2.0, 0.5), 2.0),
+             (F.FaultSpec("rpm-pin", 6.0, 0.2), None), (F.FaultSpec("ft-stuck", 2.0, 0.5), 2.0)]
+    det = [{"kind": "ft-nan", "t_s": 2.0, "action": "retract"}, {"kind": "estop", "t_s": 2.9, "action": "stop"}]
+    out = F.outcomes(fired, det, t, state, float(t[-1]))
+    got = [(o["kind"], o["outcome"]) for o in out]
+    assert got == [("ik-fail", F.IDLE), ("ft-nan", F.DETECTED), ("rpm-pin", F.AFTER_RUN),
+                   ("ft-stuck", "masked by ft-nan"), ("estop", F.DETECTED)]
+    assert out[1]["detected_after_ms"] == 0.0 and out[-1]["injected"] is False
+
+
+def test_stuck_and_nan_together_show_the_latching_fault():
+    # two F/T faults at once: the sensor shows the latching one (ft-stuck holds the last good sample)
+    inj = F.FaultInjector.parse(["ft-nan@1", "ft-stuck@1"])
+    good, held = _w(12.0), _w(9.0)
+    w = inj.apply_wrench(1.0, good, held, 50.0)
+    assert w.force[2] == 9.0 and w.fresh
+    inj = F.FaultInjector.parse(["ft-nan@1", "ft-spike@1"])
+    assert inj.apply_wrench(1.0, good, held, 50.0).force[2] >= 75.0  # 1.5 x the abort force
+
+
+# ---- on the twin: every injected fault fires, is seen once and is reported with its outcome ---------
+
+
+def _twin(duration, faults, rate=100.0, realtime=False, cfg=None, seed=0):
+    from robosand.app.session import build_twin_run
+    from robosand.config import Config
+
+    run = build_twin_run(cfg or Config(), mode="constant-mrr", rate=rate, faults=faults, seed=seed)
+    return run, run.loop.run(duration, realtime=realtime)
+
+
+def test_stalls_at_float_starts_all_fire_on_the_twin():
+    # 3.4, 6.8 and 5.01 fell in the float gaps of a [t - dt, t) window; a random float start too
+    rng = np.random.default_rng(7)
+    starts = [3.4, 5.01, 6.8, float(np.round(rng.uniform(7.2, 7.8), 6))]
+    run, s = _twin(8.2, [f"loop-stall@{x!r}:0.05" for x in starts])
+    got = [f for f in s["faults"] if f["kind"] == "loop-stall"]
+    assert [f["outcome"] for f in got] == ["detected"] * 4 and all(f["injected"] for f in got)
+    r = run.loop.record.arrays()
+    stalled = np.flatnonzero(r["period_s"] > 0.01 + 0.04)  # the tick after each 50 ms stall
+    assert stalled.size == 4
+    # each stall at the first tick at or after its start (the ticks are k x 10 ms plus the stalls before)
+    for i, (x, f) in enumerate(zip(starts, got)):
+        k = math.ceil(round((x - 0.05 * i) * 100, 6))
+        assert f["fired_s"] == pytest.approx(k / 100 + 0.05 * i, abs=1e-9)
+        assert r["period_s"][stalled[i]] == pytest.approx(0.01 + 0.05, abs=1e-9)
+
+
+def test_two_faults_at_once_both_reported_and_the_latch_wins():
+    _, s = _twin(6.0, ["ft-nan@5:0.4", "ft-stuck@5:0.4", "ik-fail@0.2:0.05", "rpm-pin@30"])
+    by = {f["spec"]: f for f in s["faults"]}
+    assert by["ft-stuck@5:0.4"]["outcome"] == "detected" and by["ft-stuck@5:0.4"]["detected_after_ms"] <= 200
+    assert by["ft-nan@5:0.4"]["outcome"] == "masked by ft-stuck"
+    assert by["ik-fail@0.2:0.05"]["outcome"] == "not active: the loop was idle"  # before the approach
+    assert by["rpm-pin@30"]["outcome"] == "after the run" and by["rpm-pin@30"]["fired_s"] is None
+    assert s["final_state"] == "stopped"  # ft-stuck latches
+
+
+def test_a_stall_longer_than_the_run_is_cut_at_its_end():
+    t0 = time.perf_counter()
+    run, s = _twin(2.0, ["loop-stall@1:1000h"])
+    assert time.perf_counter() - t0 < 30.0  # 1000 h of simulated stall would take hours
+    r = run.loop.record.arrays()
+    assert r["t"][-1] == pytest.approx(0.99, abs=1e-9)  # the last tick before the stall, which ends the run
+    assert s["faults"][0]["outcome"] == "detected"
+
+
+def test_a_200ms_stall_at_1khz_happens_in_real_time():
+    run, s = _twin(0.8, ["loop-stall@0.3:0.2"], rate=1000.0, realtime=True)
+    r = run.loop.record.arrays()
+    gap = float(np.max(r["period_s"][1:]))
+    assert 0.2 <= gap < 0.2 + 0.1  # the stall itself, plus scheduling noise on a shared machine
+    k = int(np.argmax(r["period_s"][1:])) + 1
+    assert r["t"][k - 1] >= 0.3 - 0.002  # it fired at the first tick at or after 0.3 s
+    f = s["faults"][0]
+    assert f["outcome"] == "detected" and f["kind"] == "loop-stall"

@@ -200,7 +200,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                         supervisor=SafetySupervisor.from_config(cfg), input_device=dev.input_device,
                         manipulator=backend, force_sensor=dev.force_sensor, sander=dev.sander, laws=laws,
                         omega=mrr_law.omega, normalization=normalization, world=backend,
-                        stall=injector.stall_between if injector else None, fault_specs=injector.specs,
+                        injector=injector,
                         clocked=(backend, *dev.clocked), devices=(device, backend), logger=logger,
                         start_xy=(x0, y0))
     if logger is not None:

@@ -1,9 +1,16 @@
 """Fault injection for the loop: ``--fault KIND@T[:DURATION]`` specs and the functions that apply them.
 
 A spec names a fault kind (the safety supervisor's kinds, :data:`FAULT_KINDS`), the loop time
-it starts at and how long it lasts: ``ft-dropout@5`` (from 5 s to the end of the run),
-``ft-nan@3.2:0.5`` (from 3.2 s for 0.5 s), ``loop-stall@4:0.05`` (at 4 s the loop stalls
-once, for 50 ms). Times accept units (``ft-nan@3200ms:500ms``).
+it starts at and how long it lasts: ``ft-dropout@5`` (from 5 s to the end of the run: no
+duration means until the run ends), ``ft-nan@3.2:0.5`` (from 3.2 s for 0.5 s),
+``loop-stall@4:0.05`` (at 4 s the loop stalls once, for 50 ms; a stall without a duration
+lasts 50 ms). Times accept units (``ft-nan@3200ms:500ms``).
+
+Every fault fires exactly once, on the first tick at or after its start (loop times on a tick
+grid carry float error: a start within :data:`EPS` of a tick is on that tick), and it stays
+active for at least that tick even when its duration is shorter than the loop period. The
+injector remembers when each fault fired (:meth:`FaultInjector.fired`), so a run can report
+every fault's outcome, including one whose start the run never reached.
 
 The appliers are small pure functions of one sample; the ``FaultInjector.apply_*`` helpers apply
 whichever faults are active at ``t``; and :func:`inject` wraps the devices in fault-injecting
@@ -41,6 +48,7 @@ from ..units import parse_quantity
 from ..ports import Clock, TeleopInput, Wrench
 from .safety import FAULT_KINDS
 
+EPS = 1e-9  # s: a start this close to a tick is on it (tick times k * dt carry float error)
 DEFAULT_STALL = 0.05  # s: a loop-stall spec without a duration stalls the loop this long (illustrative)
 RPM_PINNED = 6e7  # thesis 4.3: the tachometer's pinned reading
 
@@ -171,8 +179,29 @@ class FaultInjector:
     def __init__(self, specs: Iterable[FaultSpec | str] = (), option: str = "--fault"):
         self.specs: tuple[FaultSpec, ...] = tuple(s if isinstance(s, FaultSpec) else parse_fault(s, option)
                                                   for s in specs)
-        self._stalls = tuple(s for s in self.specs if s.kind == "loop-stall")
-        self._timed = tuple(s for s in self.specs if s.kind != "loop-stall")
+        self._stalls = tuple(i for i, s in enumerate(self.specs) if s.kind == "loop-stall")
+        self._timed = tuple(i for i, s in enumerate(self.specs) if s.kind != "loop-stall")
+        self._fired: list[float | None] = [None] * len(self.specs)
+
+    def reset(self) -> None:
+        """Forget which faults fired (a new run)."""
+        self._fired = [None] * len(self.specs)
+
+    def fired(self) -> list[tuple[FaultSpec, float | None]]:
+        """Each spec with the loop time it fired at (None: the run never reached its start)."""
+        return list(zip(self.specs, self._fired))
+
+    def _on(self, i: int, t: float) -> bool:
+        """Whether spec ``i`` acts at ``t``: fires on the first query at or after its start, then is
+        active until its end, and at least at the time it fired."""
+        sp = self.specs[i]
+        if not t >= sp.start - EPS:
+            return False
+        f = self._fired[i]
+        if f is None:
+            self._fired[i] = t
+            return True
+        return t < sp.start + sp.duration - EPS or t == f
 
     @classmethod
     def parse(cls, texts: Iterable[str], option: str = "--fault") -> "FaultInjector":
@@ -183,32 +212,49 @@ class FaultInjector:
 
     def active(self, t: float) -> frozenset[str]:
         """Kinds active at time ``t`` (a loop-stall is active during its stall)."""
-        return frozenset(s.kind for s in self.specs if s.active(t))
+        return frozenset(self.specs[i].kind for i in self._timed if self._on(i, t)) | frozenset(
+            self.specs[i].kind for i in self._stalls if self.specs[i].active(t))
 
     def is_active(self, kind: str, t: float) -> bool:
-        return any(s.kind == kind and s.active(t) for s in self.specs)
+        if kind == "loop-stall":
+            return any(self.specs[i].active(t) for i in self._stalls)
+        return any(self.specs[i].kind == kind and self._on(i, t) for i in self._timed)
+
+    def stall_due(self, t: float) -> float:
+        """Seconds to stall before the tick at ``t``: the loop-stalls that start at or before ``t`` and
+        have not fired yet (each fires once, however late the tick comes: no window, no gap)."""
+        total = 0.0
+        for i in self._stalls:
+            if self._fired[i] is None and t >= self.specs[i].start - EPS:
+                self._fired[i] = t
+                total += self.specs[i].duration
+        return total
 
     def stall_between(self, t0: float, t1: float) -> float:
-        """Seconds to stall on the tick covering ``[t0, t1)``: loop-stalls starting in it."""
-        return sum(s.duration for s in self._stalls if t0 <= s.start < t1)
+        """Seconds to stall on the tick at ``t1`` (``t0``, the previous tick, is not needed: a stall
+        not yet fired fires at the first tick at or after its start)."""
+        return self.stall_due(t1)
 
     # ---- convenience: apply whatever is active at t --------------------------------------------
     def apply_wrench(self, t: float, w: Wrench, held: Wrench | None, abort_force: float) -> Wrench:
-        """Apply the active F/T faults, in order stuck, spike, nan, dropout.
+        """Apply the active F/T faults, in order dropout, nan, stuck, spike.
 
+        The latching faults (ft-stuck, ft-spike: the sensor is broken) are applied last, so when two
+        act at once the sensor shows the stricter one and the supervisor latches: ft-stuck over
+        ft-nan freezes the last good sample, a spike rides on a NaN or a frozen reading.
         ``held`` is the sample to freeze at (the loop keeps the last sample from before the
         ft-stuck fault began); without it, ft-stuck holds ``w`` itself.
         """
         if not self._timed:
             return w
+        if self.is_active("ft-dropout", t):
+            w = drop_sample(w)
+        if self.is_active("ft-nan", t):
+            w = nan_sample(w)
         if self.is_active("ft-stuck", t):
             w = freeze_sample(w, held if held is not None else w)
         if self.is_active("ft-spike", t):
             w = spike_sample(w, abort_force)
-        if self.is_active("ft-nan", t):
-            w = nan_sample(w)
-        if self.is_active("ft-dropout", t):
-            w = drop_sample(w)
         return w
 
     def apply_rpm(self, t: float, rpm: float) -> float:
@@ -333,3 +379,66 @@ def inject(injector: FaultInjector, *, force_sensor, sander, input_device, robot
     sd = FaultySander(sander, injector)
     rb = FaultyRobot(robot, injector)
     return FaultyDevices(fs, sd, FaultyInput(input_device, injector), rb, (fs, sd, rb))
+
+
+# --------------------------------------------------------------------------------------------
+# Outcomes: what became of each injected fault
+# --------------------------------------------------------------------------------------------
+
+DETECTED = "detected"
+IDLE = "not active: the loop was idle"
+AFTER_RUN = "after the run"
+UNDETECTED = "not detected"
+_ACTIVE_STATES = frozenset({"approach", "sanding"})
+
+
+def outcomes(fired, detections, t, state, end_t: float) -> list[dict]:
+    """One entry per injected fault (``fired``: :meth:`FaultInjector.fired`), then one per detection no
+    injected fault explains.
+
+    ``detections``: every fault the loop saw, dicts with ``kind``, ``t_s``, ``action`` (in time
+    order); ``t`` and ``state``: the run record's tick times and supervisor states; ``end_t`` the last
+    tick. A fault's outcome is ``detected`` (the first detection of its kind at or after it fired),
+    ``not active: the loop was idle`` (the loop never approached nor sanded while it acted, so there
+    was nothing for it to disturb), ``after the run`` (the run ended before its start), ``masked by
+    KIND`` (another fault was detected while it acted and the loop had already retracted) or ``not
+    detected``.
+    """
+    t = np.asarray(t, dtype=float)
+    state = np.asarray(state).astype(str)
+    used: set[int] = set()
+    out = []
+    order = sorted(range(len(fired)), key=lambda i: (fired[i][1] is None, fired[i][1] or 0.0))
+    rows: dict[int, dict] = {}
+    for i in order:
+        spec, f = fired[i]
+        row = {"kind": spec.kind, "spec": str(spec), "injected": True, "start_s": spec.start,
+               "fired_s": f, "t_s": None, "detected_after_ms": None, "action": None}
+        if f is None:
+            row["outcome"] = AFTER_RUN
+            rows[i] = row
+            continue
+        end = min(spec.start + spec.duration, end_t)
+        hit = next((j for j, d in enumerate(detections)
+                    if j not in used and d["kind"] == spec.kind and d["t_s"] >= f - EPS), None)
+        if hit is not None:
+            used.add(hit)
+            d = detections[hit]
+            row.update(outcome=DETECTED, t_s=d["t_s"], detected_after_ms=1e3 * max(d["t_s"] - f, 0.0),
+                       action=d["action"])
+        else:
+            span = (t >= f - EPS) & (t <= max(end, f) + EPS)
+            near = sorted((d for d in detections if d["kind"] != spec.kind and f - 1.0 <= d["t_s"] <= max(end, f) + EPS),
+                          key=lambda d: (d["t_s"] < f - EPS, abs(d["t_s"] - f)))
+            others = [d["kind"] for d in near]  # the first seen at or after it fired, else the latest before
+            if not np.isin(state[span], list(_ACTIVE_STATES)).any():
+                row["outcome"] = IDLE if not others else f"masked by {others[0]}"
+            else:
+                row["outcome"] = f"masked by {others[0]}" if others else UNDETECTED
+        rows[i] = row
+    out = [rows[i] for i in range(len(fired))]
+    for j, d in enumerate(detections):
+        if j not in used and not any(r["kind"] == d["kind"] and r["t_s"] == d["t_s"] for r in out):
+            out.append({"kind": d["kind"], "spec": None, "injected": False, "start_s": None, "fired_s": None,
+                        "t_s": d["t_s"], "detected_after_ms": None, "action": d["action"], "outcome": DETECTED})
+    return out

@@ -108,7 +108,8 @@ class OperatorLoop:
 
     def __init__(self, *, settings: LoopSettings, surface, robot, controller, supervisor, input_device,
                  manipulator, force_sensor, sander, laws: dict, omega, normalization=None, world=None,
-                 stall=None, fault_specs=(), clocked=(), devices=None, logger=None, start_xy=(0.0, 0.0)):
+                 stall=None, fault_specs=(), clocked=(), devices=None, logger=None, start_xy=(0.0, 0.0),
+                 injector=None):
         from ..errors import InputError
 
         self.s = settings
@@ -118,6 +119,11 @@ class OperatorLoop:
         self.laws, self.omega, self.normalization, self.world = dict(laws), omega, normalization, world
         self._laws = tuple(self.laws.values())
         self.stall, self.fault_specs, self.clocked = stall, tuple(fault_specs), tuple(clocked)
+        self.injector = injector  # the FaultInjector: when each injected fault fired, for its outcome
+        if injector is not None:
+            self.fault_specs = tuple(injector.specs)
+            if stall is None and injector:
+                self.stall = injector.stall_due
         self.logger, self.start_xy = logger, start_xy
         if devices is None:
             devices = (input_device, force_sensor, sander, manipulator)
@@ -128,6 +134,7 @@ class OperatorLoop:
             raise InputError(f"--mode {settings.mode}: needs a target (no {settings.mode} law was given)")
         self.record = LoopRecord()
         self.fault_events: list[dict] = []
+        self._detections: list[dict] = []  # every fault the supervisor or the watchdog saw, in order
         self.mode_changes: list[dict] = []
         self.overruns = 0
         self.watchdog = self._watchdog()
@@ -167,11 +174,14 @@ class OperatorLoop:
                 # the watchdog thread must get the GIL soon even while this thread computes or spins
                 sys.setswitchinterval(5e-4)
                 wd.start(pacer.now)
+            if self.injector is not None:
+                self.injector.reset()
+            self._detections = []
             for k in range(int(round(duration * s.rate))):
                 if k:
                     st.t, st.period = pacer.wait()
-                    if self.stall is not None:
-                        self._stall(st, pacer, realtime)
+                if self.stall is not None and self._stall(st, pacer, realtime, duration):
+                    break  # stalled past the end of the run
                 if not self.tick(st):
                     break
             if self.logger is not None and self.world is not None:
@@ -185,6 +195,8 @@ class OperatorLoop:
         for tw in wd.fired_at:
             self.fault_events.append({"kind": "loop-stall", "t_s": tw, "action": "retract",
                                       "detail": "watchdog: no tick for the stall time; the gantry lifted the pad"})
+            self._detections.append({"kind": "loop-stall", "t_s": tw, "action": "retract"})
+        self._detections.sort(key=lambda ev: ev["t_s"])
         first: dict = {}
         for ev in sorted(self.fault_events, key=lambda ev: ev["t_s"]):
             first.setdefault(ev["kind"], ev)  # the first detection of each kind (watchdog or supervisor)
@@ -274,6 +286,7 @@ class OperatorLoop:
             for law in self._laws:
                 law.follow_from(max(f, 0.0))  # first contact: a reference that ran ahead in the air restarts
         for fault in dec.faults:
+            self._detections.append({"kind": fault.kind, "t_s": fault.t, "action": dec.action.value})
             if all(ev["kind"] != fault.kind for ev in self.fault_events):
                 self.fault_events.append({"kind": fault.kind, "t_s": fault.t, "action": dec.action.value,
                                           "detail": fault.detail})
@@ -351,10 +364,14 @@ class OperatorLoop:
                            self.world.force_true if self.world is not None else math.nan, st.rpm, st.d_cmd,
                            dec.state.value, st.compute, st.period)
 
-    def _stall(self, st: LoopState, pacer, realtime: bool) -> None:
-        """A loop-stall fault: the loop stops ticking for a while (the watchdog lifts the pad meanwhile)."""
-        stall = self.stall(st.t - st.dt, st.t)
+    def _stall(self, st: LoopState, pacer, realtime: bool, duration: float = math.inf) -> bool:
+        """A loop-stall fault due at this tick: the loop stops ticking for a while (the watchdog lifts the
+        pad meanwhile). Each stall fires once, at the first tick at or after its start; one that lasts
+        past the end of the run is cut there and ends the run (True)."""
+        stall = self.stall(st.t - st.dt, st.t) if self.injector is None else self.stall(st.t)
         if stall > 0:
+            past_end = stall >= duration - st.t
+            stall = min(stall, max(duration - st.t, 0.0))
             if realtime:
                 pacer.stall(stall)
                 self._simulated_stall(st.t, stall, st.dt, None)  # the twin's world catches up
@@ -363,6 +380,8 @@ class OperatorLoop:
                 pacer.stall(stall)
             st.t = pacer.now()
             st.period = st.dt + stall
+            return past_end
+        return False
 
     def _simulated_stall(self, t, stall, dt, watchdog):
         """Simulated time: the world goes on during a stall under the last command; the watchdog acts in it."""
@@ -398,11 +417,20 @@ class OperatorLoop:
         jitter = np.abs(per - 1.0 / self.s.rate) if realtime and per.size else np.zeros(1)
         faults = []
         specs = self.fault_specs
-        for ev in self.fault_events:
-            starts = [sp.start for sp in specs if sp.kind == ev["kind"] and sp.start <= ev["t_s"] + 1e-9]
-            faults.append({"kind": ev["kind"], "t_s": ev["t_s"],
-                           "detected_after_ms": 1e3 * (ev["t_s"] - max(starts)) if starts else None,
-                           "action": ev["action"], "injected": bool(starts)})
+        if self.injector is not None:
+            from .faults import outcomes
+
+            end_t = float(r["t"][-1]) if r["t"].size else 0.0
+            stalls = [sp.duration for sp in self.fault_specs if sp.kind == "loop-stall"]
+            gap = min(max(stalls, default=0.0), max(end_t, 0.0)) + 2.0 / self.s.rate
+            faults = outcomes(self.injector.fired(), _merge_stall_detections(self._detections, gap), r["t"],
+                              r["state"], end_t)
+        else:
+            for ev in self.fault_events:
+                starts = [sp.start for sp in specs if sp.kind == ev["kind"] and sp.start <= ev["t_s"] + 1e-9]
+                faults.append({"kind": ev["kind"], "t_s": ev["t_s"],
+                               "detected_after_ms": 1e3 * (ev["t_s"] - max(starts)) if starts else None,
+                               "action": ev["action"], "injected": bool(starts)})
         return {
             "ticks": int(r["t"].size), "rate_hz": self.s.rate, "duration_s": float(r["t"][-1]) if r["t"].size else 0.0,
             "mode": self.s.mode, "mode_changes": self.mode_changes, "realtime": realtime,
@@ -415,3 +443,15 @@ class OperatorLoop:
             "faults": faults,
             "final_state": str(r["state"][-1]) if r["state"].size else "idle",
         }
+
+
+def _merge_stall_detections(detections: list[dict], gap: float) -> list[dict]:
+    """One loop stall seen twice (the watchdog during it, the supervisor on the late tick after it, within
+    ``gap`` seconds: the longest injected stall plus two ticks) counts once."""
+    out: list[dict] = []
+    for d in detections:
+        if d["kind"] == "loop-stall" and out and any(o["kind"] == "loop-stall" and 0.0 <= d["t_s"] - o["t_s"] <= gap
+                                                     for o in out[-3:]):
+            continue
+        out.append(d)
+    return out
