@@ -107,3 +107,82 @@ def test_missing_config_file(tmp_path):
 def test_config_from_dict_unknown_section():
     with pytest.raises(InputError, match="unknown section"):
         config_from_dict({"nope": {}})
+
+
+# ---- plausible ranges: a bare number in the wrong unit is an error naming the unit it meant ---------
+
+from robosand.units import PLAUSIBLE, SI_UNIT, check_plausible, plausible_range  # noqa: E402
+
+
+@pytest.mark.parametrize("raw, dim, hi, meant", [
+    ("1.13", "density", None, "1.13g/cm^3"),   # Bondo, 4.2: 1.13 g/cm^3 = 1130 kg/m^3
+    ("2.7", "density", None, "2.7g/cm^3"),     # aluminium
+    ("5", "length", 1e-3, "5um"),              # a depth per pass of 5 (um, not m)
+    ("0.5", "length", 1e-3, "0.5mm"),          # 0.5 m is no depth; 0.5 mm is
+    ("1130", "density", None, None),           # in range: accepted
+])
+def test_bare_numbers_out_of_range_name_the_unit(raw, dim, hi, meant):
+    rng = plausible_range(dim, hi=hi)
+    x = parse_quantity(raw, dim, name="--opt")
+    if meant is None:
+        assert check_plausible(x, raw, dim, "--opt", rng) == pytest.approx(float(raw))
+        return
+    with pytest.raises(UnitError) as exc:
+        check_plausible(x, raw, dim, "--opt", rng)
+    msg = str(exc.value)
+    assert msg.startswith("--opt: ") and f"did you mean {meant}?" in msg and "\n" not in msg
+    # the suggestion is itself in range (an independent conversion of the suggested text)
+    assert rng[0] <= parse_quantity(meant, dim) <= rng[1]
+
+
+def test_every_default_is_inside_its_plausible_range():
+    rows = [r for r in Config().describe() if r["range"] is not None]
+    assert len(rows) > 80
+    for r in rows:
+        vals = r["value"] if isinstance(r["value"], list) else [r["value"]]
+        lo, hi = r["range"]
+        assert all(lo <= v <= hi for v in vals), r
+
+
+@pytest.mark.parametrize("text, newtons", [("20lbs", 20 * 4.4482216152605), ("20lb", 20 * 4.4482216152605),
+                                           ("20lbf", 20 * 4.4482216152605), ("2kgf", 2 * 9.80665),
+                                           ("0.02kN", 20.0)])
+def test_force_aliases_all_work(text, newtons):
+    assert parse_quantity(text, "force") == pytest.approx(newtons, rel=1e-12)
+
+
+def test_a_mass_for_a_force_names_the_conversion():
+    with pytest.raises(UnitError) as exc:
+        parse_quantity("20kg", "force", name="--force")
+    assert "a mass" in str(exc.value) and "20 kgf = 196.1 N" in str(exc.value)
+    with pytest.raises(UnitError, match="500 kgf = 4903 N"):
+        parse_quantity("500000g", "force", name="--force")
+
+
+@pytest.mark.parametrize("text, dim", [("1e308h", "time"), ("1e308kN", "force"), ("1e307h", "time"),
+                                       ("nan", "time"), ("inf", "force"), ("-inf", "length")])
+def test_non_finite_after_conversion_is_refused(text, dim):
+    with pytest.raises(UnitError, match="finite|cannot read"):
+        parse_quantity(text, dim, name="--x")
+
+
+def test_toml_bare_density_in_gcm3_is_refused(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text("[material]\ndensity = 1.13\n")
+    with pytest.raises(InputError) as exc:
+        load_config(p)
+    msg = str(exc.value)
+    assert "material.density" in msg and "did you mean 1.13g/cm^3?" in msg
+    p.write_text('[material]\ndensity = "1.13g/cm^3"\n')
+    assert load_config(p).material.density == pytest.approx(1130.0)
+
+
+def test_cli_density_and_depth_refused_with_exit_2(run_cli):
+    code, out, err = run_cli("calibrate", "--density", "1.13")
+    assert code == 2 and "did you mean 1.13g/cm^3?" in err and "Traceback" not in err
+    code, out, err = run_cli("model", "--depth", "5")
+    assert code == 2 and "did you mean 5um?" in err
+    code, out, err = run_cli("model", "--force", "20kg")
+    assert code == 2 and "20 kgf = 196.1 N" in err
+    code, out, _ = run_cli("model", "--force", "20lbs", "--json")
+    assert code == 0

@@ -29,16 +29,22 @@ from pathlib import Path
 from typing import Any
 
 from .errors import InputError, RobosandError
-from .units import parse_quantity
+from .units import check_plausible, parse_quantity, plausible_range
 
 RPM = 2.0 * math.pi / 60.0
 LBF = 4.4482216152605
 INCH = 0.0254
 
 
-def q(default: Any, dimension: str | None, source: str, *, positive: bool = True) -> Any:
-    """A config field: default (SI), dimension for unit parsing, and where it comes from."""
-    kw: dict[str, Any] = {"metadata": {"dimension": dimension, "source": source, "positive": positive}}
+def q(default: Any, dimension: str | None, source: str, *, positive: bool = True,
+      lo: float | None = None, hi: float | None = None) -> Any:
+    """A config field: default (SI), dimension for unit parsing, where it comes from, and its plausible
+    range (the dimension's, :data:`robosand.units.PLAUSIBLE`, narrowed by ``lo`` / ``hi``)."""
+    rng = plausible_range(dimension, lo, hi) if dimension not in (None, "count") else None
+    if rng is not None and positive and rng[0] < 0:
+        rng = (0.0, rng[1])
+    kw: dict[str, Any] = {"metadata": {"dimension": dimension, "source": source, "positive": positive,
+                                       "range": rng}}
     if isinstance(default, (list, tuple)):
         kw["default_factory"] = lambda d=tuple(default): tuple(d)
     else:
@@ -50,10 +56,10 @@ def q(default: Any, dimension: str | None, source: str, *, positive: bool = True
 class SanderConfig:
     """The 5 in random-orbit sander (thesis 2.1, 3.2, 3.7)."""
 
-    pad_radius: float = q(0.0635, "length", "2.1: 5 in random orbit sander, R = 2.5 in")
+    pad_radius: float = q(0.0635, "length", "2.1: 5 in random orbit sander, R = 2.5 in", hi=0.5)
     eccentricity: float = q(0.1875 * INCH, "length",
                             "inferred, not stated in the thesis: 3/16 in is the E with which Eq. 3.17's error at "
-                            "600 rad/s and 0.18 m/s is the 0.099 % of Fig. 3.2 (3.7)")
+                            "600 rad/s and 0.18 m/s is the 0.099 % of Fig. 3.2 (3.7)", hi=0.05)
     orbit_speed: float = q(5946 * RPM, "angular_velocity", "3.2: omega_m = 5946 rpm")
     pad_stiffness: float = q(1.41e6, None,
                              "Pa/m, Winkler modulus of a 5 in soft interface pad (foam modulus over thickness, "
@@ -91,7 +97,7 @@ class StrokeConfig:
                                   "illustrative: 7.2 reduced the amplitude for the 3-D printed test article")
     grid: float = q(1e-3, "length", "1 mm removal-map cells")
     rate: float = q(1000.0, "frequency", "simulation rate of the ideal stroke")
-    depth: float = q(5e-6, "length", "illustrative depth per pass for constant MRR")
+    depth: float = q(5e-6, "length", "illustrative depth per pass for constant MRR", hi=1e-3)
     force: float = q(20.0, "force", "illustrative constant force (between the trials' 3 and 6 lbf)")
 
 
@@ -167,13 +173,13 @@ class TargetConfig:
 
     max_force: float = q(35.0, "force", "illustrative: about 8 lbf, above the trials' 6 lbf (App. A)")
     force_rate: float = q(300.0, "force_rate", "illustrative: the force reference's slew limit")
-    tolerance: float = q(1e-6, "length", "measured (docs/target.md): over-sand accepted below the target; 1 um gave the lowest RMS")
+    tolerance: float = q(1e-6, "length", "measured (docs/target.md): over-sand accepted below the target; 1 um gave the lowest RMS", hi=1e-3)
     share: float = q(1.0, None, "measured (docs/target.md): fraction of the remaining removed per visit")
     horizon: float = q(0.5, "time", "illustrative: longest look-ahead of the per-tick force choice")
     rate: float = q(100.0, "frequency", "4.2: the cell's 100 Hz loop")
-    uniform_depth: float = q(25e-6, "length", "illustrative: the stroke scenario's uniform target")
+    uniform_depth: float = q(25e-6, "length", "illustrative: the stroke scenario's uniform target", hi=5e-3)
     periods: float = q(4.0, None, "illustrative: stroke periods of the stroke scenario")
-    bump_height: float = q(50e-6, "length", "illustrative: a Bondo bump's excess over the contour")
+    bump_height: float = q(50e-6, "length", "illustrative: a Bondo bump's excess over the contour", hi=0.02)
     bump_sigma: float = q(0.06, "length", "illustrative: the bump's Gaussian width")
     lane: float = q(0.03, "length", "illustrative: an operator's raster lane spacing")
     raster_speed: float = q(0.15, "speed", "illustrative: below the robot's 0.18 m/s (3.7)")
@@ -367,7 +373,7 @@ class TeleopConfig:
     rate: float = q(100.0, "frequency", "4.2: the cell logged every 0.01 s; the loop also runs at 500 Hz and 1 kHz")
     max_acceleration: float = q(1.0, "acceleration", "illustrative: path acceleration limit (not in the thesis)")
     trigger_force: float = q(30.0, "force", "illustrative: full trigger in constant-force mode (trials reach 6 lbf)")
-    trigger_depth: float = q(10e-6, "length", "illustrative: full trigger in constant-mrr mode, depth per pass")
+    trigger_depth: float = q(10e-6, "length", "illustrative: full trigger in constant-mrr mode, depth per pass", hi=1e-3)
     engage_threshold: float = q(0.05, None, "illustrative: trigger travel that engages sanding")
     hover_gap: float = q(5e-3, "length", "illustrative: the pad hovers this far above the surface when released")
     approach_speed: float = q(0.05, "speed", "illustrative: fastest press-in along the normal")
@@ -483,7 +489,8 @@ def _describe(obj: Any, prefix: str, rows: list[dict[str, Any]]) -> None:
             _describe(v, f"{prefix}{g.name}.", rows)
         else:
             rows.append({"key": f"{prefix}{g.name}", "value": _plain(v),
-                         "dimension": g.metadata.get("dimension"), "source": g.metadata.get("source", "")})
+                         "dimension": g.metadata.get("dimension"), "source": g.metadata.get("source", ""),
+                         "range": list(g.metadata["range"]) if g.metadata.get("range") else None})
 
 
 def _plain(v: Any) -> Any:
@@ -508,18 +515,21 @@ def _convert(raw: Any, f: dataclasses.Field, where: str) -> Any:
             raise InputError(f"{where}: expected a string, got {raw!r}")
         return raw
     if isinstance(raw, list):
-        vals = tuple(_convert_one(x, dim, f"{where}[{i}]", positive) for i, x in enumerate(raw))
+        vals = tuple(_convert_one(x, dim, f"{where}[{i}]", positive, f.metadata.get("range"))
+                     for i, x in enumerate(raw))
         if not vals:
             raise InputError(f"{where}: expected at least one value")
         return vals
-    return _convert_one(raw, dim, where, positive)
+    return _convert_one(raw, dim, where, positive, f.metadata.get("range"))
 
 
-def _convert_one(raw: Any, dim: str | None, where: str, positive: bool) -> float:
+def _convert_one(raw: Any, dim: str | None, where: str, positive: bool, rng=None) -> float:
     x = parse_quantity(raw, dim, name=where)
     if positive and not x > 0:
         raise InputError(f"{where}: must be positive, got {raw!r}")
-    return x
+    if not math.isfinite(x):
+        raise InputError(f"{where}: {raw!r} is not a finite number")
+    return check_plausible(x, raw, dim, where, rng)
 
 
 REMOVED_KEYS = {
@@ -598,11 +608,13 @@ def load_config(path: str | Path | None) -> Config:
     from .io import read_input_text
 
     p = Path(path)
-    text = read_input_text(p, "config file")
+    text = read_input_text(p, "config file", max_bytes=16 * 1024**2)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{p}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{p}: not a configuration (its tables or arrays nest too deep)") from None
     try:
         return config_from_dict(data, str(p))
     except RobosandError:

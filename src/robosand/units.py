@@ -61,6 +61,7 @@ _UNITS: dict[str, tuple[str, float]] = {
     "lbf": ("force", _LBF),
     "lb": ("force", _LBF),
     "lbs": ("force", _LBF),
+    "kgf": ("force", 9.80665),
     # force rate
     "N/s": ("force_rate", 1.0),
     # pressure
@@ -132,9 +133,91 @@ def parse_quantity(value: object, dimension: str | None = None, *, name: str = "
     if key not in _UNITS:
         raise UnitError(f"{name}: unknown unit {unit!r} in {value!r}")
     dim, factor = _UNITS[key]
+    if dimension == "force" and dim == "mass":
+        kgf = x * factor
+        raise UnitError(f"{name}: {value!r} is a mass, not a force; {kgf:g} kgf = {kgf * 9.80665:.4g} N "
+                        f"(write {kgf:g}kgf or {kgf * 9.80665:.4g}N)")
     if dimension is not None and dim != dimension:
         raise UnitError(f"{name}: {value!r} is not a {dimension.replace('_', ' ')} ({unit} measures {dim.replace('_', ' ')})")
-    return x * factor
+    y = x * factor
+    if not math.isfinite(y):
+        raise UnitError(f"{name}: {value!r} is not a finite number in SI units")
+    return y
+
+
+# --------------------------------------------------------------------------------------------
+# Plausible ranges: a bare number outside its range was most likely written in another unit
+# --------------------------------------------------------------------------------------------
+
+SI_UNIT = {"length": "m", "time": "s", "speed": "m/s", "acceleration": "m/s^2", "angular_velocity": "rad/s",
+           "frequency": "Hz", "force": "N", "force_rate": "N/s", "pressure": "Pa", "mass": "kg",
+           "density": "kg/m^3", "angle": "rad", "stiffness": "N/m", "preston": "1/Pa"}
+
+# dimension -> (lowest, highest plausible SI value anywhere in a sanding cell, what a value of it is)
+PLAUSIBLE: dict[str, tuple[float, float, str]] = {
+    "length": (-20.0, 20.0, "a length in a sanding cell"),
+    "time": (0.0, 30 * 86400.0, "a duration of sanding work"),
+    "speed": (0.0, 10.0, "a sanding or robot speed"),
+    "acceleration": (0.0, 1e3, "a robot acceleration"),
+    "angular_velocity": (0.0, 1e5, "an orbit speed"),
+    "frequency": (0.0, 1e6, "a loop or sample rate"),
+    "force": (-5e3, 5e3, "a force on a sanding pad"),
+    "force_rate": (0.0, 1e6, "a force rate"),
+    "pressure": (0.0, 1e9, "a contact pressure"),
+    "mass": (0.0, 1e4, "a mass in a sanding cell"),
+    "density": (50.0, 25e3, "a solid's density"),
+    "angle": (-2 * math.pi, 2 * math.pi, "an angle"),
+    "stiffness": (0.0, 1e12, "a stiffness"),
+    "preston": (1e-16, 1e-5, "a Preston constant"),
+}
+
+# the units a bare number was most likely meant in, by dimension (tried in this order)
+_LIKELY = {"length": ("mm", "um"), "time": ("ms", "min"), "speed": ("mm/s",), "density": ("g/cm^3",),
+           "force": ("N",), "frequency": ("kHz",), "angular_velocity": ("rpm",), "pressure": ("kPa",),
+           "mass": ("g",), "angle": ("deg",), "stiffness": ("N/mm",), "acceleration": ("mm/s^2",)}
+
+
+def plausible_range(dimension: str | None, lo: float | None = None, hi: float | None = None) -> tuple[float, float] | None:
+    """The plausible SI range of a value of ``dimension``, narrowed by ``lo`` / ``hi`` (None: no range)."""
+    base = PLAUSIBLE.get(dimension or "")
+    if base is None and lo is None and hi is None:
+        return None
+    b_lo, b_hi = (base[0], base[1]) if base else (-math.inf, math.inf)
+    return (b_lo if lo is None else lo, b_hi if hi is None else hi)
+
+
+def format_range(dimension: str | None, rng: tuple[float, float] | None) -> str:
+    """``0 .. 20 m`` (for docs and help)."""
+    if rng is None:
+        return ""
+    unit = SI_UNIT.get(dimension or "", "")
+    return f"{rng[0]:g} .. {rng[1]:g}{' ' + unit if unit else ''}"
+
+
+def check_plausible(x: float, raw: object, dimension: str | None, name: str,
+                    rng: tuple[float, float] | None = None, what: str | None = None) -> float:
+    """Raise :class:`UnitError` when ``x`` (SI, parsed from ``raw``) is outside its plausible range.
+
+    A bare number outside the range names the unit it was probably meant in:
+    ``--density 1.13: 1.13 kg/m^3 is not a solid's density; did you mean 1.13g/cm^3?``
+    """
+    rng = rng if rng is not None else plausible_range(dimension)
+    if rng is None or rng[0] <= x <= rng[1]:
+        return x
+    what = what or PLAUSIBLE.get(dimension or "", (0, 0, f"a plausible {dimension or 'value'}"))[2]
+    unit = SI_UNIT.get(dimension or "", "")
+    bare = isinstance(raw, (int, float)) or (isinstance(raw, str) and _NUM.match(raw) is not None
+                                             and _NUM.match(raw).group(2) == "")
+    msg = f"{name}: {x:g} {unit} is not {what} (plausible: {format_range(dimension, rng)})".replace("  ", " ")
+    if bare:
+        for u in _LIKELY.get(dimension or "", ()):
+            y = x * _UNITS[u][1]
+            if rng[0] <= y <= rng[1] and y != x:
+                raw_txt = raw if isinstance(raw, str) else f"{raw:g}"
+                msg = (f"{name}: {x:g} {unit} is not {what}; did you mean {str(raw_txt).strip()}{u}? "
+                       f"(a bare number is SI, {unit}; plausible: {format_range(dimension, rng)})")
+                break
+    raise UnitError(msg)
 
 
 def units_for(dimension: str) -> list[str]:

@@ -135,6 +135,10 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # a file the checks could not foresee: one line, the file and the reason
+        name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        click.echo(f"robosand: error: {str(name)[:200]}{exc.strerror or exc}", err=True)
+        return 2
     return int(rv) if isinstance(rv, int) else 0
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+from .common import output_dir  # output folders and files: --overwrite
 
 
 @click.command(name="analyze")
@@ -43,7 +44,7 @@ def analyze(run_path, window, dx, contact_force, config_path, as_json, out):
 
     cfg = load_cfg(config_path)
     if out is not None:
-        out = ensure_out_dir(out)
+        out = output_dir(out)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # reported in the result instead
         run = read_run(run_path)

@@ -6,6 +6,8 @@ import json
 
 import click
 
+from .common import FiniteRange  # float options: finite only
+
 BACKENDS = ["franka"]
 
 
@@ -14,7 +16,7 @@ def _backend_options(f):
                      help="The robot's FCI address (the control box's, not Desk's shop-floor port).")(f)
     f = click.option("--backend", type=click.Choice(BACKENDS), default="franka", show_default=True,
                      help="Which arm driver.")(f)
-    f = click.option("--timeout", type=float, default=3.0, show_default=True,
+    f = click.option("--timeout", type=FiniteRange(min=0, min_open=True, max=3600), default=3.0, show_default=True,
                      help="Seconds to wait for the robot to answer.")(f)
     return f
 
@@ -64,7 +66,7 @@ def status(backend, robot_ip, timeout, as_json):
 
 @arm.command()
 @_backend_options
-@click.option("--max-time", type=float, default=30.0, show_default=True, help="Give up after this many seconds.")
+@click.option("--max-time", type=FiniteRange(min=0, min_open=True, max=86400), default=30.0, show_default=True, help="Give up after this many seconds.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 def home(backend, robot_ip, timeout, max_time, as_json):
     """Move to the home pose within the joint limits (a fraction of the FR3's velocity,

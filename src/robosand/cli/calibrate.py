@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+from .common import output_dir  # output folders and files: --overwrite
 
 
 @click.command(name="calibrate")
@@ -42,7 +43,7 @@ def calibrate(directory, density, save, config_path, as_json, out):
 
     cfg = load_cfg(config_path)
     if out is not None and out.exists() and not out.is_dir():
-        ensure_out_dir(out)  # raises: --out is a file
+        output_dir(out)  # raises: --out is a file, or already holds files (without --overwrite)
     if save is not None:
         from ..profile import check_save_target
 

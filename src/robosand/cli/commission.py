@@ -16,7 +16,7 @@ from .common import config_option, emit, json_option, load_cfg, show_progress, t
 @click.option("--out", type=click.Path(path_type=Path), required=True,
               help="Profile folder: calibration.json, plant.json, controller.json, rpm.json, normalization.json, "
                    "profile.json, and report.html with its figures.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Random seed of the twin's data.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Random seed of the twin's data.")
 @json_option
 def commission(backend, config_path, out, seed, as_json):
     """Commission a cell: trials -> calibrate (ch. 4), sweep -> identify plant (5.1) -> design (6.1),

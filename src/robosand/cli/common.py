@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -10,34 +11,55 @@ from typing import Any, Callable, Iterator
 import click
 
 from ..errors import UnitError
-from ..units import parse_quantity
+from ..units import check_plausible, parse_quantity, plausible_range
 
 
 class Quantity(click.ParamType):
-    """A click type for a number with an optional unit, converted to SI."""
+    """A click type for a number with an optional unit, converted to SI.
+
+    The value must be finite after the conversion and inside its plausible range (the dimension's,
+    :data:`robosand.units.PLAUSIBLE`, narrowed by ``lo`` / ``hi``); a bare number outside it is an
+    error naming the unit it was probably meant in (``--density 1.13`` -> did you mean 1.13g/cm^3?).
+    """
 
     name = "quantity"
 
-    def __init__(self, dimension: str, *, positive: bool = False, nonnegative: bool = False):
+    def __init__(self, dimension: str, *, positive: bool = False, nonnegative: bool = False,
+                 lo: float | None = None, hi: float | None = None, what: str | None = None):
         self.dimension = dimension
         self.positive = positive
         self.nonnegative = nonnegative
+        self.range = plausible_range(dimension, lo, hi)
+        if self.range is not None and (positive or nonnegative) and self.range[0] < 0:
+            self.range = (0.0, self.range[1])
+        self.what = what
 
     def get_metavar(self, param, ctx=None):  # click >= 8.2 passes ctx
         return self.dimension.upper().replace("_", "-")
 
     def convert(self, value, param, ctx):
-        if isinstance(value, float):
-            x = value
-        else:
-            try:
-                x = parse_quantity(value, self.dimension, name=str(value))
-            except UnitError as exc:
-                self.fail(str(exc).split(": ", 1)[-1] if ": " in str(exc) else str(exc), param, ctx)
+        try:
+            x = parse_quantity(value, self.dimension, name=str(value))
+        except UnitError as exc:
+            self.fail(str(exc).split(": ", 1)[-1] if ": " in str(exc) else str(exc), param, ctx)
         if self.positive and not x > 0:
             self.fail(f"{value!r} must be positive", param, ctx)
         if self.nonnegative and not x >= 0:
             self.fail(f"{value!r} must not be negative", param, ctx)
+        try:
+            check_plausible(x, value, self.dimension, str(value), self.range, self.what)
+        except UnitError as exc:
+            self.fail(str(exc), param, ctx)
+        return x
+
+
+class FiniteRange(click.FloatRange):
+    """``click.FloatRange`` that also refuses NaN and infinities (which compare false with every bound)."""
+
+    def convert(self, value, param, ctx):
+        x = super().convert(value, param, ctx)
+        if not math.isfinite(x):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
         return x
 
 
@@ -67,9 +89,45 @@ def json_option(f: Callable) -> Callable:
     return click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")(f)
 
 
+_OVERWRITE = "robosand.overwrite"
+
+
+def _set_overwrite(ctx, param, value):
+    if value:
+        ctx.meta[_OVERWRITE] = True
+    return value
+
+
+def overwrite_option(f: Callable) -> Callable:
+    """``--overwrite``: an output folder or file that already holds data is replaced (else exit 2)."""
+    return click.option("--overwrite", is_flag=True, expose_value=False, callback=_set_overwrite,
+                        help="Replace what an existing output folder or file holds (without it: an error).")(f)
+
+
+def overwriting() -> bool:
+    ctx = click.get_current_context(silent=True)
+    return bool(ctx is not None and ctx.meta.get(_OVERWRITE))
+
+
+def output_dir(path, option: str = "--out") -> Path:
+    """An output folder for this run: created if needed; one already holding files needs ``--overwrite``."""
+    from ..io import ensure_out_dir
+
+    return ensure_out_dir(path, option, overwrite=overwriting())
+
+
+def output_file(path, option: str) -> Path:
+    """An output file for this run: its folder must exist; an existing file needs ``--overwrite``."""
+    from ..io import check_output_file
+
+    return check_output_file(path, option, overwrite=overwriting())
+
+
 def out_option(f: Callable) -> Callable:
+    """``--out DIR`` (and ``--overwrite``: a folder already holding files is refused without it)."""
     return click.option("--out", "out", type=click.Path(path_type=Path), default=None,
-                        help="Folder for figures (PNG and SVG) and outputs.")(f)
+                        help="Folder for figures (PNG and SVG) and outputs (an existing, non-empty folder "
+                             "needs --overwrite).")(overwrite_option(f))
 
 
 def config_option(f: Callable) -> Callable:

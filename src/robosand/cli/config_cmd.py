@@ -15,11 +15,14 @@ def config():
 
 def markdown(rows) -> str:
     """The configuration as a Markdown table (docs/defaults.md is this, for the defaults)."""
-    out = ["| key | default (SI) | source |", "| --- | --- | --- |"]
+    from ..units import format_range
+
+    out = ["| key | default (SI) | plausible range | source |", "| --- | --- | --- | --- |"]
     for x in rows:
         v = x["value"]
         v = ", ".join(f"{e:g}" for e in v) if isinstance(v, list) else (f"{v:g}" if isinstance(v, float) else str(v))
-        out.append(f"| `{x['key']}` | {v} | {x['source'].replace('|', '/')} |")
+        rng = format_range(x.get("dimension"), tuple(x["range"])) if x.get("range") else ""
+        out.append(f"| `{x['key']}` | {v} | {rng} | {x['source'].replace('|', '/')} |")
     return "\n".join(out) + "\n"
 
 

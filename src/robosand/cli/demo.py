@@ -12,7 +12,7 @@ from .common import config_option, emit, json_option, load_cfg, show_progress
 @click.command(name="demo")
 @click.option("--out", type=click.Path(path_type=Path), default=Path("out/demo"), show_default=True,
               help="Folder for report.html, figures/ and data/.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the twin's random numbers.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the twin's random numbers.")
 @click.option("--quick", is_flag=True, help="Smaller twin data sets (for tests).")
 @config_option
 @json_option

@@ -7,6 +7,8 @@ from pathlib import Path
 import click
 
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+from .common import FiniteRange  # float options: finite only
+from .common import output_dir  # output folders and files: --overwrite
 
 
 @click.command(name="design")
@@ -14,15 +16,15 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
               help="Plant JSON (from identify plant); default: the twin's plant from the configuration.")
 @click.option("--settling", type=Quantity("time", positive=True), default=None,
               help="Settling target of FF + P (default 0.25s, thesis 6.1).")
-@click.option("--band", type=click.FloatRange(0, 0.5, min_open=True), default=None,
+@click.option("--band", type=FiniteRange(0, 0.5, min_open=True), default=None,
               help="Settling band as a fraction (default 0.05).")
-@click.option("--k-p-gain", "k_p_gain", type=click.FloatRange(min=0), default=None,
+@click.option("--k-p-gain", "k_p_gain", type=FiniteRange(min=0), default=None,
               help="Use this proportional gain K_P in units of K_ff (the thesis's 18) instead of designing it.")
-@click.option("--k-i-gain", "k_i_gain", type=click.FloatRange(min=0), default=None,
+@click.option("--k-i-gain", "k_i_gain", type=FiniteRange(min=0), default=None,
               help="Use this integral gain K_I in units of K_ff per second (the thesis's 15) instead of designing it.")
-@click.option("--k-p", "old_k_p", type=click.FloatRange(min=0), default=None, hidden=True,
+@click.option("--k-p", "old_k_p", type=FiniteRange(min=0), default=None, hidden=True,
               help="Deprecated spelling of --k-p-gain (k_p is Preston's constant).")
-@click.option("--k-i", "old_k_i", type=click.FloatRange(min=0), default=None, hidden=True,
+@click.option("--k-i", "old_k_i", type=FiniteRange(min=0), default=None, hidden=True,
               help="Deprecated spelling of --k-i-gain.")
 @click.option("--save", type=click.Path(path_type=Path), default=None,
               help="Write controller.json (the gains and the plant's hash) into this profile folder "
@@ -78,7 +80,7 @@ def design(plant_path, settling, band, k_p_gain, k_i_gain, old_k_p, old_k_i, sav
         num, den = p.num.tolist(), p.den.tolist()
         src = "twin plant (config)"
     if out is not None:
-        out = ensure_out_dir(out)
+        out = output_dir(out)
     c = cfg.controller
     try:
         kff = feedforward_gain(num, den)

@@ -6,6 +6,7 @@ import click
 
 from . import lazy_group
 from .common import Quantity, config_option, emit, json_option, load_cfg, table
+from .common import FiniteRange  # float options: finite only
 
 
 @lazy_group("ft", "ATI Net F/T sensor (RDT over UDP).")
@@ -19,9 +20,9 @@ def ft():
 @click.option("--samples", type=click.IntRange(min=1), default=100, show_default=True, help="Samples to read.")
 @click.option("--timeout", type=Quantity("time", positive=True), default=None,
               help="Seconds without data before giving up (default 0.5s, config devices.netft_timeout).")
-@click.option("--counts-per-force", type=float, default=None,
+@click.option("--counts-per-force", type=FiniteRange(min=0, min_open=True), default=None,
               help="Counts per N, finite in 1..1e9 (default 1e6, config devices.counts_per_force).")
-@click.option("--counts-per-torque", type=float, default=None,
+@click.option("--counts-per-torque", type=FiniteRange(min=0, min_open=True), default=None,
               help="Counts per N m, finite in 1..1e9 (default 1e6, config devices.counts_per_torque).")
 @click.option("--tare", is_flag=True, help="Subtract the mean of the first samples (software bias) first.")
 @config_option

@@ -8,6 +8,7 @@ import click
 
 from . import lazy_group
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+from .common import output_dir  # output folders and files: --overwrite
 
 
 @lazy_group("identify", "System identification: plant, rpm model, normalization (ch. 5, 6.3).")
@@ -54,7 +55,7 @@ def plant(sweep, na, nb, nk, method, select, save, as_json, out):
     if save is not None:
         check_save_target(save)
     if out is not None:
-        out = ensure_out_dir(out)
+        out = output_dir(out)
     try:
         r = identify_plant(t, d, f, dt, na=na, nb=nb, nk=nk, method=method,
                            select=None if select == "none" else select)
@@ -110,7 +111,7 @@ def rpm(log, tau, window, save, config_path, as_json, out):
     if save is not None:
         check_save_target(save)
     if out is not None:
-        out = ensure_out_dir(out)
+        out = output_dir(out)
     try:
         fit = fit_rpm(t, f, r, tau=cfg.controller.rpm_force_tau if tau is None else tau,
                       window=cfg.controller.rpm_median_window if window is None else window,
@@ -155,7 +156,7 @@ def normalization(data, save, as_json, out):
     if save is not None:
         check_save_target(save)
     if out is not None:
-        out = ensure_out_dir(out)
+        out = output_dir(out)
     try:
         fit = fit_normalization(f, ax, ay)
     except ValueError as exc:

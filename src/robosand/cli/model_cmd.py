@@ -12,13 +12,13 @@ from .common import Quantity, Rpm, config_option, emit, json_option, load_cfg, t
               help="Orbit speed omega_m (a bare number is rpm here; 622rad/s also works). Default 5946rpm.")
 @click.option("--speed", "v_l", type=Quantity("speed", nonnegative=True), default=None,
               help="Linear (path) speed v_l. Default 0.135m/s.")
-@click.option("--force", type=Quantity("force", nonnegative=True), default=None,
+@click.option("--force", type=Quantity("force", nonnegative=True, hi=500.0, what="a sanding force"), default=None,
               help="Normal force: report the depth per pass (Eq. 3.16 / 3.18).")
-@click.option("--depth", type=Quantity("length", nonnegative=True), default=None,
+@click.option("--depth", type=Quantity("length", nonnegative=True, hi=1e-3, what="a depth per pass"), default=None,
               help="Depth per pass: report the force that keeps it (Eq. 3.19 x pad area).")
 @click.option("--k-p", "k_p", type=Quantity("preston", positive=True), default=None, help="Preston constant k_p (m s^2/kg).")
-@click.option("--radius", type=Quantity("length", positive=True), default=None, help="Pad radius R.")
-@click.option("--eccentricity", type=Quantity("length", positive=True), default=None, help="Orbit eccentricity E.")
+@click.option("--radius", type=Quantity("length", positive=True, hi=0.5, what="a pad radius"), default=None, help="Pad radius R.")
+@click.option("--eccentricity", type=Quantity("length", positive=True, hi=0.05, what="an orbit eccentricity"), default=None, help="Orbit eccentricity E.")
 @config_option
 @json_option
 def model(omega_m, v_l, force, depth, k_p, radius, eccentricity, config_path, as_json):

@@ -8,6 +8,7 @@ import click
 
 from . import lazy_group
 from .common import Quantity, config_option, emit, json_option, load_cfg, table
+from .common import output_file, overwrite_option  # output files: --overwrite
 
 
 @lazy_group("scan", "LIDAR scans: simulate and process point clouds (2.2.1).")
@@ -27,9 +28,10 @@ def scan():
 @click.option("--bump", nargs=4, type=Quantity("length"), default=None, metavar="HEIGHT SIGMA X Y",
               help="Add a Gaussian bump (e.g. a Bondo repair): --bump 2mm 30mm 0 0.")
 @click.option("--ascii", "ascii_", is_flag=True, help="Write ASCII instead of binary.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the noise and dropouts.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the noise and dropouts.")
 @config_option
 @json_option
+@overwrite_option
 def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, as_json):
     """Scan a panel with the twin's gantry LIDAR (one line per gantry position).
 
@@ -47,7 +49,7 @@ def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, a
     from ..twin.panels import get_panel
 
     cfg = load_cfg(config_path)
-    out = check_output_file(out, "--out")
+    out = output_file(out, "--out")
     if out.suffix.lower() not in (".ply", ".pcd", ".npy"):
         from ..errors import InputError
 
@@ -83,7 +85,7 @@ def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, a
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True,
               help="Output cloud: .ply (x y z nx ny nz [line beam]), .pcd or .npy (N x 6; lines x beams x 6 "
                    "with NaN for an organized scan).")
-@click.option("--threshold", type=Quantity("length", positive=True), default=None,
+@click.option("--threshold", type=Quantity("length", positive=True, hi=0.05, what="a height threshold"), default=None,
               help="Distance to the table plane below which points are the table (default 3mm).")
 @click.option("--window", type=click.IntRange(min=3, max=201), default=None,
               help="k x k line/beam window for normals of an organized scan (default 19).")
@@ -91,6 +93,7 @@ def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, a
               help="Neighbours for normals of an unorganized cloud (default 50).")
 @config_option
 @json_option
+@overwrite_option
 def process(src, out, threshold, window, knn, config_path, as_json):
     """Drop the table (RANSAC + least squares) and estimate normals (thesis 2.2.1).
 
@@ -105,7 +108,7 @@ def process(src, out, threshold, window, knn, config_path, as_json):
     from ..perception.pipeline import ProcessParams, process_file
 
     cfg = load_cfg(config_path)
-    out = check_output_file(out, "--out")
+    out = output_file(out, "--out")
     if out.suffix.lower() not in (".ply", ".pcd", ".npy"):
         from ..errors import InputError
 

@@ -6,6 +6,8 @@ import click
 
 from . import lazy_group
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+from .common import FiniteRange  # float options: finite only
+from .common import output_dir  # output folders and files: --overwrite
 
 
 @lazy_group("simulate", "Removal-map simulations (thesis ch. 7).")
@@ -16,13 +18,13 @@ def simulate():
 @click.command(name="stroke")
 @click.option("--mode", type=click.Choice(["constant-force", "constant-mrr"]), default="constant-mrr", show_default=True,
               help="Force law: a constant force, or Eq. 3.19's force for a constant depth per pass.")
-@click.option("--force", type=Quantity("force", nonnegative=True), default=None, help="Force for constant-force (default 20N).")
-@click.option("--depth", type=Quantity("length", nonnegative=True), default=None, help="Depth per pass for constant-mrr (default 5um).")
-@click.option("--periods", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True, help="Stroke periods.")
+@click.option("--force", type=Quantity("force", nonnegative=True, hi=500.0, what="a sanding force"), default=None, help="Force for constant-force (default 20N).")
+@click.option("--depth", type=Quantity("length", nonnegative=True, hi=1e-3, what="a depth per pass"), default=None, help="Depth per pass for constant-mrr (default 5um).")
+@click.option("--periods", type=FiniteRange(min=0, min_open=True), default=1.0, show_default=True, help="Stroke periods.")
 @click.option("--amplitude", type=Quantity("length", positive=True), default=None, help="Stroke amplitude A (default 0.2m).")
 @click.option("--speed", "peak_speed", type=Quantity("speed", positive=True), default=None, help="Peak speed (default 0.18m/s).")
 @click.option("--grid", "dx", type=Quantity("length", positive=True), default=None, help="Cell size (default 1mm).")
-@click.option("--rate", type=Quantity("frequency", positive=True), default=None, help="Sample rate of the path (default 1kHz).")
+@click.option("--rate", type=Quantity("frequency", positive=True, lo=1.0, hi=1e5, what="a loop rate"), default=None, help="Sample rate of the path (default 1kHz).")
 @click.option("--ideal", is_flag=True, help="Force exactly as commanded, rpm constant (no force loop).")
 @click.option("--simple", is_flag=True, help="Use the simplified speed Eq. 3.17/3.18 instead of Eq. 3.8/3.16.")
 @click.option("--surface", "surface_spec", default="flat", show_default=True, metavar="SURFACE",
@@ -59,7 +61,7 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
         raise InputError(f"--pad-stiffness: must be positive (Pa/m), got {k!r}")
     surface = _parse_surface(surface_spec)
     if out is not None:
-        out = ensure_out_dir(out)
+        out = output_dir(out)
     kw = dict(force=force, depth=depth, periods=periods, dx=dx, amplitude=amplitude, peak_speed=peak_speed,
               rate=rate, exact=not simple)
     r = _on_surface(simulate_stroke(cfg, mode, **kw), cfg, surface, k, not simple)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import click
 
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+from .common import FiniteRange  # float options: finite only
+from .common import output_dir  # output folders and files: --overwrite
 
 MODE_CHOICES = ["constant-force", "constant-mrr", "map-aware", "optimum", "optimum-loop"]
 
@@ -28,10 +30,10 @@ def _xy(value: str) -> tuple[float, float]:
                    "(in 'all' without --ideal).")
 @click.option("--ideal", is_flag=True, help="Force exactly as commanded, rpm constant (IdealForceLoop).")
 @click.option("--max-force", type=Quantity("force", positive=True), default=None, help="Force bound (default 35N).")
-@click.option("--target", "target_depth", type=Quantity("length", positive=True), default=None,
+@click.option("--target", "target_depth", type=Quantity("length", positive=True, hi=5e-3, what="a depth to sand"), default=None,
               help="stroke: uniform depth over the swept band (default 25um).")
-@click.option("--periods", type=click.FloatRange(min=0, min_open=True), default=None, help="stroke: periods (default 4).")
-@click.option("--bump-height", type=Quantity("length", positive=True), default=None, help="bump: height (default 50um).")
+@click.option("--periods", type=FiniteRange(min=0, min_open=True), default=None, help="stroke: periods (default 4).")
+@click.option("--bump-height", type=Quantity("length", positive=True, hi=0.02, what="a filler bump's height"), default=None, help="bump: height (default 50um).")
 @click.option("--bump-sigma", type=Quantity("length", positive=True), default=None, help="bump: Gaussian sigma (default 60mm).")
 @click.option("--bump-at", default="0,0", show_default=True, help="bump: centre X,Y (m, or with units).")
 @click.option("--scan", "scan_path", type=click.Path(dir_okay=False), default=None,
@@ -83,7 +85,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
                            passes=passes, dx=dx)
     chosen = ((ISSUE_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
     if out is not None:
-        out = ensure_out_dir(out)
+        out = output_dir(out)
     res = run_modes(cfg, sc, chosen, ideal=ideal, max_force=max_force)
     if save_maps is not None:
         import io as _io

@@ -104,7 +104,7 @@ def _edges(values: list[float], bins: int = 30):
 @sweep.command(name="report")
 @click.argument("folder", metavar="DIR", type=click.Path(path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), required=True, help="Folder for the HTML page and figures.")
-@click.option("--threshold", type=Quantity("length", nonnegative=True), default="5um", show_default=True,
+@click.option("--threshold", type=Quantity("length", nonnegative=True, hi=1e-3, what="a removal threshold"), default="5um", show_default=True,
               help="Over-sand above this counts in P(over-sand > threshold).")
 @json_option
 def report(folder, out, threshold, as_json):

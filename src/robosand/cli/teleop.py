@@ -7,6 +7,8 @@ from pathlib import Path
 import click
 
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+from .common import FiniteRange  # float options: finite only
+from .common import output_dir, output_file  # output folders and files: --overwrite
 
 
 @click.command(name="teleop")
@@ -18,7 +20,7 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
               show_default=True, help="Force law: constant force, constant depth per pass (Eq. 3.19), or map-aware.")
 @click.option("--duration", type=Quantity("time", positive=True), default=None,
               help="Run length (default: the scripted stroke plus a second, or 20 s).")
-@click.option("--rate", type=Quantity("frequency", positive=True), default=None, help="Loop rate (default 100Hz).")
+@click.option("--rate", type=Quantity("frequency", positive=True, lo=1.0, hi=1e4, what="a loop rate"), default=None, help="Loop rate (default 100Hz).")
 @click.option("--fast", is_flag=True, help="Run the twin on simulated time (batch work), not real time.")
 @click.option("--busy-wait", is_flag=True,
               help="Real time: spin the whole period instead of sleeping (a dedicated core; lowest latency).")
@@ -26,26 +28,28 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
 @click.option("--log", "log_path", type=click.Path(path_type=Path), default=None, help="Write the run log (MCAP).")
 @click.option("--fault", "faults", multiple=True, metavar="KIND@T[:DURATION]",
               help="Inject a fault: ft-dropout, ft-nan, ft-spike, ft-stuck, rpm-pin, input-disconnect, loop-stall, ik-fail, "
-                   "workspace, estop.")
+                   "workspace, estop. It fires once, on the first tick at or after T (loop time, s), and lasts DURATION; "
+                   "no DURATION: until the run ends (a loop-stall: 50ms). Repeatable; each is reported with its "
+                   "outcome (detected, not active: the loop was idle, after the run).")
 @click.option("--viz", is_flag=True, help="Serve a live Foxglove view (WebSocket) while running.")
 @click.option("--viz-host", default="127.0.0.1", show_default=True, help="Address of the live view (loopback by default).")
-@click.option("--viz-port", type=int, default=8765, show_default=True, help="Port of the live view.")
+@click.option("--viz-port", type=click.IntRange(1, 65535), default=8765, show_default=True, help="Port of the live view.")
 @click.option("--panel", type=click.Choice(["flat", "moose-nose", "sidewall"]), default=None,
               help="The twin's part (default: config teleop.panel, flat).")
-@click.option("--periods", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+@click.option("--periods", type=FiniteRange(min=0, min_open=True), default=1.0, show_default=True,
               help="Periods of the scripted stroke.")
-@click.option("--trigger", type=click.FloatRange(0, 1), default=None,
+@click.option("--trigger", type=FiniteRange(0, 1), default=None,
               help="Scripted trigger (default: the stroke's force or depth from config).")
-@click.option("--target", "target_depth", type=Quantity("length", positive=True), default=None,
+@click.option("--target", "target_depth", type=Quantity("length", positive=True, hi=5e-3, what="a depth to sand"), default=None,
               help="map-aware: a uniform target depth over the part.")
-@click.option("--bump-height", type=Quantity("length", positive=True), default=None, help="Add a Bondo bump to the twin's part.")
+@click.option("--bump-height", type=Quantity("length", positive=True, hi=0.02, what="a filler bump's height"), default=None, help="Add a Bondo bump to the twin's part.")
 @click.option("--bump-sigma", type=Quantity("length", positive=True), default=None, help="The bump's sigma (default 60mm).")
 @click.option("--bump-at", default="0,0", show_default=True, help="The bump's centre X,Y (m).")
 @click.option("--thesis-controller", is_flag=True,
               help="The thesis's FF + PI only, without the rate feed-forward through the plant's slow pole.")
 @click.option("--optimum", "with_optimum", is_flag=True,
               help="map-aware: also solve the non-causal optimum on the path the run took (seconds), for the ratio.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @config_option
 @json_option
 @out_option
@@ -59,7 +63,7 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
     Examples:
       robosand teleop --backend twin --input script:stroke --mode constant-mrr --fast --json
       robosand teleop --mode constant-force --rate 500 --log run.mcap
-      robosand teleop --fast --fault ft-dropout@3 --fault rpm-pin@5:0.2 --json
+      robosand teleop --fast --fault rpm-pin@6:0.2 --fault ft-dropout@9 --json
       robosand teleop --mode map-aware --target 25um --input script:stroke --periods 4 --fast
     """
     from ..errors import InputError
@@ -74,9 +78,9 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
                          "robosand.ports; see docs/devices.md)")
     FaultInjector.parse(faults)  # validate before anything is written
     if log_path is not None:
-        check_output_file(log_path, "--log")
+        output_file(log_path, "--log")
     if out is not None:
-        out = ensure_out_dir(out)
+        out = output_dir(out)
     bump = None
     if bump_height is not None:
         try:
@@ -98,6 +102,11 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
         if viz:
             from ..runtime.liveview import LiveView
 
+            from ..runtime.liveview import exposure_warning
+
+            warning = exposure_warning(viz_host)
+            if warning:
+                click.echo(f"robosand: warning: {warning}", err=True)
             view = LiveView(viz_host, viz_port)
             if not as_json:
                 click.echo(f"live view: {view.url} (Foxglove: open connection)", err=True)
@@ -134,10 +143,18 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
                 ("removed (max)", f"{s['removal']['max_depth_m'] * 1e6:.2f} um"),
                 *_target_rows(s.get("target")),
                 ("final state", s["final_state"])]
-        rows += [(f"fault {f['kind']}", f"at {f['t_s']:.3f} s -> {f['action']}") for f in s["faults"]]
+        rows += [(f"fault {f.get('spec') or f['kind']}", _fault_text(f)) for f in s["faults"]]
         table(rows)
 
     emit(summary, as_json, human)
+
+
+def _fault_text(f: dict) -> str:
+    if f.get("outcome", "detected") != "detected" or f.get("t_s") is None:
+        return f["outcome"]
+    after = f.get("detected_after_ms")
+    return (f"detected at {f['t_s']:.3f} s" + ("" if after is None else f" ({after:.0f} ms after it fired)")
+            + f" -> {f['action']}" + ("" if f.get("injected", True) else " (not injected)"))
 
 
 def _tee(logger, view):

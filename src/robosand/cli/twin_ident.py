@@ -7,6 +7,8 @@ from pathlib import Path
 import click
 
 from .common import Quantity, config_option, emit, json_option, load_cfg, table
+from .common import FiniteRange  # float options: finite only
+from .common import overwrite_option  # OUT: --overwrite
 
 
 def _csv(header: tuple[str, ...], cols) -> str:
@@ -21,7 +23,9 @@ def _csv(header: tuple[str, ...], cols) -> str:
 def _write(out: Path, text: str) -> Path:
     from ..io import atomic_write_text, check_output_file
 
-    return atomic_write_text(check_output_file(out, "OUT"), text)
+    from .common import output_file
+
+    return atomic_write_text(output_file(out, "OUT"), text)
 
 
 def _rng(seed):
@@ -30,7 +34,7 @@ def _rng(seed):
     return np.random.default_rng(seed)
 
 
-seed_option = click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
+seed_option = click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Random seed.")
 
 
 @click.command(name="sweep")
@@ -41,10 +45,11 @@ seed_option = click.option("--seed", type=int, default=0, show_default=True, hel
 @click.option("--noise", type=Quantity("force", nonnegative=True), default=None, help="F/T noise, 1 sigma (default 0.05N).")
 @click.option("--f0", type=Quantity("frequency", positive=True), default=None, help="Start frequency (default 0.01Hz).")
 @click.option("--f1", type=Quantity("frequency", positive=True), default=None, help="End frequency (default 20Hz).")
-@click.option("--scale", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+@click.option("--scale", type=FiniteRange(min=0, min_open=True), default=1.0, show_default=True,
               help="Multiply the twin's plant by this (a softer or stiffer arm).")
 @config_option
 @json_option
+@overwrite_option
 def sweep(out, seed, duration, rate, noise, f0, f1, scale, config_path, as_json):
     """A sinusoidal frequency sweep of push depth and the measured force (Fig. 5.1).
 
@@ -84,6 +89,7 @@ def sweep(out, seed, duration, rate, noise, f0, f1, scale, config_path, as_json)
               help="Force noise while sanding, 1 sigma (default 1.5N).")
 @config_option
 @json_option
+@overwrite_option
 def rpm_log(out, seed, duration, rate, noise, config_path, as_json):
     """A force and rpm log while sanding (Fig. 5.3): columns t_s, force_n, rpm.
 
@@ -116,6 +122,7 @@ def rpm_log(out, seed, duration, rate, noise, config_path, as_json):
               help="Scatter of the manual normalization, 1 sigma (default 1e-3 rad).")
 @config_option
 @json_option
+@overwrite_option
 def normalization(out, seed, points, noise, config_path, as_json):
     """Manual normalization angle offsets against force (Fig. 6.9): columns force_n, angle_x_rad, angle_y_rad.
 

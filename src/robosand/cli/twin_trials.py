@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from .common import Quantity, config_option, emit, json_option, load_cfg, table
+from .common import output_dir, overwrite_option  # OUT: --overwrite
 
 
 @click.command(name="trials")
@@ -15,11 +16,12 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, table
               help="Mean removal constant of the trials (default 1.362e-9 m s^2/kg, thesis 4.4).")
 @click.option("--sigma", type=Quantity("preston", nonnegative=True), default=None,
               help="Standard deviation of each trial's own k_p (default 2.263e-10, thesis 4.4).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the twin's random numbers.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the twin's random numbers.")
 @click.option("--duration", type=Quantity("time", positive=True), default=None,
               help="Length of each trial (default 60s; illustrative, the thesis gives none).")
 @config_option
 @json_option
+@overwrite_option
 def trials(out, k_p, sigma, seed, duration, config_path, as_json):
     """Write the trials of thesis App. A into OUT: manifest.csv, T01.csv ... T32.csv, truth.json.
 
@@ -36,6 +38,7 @@ def trials(out, k_p, sigma, seed, duration, config_path, as_json):
     from ..twin.trials import generate_trials, write_trials
 
     cfg = load_cfg(config_path)
+    output_dir(out, "OUT")  # a folder already holding files is refused without --overwrite
     tw = generate_trials(cfg, k_p=k_p, sigma=sigma, seed=seed, duration=duration,  # validates before writing
                          names={"k_p": "--k-p", "sigma": "--sigma", "duration": "--duration"})
     files = write_trials(tw, out)
