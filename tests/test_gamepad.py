@@ -171,18 +171,33 @@ def test_keyboard_with_posted_events(sdl):
     kb.close()
 
 
-def test_gamepad_input_keeps_json_clean(tmp_path):
-    """`teleop --input gamepad --json` with no controller: valid JSON on stdout (no library banner), and the
-    missing controller is the loop's input-disconnect fault."""
-    import json
+def test_gamepad_input_with_no_controller_says_so(tmp_path):
+    """`teleop --input gamepad --json` with no controller: exit 1 with "no game controller found" at once,
+    nothing on stdout (no library banner), and none of SDL's own warnings on stderr."""
     import os
     import subprocess
     import sys
+    import time
 
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
     env.pop("PYGAME_HIDE_SUPPORT_PROMPT", None)
+    env.pop("XDG_RUNTIME_DIR", None)  # SDL warns about it on stderr when unset
+    t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "robosand.cli", "teleop", "--input", "gamepad", "--fast",
                           "--duration", "1", "--json"], capture_output=True, text=True, env=env, timeout=120)
-    assert out.returncode == 0, out.stderr
-    d = json.loads(out.stdout)
-    assert any(f["kind"] == "input-disconnect" for f in d["faults"])
+    assert out.returncode == 1, out.stderr
+    assert "no game controller found" in out.stderr and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "XDG_RUNTIME_DIR" not in out.stderr and "pygame" not in out.stderr.lower()
+    # the answer comes at once, before any run (the twin's build and a 1 s run take longer on this machine)
+    assert time.perf_counter() - t0 < 60.0
+
+
+def test_keyboard_key_map_names_every_key_of_the_table():
+    # the one-line key map printed at start names each key of the module's table
+    import robosand.devices.keyboard as K
+
+    for key in ("W A S D", "Space", "[ ]", "X / Y", "Enter", "Q", "Esc or B"):
+        assert key in K.KEY_MAP
+    for key in ("W A S D", "Space", "X / Y", "Esc or B", "Enter"):
+        assert key in K.__doc__

@@ -44,7 +44,7 @@ def test_identify_rpm_and_normalization(run_cli, data, tmp_path):
     r = json.loads(out)
     assert r["intercept_rpm"] == pytest.approx(6100, rel=0.02) and r["slope_rpm_per_n"] < 0 and r["r2"] > 0.8
     assert (tmp_path / "fig_5_3.png").exists() and (tmp_path / "fig_5_4.png").exists()
-    code, out, err = run_cli("identify", "normalization", data / "norm.csv", "--json", "--out", tmp_path)
+    code, out, err = run_cli("identify", "normalization", data / "norm.csv", "--json", "--out", tmp_path, "--overwrite")
     assert code == 0, err
     n = json.loads(out)
     assert n["x"]["slope_rad_per_n"] == pytest.approx(1.2e-3, rel=0.2) and n["y"]["r2"] > 0.8

@@ -146,3 +146,17 @@ def test_teleop_viz_serves_the_loops_force_messages():
         proc.kill()
         proc.wait(timeout=10)
     assert all({"reference_n", "measured_n"} <= set(m) for m in got)
+
+
+@pytest.mark.parametrize("host, exposed", [("127.0.0.1", False), ("localhost", False), ("::1", False),
+                                           ("127.0.0.2", False), ("0.0.0.0", True), ("::", True),
+                                           ("192.168.1.20", True), ("10.0.0.1", True)])
+def test_non_loopback_viz_host_is_warned(host, exposed):
+    from robosand.runtime.liveview import exposure_warning
+
+    w = exposure_warning(host)
+    assert (w is not None) == exposed
+    if exposed:
+        assert host in w and "anyone" in w
+    if host in ("0.0.0.0", "::"):
+        assert "every network interface" in w

@@ -62,6 +62,6 @@ def test_bad_input_keeps_existing_output(run_cli, tmp_path):
     dst.write_bytes(b"precious")
     (tmp_path / "bad.ply").write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\n"
                                        b"property float y\nproperty float z\nend_header\n" + bytes(7))
-    code, out, err = run_cli("scan", "process", tmp_path / "bad.ply", "--out", dst)
+    code, out, err = run_cli("scan", "process", tmp_path / "bad.ply", "--out", dst, "--overwrite")
     assert code == 2 and "truncated" in err
     assert dst.read_bytes() == b"precious"

@@ -20,10 +20,40 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
-def read_input_bytes(path: str | Path, what: str = "file", expected: str | None = None) -> bytes:
-    """The bytes of an input file, or an InputError naming it: ``no such {what}``, ``is a folder,
-    expected a {expected}`` (default ``what``), or why it cannot be read."""
+MAX_INPUT_BYTES = 2 * 1024**3  # 2 GiB: no input of robosand is larger (a 1000 x 1000 scan is 12-24 MB)
+
+
+def check_input_file(path: str | Path, what: str = "file", expected: str | None = None,
+                     max_bytes: int = MAX_INPUT_BYTES) -> int:
+    """Check an input before reading it: a regular file (not a FIFO, device or socket, which could
+    block or never end) of at most ``max_bytes``; returns its size. Raises InputError naming it."""
+    import stat
+
     p = Path(path)
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such {what}") from None
+    except OSError as exc:
+        raise InputError(f"{str(p)[:200]}: cannot read {what} ({exc.strerror or exc.__class__.__name__})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(f"{p}: is a folder, expected a {expected or what}")
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode) or
+                stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+        raise InputError(f"{p}: is {kind}, expected a {expected or what} (a regular file)")
+    if st.st_size > max_bytes:
+        raise InputError(f"{p}: {st.st_size / 1e6:.0f} MB is larger than any {expected or what} "
+                         f"({max_bytes / 1e6:.0f} MB at most)")
+    return int(st.st_size)
+
+
+def read_input_bytes(path: str | Path, what: str = "file", expected: str | None = None,
+                     max_bytes: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of an input file, or an InputError naming it: ``no such {what}``, ``is a folder,
+    expected a {expected}`` (default ``what``), a FIFO or device, too large, or why it cannot be read."""
+    p = Path(path)
+    check_input_file(p, what, expected, max_bytes)
     try:
         return p.read_bytes()
     except FileNotFoundError:
@@ -35,9 +65,9 @@ def read_input_bytes(path: str | Path, what: str = "file", expected: str | None 
 
 
 def read_input_text(path: str | Path, what: str = "file", encoding: str = "utf-8",
-                    expected: str | None = None) -> str:
+                    expected: str | None = None, max_bytes: int = MAX_INPUT_BYTES) -> str:
     """An input text file (see :func:`read_input_bytes`); undecodable text names the row where it breaks."""
-    data = read_input_bytes(path, what, expected)
+    data = read_input_bytes(path, what, expected, max_bytes)
     try:
         return data.decode(encoding)
     except UnicodeDecodeError as exc:
@@ -59,11 +89,27 @@ def parse_cell(path, row: int, col: str, cell: str) -> float:
     return x
 
 
-def ensure_out_dir(path: str | Path, option: str = "--out") -> Path:
-    """Create (if needed) and return an output folder; an existing file there is an error."""
+def ensure_out_dir(path: str | Path, option: str = "--out", overwrite: bool | None = None) -> Path:
+    """Create (if needed) and return an output folder; an existing file there is an error.
+
+    ``overwrite=False``: a folder that already holds files (written before this run) is an error
+    naming ``--overwrite``; ``None`` (the library's default) or ``True`` writes into it.
+    """
     p = Path(path)
-    if p.exists() and not p.is_dir():
+    try:
+        exists, is_dir = p.exists(), p.is_dir()
+    except OSError as exc:
+        raise InputError(f"{option}: {str(p)[:80]}: {exc.strerror}") from None
+    if exists and not is_dir:
         raise InputError(f"{option}: {p} exists and is not a folder")
+    if overwrite is False and p.is_dir():
+        try:
+            held = next(iter(p.iterdir()), None)
+        except OSError as exc:
+            raise InputError(f"{option}: cannot read folder {p} ({exc.strerror})") from None
+        if held is not None:
+            raise InputError(f"{option}: {p} already holds files ({held.name}, ...); give --overwrite to "
+                             "write into it, or another folder")
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -113,16 +159,47 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON serializable: {type(o).__name__}")
 
 
+def _finite(obj: Any) -> Any:
+    """``obj`` with every NaN or infinity replaced by None (JSON has no NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover
+        return obj
+    if isinstance(obj, np.ndarray):
+        return _finite(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _finite(obj.item())
+    return obj
+
+
 def dumps(obj: Any) -> str:
-    """JSON text for ``--json`` output (numpy arrays and scalars become lists and numbers)."""
-    return json.dumps(obj, default=_json_default, allow_nan=True)
+    """JSON text for ``--json`` output (numpy arrays and scalars become lists and numbers; NaN and
+    infinities become null: the text is always valid JSON)."""
+    return json.dumps(_finite(obj), default=_json_default, allow_nan=False)
 
 
-def check_output_file(path: str | Path, option: str) -> Path:
-    """An output file's folder must exist and the path must not be a folder."""
+def check_output_file(path: str | Path, option: str, overwrite: bool | None = None) -> Path:
+    """An output file's folder must exist and the path must not be a folder; with ``overwrite=False``
+    an existing file is an error naming ``--overwrite``."""
     p = Path(path)
-    if p.is_dir():
-        raise InputError(f"{option}: {p} is a folder, expected a file name")
-    if not p.parent.exists():
-        raise InputError(f"{option}: folder {p.parent} does not exist")
+    if len(p.name.encode()) > 255 or len(str(p).encode()) > 4095:
+        raise InputError(f"{option}: file name too long ({len(p.name.encode())} bytes; at most 255, and 4095 "
+                         "for the whole path)")
+    try:
+        if p.is_dir():
+            raise InputError(f"{option}: {p} is a folder, expected a file name")
+        if not p.parent.exists():
+            raise InputError(f"{option}: folder {p.parent} does not exist")
+        if not p.parent.is_dir():
+            raise InputError(f"{option}: {p.parent} is not a folder")
+    except OSError as exc:
+        raise InputError(f"{option}: {str(p)[:80]}: {exc.strerror}") from None
+    if overwrite is False and (p.exists() or p.is_symlink()):
+        raise InputError(f"{option}: {p} already exists; give --overwrite to replace it")
     return p

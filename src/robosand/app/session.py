@@ -86,13 +86,19 @@ def open_input(spec: str, raster=None, **stroke_kw):
             return raster()
         return CsvScript(what)
     if spec == "gamepad":
+        import sys
+
         from ..devices.gamepad import Gamepad
 
-        return Gamepad()
+        return Gamepad.for_operator(say=lambda m: print(m, file=sys.stderr))
     if spec == "keyboard":
-        from ..devices.keyboard import Keyboard
+        import sys
 
-        return Keyboard()
+        from ..devices.keyboard import KEY_MAP, Keyboard
+
+        kb = Keyboard()
+        print(f"keyboard: {KEY_MAP}", file=sys.stderr)
+        return kb
     raise InputError(f"--input: expected script:stroke, script:raster, script:FILE.csv, gamepad or keyboard, "
                      f"got {spec!r}")
 

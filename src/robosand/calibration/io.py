@@ -103,17 +103,24 @@ def _read_text(path: Path) -> str:
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
+MAX_COLUMNS = 1000  # a manifest or trial file has a dozen; more is not a trials file
+
+
 def _header(path: Path, line: str, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> list[str]:
     names = [c.strip() for c in next(csv.reader([line]), [])]
+    if len(names) > MAX_COLUMNS:
+        raise InputError(f"{path}: row 1: {len(names)} columns; a trials file has at most {MAX_COLUMNS}")
+    seen: set[str] = set()  # linear: a header of many columns is checked in one pass
     for i, nm in enumerate(names):
         if nm == "":
             raise InputError(f"{path}: row 1, column {i + 1}: empty column name")
-        if nm in names[:i]:
-            raise InputError(f"{path}: row 1, column '{nm}': appears twice")
-    missing = [c for c in required if c not in names]
+        if nm in seen:
+            raise InputError(f"{path}: row 1, column '{nm[:40]}': appears twice")
+        seen.add(nm)
+    missing = [c for c in required if c not in seen]
     if missing:
-        extra = [c for c in names if c not in required and c not in optional]
-        hint = f" (found unknown column{'s' if len(extra) > 1 else ''} {', '.join(repr(e) for e in extra)})" if extra else ""
+        extra = [c for c in names if c not in required and c not in optional][:5]
+        hint = f" (found unknown column{'s' if len(extra) > 1 else ''} {', '.join(repr(e[:40]) for e in extra)})" if extra else ""
         raise InputError(f"{path}: row 1, column '{missing[0]}': missing required column{hint}")
     return names
 

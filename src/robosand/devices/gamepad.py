@@ -54,18 +54,47 @@ def trigger_deadband(v: float, deadband: float) -> float:
     return min((v - deadband) / (1.0 - deadband), 1.0)
 
 
+class _QuietStderr:
+    """SDL's own warnings (e.g. about XDG_RUNTIME_DIR) go to file descriptor 2 from C: silence it while
+    SDL starts, so the user's terminal shows robosand's messages only."""
+
+    def __enter__(self):
+        import os
+        import sys
+
+        try:
+            sys.stderr.flush()
+            self._saved = os.dup(2)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 2)
+            os.close(devnull)
+        except OSError:  # no fd 2 to redirect (embedded): leave it
+            self._saved = None
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        if self._saved is not None:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+
+
 def _init_sdl():
     import os
 
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     try:
-        import pygame
-        import pygame._sdl2.controller as gc
+        with _QuietStderr():
+            import pygame
+            import pygame._sdl2.controller as gc
     except ImportError as exc:  # pragma: no cover - pygame is a dependency
         raise DeviceError(f"gamepad: pygame is not available ({exc})") from None
     try:
-        if not pygame.display.get_init():
-            pygame.display.init()  # SDL's event queue lives in the video subsystem
-        gc.init()
+        with _QuietStderr():
+            if not pygame.display.get_init():
+                pygame.display.init()  # SDL's event queue lives in the video subsystem
+            gc.init()
     except pygame.error as exc:
         hint = "" if os.environ.get("SDL_VIDEODRIVER") else " (headless? set SDL_VIDEODRIVER=dummy)"
         raise DeviceError(f"gamepad: SDL cannot start ({exc}){hint}") from None
@@ -91,6 +120,20 @@ class Gamepad:
     def from_config(cls, cfg, index: int | None = None) -> "Gamepad":
         """A gamepad with the deadbands of ``cfg.devices`` (``stick_deadband``, ``trigger_deadband``)."""
         return cls(index, deadband=cfg.devices.stick_deadband, trigger_deadband=cfg.devices.trigger_deadband)
+
+    @classmethod
+    def for_operator(cls, cfg=None, *, say=None) -> "Gamepad":
+        """The operator's controller for a run: none connected is a :class:`DeviceError` (exit 1,
+        ``no game controller found``, at once); a connected one says ``press Start to arm``."""
+        pad = cls.from_config(cfg) if cfg is not None else cls()
+        if not pad.connected:
+            pad.close()
+            raise DeviceError("gamepad: no game controller found (connect an Xbox-layout controller, or use "
+                              "--input keyboard or --input script:stroke)")
+        if say is not None:
+            say(f"gamepad: {pad.name} connected; press Start to arm (X / Y / A: constant force / constant MRR / "
+                "map-aware, right trigger: force, B: E-stop, Back: end the run)")
+        return pad
 
     def __init__(self, index: int | None = None, *, deadband: float = DevicesConfig.stick_deadband,
                  trigger_deadband: float = DevicesConfig.trigger_deadband):

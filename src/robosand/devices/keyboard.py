@@ -20,7 +20,11 @@ from ..ports import TeleopInput
 from . import DeviceError
 from .gamepad import ALIASES
 
-__all__ = ["Keyboard"]
+__all__ = ["Keyboard", "KEY_MAP"]
+
+KEY_MAP = ("keys: W A S D / arrows move, Space (held) sands at the trigger level, [ ] level -/+ 0.1, "
+           "X / Y mode, Enter arms, Q ends the run, Esc or B E-stop")
+"""The key map in one line, printed when the keyboard input starts (the table above)."""
 
 
 class Keyboard:

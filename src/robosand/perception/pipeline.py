@@ -126,6 +126,11 @@ def process_file(src: str | Path, dst: str | Path, params: ProcessParams | None 
     cloud = read_cloud(src)
     t_read = time.perf_counter() - t0
     res = process_cloud(cloud, params)
+    if len(res.cloud) == 0:  # an empty part is no result: never replace a good file with it
+        from ..errors import InputError
+
+        raise InputError(f"{src}: no point of {res.points_in} is left after dropping the table (is --threshold "
+                         f"in the unit meant?); nothing written to {dst}")
     t0 = time.perf_counter()
     write_cloud(dst, res.cloud)
     res.timings = {"read_s": t_read, **res.timings, "write_s": time.perf_counter() - t0}

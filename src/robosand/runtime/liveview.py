@@ -24,7 +24,32 @@ from ..errors import InputError
 from . import topics as T
 from .topics import TopicSink
 
-__all__ = ["LiveView", "layout_path"]
+__all__ = ["LiveView", "layout_path", "exposure_warning"]
+
+BACKLOG = 256  # messages queued per client; when full the oldest is dropped (the loop never waits)
+
+
+def exposure_warning(host: str) -> str | None:
+    """A warning when ``host`` is not a loopback address: who can then see the live view."""
+    import ipaddress
+    import socket
+
+    h = host.strip().strip("[]")
+    if h.lower() == "localhost":
+        return None
+    try:
+        ip = ipaddress.ip_address(h)
+    except ValueError:
+        try:
+            ip = ipaddress.ip_address(socket.gethostbyname(h))
+        except (OSError, ValueError):
+            return (f"live view: --viz-host {host} is not a loopback address: anyone who can reach it on this "
+                    "network can watch the run (no authentication)")
+    if ip.is_loopback:
+        return None
+    where = "every network interface of this machine" if ip.is_unspecified else f"the network at {host}"
+    return (f"live view: --viz-host {host} serves the run on {where}: anyone who can reach it can watch the "
+            "run (no authentication); use 127.0.0.1 unless that is meant")
 
 
 def layout_path():
@@ -52,7 +77,10 @@ class LiveView(TopicSink):
         self._fg = foxglove
         self._ctx = foxglove.Context()
         try:
-            self._server = foxglove.start_server(name=name, host=host, port=int(port), context=self._ctx)
+            # the server sends from its own thread; each client's queue holds BACKLOG messages and drops
+            # the oldest when full, so a slow or stalled client never blocks the loop
+            self._server = foxglove.start_server(name=name, host=host, port=int(port), context=self._ctx,
+                                                 message_backlog_size=BACKLOG)
         except Exception as exc:  # address in use, bad host
             raise InputError(f"live view: cannot listen on {host}:{port} ({exc})") from None
         self.host = host

@@ -169,6 +169,9 @@ def read_run(path: str | Path, *, warn: bool = True) -> Run:
     from mcap.records import Channel, DataEnd, Footer, Message, Metadata, Schema
 
     p = Path(path)
+    from ...io import check_input_file
+
+    check_input_file(p, "run log", "run log (MCAP)")  # a FIFO or device would block or never end
     try:
         fh = open(p, "rb")
     except OSError as exc:
