@@ -38,7 +38,8 @@ def trials(out, k_p, sigma, seed, duration, config_path, as_json):
     from ..twin.trials import generate_trials, write_trials
 
     cfg = load_cfg(config_path)
-    output_dir(out, "OUT")  # a folder already holding files is refused without --overwrite
+    if out.exists():
+        output_dir(out, "OUT")  # a folder already holding files is refused without --overwrite
     tw = generate_trials(cfg, k_p=k_p, sigma=sigma, seed=seed, duration=duration,  # validates before writing
                          names={"k_p": "--k-p", "sigma": "--sigma", "duration": "--duration"})
     files = write_trials(tw, out)

@@ -171,7 +171,8 @@ def read_run(path: str | Path, *, warn: bool = True) -> Run:
     p = Path(path)
     from ...io import check_input_file
 
-    check_input_file(p, "run log", "run log (MCAP)")  # a FIFO or device would block or never end
+    if p.exists():
+        check_input_file(p, "run log", "run log (MCAP)")  # a FIFO or device would block or never end
     try:
         fh = open(p, "rb")
     except OSError as exc:
