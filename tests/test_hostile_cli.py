@@ -141,3 +141,17 @@ def test_json_never_holds_nan():
     text = dumps({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -float("inf")}})
     assert json.loads(text) == {"a": None, "b": [1.0, None], "c": {"d": None}}
     assert "NaN" not in text and "Infinity" not in text
+
+
+def test_stroke_figures_of_another_amplitude_get_their_own_names(run_cli, tmp_path):
+    figs = tmp_path / "figs"
+    assert run_cli("simulate", "stroke", "--ideal", "--grid", "4mm", "--out", figs)[0] == 0
+    first = (figs / "fig_7_3.png").read_bytes()
+    code, _, err = run_cli("simulate", "stroke", "--ideal", "--grid", "4mm", "--amplitude", "80mm", "--out", figs)
+    assert code == 2 and "--overwrite" in err  # the folder holds the first run's figures
+    code, _, err = run_cli("simulate", "stroke", "--ideal", "--grid", "4mm", "--amplitude", "80mm", "--out", figs,
+                           "--overwrite")
+    assert code == 0, err
+    assert (figs / "fig_7_3.png").read_bytes() == first  # the thesis stroke's figure is kept
+    assert (figs / "fig_7_3_amplitude_80mm.png").stat().st_size > 1000
+    assert (figs / "fig_7_4.png").exists() and (figs / "fig_7_1.png").exists()  # 7.4: the small stroke

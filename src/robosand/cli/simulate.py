@@ -78,7 +78,10 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
         names = {"constant-force": "fig_7_4" if small else "fig_7_1", "constant-mrr": "fig_7_5" if small else "fig_7_2"}
         for m_, res in both.items():
             save_figure(fig_removal_heatmap(res, m_.replace("-", " ")), out, names[m_])
-        save_figure(fig_centerlines({k.replace("-", " "): v for k, v in both.items()}), out, "fig_7_3")
+        # the centre lines of another stroke than the thesis's own are another figure: named by its amplitude
+        a = cfg.stroke.amplitude if amplitude is None else amplitude
+        line_name = "fig_7_3" if a == cfg.stroke.amplitude else f"fig_7_3_amplitude_{a * 1e3:g}mm"
+        save_figure(fig_centerlines({k.replace("-", " "): v for k, v in both.items()}), out, line_name)
     res = r.to_json()
     res["surface"] = surface_spec if surface is None or surface_spec == "flat" else _describe(surface_spec, surface)
     res["pad_stiffness"] = k
