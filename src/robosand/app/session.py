@@ -86,13 +86,19 @@ def open_input(spec: str, raster=None, **stroke_kw):
             return raster()
         return CsvScript(what)
     if spec == "gamepad":
+        import sys
+
         from ..devices.gamepad import Gamepad
 
-        return Gamepad()
+        return Gamepad.for_operator(say=lambda m: print(m, file=sys.stderr))
     if spec == "keyboard":
-        from ..devices.keyboard import Keyboard
+        import sys
 
-        return Keyboard()
+        from ..devices.keyboard import KEY_MAP, Keyboard
+
+        kb = Keyboard()
+        print(f"keyboard: {KEY_MAP}", file=sys.stderr)
+        return kb
     raise InputError(f"--input: expected script:stroke, script:raster, script:FILE.csv, gamepad or keyboard, "
                      f"got {spec!r}")
 
@@ -200,7 +206,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                         supervisor=SafetySupervisor.from_config(cfg), input_device=dev.input_device,
                         manipulator=backend, force_sensor=dev.force_sensor, sander=dev.sander, laws=laws,
                         omega=mrr_law.omega, normalization=normalization, world=backend,
-                        stall=injector.stall_between if injector else None, fault_specs=injector.specs,
+                        injector=injector,
                         clocked=(backend, *dev.clocked), devices=(device, backend), logger=logger,
                         start_xy=(x0, y0))
     if logger is not None:
