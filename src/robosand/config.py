@@ -22,17 +22,14 @@ Subsystems add their own section here (one dataclass, one field of
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from .errors import InputError, RobosandError
-from .units import parse_quantity
+from .units import LBF, RPM, parse_quantity  # noqa: F401 -- RPM, LBF re-exported
 
-RPM = 2.0 * math.pi / 60.0
-LBF = 4.4482216152605
 INCH = 0.0254
 
 
@@ -68,7 +65,6 @@ class MaterialConfig:
     k_p: float = q(1.362e-9, "preston", "4.4: k_p = 1.362e-9 m s^2/kg")
     k_p_sigma: float = q(2.263e-10, "preston", "4.4: sigma = 2.263e-10")
     density: float = q(1130.0, "density", "4.2: Bondo, 1.13 g/cm^3")
-    grit: int = q(120, "count", "4: 120 grit abrasive")
 
 
 @dataclass(frozen=True)
@@ -527,6 +523,7 @@ REMOVED_KEYS = {
     "sander.min_orbit_speed": "nothing read it (safety.orbit_speed_min is the orbit-speed fault limit)",
     "trials.forces": "the trials' forces are App. A's list (robosand.twin.trials.APPENDIX_A)",
     "trials.speeds": "the trials' speeds are App. A's list (robosand.twin.trials.APPENDIX_A)",
+    "material.grit": "the abrasive's grit is in k_p (4: 120 grit), which calibration measures: nothing read it",
 }
 """Keys that had no effect and were removed: still accepted for one release, with a warning."""
 
