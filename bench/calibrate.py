@@ -1,6 +1,6 @@
 """Benchmark: calibrate the 32 trials of App. A (60 s at 100 Hz each), loading included.
 
-Target (Calibration issue): <= 1 s for load + fit. Also times the twin's generation of
+Target: <= 1 s for load + fit. Also times the twin's generation of
 the trials (``robosand twin trials``) and compares the vectorized CSV reader with numpy's
 ``loadtxt`` / ``genfromtxt`` on the same files.
 """

@@ -1,6 +1,6 @@
 """Benchmark: the operator loop (Fig. 2.1) on the twin.
 
-Targets (operator-loop issue): tick compute p99 <= 0.25 ms (so 1 kHz is possible);
+Targets: tick compute p99 <= 0.25 ms (so 1 kHz is possible);
 period jitter p99 <= 0.2 ms at 500 Hz in real time on an idle core.
 Tick compute is input -> ... -> joint command (the controller's work); the twin's
 physics and the log are timed apart.

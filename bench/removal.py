@@ -1,6 +1,6 @@
 """Benchmark: removal map of a 10-minute raster on a 1 m x 1 m, 1 mm grid, against mr_sim.
 
-Target (Core issue): <= 0.1 s, and >= 10,000x faster than mr_sim (which
+Target: <= 0.1 s, and >= 10,000x faster than mr_sim (which
 evaluates the whole grid at every step), with the same answer within 1 %.
 """
 

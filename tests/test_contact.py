@@ -86,7 +86,7 @@ def test_no_closed_form_in_mixed_contact():
     assert paraboloid_approach(3.0, K, R, -1.0, -2.0) is None  # a concave part: only the rim touches
 
 
-def test_issue_numbers_8_per_m():
+def test_partial_contact_at_8_per_m():
     """kx = ky = 8 /m, 20 N: contact within about 39 mm of the 63.5 mm pad."""
     d, case = paraboloid_approach(20.0, K, R, 8.0, 8.0)
     assert case == "partial"

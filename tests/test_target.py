@@ -280,7 +280,7 @@ def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_default
 
 
 def test_bump_with_the_twin_force_loop_within_twice_the_optimum(bump_default):
-    """The issue's target under the twin's closed loop, which slews (35 N takes about 1 s to unload)."""
+    """The 2x target under the twin's closed loop, which slews (35 N takes about 1 s to unload)."""
     cfg, sc, res = bump_default
     ma = run_mode(cfg, sc, "map-aware", ideal=False)
     assert ma.metrics["rms_error_m"] <= 2.0 * res["optimum"].metrics["rms_error_m"]
@@ -448,3 +448,21 @@ def test_cli_scan_scenario_bad_input_one_line(run_cli, tmp_path):
     np.save(flat, np.column_stack([X.ravel(), Y.ravel(), 0.01 * X.ravel()]))  # a plane: nothing to sand
     code, out, err = run_cli("simulate", "target", "--scenario", "scan", "--scan", flat, "--nominal", flat)
     assert code == 2 and "nothing stands above" in err
+
+
+def test_errors_name_the_parameter_or_the_callers_option():
+    """Library errors name the parameter (``passes``, ``mode``); ``simulate target`` passes its options."""
+    from robosand.cli.simulate_target import OPTIONS
+    from robosand.errors import InputError
+
+    cfg = Config()
+    with pytest.raises(InputError, match=r"^passes: expected a whole number >= 1, got 0$"):
+        bump_scenario(cfg, passes=0)
+    with pytest.raises(InputError, match=r"^--passes: expected a whole number"):
+        bump_scenario(cfg, passes=0, names=OPTIONS)
+    with pytest.raises(InputError, match=r"^--target: must be a depth >= 0"):
+        stroke_scenario(cfg, depth=-1e-6, names=OPTIONS)
+    sc = stroke_scenario(cfg, dx=4e-3, periods=0.25)
+    with pytest.raises(InputError, match=r"^mode: expected one of constant-force, constant-mrr, map-aware, optimum, "
+                                         r"optimum-loop, got 'fast'$"):
+        run_mode(cfg, sc, "fast")

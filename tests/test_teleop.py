@@ -28,13 +28,13 @@ def run_twin(mode="constant-mrr", duration=None, rate=100.0, faults=(), cfg=None
 def test_constant_mrr_stroke_tracks_force_within_1n():
     run, s = run_twin("constant-mrr")
     assert s["sanding_s"] > 6.0  # one period of the stroke, T = 2 pi 0.2 / 0.18 = 6.98 s, in contact
-    assert s["force_tracking_rmse_n"] <= 1.0  # issue target, measured vs reference while sanding
+    assert s["force_tracking_rmse_n"] <= 1.0  # target: 1 N, measured vs reference while sanding
     assert s["faults"] == [] and s["final_state"] == "idle"
     r = run.loop.record.arrays()
     # the stroke swept x = -A .. A on the part (thesis 6.2)
     assert r["x"].min() == pytest.approx(-0.2, abs=2e-3) and r["x"].max() == pytest.approx(0.2, abs=2e-3)
     # the peak force is the MRR law's at the stroke's peak speed (Eq. 3.19 x area at the rpm model's
-    # orbit speed, 5 um per pass), tracked within the issue's 1 N
+    # orbit speed, 5 um per pass), tracked within 1 N
     from robosand.control import MrrLaw
     from robosand.rpm import RpmModel
 
@@ -198,7 +198,7 @@ def test_cli_map_aware_reports_the_target_and_the_optimum_on_its_path(run_cli):
 
 
 def test_map_aware_raster_on_a_bump_in_the_live_loop():
-    """Beyond the thesis: the live loop sands a 50 um Bondo bump toward its target (issue targets: <= 1/10 of
+    """Beyond the thesis: the live loop sands a 50 um Bondo bump toward its target (targets: <= 1/10 of
     constant force's RMS error over the swept region, constant force is ~30 um here, offline; and <= 2x
     the non-causal optimum on the path the run took)."""
     from robosand.depthmap.scenarios import bump_scenario, run_mode

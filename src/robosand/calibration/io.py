@@ -1,4 +1,4 @@
-"""Reading and validating a sanding-trials folder (thesis 4.2; format in the design notes).
+"""Reading and validating a sanding-trials folder (thesis 4.2; the format in docs/calibration.md).
 
 ``trials/manifest.csv`` has one row per trial with the columns ``trial, panel, role
 (train|validate), mass_before_g, mass_after_g`` and optionally ``density_g_cm3``
