@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from ..control.laws import MODES
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
 
 
@@ -14,7 +15,7 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
               help="The digital twin, or the real cell through its drivers.")
 @click.option("--input", "input_spec", default="script:stroke", show_default=True,
               help="script:stroke | script:FILE.csv | gamepad | keyboard.")
-@click.option("--mode", type=click.Choice(["constant-force", "constant-mrr", "map-aware"]), default="constant-mrr",
+@click.option("--mode", type=click.Choice(MODES), default="constant-mrr",
               show_default=True, help="Force law: constant force, constant depth per pass (Eq. 3.19), or map-aware.")
 @click.option("--duration", type=Quantity("time", positive=True), default=None,
               help="Run length (default: the scripted stroke plus a second, or 20 s).")

@@ -13,7 +13,24 @@ K_I = 15 are these gains divided by K_ff (the loop normalized by the plant's DC 
 ``K_P = 18 K_ff``, ``K_I = 15 K_ff``.
 """
 
-from .controller import ForceController
-from .mrr import MrrLaw, mrr_force
+from __future__ import annotations
 
 __all__ = ["ForceController", "MrrLaw", "mrr_force"]
+
+# loaded on first use, so that ``robosand.control.laws`` (the mode names the CLI's options list)
+# imports without the model's scipy
+_LAZY = {"ForceController": ".controller", "MrrLaw": ".mrr", "mrr_force": ".mrr"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -15,11 +15,14 @@ import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-__all__ = ["MODES", "MODE_BUTTONS", "LawInput", "ForceLaw", "RateLimiter", "ConstantForceLaw", "ConstantMrrLaw",
+__all__ = ["MODES", "CONSTANT_MODES", "MODE_BUTTONS", "LawInput", "ForceLaw", "RateLimiter", "ConstantForceLaw", "ConstantMrrLaw",
            "mode_for_buttons"]
 
 #: The force laws, by the name the CLI, the config and the run log use.
 MODES = ("constant-force", "constant-mrr", "map-aware")
+
+#: The laws without memory (no target map needed): the modes of ``simulate stroke``.
+CONSTANT_MODES = MODES[:2]
 
 #: The operator's buttons (2.2.2: an Xbox controller) that switch the law on the fly.
 MODE_BUTTONS = {"x": "constant-force", "y": "constant-mrr", "a": "map-aware"}
