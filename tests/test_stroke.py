@@ -53,3 +53,19 @@ def test_max_force_of_constant_mrr_is_eq_3_19_at_peak_speed(cfg):
     sd = cfg.sander
     fmax = force_for_depth(5e-6, 0.18, sd.orbit_speed, cfg.material.k_p, sd.pad_radius, sd.eccentricity)
     assert r.metrics["max_force_n"] == pytest.approx(float(fmax), rel=1e-6)
+
+
+def test_errors_name_the_parameter_or_the_callers_option():
+    """The library names its own parameter; a caller (the CLI) passes its option names."""
+    from robosand.config import Config
+    from robosand.errors import InputError
+
+    cfg = Config()
+    with pytest.raises(InputError, match=r"^force: must not be negative, got -1\.0$"):
+        simulate_stroke(cfg, "constant-force", force=-1.0)
+    with pytest.raises(InputError, match=r"^--force: must not be negative"):
+        simulate_stroke(cfg, "constant-force", force=-1.0, names={"force": "--force"})
+    with pytest.raises(InputError, match=r"^mode: expected one of constant-force, constant-mrr, got 'map-aware'$"):
+        simulate_stroke(cfg, "map-aware")
+    with pytest.raises(InputError, match=r"^--speed: must be positive"):
+        stroke_path(0.2, 0.0, 1.0, 100.0, names={"peak_speed": "--speed"})

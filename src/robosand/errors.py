@@ -21,6 +21,12 @@ class UnitError(InputError):
     """A quantity with a unit that does not parse or has the wrong dimension."""
 
 
+def option_name(names, key: str) -> str:
+    """What an error calls parameter ``key``: the caller's name for it (``names[key]``, e.g. the CLI
+    option that set it) or else ``key`` itself. Library code never names a CLI flag on its own."""
+    return names.get(key, key) if names else key
+
+
 def require_positive(name: str, value) -> float:
     """``value`` as a float if it is > 0, else an :class:`InputError` naming ``name`` (an option or field)."""
     if not value > 0:

@@ -22,11 +22,12 @@ from typing import Callable
 import numpy as np
 
 from .config import Config
-from .errors import InputError, require_positive
+from .control.laws import CONSTANT_MODES
+from .errors import InputError, option_name, require_positive
 from .model import force_for_depth
 from .removal import Grid, removal_map
 
-MODES = ("constant-force", "constant-mrr")
+MODES = CONSTANT_MODES
 
 
 @dataclass
@@ -45,12 +46,14 @@ def stroke_period(amplitude: float, peak_speed: float) -> float:
     return 2.0 * math.pi * amplitude / peak_speed
 
 
-def stroke_path(amplitude: float, peak_speed: float, periods: float, rate: float) -> StrokePath:
-    """Samples of ``x(t) = A sin(2 pi t / T)``, ``T = 2 pi A / v_max``, at ``rate`` Hz."""
-    require_positive("--amplitude", amplitude)
-    require_positive("--speed", peak_speed)
-    require_positive("--periods", periods)
-    require_positive("--rate", rate)
+def stroke_path(amplitude: float, peak_speed: float, periods: float, rate: float, *, names=None) -> StrokePath:
+    """Samples of ``x(t) = A sin(2 pi t / T)``, ``T = 2 pi A / v_max``, at ``rate`` Hz.
+
+    ``names`` maps a parameter to what errors call it (:func:`robosand.errors.option_name`)."""
+    require_positive(option_name(names, "amplitude"), amplitude)
+    require_positive(option_name(names, "peak_speed"), peak_speed)
+    require_positive(option_name(names, "periods"), periods)
+    require_positive(option_name(names, "rate"), rate)
     T = stroke_period(amplitude, peak_speed)
     n = int(round(periods * T * rate)) + 1
     t = np.arange(n) / rate
@@ -113,33 +116,35 @@ def stroke_metrics(grid: Grid, depth: np.ndarray, amplitude: float, R: float, fo
 def simulate_stroke(cfg: Config, mode: str, *, force: float | None = None, depth: float | None = None,
                     periods: float = 1.0, dx: float | None = None, amplitude: float | None = None,
                     peak_speed: float | None = None, rate: float | None = None, ideal: bool = True,
-                    exact: bool = True, closed_loop: Callable | None = None) -> StrokeResult:
+                    exact: bool = True, closed_loop: Callable | None = None, names=None) -> StrokeResult:
     """Simulate the thesis's stroke in one mode and return its removal map and metrics.
 
     ``ideal=True`` takes the force as commanded and the rpm constant. Otherwise
     ``closed_loop(cfg, path, mode, f_ref, depth) -> (force, omega_m, f_ref)`` supplies the
-    dynamics: :func:`robosand.closedloop.simulate_stroke` passes the loop of Fig. 6.6.
+    dynamics: :func:`robosand.closedloop.simulate_stroke` passes the loop of Fig. 6.6. ``names`` maps a
+    parameter (``mode``, ``force``, ``depth``, ``dx``, ``amplitude``, ``peak_speed``, ``periods``, ``rate``)
+    to what errors call it, e.g. the caller's option (:func:`robosand.errors.option_name`).
     """
     if mode not in MODES:
-        raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
+        raise InputError(f"{option_name(names, 'mode')}: expected one of {', '.join(MODES)}, got {mode!r}")
     sc, sd, mat = cfg.stroke, cfg.sander, cfg.material
     A = sc.amplitude if amplitude is None else amplitude
     vmax = sc.peak_speed if peak_speed is None else peak_speed
     dx = sc.grid if dx is None else dx
     rate = sc.rate if rate is None else rate
-    require_positive("--grid", dx)
+    require_positive(option_name(names, "dx"), dx)
     t0 = time.perf_counter()
-    path = stroke_path(A, vmax, periods, rate)
+    path = stroke_path(A, vmax, periods, rate, names=names)
     R, E = sd.pad_radius, sd.eccentricity
     if mode == "constant-force":
         f_cmd = sc.force if force is None else force
         if not f_cmd >= 0:
-            raise InputError(f"--force: must not be negative, got {f_cmd!r}")
+            raise InputError(f"{option_name(names, 'force')}: must not be negative, got {f_cmd!r}")
         f_ref = np.full(path.t.size, float(f_cmd))
     else:
         h = sc.depth if depth is None else depth
         if not h >= 0:
-            raise InputError(f"--depth: must not be negative, got {h!r}")
+            raise InputError(f"{option_name(names, 'depth')}: must not be negative, got {h!r}")
         # Eq. 3.19 x pad area at every instant, at the nominal orbit speed
         f_ref = force_for_depth(h, path.v_l, sd.orbit_speed, mat.k_p, R, E, exact=exact)
     if ideal:

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import click
 
+from ..control.laws import CONSTANT_MODES as STROKE_MODES
 from . import lazy_group
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+
+
+# what the library's errors call its parameters: this command's options
+STROKE_OPTIONS = {"mode": "--mode", "force": "--force", "depth": "--depth", "periods": "--periods",
+                  "amplitude": "--amplitude", "peak_speed": "--speed", "dx": "--grid", "rate": "--rate"}
 
 
 @lazy_group("simulate", "Removal-map simulations (thesis ch. 7).")
@@ -14,7 +20,7 @@ def simulate():
 
 
 @click.command(name="stroke")
-@click.option("--mode", type=click.Choice(["constant-force", "constant-mrr"]), default="constant-mrr", show_default=True,
+@click.option("--mode", type=click.Choice(STROKE_MODES), default="constant-mrr", show_default=True,
               help="Force law: a constant force, or Eq. 3.19's force for a constant depth per pass.")
 @click.option("--force", type=Quantity("force", nonnegative=True), default=None, help="Force for constant-force (default 20N).")
 @click.option("--depth", type=Quantity("length", nonnegative=True), default=None, help="Depth per pass for constant-mrr (default 5um).")
@@ -61,7 +67,7 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
     if out is not None:
         out = ensure_out_dir(out)
     kw = dict(force=force, depth=depth, periods=periods, dx=dx, amplitude=amplitude, peak_speed=peak_speed,
-              rate=rate, exact=not simple)
+              rate=rate, exact=not simple, names=STROKE_OPTIONS)
     r = _on_surface(simulate_stroke(cfg, mode, **kw), cfg, surface, k, not simple)
     if out is not None:
         from ..report import save_figure

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import click
 
+from ..depthmap.scenarios import MODES
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
 
-MODE_CHOICES = ["constant-force", "constant-mrr", "map-aware", "optimum", "optimum-loop"]
+# what the library's errors call its parameters: this command's options
+OPTIONS = {"mode": "--mode", "max_force": "--max-force", "depth": "--target", "periods": "--periods",
+           "height": "--bump-height", "sigma": "--bump-sigma", "scan": "--scan", "passes": "--passes",
+           "lane": "--lane", "speed": "--speed", "dx": "--grid"}
 
 
 def _xy(value: str) -> tuple[float, float]:
@@ -22,7 +26,7 @@ def _xy(value: str) -> tuple[float, float]:
 @click.command(name="target")
 @click.option("--scenario", type=click.Choice(["stroke", "bump", "scan"]), default="bump", show_default=True,
               help="stroke: the thesis's stroke; bump: a Gaussian Bondo bump; scan: a scanned part (--scan).")
-@click.option("--mode", "modes", type=click.Choice(MODE_CHOICES + ["all"]), multiple=True, default=("all",),
+@click.option("--mode", "modes", type=click.Choice([*MODES, "all"]), multiple=True, default=("all",),
               show_default=True,
               help="Force law(s); repeat, or 'all'. optimum-loop: the optimum under the force loop's slew limits "
                    "(in 'all' without --ideal).")
@@ -63,7 +67,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
 
     from ..errors import InputError
     from ..io import ensure_out_dir
-    from ..depthmap.scenarios import ISSUE_MODES, MODES, bump_scenario, run_modes, scan_scenario, stroke_scenario
+    from ..depthmap.scenarios import IDEAL_MODES, bump_scenario, run_modes, scan_scenario, stroke_scenario
 
     cfg = load_cfg(config_path)
     if save_maps is not None and not str(save_maps).endswith(".npz"):
@@ -71,20 +75,21 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     if scenario != "scan" and (scan_path is not None or nominal_path is not None):
         raise InputError("--scan, --nominal: apply to --scenario scan")
     if scenario == "stroke":
-        sc = stroke_scenario(cfg, depth=target_depth, periods=periods, speed=speed, dx=dx)
+        sc = stroke_scenario(cfg, depth=target_depth, periods=periods, speed=speed, dx=dx, names=OPTIONS)
     elif target_depth is not None:
         raise InputError(f"--target: applies to --scenario stroke; the {scenario}'s target is its excess")
     elif scenario == "scan":
         if scan_path is None:
             raise InputError("--scenario scan: give the part's scan, --scan FILE")
-        sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx)
+        sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx,
+                           names=OPTIONS)
     else:
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
-                           passes=passes, dx=dx)
-    chosen = ((ISSUE_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
+                           passes=passes, dx=dx, names=OPTIONS)
+    chosen = ((IDEAL_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
     if out is not None:
         out = ensure_out_dir(out)
-    res = run_modes(cfg, sc, chosen, ideal=ideal, max_force=max_force)
+    res = run_modes(cfg, sc, chosen, ideal=ideal, max_force=max_force, names=OPTIONS)
     if save_maps is not None:
         import io as _io
 

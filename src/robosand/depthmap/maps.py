@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, option_name
 from ..removal import Grid, bin_points
 
 __all__ = ["TargetMap", "RobustPolySurface", "target_from_heights", "uniform_target", "heights_on_grid"]
@@ -81,7 +81,7 @@ class RobustPolySurface:
         if not (x.size == y.size == z.size):
             raise InputError("fit: x, y and z must have the same size")
         if not isinstance(self.order, (int, np.integer)) or self.order < 0:
-            raise InputError(f"--order: expected a whole number >= 0, got {self.order!r}")
+            raise InputError(f"order: expected a whole number >= 0, got {self.order!r}")
         ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
         if sample_weight is not None:
             ok &= np.asarray(sample_weight, dtype=bool).ravel()
@@ -165,10 +165,11 @@ def target_from_heights(grid: Grid, measured_heights, nominal=None, order: int =
     return TargetMap(grid, T, nom, None)
 
 
-def uniform_target(grid: Grid, depth: float, mask) -> TargetMap:
-    """A uniform depth ``depth`` (m) over the cells where ``mask`` is true (``--target 25um``)."""
+def uniform_target(grid: Grid, depth: float, mask, *, names=None) -> TargetMap:
+    """A uniform depth ``depth`` (m) over the cells where ``mask`` is true; ``names`` maps ``depth`` to
+    what its error calls it (:func:`robosand.errors.option_name`)."""
     if not (np.isfinite(depth) and depth >= 0):
-        raise InputError(f"--target: must be a depth >= 0, got {depth!r}")
+        raise InputError(f"{option_name(names, 'depth')}: must be a depth >= 0, got {depth!r}")
     m = np.asarray(mask, dtype=bool)
     if m.shape != grid.shape:
         raise InputError(f"mask: expected shape {grid.shape} for the grid, got {m.shape}")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, require_positive
+from ..errors import InputError, option_name, require_positive
 
 __all__ = ["Path", "raster_path", "stroke_target_path", "polyline_path"]
 
@@ -46,11 +46,14 @@ def _trapezoid_time(L: float, v: float, a: float) -> tuple[float, float, float]:
     return vp / a, 0.0, vp
 
 
-def polyline_path(waypoints, speed: float, accel: float, rate: float, kind: str = "polyline") -> Path:
-    """Rest-to-rest trapezoidal moves through ``waypoints`` (K, 2), sampled at ``rate`` Hz."""
-    require_positive("--speed", speed)
-    require_positive("acceleration", accel)
-    require_positive("--rate", rate)
+def polyline_path(waypoints, speed: float, accel: float, rate: float, kind: str = "polyline", *,
+                  names=None) -> Path:
+    """Rest-to-rest trapezoidal moves through ``waypoints`` (K, 2), sampled at ``rate`` Hz.
+
+    ``names`` maps a parameter to what errors call it (:func:`robosand.errors.option_name`)."""
+    require_positive(option_name(names, "speed"), speed)
+    require_positive(option_name(names, "accel"), accel)
+    require_positive(option_name(names, "rate"), rate)
     P = np.asarray(waypoints, dtype=float)
     seg = np.diff(P, axis=0)
     L = np.hypot(seg[:, 0], seg[:, 1])
@@ -78,7 +81,7 @@ def polyline_path(waypoints, speed: float, accel: float, rate: float, kind: str 
 
 
 def raster_path(center, half: float, lane: float, speed: float, accel: float, rate: float,
-                coverages: int = 2) -> Path:
+                coverages: int = 2, *, names=None) -> Path:
     """An operator's raster over the square ``center +- half``: lanes ``lane`` apart.
 
     Coverage 1 runs lanes along x, stepping in y; coverage 2 runs lanes along y,
@@ -86,10 +89,10 @@ def raster_path(center, half: float, lane: float, speed: float, accel: float, ra
     lane end (bounded acceleration), as a person reverses the tool.
     """
     if not half > 0:
-        raise InputError(f"raster: half-size must be positive, got {half!r}")
-    require_positive("--lane", lane)
+        raise InputError(f"{option_name(names, 'half')}: the raster's half-size must be positive, got {half!r}")
+    require_positive(option_name(names, "lane"), lane)
     if not (isinstance(coverages, int) and coverages >= 1):
-        raise InputError(f"--passes: expected a whole number >= 1, got {coverages!r}")
+        raise InputError(f"{option_name(names, 'coverages')}: expected a whole number >= 1, got {coverages!r}")
     cx, cy = float(center[0]), float(center[1])
     n = int(math.floor(2 * half / lane + 1e-9)) + 1
     offs = (np.arange(n) - 0.5 * (n - 1)) * lane  # lanes symmetric about the centre
@@ -101,15 +104,15 @@ def raster_path(center, half: float, lane: float, speed: float, accel: float, ra
                 pts += [(cx + a, cy + o), (cx + b, cy + o)]
             else:
                 pts += [(cx + o, cy + a), (cx + o, cy + b)]
-    p = polyline_path(pts, speed, accel, rate, "raster")
+    p = polyline_path(pts, speed, accel, rate, "raster", names=names)
     p.info = {"center": (cx, cy), "half": half, "lane": lane, "speed": speed, "coverages": coverages, "lanes": n}
     return p
 
 
-def stroke_target_path(amplitude: float, peak_speed: float, periods: float, rate: float) -> Path:
+def stroke_target_path(amplitude: float, peak_speed: float, periods: float, rate: float, *, names=None) -> Path:
     """The thesis's stroke ``x = A sin(2 pi t / T)`` (6.2, 7.1) as a :class:`Path`."""
     from ..scenarios import stroke_path
 
-    sp = stroke_path(amplitude, peak_speed, periods, rate)
+    sp = stroke_path(amplitude, peak_speed, periods, rate, names=names)
     return Path(sp.t, sp.xy, "stroke", {"amplitude": amplitude, "peak_speed": peak_speed, "periods": periods,
                                         "period": sp.period})

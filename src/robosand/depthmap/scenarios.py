@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import Config
-from ..errors import InputError, require_positive
-from ..control.laws import ConstantForceLaw, ConstantMrrLaw, ForceLaw, LawInput
+from ..errors import InputError, option_name, require_positive
+from ..control.laws import MODES as LAW_MODES, ConstantForceLaw, ConstantMrrLaw, ForceLaw, LawInput
 from ..removal import Grid, removal_map
 from .forceloop import ForceLoop, IdealForceLoop, measure_response
 from .law import MapAwareLaw
@@ -37,12 +37,11 @@ from .optimum import optimum_forces, slew_limited_optimum
 from .paths import Path, raster_path, stroke_target_path
 from .forecast import raster_forecast, stroke_forecast, stroke_speed
 
-__all__ = ["MODES", "IDEAL_MODES", "ISSUE_MODES", "make_law", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario",
+__all__ = ["MODES", "IDEAL_MODES", "make_law", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario",
            "scan_scenario", "run_mode", "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]
 
-MODES = ("constant-force", "constant-mrr", "map-aware", "optimum", "optimum-loop")
+MODES = LAW_MODES + ("optimum", "optimum-loop")  # the force laws, then the two yardsticks
 IDEAL_MODES = MODES[:4]  # "all" with --ideal (where optimum-loop is the optimum)
-ISSUE_MODES = IDEAL_MODES  # the former name
 PEAK_FRACTION = 0.98  # "the peak": cells within 2 % of the target's maximum
 
 
@@ -112,8 +111,10 @@ def path_metrics(cfg: Config, grid: Grid, target: np.ndarray, depth: np.ndarray,
 
 def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float | None = None,
                     amplitude: float | None = None, speed: float | None = None, dx: float | None = None,
-                    rate: float | None = None) -> TargetScenario:
+                    rate: float | None = None, names=None) -> TargetScenario:
     """The thesis's stroke (6.2, 7.1) repeated ``periods`` times; a uniform target over its band.
+
+    ``names`` maps a parameter to what errors call it (:func:`robosand.errors.option_name`).
 
     The target is ``depth`` over the whole swept band: every cell within ``R`` of the
     pad centre's segment ``|x| <= A, y = 0`` (a stadium, the pad's full width and its
@@ -123,14 +124,15 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
     A = sc.amplitude if amplitude is None else amplitude
     depth = tc.uniform_depth if depth is None else depth
     dx = sc.grid if dx is None else dx
-    require_positive("--grid", dx)
+    require_positive(option_name(names, "dx"), dx)
     path = stroke_target_path(A, sc.peak_speed if speed is None else speed, tc.periods if periods is None else periods,
-                              tc.rate if rate is None else rate)
+                              tc.rate if rate is None else rate,
+                              names={"peak_speed": option_name(names, "speed"), **(names or {})})
     grid = Grid.covering(-A - R - 0.01, A + R + 0.01, -R - 0.01, R + 0.01, dx)
     X, Y = np.meshgrid(grid.x, grid.y)
     # the swept band: cells within R of the centre's segment [-A, A] x {0}
     band = np.hypot(np.maximum(np.abs(X) - A, 0.0), Y) <= R
-    target = uniform_target(grid, depth, band)
+    target = uniform_target(grid, depth, band, names=names)
     fc = stroke_forecast(grid, A, path.info["peak_speed"], path.info["periods"], by_direction=True)
     return TargetScenario("stroke", grid, path, target, swept_cells(grid, path.t, path.xy, cfg),
                           info={"amplitude_m": A, "target_m": depth, "periods": path.info["periods"]}, forecast=fc,
@@ -140,7 +142,7 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
 def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | None = None, at=(0.0, 0.0),
                   lane: float | None = None, speed: float | None = None, passes: int | None = None,
                   dx: float | None = None, rate: float | None = None, half: float | None = None,
-                  order: int | None = None) -> TargetScenario:
+                  order: int | None = None, names=None) -> TargetScenario:
     """A flat panel with a Gaussian Bondo bump, swept by an operator's raster.
 
     The raster covers the square of half-size ``half`` (default 3 sigma) around the
@@ -150,16 +152,17 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     tc = cfg.target
     H = tc.bump_height if height is None else height
     s = tc.bump_sigma if sigma is None else sigma
-    require_positive("--bump-height", H)
-    require_positive("--bump-sigma", s)
+    require_positive(option_name(names, "height"), H)
+    require_positive(option_name(names, "sigma"), s)
     dx = cfg.stroke.grid if dx is None else dx
-    require_positive("--grid", dx)
+    require_positive(option_name(names, "dx"), dx)
     half = 3.0 * s if half is None else half
     R = cfg.sander.pad_radius
     cx, cy = float(at[0]), float(at[1])
     path = raster_path((cx, cy), half, tc.lane if lane is None else lane, tc.raster_speed if speed is None else speed,
                        cfg.motion.max_acceleration, tc.rate if rate is None else rate,
-                       tc.coverages if passes is None else passes)
+                       tc.coverages if passes is None else passes,
+                       names={"coverages": option_name(names, "passes"), **(names or {})})
     m = half + R + 0.01
     grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
     X, Y = np.meshgrid(grid.x, grid.y)
@@ -175,7 +178,7 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
 
 def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None, speed: float | None = None,
                   passes: int | None = None, dx: float | None = None, rate: float | None = None,
-                  order: int | None = None, smooth: float | None = None) -> TargetScenario:
+                  order: int | None = None, smooth: float | None = None, names=None) -> TargetScenario:
     """A scanned part (a point cloud file: PLY, PCD or NPY in the part's frame, z up), swept by a raster.
 
     The scan's heights on the grid (:func:`heights_on_grid`: the mean z per cell) less the
@@ -193,13 +196,13 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
 
     tc = cfg.target
     dx = cfg.stroke.grid if dx is None else dx
-    require_positive("--grid", dx)
+    require_positive(option_name(names, "dx"), dx)
     order = tc.fit_order if order is None else order
     sm = tc.scan_smooth if smooth is None else float(smooth)
     pts = np.asarray(read_cloud(scan).points, dtype=float).reshape(-1, 3)
     pts = pts[np.isfinite(pts).all(axis=1)]
     if pts.shape[0] < 10:
-        raise InputError(f"--scan: {scan}: {pts.shape[0]} finite points; a scan of the part needs many more")
+        raise InputError(f"{option_name(names, 'scan')}: {scan}: {pts.shape[0]} finite points; a scan of the part needs many more")
     nom_pts = None
     if nominal is not None:
         nom_pts = np.asarray(read_cloud(nominal).points, dtype=float).reshape(-1, 3)
@@ -215,7 +218,7 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
     R = cfg.sander.pad_radius
     T0 = gaussian_filter(t0.depth, 0.25 * R / dx, mode="constant")
     if not T0.max() > 0:
-        raise InputError(f"--scan: {scan}: nothing stands above the nominal surface (no target to sand)")
+        raise InputError(f"{option_name(names, 'scan')}: {scan}: nothing stands above the nominal surface (no target to sand)")
     jj, ii = np.nonzero(T0 >= 0.02 * T0.max())
     g0 = t0.grid
     x0, x1 = g0.x[ii.min()], g0.x[ii.max()]
@@ -224,7 +227,8 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
     half = max(0.5 * max(x1 - x0, y1 - y0), dx)
     path = raster_path((cx, cy), half, tc.lane if lane is None else lane, tc.raster_speed if speed is None else speed,
                        cfg.motion.max_acceleration, tc.rate if rate is None else rate,
-                       tc.coverages if passes is None else passes)
+                       tc.coverages if passes is None else passes,
+                       names={"coverages": option_name(names, "passes"), **(names or {})})
     m = half + R + 0.01
     grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
     heights, target = target_on(grid)
@@ -319,21 +323,22 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
 
 def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, loop: ForceLoop | None = None,
              max_force: float | None = None, share: float | None = None, tolerance: float | None = None,
-             exact: bool = True, law_kw: dict | None = None) -> TargetResult:
+             exact: bool = True, law_kw: dict | None = None, names=None) -> TargetResult:
     """Run one force law on a scenario through the tick loop (or solve the optimum).
 
     The law is built before the loop (:func:`make_law`); the loop itself is the same for every
     law: :class:`~robosand.control.laws.LawInput` -> ``command`` -> the force loop -> ``record``.
     The map-aware law gets the scenario's coverage forecast (``sc.forecast``, from its plan, never
     its path; ``None`` gives the footprint choice); ``law_kw`` passes further
-    :class:`~.law.MapAwareLaw` parameters.
+    :class:`~.law.MapAwareLaw` parameters; ``names`` maps a parameter (``mode``, ``max_force``) to what
+    errors call it (:func:`robosand.errors.option_name`).
     """
     if mode not in MODES:
-        raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
+        raise InputError(f"{option_name(names, 'mode')}: expected one of {', '.join(MODES)}, got {mode!r}")
     tc, sd, k_p = cfg.target, cfg.sander, cfg.material.k_p
     R, E = sd.pad_radius, sd.eccentricity
     fmax = tc.max_force if max_force is None else max_force
-    require_positive("--max-force", fmax)
+    require_positive(option_name(names, "max_force"), fmax)
     p = sc.path
     t0 = time.perf_counter()
     n = p.t.size
