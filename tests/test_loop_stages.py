@@ -151,7 +151,7 @@ class World:
 
 def make_loop(dev=None, *, rate=100.0, laws=None, world=None, surface=None, robot=None, sensor=None, **kw):
     dev = dev if dev is not None else Device()
-    settings = LoopSettings(rate=rate, mode=kw.pop("mode", "constant-force"), trigger_force=30.0)
+    settings = LoopSettings(rate=rate, mode=kw.pop("mode", "constant-force"))
     laws = laws if laws is not None else {"constant-force": ConstantForceLaw(30.0), "constant-mrr": SpyLaw("mrr")}
     loop = OperatorLoop(settings=settings, surface=surface or Plane(), robot=robot or Robot(), controller=Controller(),
                         supervisor=SafetySupervisor(SafetyConfig()), input_device=dev, manipulator=dev,
@@ -393,3 +393,19 @@ def test_the_tick_allocates_no_law_input():
         st.t = k * st.dt
         assert loop.tick(st)
     assert len({id(i[0]) for i in spy.inputs}) == 1 and isinstance(spy.inputs[0][0], LawInput)
+
+
+def test_settings_default_to_the_config_and_errors_name_the_callers_option():
+    from robosand.config import Config
+    from robosand.errors import InputError
+
+    cfg, s = Config(), LoopSettings()
+    assert (s.rate, s.max_speed, s.max_accel, s.hover_gap, s.approach_speed, s.max_push_depth, s.depth_log_rate) == (
+        cfg.teleop.rate, cfg.motion.max_speed, cfg.teleop.max_acceleration, cfg.teleop.hover_gap,
+        cfg.teleop.approach_speed, cfg.controller.d_max, cfg.teleop.depth_log_rate)
+    with pytest.raises(InputError, match=r"^mode map-aware: needs a target"):
+        make_loop(mode="map-aware")
+    with pytest.raises(InputError, match=r"^--mode map-aware: needs a target"):
+        make_loop(mode="map-aware", names={"mode": "--mode"})
+    with pytest.raises(InputError, match=r"^--mode: expected one of constant-force, constant-mrr, map-aware, got 'x'$"):
+        make_loop(mode="x", names={"mode": "--mode"})

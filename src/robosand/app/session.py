@@ -71,10 +71,11 @@ class TwinRun:
     map_law: object = None
 
 
-def open_input(spec: str, raster=None, **stroke_kw):
+def open_input(spec: str, raster=None, cfg: Config | None = None, **stroke_kw):
     """``script:stroke`` | ``script:raster`` | ``script:FILE.csv`` | ``gamepad`` | ``keyboard`` -> an InputDevice.
 
-    ``raster`` is a callable giving the :class:`~robosand.runtime.scripted.PathScript` of ``script:raster``.
+    ``raster`` is a callable giving the :class:`~robosand.runtime.scripted.PathScript` of ``script:raster``;
+    the gamepad's deadbands come from ``cfg.devices`` (default: the defaults).
     """
     from ..runtime.scripted import CsvScript, StrokeScript
 
@@ -88,7 +89,7 @@ def open_input(spec: str, raster=None, **stroke_kw):
     if spec == "gamepad":
         from ..devices.gamepad import Gamepad
 
-        return Gamepad()
+        return Gamepad.from_config(Config() if cfg is None else cfg)
     if spec == "keyboard":
         from ..devices.keyboard import Keyboard
 
@@ -167,7 +168,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                           plan={"center": center, "half": half, "lane": tg.lane, "speed": tg.raster_speed,
                                 "coverages": tg.coverages})
 
-    device = open_input(input_spec, raster=raster, amplitude=sc.amplitude, peak_speed=sc.peak_speed,
+    device = open_input(input_spec, raster=raster, cfg=cfg, amplitude=sc.amplitude, peak_speed=sc.peak_speed,
                         max_speed=cfg.motion.max_speed, trigger=trigger, periods=stroke_periods)
     start = device.start_xy if isinstance(device, PathScript) else None
     if start is not None:
@@ -181,7 +182,6 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
         map_law = _map_law(cfg, backend, part, target_depth, device.plan if isinstance(device, PathScript) else None,
                            dt, rff)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
-                            trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
                             approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
                             depth_log_rate=tc.depth_log_rate, busy_wait=tc.busy_wait,
@@ -202,7 +202,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                         omega=mrr_law.omega, normalization=normalization, world=backend,
                         stall=injector.stall_between if injector else None, fault_specs=injector.specs,
                         clocked=(backend, *dev.clocked), devices=(device, backend), logger=logger,
-                        start_xy=(x0, y0))
+                        start_xy=(x0, y0), names={"mode": "--mode"})
     if logger is not None:
         logger.log_scan(0.0, pts, nrm)
     return TwinRun(loop, backend, surface, part, pts, nrm, design, script=device, map_law=map_law)

@@ -28,29 +28,33 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..config import ControllerConfig, MotionConfig, TeleopConfig
 from ..control.laws import MODES, LawInput, mode_for_buttons
+from ..errors import InputError, option_name
 from ..kinematics import rotation_quaternion
 from .command import limit_acceleration, stick_velocity, surface_speed
 from .record import LoopRecord
 from .safety import Action, Observation, State
 
+_TELEOP, _MOTION, _CONTROLLER = TeleopConfig(), MotionConfig(), ControllerConfig()
+
+
 @dataclass
 class LoopSettings:
-    """Per-run settings of the loop (from config section ``teleop`` and the CLI)."""
+    """Per-run settings of the loop (from config sections ``teleop``, ``motion``, ``controller`` and the
+    CLI); the defaults are the config's."""
 
-    rate: float = 100.0
+    rate: float = _TELEOP.rate
     mode: str = "constant-mrr"
-    max_speed: float = 0.18
-    max_accel: float = 1.0
-    trigger_force: float = 30.0
-    trigger_depth: float = 10e-6
-    engage_threshold: float = 0.05
-    hover_gap: float = 5e-3
-    approach_speed: float = 0.05
-    max_push_depth: float = 25e-3
-    depth_log_rate: float = 2.0
-    depth_log_factor: int = 4
-    busy_wait: bool = False
+    max_speed: float = _MOTION.max_speed
+    max_accel: float = _TELEOP.max_acceleration
+    engage_threshold: float = _TELEOP.engage_threshold
+    hover_gap: float = _TELEOP.hover_gap
+    approach_speed: float = _TELEOP.approach_speed
+    max_push_depth: float = _CONTROLLER.d_max
+    depth_log_rate: float = _TELEOP.depth_log_rate
+    depth_log_factor: int = 4  # the live depth preview's block size (cells)
+    busy_wait: bool = _TELEOP.busy_wait
     require_start: bool = False  # a physical controller: nothing sands until the operator presses Start
 
 
@@ -104,13 +108,14 @@ class OperatorLoop:
     ``stall(t0, t1)`` the seconds the loop must stall on the tick covering ``[t0, t1)`` (the
     loop-stall fault); ``clocked`` the devices that read the loop's clock; ``devices`` the devices
     :meth:`run` closes at its end (default: input, force sensor, sander and manipulator, each once).
+    ``names`` maps a setting (``mode``) to what errors call it, e.g. the caller's option
+    (:func:`robosand.errors.option_name`).
     """
 
     def __init__(self, *, settings: LoopSettings, surface, robot, controller, supervisor, input_device,
                  manipulator, force_sensor, sander, laws: dict, omega, normalization=None, world=None,
-                 stall=None, fault_specs=(), clocked=(), devices=None, logger=None, start_xy=(0.0, 0.0)):
-        from ..errors import InputError
-
+                 stall=None, fault_specs=(), clocked=(), devices=None, logger=None, start_xy=(0.0, 0.0),
+                 names=None):
         self.s = settings
         self.surface, self.robot, self.controller = surface, robot, controller
         self.supervisor, self.input = supervisor, input_device
@@ -122,10 +127,11 @@ class OperatorLoop:
         if devices is None:
             devices = (input_device, force_sensor, sander, manipulator)
         self.devices = tuple(d for i, d in enumerate(devices) if not any(d is e for e in devices[:i]))
+        opt = option_name(names, "mode")
         if settings.mode not in MODES:
-            raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {settings.mode!r}")
+            raise InputError(f"{opt}: expected one of {', '.join(MODES)}, got {settings.mode!r}")
         if settings.mode not in self.laws:
-            raise InputError(f"--mode {settings.mode}: needs a target (no {settings.mode} law was given)")
+            raise InputError(f"{opt} {settings.mode}: needs a target (no {settings.mode} law was given)")
         self.record = LoopRecord()
         self.fault_events: list[dict] = []
         self.mode_changes: list[dict] = []
