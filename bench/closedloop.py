@@ -21,7 +21,7 @@ from robosand.closedloop import simulate_mrr, twin_design  # noqa: E402
 from robosand.config import Config  # noqa: E402
 from robosand.control import ForceController, MrrLaw  # noqa: E402
 from robosand.scenarios import stroke_path  # noqa: E402
-from robosand.twin.sander import RpmModel  # noqa: E402
+from robosand.rpm import RpmModel  # noqa: E402
 
 
 def main():
@@ -32,7 +32,7 @@ def main():
     d = twin_design(cfg)
     t_design = time.perf_counter() - t0
     best, med, r = best_of(lambda: simulate_mrr(cfg, p.t, p.v_l), 5)
-    c = ForceController(d.k_ff, d.k_p, d.k_i, 1e-3, d_min=-0.01, d_max=0.03)
+    c = ForceController(d.k_ff, d.k_p_gain, d.k_i_gain, 1e-3, d_min=-0.01, d_max=0.03)
     n = 200_000
     t0 = time.perf_counter()
     for _ in range(n):
@@ -49,7 +49,7 @@ def main():
             ("ForceController.step", f"{per_step * 1e6:.3f} us", "plain floats"),
             ("MrrLaw scalar call", f"{per_law * 1e6:.3f} us", "closed-form fixed point"),
             ("design on the twin plant (once, cached)", f"{t_design * 1e3:.0f} ms",
-             f"K_P = {d.k_p_normalized:.1f} K_ff, K_I = {d.k_i_normalized:.1f} K_ff")]
+             f"K_P = {d.k_p_gain_normalized:.1f} K_ff, K_I = {d.k_i_gain_normalized:.1f} K_ff")]
     print_table("Closed force loop (target: 60 s of stroke in <= 1 s)", rows, ("what", "time", "note"))
     ok = med <= 1.0
     print(f"\ntarget met: {ok}; force error rms {np.sqrt(np.mean((r.force - r.f_ref) ** 2)):.3f} N")
