@@ -45,8 +45,9 @@ def _imports(path: Path) -> list[tuple[str, int]]:
                 mod = node.module or ""
             if mod.split(".")[0] != "robosand":
                 continue
-            if mod == "robosand":  # from robosand import x / from .. import x: x is a unit
-                out += [(f"robosand.{a.name}", node.lineno) for a in node.names]
+            if mod == "robosand":  # from robosand import x / from .. import x: x is a unit (or an attribute)
+                out += [(f"robosand.{a.name}", node.lineno) for a in node.names
+                        if (SRC / a.name / "__init__.py").is_file() or (SRC / f"{a.name}.py").is_file()]
             else:
                 out.append((mod, node.lineno))
     return out
@@ -72,9 +73,8 @@ def _edges() -> list[tuple[str, str, str, int]]:
 EDGES = _edges()
 
 
-def _violations(units, forbidden, *, skip_files=()) -> list[str]:
-    return [f"{f}:{line}: {a} imports {b}" for a, b, f, line in EDGES
-            if a in units and b in forbidden and f not in skip_files]
+def _violations(units, forbidden) -> list[str]:
+    return [f"{f}:{line}: {a} imports {b}" for a, b, f, line in EDGES if a in units and b in forbidden]
 
 
 def test_the_walk_sees_the_imports_it_must():
@@ -83,6 +83,19 @@ def test_the_walk_sees_the_imports_it_must():
     assert ("cli", "app") in pairs  # cli/teleop.py imports the app layer inside the command function
     assert ("runtime", "ports") in pairs and ("twin", "ports") in pairs and ("devices", "ports") in pairs
     assert ("app", "twin") in pairs and ("app", "runtime") in pairs
+    # top-level modules are units too: closedloop.py imports scenarios.py and lti.py
+    assert ("closedloop", "scenarios") in pairs and ("closedloop", "lti") in pairs
+
+
+def _all_units() -> set[str]:
+    return {p.stem if p.suffix == ".py" else p.name for p in SRC.iterdir()
+            if (p.suffix == ".py" and p.stem != "__init__") or (p / "__init__.py").is_file()}
+
+
+def test_every_unit_a_rule_names_exists():
+    """A renamed package would make its rule vacuous: every unit the rules name is in src/robosand."""
+    named = set(BASE) | set(KNOWLEDGE) | set(FACES_ABOVE_KNOWLEDGE)
+    assert named <= _all_units(), sorted(named - _all_units())
 
 
 def test_base_imports_nothing_above_itself():
@@ -96,13 +109,8 @@ KNOWLEDGE = ("removal", "rpm", "config", "perception", "kinematics", "calibratio
 
 
 def test_physics_and_knowledge_never_import_the_world_the_loop_or_above():
-    # closedloop.py -> twin.plant is checked apart (below): it goes when DiscretePlant moves to robosand.lti
     bad = _violations(KNOWLEDGE, FACES_ABOVE_KNOWLEDGE)
     assert not bad, "\n".join(bad)
-
-
-def test_closedloop_never_imports_the_twin():
-    assert not _violations(("closedloop",), FACES_ABOVE_KNOWLEDGE)
 
 
 def test_twin_never_imports_the_loop_drivers_or_above():
@@ -116,13 +124,8 @@ def test_devices_never_import_the_loop_the_world_or_above():
 
 
 def test_depthmap_never_imports_the_world_the_loop_or_above():
-    # depthmap/forceloop.py -> twin.plant is checked apart (below)
     bad = _violations(("depthmap",), ("twin", "runtime", "devices", "app", "report", "cli"))
     assert not bad, "\n".join(bad)
-
-
-def test_depthmap_forceloop_never_imports_the_twin():
-    assert not _violations(("depthmap",), ("twin", "runtime", "devices", "app", "report", "cli"))
 
 
 def test_runtime_never_imports_the_world_the_drivers_or_above():
