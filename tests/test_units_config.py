@@ -68,11 +68,13 @@ def test_removed_keys_are_ignored_with_a_warning(tmp_path, capsys):
     from robosand.config import REMOVED_KEYS
 
     p = tmp_path / "old.toml"
-    p.write_text('[sander]\npad_speed = "211rpm"\nmin_orbit_speed = 600\n[trials]\nforces = [13.3]\n')
+    p.write_text('[sander]\npad_speed = "211rpm"\nmin_orbit_speed = 600\n[trials]\nforces = [13.3]\n'
+                 '[material]\ngrit = 120\n')
     assert load_config(p) == Config()
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 3 and all("old.toml" in line and "ignored" in line for line in err)
-    assert {"sander.pad_speed", "sander.min_orbit_speed", "trials.forces", "trials.speeds"} <= set(REMOVED_KEYS)
+    assert len(err) == 4 and all("old.toml" in line and "ignored" in line for line in err)
+    assert {"sander.pad_speed", "sander.min_orbit_speed", "trials.forces", "trials.speeds",
+            "material.grit"} <= set(REMOVED_KEYS)
     assert not any(r["key"] in REMOVED_KEYS for r in Config().describe())
 
 
