@@ -189,23 +189,19 @@ def test_gamepad_input_keeps_json_clean(tmp_path):
 
 
 def test_open_input_takes_the_deadbands_from_config(sdl):
-    """`--input gamepad` builds the pad with config's devices.stick_deadband / trigger_deadband."""
+    """`--input gamepad` builds the pad with config's devices.stick_deadband / trigger_deadband (not the
+    defaults, 0.12 and 0.03); what the deadbands do to the axes is test_deadbands' and the virtual pad's."""
     from robosand.app.session import open_input
     from robosand.config import Config
 
     cfg = Config().replace("devices", stick_deadband=0.3, trigger_deadband=0.2)
-    pad = VirtualPad(sdl)
+    gp = open_input("gamepad", cfg=cfg)
     try:
-        gp = open_input("gamepad", cfg=cfg)
         assert (gp.deadband, gp.trigger_db) == (0.3, 0.2)
-        gp.poll(0.0)
-        pad.axis(LEFTX, int(0.25 * 32767))  # inside 0.3, outside the default 0.12
-        pad.axis(TRIGGERRIGHT, 0)  # a half-pulled trigger: (0.5 - 0.2) / (1 - 0.2)
-        inp = gp.poll(0.01)
-        assert inp.stick_x == 0.0
-        assert inp.trigger == pytest.approx((16384 / 32767 - 0.2) / 0.8, abs=2e-3)
-        pad.axis(LEFTX, int(0.65 * 32767))  # halfway between the deadband and the rim, rescaled
-        assert gp.poll(0.02).stick_x == pytest.approx((0.65 - 0.3) / 0.7, abs=2e-3)
-        gp.close()
     finally:
-        pad.detach()
+        gp.close()
+    gp = open_input("gamepad")
+    try:
+        assert (gp.deadband, gp.trigger_db) == (Config().devices.stick_deadband, Config().devices.trigger_deadband)
+    finally:
+        gp.close()
