@@ -71,10 +71,11 @@ class TwinRun:
     map_law: object = None
 
 
-def open_input(spec: str, raster=None, **stroke_kw):
+def open_input(spec: str, raster=None, cfg: Config | None = None, **stroke_kw):
     """``script:stroke`` | ``script:raster`` | ``script:FILE.csv`` | ``gamepad`` | ``keyboard`` -> an InputDevice.
 
-    ``raster`` is a callable giving the :class:`~robosand.runtime.scripted.PathScript` of ``script:raster``.
+    ``raster`` is a callable giving the :class:`~robosand.runtime.scripted.PathScript` of ``script:raster``;
+    the gamepad's deadbands come from ``cfg.devices`` (default: the defaults).
     """
     from ..runtime.scripted import CsvScript, StrokeScript
 
@@ -90,7 +91,7 @@ def open_input(spec: str, raster=None, **stroke_kw):
 
         from ..devices.gamepad import Gamepad
 
-        return Gamepad.for_operator(say=lambda m: print(m, file=sys.stderr))
+        return Gamepad.for_operator(Config() if cfg is None else cfg, say=lambda m: print(m, file=sys.stderr))
     if spec == "keyboard":
         import sys
 
@@ -173,7 +174,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                           plan={"center": center, "half": half, "lane": tg.lane, "speed": tg.raster_speed,
                                 "coverages": tg.coverages})
 
-    device = open_input(input_spec, raster=raster, amplitude=sc.amplitude, peak_speed=sc.peak_speed,
+    device = open_input(input_spec, raster=raster, cfg=cfg, amplitude=sc.amplitude, peak_speed=sc.peak_speed,
                         max_speed=cfg.motion.max_speed, trigger=trigger, periods=stroke_periods)
     start = device.start_xy if isinstance(device, PathScript) else None
     if start is not None:
@@ -187,7 +188,6 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
         map_law = _map_law(cfg, backend, part, target_depth, device.plan if isinstance(device, PathScript) else None,
                            dt, rff)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
-                            trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
                             approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
                             depth_log_rate=tc.depth_log_rate, busy_wait=tc.busy_wait,
@@ -208,7 +208,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                         omega=mrr_law.omega, normalization=normalization, world=backend,
                         injector=injector,
                         clocked=(backend, *dev.clocked), devices=(device, backend), logger=logger,
-                        start_xy=(x0, y0))
+                        start_xy=(x0, y0), names={"mode": "--mode"})
     if logger is not None:
         logger.log_scan(0.0, pts, nrm)
     return TwinRun(loop, backend, surface, part, pts, nrm, design, script=device, map_law=map_law)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from ..control.laws import MODES
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
 from .common import FiniteRange  # float options: finite only
 from .common import output_dir, output_file  # output folders and files: --overwrite
@@ -22,7 +23,7 @@ from .common import output_dir, output_file  # output folders and files: --overw
               help="franka: the part frame's origin in the arm's base frame (m; default 0.57,0,0.05).")
 @click.option("--input", "input_spec", default="script:stroke", show_default=True,
               help="script:stroke | script:FILE.csv | gamepad | keyboard.")
-@click.option("--mode", type=click.Choice(["constant-force", "constant-mrr", "map-aware"]), default="constant-mrr",
+@click.option("--mode", type=click.Choice(MODES), default="constant-mrr",
               show_default=True, help="Force law: constant force, constant depth per pass (Eq. 3.19), or map-aware.")
 @click.option("--duration", type=Quantity("time", positive=True), default=None,
               help="Run length (default: the scripted stroke plus a second, or 20 s).")
