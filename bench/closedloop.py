@@ -17,7 +17,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _common import best_of, print_table  # noqa: E402
 
-from robosand.closedloop import simulate_mrr, twin_design  # noqa: E402
+from robosand.closedloop import simulate_mrr  # noqa: E402
+from robosand.twin.cell import twin_design  # noqa: E402
 from robosand.config import Config  # noqa: E402
 from robosand.control import ForceController, MrrLaw  # noqa: E402
 from robosand.scenarios import stroke_path  # noqa: E402
@@ -39,7 +40,7 @@ def main():
         c.step(20.0, 19.0)
     per_step = (time.perf_counter() - t0) / n
     sd = cfg.sander
-    law = MrrLaw(RpmModel.from_config(cfg), cfg.material.k_p, sd.pad_radius, sd.eccentricity, 60.0)
+    law = MrrLaw(RpmModel(cfg.twin.sander.free_rpm, -cfg.twin.sander.rpm_drop_per_n), cfg.material.k_p, sd.pad_radius, sd.eccentricity, 60.0)
     t0 = time.perf_counter()
     for _ in range(n):
         law(5e-6, 0.1)

@@ -5,8 +5,15 @@ import time
 import numpy as np
 import pytest
 
-from robosand.closedloop import simulate_stroke
 from robosand.scenarios import stroke_path
+
+
+def simulate_stroke(cfg, mode, **kw):
+    """The stroke on the twin: the stack's thesis knowledge plans, the twin's closed loop sands."""
+    from robosand.app.session import simulate_twin_stroke
+    from robosand.profile import thesis_defaults
+
+    return simulate_twin_stroke(cfg, mode, thesis_defaults(cfg), **kw)
 
 
 def test_closed_loop_constant_mrr_is_far_more_even_than_constant_force(cfg):

@@ -71,7 +71,8 @@ def test_the_pad_cannot_pull_and_touches_down_from_rest(taus, k):
 def test_drive_closes_the_same_contact_as_step():
     """The unrolled closed loop (drive) and step-by-step contact give the same forces, lift-off included,
     on the twin's plant under its FF + PI design and on a second-order arm (the generic path)."""
-    from robosand.closedloop import plant_tf, twin_design
+    from robosand.twin.cell import twin_design
+    from robosand.twin.plant import plant_coefficients as plant_tf
     from robosand.config import Config
 
     dt = 1e-3
@@ -100,9 +101,11 @@ def test_drive_closes_the_same_contact_as_step():
 def test_the_law_model_and_the_closed_loop_simulation_step_the_same_contact():
     """TwinForceLoop (the loop the map-aware law measures) at the control rate equals run_force_loop (the loop
     of `simulate stroke`) on the same reference: one plant, one contact, one reset rule."""
-    from robosand.closedloop import plant_tf, run_force_loop, twin_design
+    from robosand.closedloop import run_force_loop
+    from robosand.twin.cell import twin_design
+    from robosand.twin.plant import plant_coefficients as plant_tf
     from robosand.config import Config
-    from robosand.depthmap.forceloop import TwinForceLoop
+    from robosand.twin.cell import twin_force_loop as TwinForceLoop
 
     cfg = Config().replace("plant", stiffness=2500.0, tau_1=1.2)  # a twin that differs from the defaults
     dt = 1.0 / cfg.controller.rate

@@ -28,7 +28,7 @@ def _run(kind, rate, *, duration=math.inf, t_end=1.6, seed=0, engage_until=math.
     rng = np.random.default_rng(seed)
     sup = SafetySupervisor.from_config(CFG)
     inj = FaultInjector([FaultSpec(kind, FAULT_AT, duration)]) if kind else FaultInjector()
-    rpm_model = RpmModel.from_config(CFG)
+    rpm_model = RpmModel(CFG.twin.sander.free_rpm, -CFG.twin.sander.rpm_drop_per_n)
     dt = 1.0 / rate
     t, k, overrun, stalled = 0.0, 0, 0.0, 0.0
     sup.stall_end = None  # the harness notes when an injected stall ended

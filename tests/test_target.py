@@ -213,7 +213,7 @@ def first_order(cfg):
     """The first-order stand-in for a force loop's bandwidth (tau = 0.25 s settling / 4)."""
     from robosand.rpm import RpmModel
 
-    rpm = RpmModel.from_config(cfg)
+    rpm = RpmModel(cfg.twin.sander.free_rpm, -cfg.twin.sander.rpm_drop_per_n)
     tau = cfg.controller.settling_target / 4  # 6.1: settling within 2 % takes 4 time constants of a first-order lag
     return FirstOrderForceLoop(tau, lambda f: float(rpm.omega(f)), 1.0 / cfg.target.rate)
 
@@ -234,7 +234,7 @@ def test_loop_response_measures_lag_and_the_slew_of_the_twins_depth_limits():
     up at (K d_max - f) / tau_1, down at (f - K d_min) / tau_1 (first-order dominant pole) wherever a
     full step saturates the command (within ~25 N of the end it is headed for, at the twin's gains);
     a first-order lag has lag tau; an ideal loop is unlimited."""
-    from robosand.depthmap import TwinForceLoop
+    from robosand.twin.cell import twin_force_loop as TwinForceLoop
     from robosand.depthmap.forceloop import measure_response
 
     for d_min, d_max in ((-0.01, 0.03), (-0.02, 0.03)):
@@ -257,7 +257,8 @@ def test_loop_response_measures_lag_and_the_slew_of_the_twins_depth_limits():
 
 def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default):
     """With the twin's loop the law commands only what the loop can follow, so it tracks its reference."""
-    from robosand.depthmap.forceloop import measure_response, TwinForceLoop
+    from robosand.depthmap.forceloop import measure_response
+    from robosand.twin.cell import twin_force_loop as TwinForceLoop
 
     cfg, sc, _ = bump_default
     r = run_mode(cfg, sc, "map-aware", ideal=False)
@@ -275,7 +276,7 @@ def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_default
     """Without --ideal the twin's closed loop of Fig. 6.6 (FF + PI on the SEA plant at 1 kHz) is in the loop."""
     cfg, sc, _ = bump_default
     res = {m: run_mode(cfg, sc, m, ideal=False) for m in ("constant-force", "map-aware")}
-    assert res["map-aware"].info["loop"] == "TwinForceLoop"
+    assert res["map-aware"].info["loop"] == "ClosedForceLoop"
     assert res["map-aware"].metrics["rms_error_m"] <= res["constant-force"].metrics["rms_error_m"] / 10
 
 
@@ -290,7 +291,8 @@ def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
     """The yardstick for a loop that slews: its rates, fitted to the measured response, are the saturating
     first-order physics (a_r = K d_max / tau_1, a_f = -K d_min / tau_1, b = 1 / tau_1); the forces obey them
     between segments; more constraints can only cost (>= the optimum), and an unlimited loop's is the optimum."""
-    from robosand.depthmap.forceloop import TwinForceLoop, ideal_response, measure_response
+    from robosand.depthmap.forceloop import ideal_response, measure_response
+    from robosand.twin.cell import twin_force_loop as TwinForceLoop
     from robosand.depthmap.optimum import affine_rates
 
     cfg, sc, res = bump_default

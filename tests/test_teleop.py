@@ -39,7 +39,7 @@ def test_constant_mrr_stroke_tracks_force_within_1n():
     from robosand.rpm import RpmModel
 
     cfg, sd = Config(), Config().sander
-    law = MrrLaw(RpmModel.from_config(cfg), cfg.material.k_p, sd.pad_radius, sd.eccentricity, cfg.safety.max_force)
+    law = MrrLaw(RpmModel(cfg.twin.sander.free_rpm, -cfg.twin.sander.rpm_drop_per_n), cfg.material.k_p, sd.pad_radius, sd.eccentricity, cfg.safety.max_force)
     assert s["max_force_n"] == pytest.approx(law(cfg.stroke.depth, cfg.stroke.peak_speed), abs=1.0)
 
 

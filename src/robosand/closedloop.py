@@ -26,8 +26,8 @@ import numpy as np
 
 from .config import Config
 from .control import ForceController, MrrLaw
-from .control.design import Design, design_controller
-from .lti import DiscretePlant, SeriesElasticContact, series_elastic_tf
+from .control.design import Design
+from .lti import DiscretePlant, SeriesElasticContact
 from .model import depth_per_pass
 from . import scenarios
 from .rpm import RpmModel
@@ -67,23 +67,54 @@ def run_force_loop(controller: ForceController, plant: DiscretePlant | SeriesEla
     return np.array(f), np.array(fm), np.array(d)
 
 
-def plant_tf(cfg: Config, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """(num, den) of the plant G of config section ``plant`` (thesis 5.1), times ``scale``."""
-    p = cfg.plant
-    return series_elastic_tf(scale * p.stiffness, (p.tau_1, p.tau_2, p.tau_3))
+@dataclass(frozen=True)
+class CellModel:
+    """A cell's force dynamics as a simulation steps them: the plant G (5.1) the pad presses
+    through (``num``, ``den``, highest power first), the sander's rpm line (5.2), the k_p that
+    removes material (4.4) and the F/T sensor's noise (N, 1 sigma).
+
+    :func:`knowledge_cell` is the stack's model of its cell (from the profile, or the thesis's
+    values); the application builds the twin's own from the twin's truth."""
+
+    num: tuple
+    den: tuple
+    rpm: RpmModel
+    k_p: float
+    ft_noise: float
+
+    def contact(self, dt: float, scale: float = 1.0) -> SeriesElasticContact:
+        """G (times ``scale``) sampled at ``dt``, pressed on the part through the one-sided contact."""
+        return SeriesElasticContact(DiscretePlant(scale * np.asarray(self.num, dtype=float),
+                                                  np.asarray(self.den, dtype=float), dt))
 
 
-@functools.lru_cache(maxsize=16)
-def _design_for(num: tuple, den: tuple, settling: float, band: float, scales: tuple) -> Design:
-    return design_controller(np.array(num), np.array(den), settling=settling, band=band, scales=scales)
+def knowledge_cell(know, cfg: Config) -> CellModel:
+    """The stack's model of its cell: the profile's (or the thesis's) plant, rpm line and k_p, and the
+    F/T noise figure of the stack's own configuration (``controller.ft_noise``)."""
+    return CellModel(tuple(know.plant_num), tuple(know.plant_den), know.rpm, know.k_p, cfg.controller.ft_noise)
 
 
-def twin_design(cfg: Config) -> Design:
-    """The FF + PI design (6.1) on the twin's plant from ``cfg`` (cached per plant)."""
-    num, den = plant_tf(cfg)
-    c = cfg.controller
-    return _design_for(tuple(num.tolist()), tuple(den.tolist()), c.settling_target, c.settling_band,
-                       tuple(c.scales))
+@functools.lru_cache(maxsize=32)
+def _design_of(num: tuple, den: tuple, k_ff: float, k_p_gain: float, k_i_gain: float, band: float) -> Design:
+    from .control.design import closed_loop, fast_step_metrics
+
+    ts, os_ = fast_step_metrics(*closed_loop(num, den, k_ff, k_p_gain, k_i_gain), band=band)[:2]
+    nan = float("nan")
+    return Design(k_ff, k_p_gain, k_i_gain, band, float(ts), float(os_), nan, nan, nan,
+                  plant={"num": list(num), "den": list(den)})
+
+
+def knowledge_design(know, cfg: Config) -> Design:
+    """The FF + PI controller the stack knows (6.1): the profile's K_ff, K_P, K_I on the profile's plant
+    (or the thesis's K_P = 18, K_I = 15 on the nominal plant), with its predicted settling time."""
+    return _design_of(tuple(float(x) for x in know.plant_num), tuple(float(x) for x in know.plant_den),
+                      float(know.k_ff), float(know.k_p_gain), float(know.k_i_gain), cfg.controller.settling_band)
+
+
+def _know(cfg: Config, know):
+    from .profile import knowledge
+
+    return knowledge(None, cfg) if know is None else know
 
 
 @dataclass
@@ -99,60 +130,63 @@ class LoopResult:
     omega_m: np.ndarray
     depth_ref: float | None = None
 
+    k_p: float | None = None  # the k_p that removed (the cell's)
+
     def depth_per_pass(self, cfg: Config, exact: bool = False) -> np.ndarray:
-        """The depth per pass the loop achieves (Eq. 3.18 / 3.16), Fig. 6.8."""
+        """The depth per pass the loop achieves (Eq. 3.18 / 3.16), Fig. 6.8, at the cell's k_p."""
         sd = cfg.sander
-        return depth_per_pass(self.force, self.v_l, self.omega_m, cfg.material.k_p, sd.pad_radius, sd.eccentricity,
-                              exact=exact)
+        k_p = cfg.material.k_p if self.k_p is None else self.k_p
+        return depth_per_pass(self.force, self.v_l, self.omega_m, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
 
 
-def _parts(cfg: Config, design: Design | None, rpm_model: RpmModel | None, plant_scale: float):
-    c = cfg.controller
-    design = twin_design(cfg) if design is None else design
-    rpm_model = RpmModel.from_config(cfg) if rpm_model is None else rpm_model
-    dt = 1.0 / c.rate
-    ctrl = design.controller(dt, d_min=c.d_min, d_max=c.d_max)
-    plant = SeriesElasticContact(DiscretePlant(*plant_tf(cfg, plant_scale), dt))
-    return design, rpm_model, ctrl, plant, dt
-
-
-def simulate_loop(cfg: Config, t, v_l, f_ref, *, design: Design | None = None, rpm_model: RpmModel | None = None,
-                  true_rpm: RpmModel | None = None, noise: float | None = None, seed: int = 0,
-                  plant_scale: float = 1.0) -> LoopResult:
+def simulate_loop(cfg: Config, t, v_l, f_ref, *, know=None, cell: CellModel | None = None,
+                  design: Design | None = None, true_rpm: RpmModel | None = None, noise: float | None = None,
+                  seed: int = 0, plant_scale: float = 1.0) -> LoopResult:
     """Run the force loop on a force reference sampled at times ``t``; resampled to the control rate.
 
-    The plant is the twin's true plant (``plant_scale`` times it); the gains are ``design``
-    (default: designed on the twin's plant); the orbit speed is the sander's at the true
-    force (``true_rpm``, default the twin's sander).
+    The controller is ``design`` (default: the stack's knowledge ``know``, the thesis's values
+    without one, :func:`knowledge_design`); the loop closes on ``cell`` (``plant_scale`` times its
+    plant; default the stack's own model of the cell, :func:`knowledge_cell`), whose sander turns
+    at the actual force (``true_rpm`` overrides it) and whose F/T sensor adds ``noise``.
     """
-    design, rpm_model, ctrl, plant, dt = _parts(cfg, design, rpm_model, plant_scale)
+    c = cfg.controller
+    know = _know(cfg, know)
+    design = knowledge_design(know, cfg) if design is None else design
+    cell = knowledge_cell(know, cfg) if cell is None else cell
+    dt = 1.0 / c.rate
+    ctrl = design.controller(dt, d_min=c.d_min, d_max=c.d_max)
+    plant = cell.contact(dt, plant_scale)
     t = np.asarray(t, dtype=float)
     tc = np.arange(0.0, t[-1] + 0.5 * dt, dt) if t.size > 1 else t
     same = tc.size == t.size and np.allclose(tc, t, atol=1e-9, rtol=0)
     fr = np.asarray(f_ref, dtype=float) if same else np.interp(tc, t, f_ref)
     vl = np.asarray(v_l, dtype=float) if same else np.interp(tc, t, v_l)
-    sigma = cfg.plant.ft_noise if noise is None else noise
+    sigma = cell.ft_noise if noise is None else noise
     nz = sigma * np.random.default_rng(seed).standard_normal(tc.size) if sigma > 0 else None
     f, fm, d = run_force_loop(ctrl, plant, fr, nz)
-    true_rpm = RpmModel.from_config(cfg) if true_rpm is None else true_rpm
+    true_rpm = cell.rpm if true_rpm is None else true_rpm
     omega = np.maximum(true_rpm.omega(np.maximum(f, 0.0)), 0.0)
-    return LoopResult(tc, vl, fr, f, fm, d, omega)
+    return LoopResult(tc, vl, fr, f, fm, d, omega, k_p=cell.k_p)
 
 
-def simulate_mrr(cfg: Config, t, v_l, depth: float | None = None, *, rpm_model: RpmModel | None = None,
-                 design: Design | None = None, **kw) -> LoopResult:
-    """Fig. 6.6: constant depth per pass along a path with speed ``v_l(t)`` (Figs. 6.7-6.8)."""
-    rpm_model = RpmModel.from_config(cfg) if rpm_model is None else rpm_model
+def simulate_mrr(cfg: Config, t, v_l, depth: float | None = None, *, know=None, rpm_model: RpmModel | None = None,
+                 **kw) -> LoopResult:
+    """Fig. 6.6: constant depth per pass along a path with speed ``v_l(t)`` (Figs. 6.7-6.8).
+
+    The MRR law plans with the stack's knowledge (its k_p and rpm model, or ``rpm_model``); the loop
+    runs as :func:`simulate_loop` (on ``cell=`` the twin's, where the caller simulates the twin)."""
+    know = _know(cfg, know)
+    rpm_model = know.rpm if rpm_model is None else rpm_model
     h = cfg.stroke.depth if depth is None else depth
     sd = cfg.sander
-    law = MrrLaw(rpm_model, cfg.material.k_p, sd.pad_radius, sd.eccentricity, cfg.controller.f_max)
+    law = MrrLaw(rpm_model, know.k_p, sd.pad_radius, sd.eccentricity, cfg.controller.f_max)
     f_ref = law.force(h, v_l)
-    r = simulate_loop(cfg, t, v_l, f_ref, design=design, rpm_model=rpm_model, **kw)
+    r = simulate_loop(cfg, t, v_l, f_ref, know=know, **kw)
     r.depth_ref = h
     return r
 
 
-def stroke_closed_loop(cfg: Config, path, mode: str, f_ref_ideal, depth):
+def stroke_closed_loop(cfg: Config, path, mode: str, f_ref_ideal, depth, *, know=None, cell=None):
     """The dynamics of :func:`simulate_stroke`: the ``closed_loop`` of :func:`robosand.scenarios.simulate_stroke`.
 
     Constant force: the loop tracks the constant reference. Constant MRR: the reference is
@@ -160,14 +194,22 @@ def stroke_closed_loop(cfg: Config, path, mode: str, f_ref_ideal, depth):
     ``(force, omega_m, f_ref)`` at the path's samples.
     """
     if mode == "constant-mrr":
-        r = simulate_mrr(cfg, path.t, path.v_l, depth)
+        r = simulate_mrr(cfg, path.t, path.v_l, depth, know=know, cell=cell)
     else:
-        r = simulate_loop(cfg, path.t, path.v_l, f_ref_ideal)
+        r = simulate_loop(cfg, path.t, path.v_l, f_ref_ideal, know=know, cell=cell)
     if r.t.size == path.t.size:
         return r.force, r.omega_m, r.f_ref
     return (np.interp(path.t, r.t, r.force), np.interp(path.t, r.t, r.omega_m), np.interp(path.t, r.t, r.f_ref))
 
 
-def simulate_stroke(cfg: Config, mode: str, **kw) -> "scenarios.StrokeResult":
-    """The thesis's stroke (:func:`robosand.scenarios.simulate_stroke`) under the closed force loop of Fig. 6.6."""
-    return scenarios.simulate_stroke(cfg, mode, ideal=False, closed_loop=stroke_closed_loop, **kw)
+def simulate_stroke(cfg: Config, mode: str, *, know=None, cell: CellModel | None = None,
+                    **kw) -> "scenarios.StrokeResult":
+    """The thesis's stroke (:func:`robosand.scenarios.simulate_stroke`) under the closed force loop of Fig. 6.6.
+
+    The laws plan with the stack's knowledge ``know``; the loop closes on ``cell`` and its k_p removes
+    (default: the stack's own model of the cell)."""
+    know = _know(cfg, know)
+    cell = knowledge_cell(know, cfg) if cell is None else cell
+    loop = functools.partial(stroke_closed_loop, know=know, cell=cell)
+    return scenarios.simulate_stroke(cfg, mode, ideal=False, closed_loop=loop, k_p_plan=know.k_p,
+                                     k_p_removal=cell.k_p, **kw)

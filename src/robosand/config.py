@@ -327,6 +327,7 @@ class ControllerConfig:
     d_min: float = q(-0.01, "length", "illustrative: push-depth command floor (pull away from the panel)", positive=False)
     d_max: float = q(0.03, "length", "illustrative: push-depth command ceiling")
     f_max: float = q(60.0, "force", "illustrative: ceiling of the MRR force reference")
+    ft_noise: float = q(0.05, "force", "illustrative: the F/T sensor noise (1 sigma) the stack's model of its loop assumes")
     rpm_force_tau: float = q(0.15, "time", "5.2: force low-pass time constant 0.15 s")
     rpm_median_window: int = q(31, "count", "5.2: rpm median filter, 31 samples")
     rpm_log_duration: float = q(60.0, "time", "illustrative: duration of the twin's force/rpm log (Fig. 5.3)")

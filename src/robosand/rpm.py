@@ -1,7 +1,7 @@
 """The sander's orbit speed as a linear function of normal force (thesis 5.2, Fig. 5.4).
 
 Fitted from a force/rpm log by :func:`robosand.identification.fit_rpm`, inverted by the MRR law
-(:class:`robosand.control.MrrLaw`), and used by the twin's sander.
+(:class:`robosand.control.MrrLaw`); the twin's sander builds its own from the twin's truth.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Config
 from .units import RPM
 
 
@@ -32,8 +31,3 @@ class RpmModel:
     def omega(self, force):
         """Orbit speed (rad/s) at normal force ``force`` (N)."""
         return self.rpm(force) * RPM
-
-    @classmethod
-    def from_config(cls, cfg: Config) -> "RpmModel":
-        s = cfg.twin_sander
-        return cls(s.free_rpm, -s.rpm_drop_per_n)

@@ -113,12 +113,15 @@ def stroke_metrics(grid: Grid, depth: np.ndarray, amplitude: float, R: float, fo
 def simulate_stroke(cfg: Config, mode: str, *, force: float | None = None, depth: float | None = None,
                     periods: float = 1.0, dx: float | None = None, amplitude: float | None = None,
                     peak_speed: float | None = None, rate: float | None = None, ideal: bool = True,
-                    exact: bool = True, closed_loop: Callable | None = None) -> StrokeResult:
+                    exact: bool = True, closed_loop: Callable | None = None, k_p_plan: float | None = None,
+                    k_p_removal: float | None = None) -> StrokeResult:
     """Simulate the thesis's stroke in one mode and return its removal map and metrics.
 
     ``ideal=True`` takes the force as commanded and the rpm constant. Otherwise
     ``closed_loop(cfg, path, mode, f_ref, depth) -> (force, omega_m, f_ref)`` supplies the
     dynamics: :func:`robosand.closedloop.simulate_stroke` passes the loop of Fig. 6.6.
+    ``k_p_plan`` is the k_p the constant-MRR law plans with (the stack's), ``k_p_removal`` the one
+    that removes (the simulated cell's); both default to ``material.k_p``.
     """
     if mode not in MODES:
         raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -141,7 +144,8 @@ def simulate_stroke(cfg: Config, mode: str, *, force: float | None = None, depth
         if not h >= 0:
             raise InputError(f"--depth: must not be negative, got {h!r}")
         # Eq. 3.19 x pad area at every instant, at the nominal orbit speed
-        f_ref = force_for_depth(h, path.v_l, sd.orbit_speed, mat.k_p, R, E, exact=exact)
+        f_ref = force_for_depth(h, path.v_l, sd.orbit_speed, mat.k_p if k_p_plan is None else k_p_plan, R, E,
+                                exact=exact)
     if ideal:
         f = f_ref
         omega = np.full(path.t.size, sd.orbit_speed)
@@ -150,7 +154,8 @@ def simulate_stroke(cfg: Config, mode: str, *, force: float | None = None, depth
             raise ValueError("simulate_stroke(ideal=False) needs closed_loop: use robosand.closedloop.simulate_stroke")
         f, omega, f_ref = closed_loop(cfg, path, mode, f_ref, depth if mode == "constant-mrr" else None)
     grid = stroke_grid(A, R, dx)
-    d = removal_map(grid, path.t, path.xy, f, omega, mat.k_p, R, E, exact=exact)
+    d = removal_map(grid, path.t, path.xy, f, omega, mat.k_p if k_p_removal is None else k_p_removal, R, E,
+                    exact=exact)
     metrics = stroke_metrics(grid, d, A, R, f)
     return StrokeResult(mode, grid, d, path, np.asarray(f), np.asarray(omega), np.asarray(f_ref), metrics,
                         time.perf_counter() - t0, ideal)

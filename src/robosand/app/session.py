@@ -2,7 +2,9 @@
 
 :func:`build_twin_run` scans the twin's panel with the LIDAR twin, removes the table
 and estimates normals (2.2.1), builds the :class:`~robosand.perception.SurfaceMap`,
-designs the force controller on the twin's plant (6.1), builds the force laws by mode name,
+takes the force controller, the rpm model, k_p and the normalization fit from the stack's
+knowledge (a cell profile, or the thesis's values: never the twin's truth), builds the force
+laws by mode name,
 wraps the devices in the requested faults, and wires input, safety, logging and the twin
 backend into one :class:`~robosand.runtime.loop.OperatorLoop`. :func:`open_input` opens the
 operator's input device (a script, a gamepad, a keyboard).
@@ -69,6 +71,7 @@ class TwinRun:
     design: object
     script: object = None
     map_law: object = None
+    knowledge: object = None
 
 
 def open_input(spec: str, raster=None, **stroke_kw):
@@ -101,9 +104,13 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                    rate: float | None = None, faults=(), logger=None, seed: int = 0,
                    panel: str | None = None, target_depth: float | None = None, bump=None,
                    stroke_periods: float = 1.0, trigger: float | None = None,
-                   rate_feedforward: bool | None = None) -> TwinRun:
-    """Everything for one twin run of the operator loop (see the module docstring)."""
-    from ..closedloop import twin_design
+                   rate_feedforward: bool | None = None, know=None) -> TwinRun:
+    """Everything for one twin run of the operator loop (see the module docstring).
+
+    ``know`` is the stack's knowledge (:class:`~robosand.profile.CellKnowledge`, from
+    :func:`robosand.profile.knowledge`); default the thesis's values."""
+    from ..closedloop import knowledge_design
+    from ..profile import knowledge
     from ..control import MrrLaw
     from ..control.laws import ConstantForceLaw, ConstantMrrLaw
     from ..kinematics import NormalizationFit, Robot
@@ -112,13 +119,13 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..twin.backend import TwinBackend
     from ..twin.lidar import LidarSpec, simulate_scan
     from ..twin.panels import get_panel
-    from ..rpm import RpmModel
     from ..runtime.faults import FaultInjector, inject
     from ..runtime.loop import LoopSettings, OperatorLoop
     from ..runtime.safety import SafetySupervisor
     from ..runtime.scripted import PathScript
 
     tc = cfg.teleop
+    know = knowledge(None, cfg) if know is None else know
     rate = tc.rate if rate is None else rate
     require_positive("--rate", rate)
     part = get_panel(panel or tc.panel)
@@ -129,16 +136,16 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     proc = process_cloud(scan.to_cloud(), ProcessParams.from_config(cfg))
     pts, nrm = proc.cloud.points, proc.cloud.normals
     surface = SurfaceMap.from_cloud(pts, nrm, cell=tc.surface_cell)
-    # 6.1: the controller designed on the (twin's) plant, at the loop's rate
-    design = twin_design(cfg)
+    # 6.1: the controller the stack knows (the profile's, or the thesis's gains on the nominal plant)
+    design = knowledge_design(know, cfg)
     dt = 1.0 / rate
     # beyond the thesis: the rate feed-forward cancels the plant's slow SEA pole (see ForceController)
     rff = tc.rate_feedforward if rate_feedforward is None else rate_feedforward
     tau_ff = design.slowest_time_constant if rff else 0.0
     controller = design.controller(dt, d_min=cfg.controller.d_min, d_max=cfg.controller.d_max, tau_ff=tau_ff)
-    rpm_model = RpmModel.from_config(cfg)
+    rpm_model = know.rpm
     sd = cfg.sander
-    mrr_law = MrrLaw(rpm_model, cfg.material.k_p, sd.pad_radius, sd.eccentricity, f_max=cfg.safety.max_force)
+    mrr_law = MrrLaw(rpm_model, know.k_p, sd.pad_radius, sd.eccentricity, f_max=cfg.safety.max_force)
     robot = PartFrameRobot(Robot.load(), (tc.part_origin_x, tc.part_origin_y, 0.0))
     rng = np.random.default_rng(seed)
     backend = TwinBackend(cfg, part, robot, dt, rng, grid_dx=tc.removal_cell)
@@ -179,15 +186,16 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     map_law = None
     if mode == "map-aware":
         map_law = _map_law(cfg, backend, part, target_depth, device.plan if isinstance(device, PathScript) else None,
-                           dt, rff)
+                           dt, rff, know)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
                             trigger_force=tc.trigger_force, trigger_depth=tc.trigger_depth,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
                             approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
                             depth_log_rate=tc.depth_log_rate, busy_wait=tc.busy_wait,
                             require_start=input_spec in ("gamepad", "keyboard"))
-    p = cfg.plant
-    normalization = NormalizationFit(p.norm_slope_x, p.norm_intercept_x, p.norm_slope_y, p.norm_intercept_y)
+    nx_, ny_ = know.normalization["x"], know.normalization["y"]
+    normalization = NormalizationFit(nx_["slope_rad_per_n"], nx_["intercept_rad"], ny_["slope_rad_per_n"],
+                                     ny_["intercept_rad"])
     # the force laws by mode name (the operator's buttons switch between them)
     laws = {"constant-force": ConstantForceLaw(tc.trigger_force),
             "constant-mrr": ConstantMrrLaw(mrr_law, tc.trigger_depth)}
@@ -205,15 +213,16 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                         start_xy=(x0, y0))
     if logger is not None:
         logger.log_scan(0.0, pts, nrm)
-    return TwinRun(loop, backend, surface, part, pts, nrm, design, script=device, map_law=map_law)
+    return TwinRun(loop, backend, surface, part, pts, nrm, design, script=device, map_law=map_law, knowledge=know)
 
 
-def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.01, rate_feedforward: bool = True):
+def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.01, rate_feedforward: bool = True,
+             know=None):
     """The map-aware law (beyond the thesis) on the twin's removal grid.
 
     What the force loop can follow (lag, rise and fall rates) is measured on a model of it:
-    the controller designed on the plant model, stepping that model (the twin's
-    ``TwinForceLoop``; on hardware the identified plant, through ``cfg.plant``).
+    the stack's controller stepping the stack's plant model (``ClosedForceLoop.from_knowledge``:
+    the profile's identified plant and controller, or the thesis's values), never the twin's.
 
     The target is a uniform depth over the part, or the part's Bondo bump above a robust fit
     of the nominal surface (from a metrology scan of the part: the gantry LIDAR's 0.5 mm noise
@@ -221,7 +230,7 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     forecast (never the path itself).
     """
     from ..depthmap import MapAwareLaw, target_from_heights, uniform_target
-    from ..depthmap.forceloop import TwinForceLoop, measure_response
+    from ..depthmap.forceloop import ClosedForceLoop, measure_response
     from ..depthmap.forecast import raster_forecast
 
     g = backend.grid
@@ -239,9 +248,10 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
         forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"],
                                    by_direction=True)
     fmax = cfg.safety.max_force
-    resp = measure_response(TwinForceLoop(cfg, dt, rate_feedforward=rate_feedforward), fmax, dt)
+    resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=rate_feedforward), fmax, dt)
     speed = plan["speed"] if plan else None
-    return MapAwareLaw.from_config(cfg, target, forecast=forecast, response=resp, plan_speed=speed, max_force=fmax)
+    return MapAwareLaw.from_config(cfg, target, forecast=forecast, response=resp, plan_speed=speed, max_force=fmax,
+                                   k_p=None if know is None else know.k_p)
 
 
 def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> dict:
@@ -264,3 +274,37 @@ def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> d
     f = np.nan_to_num(rec["f_true"][span].astype(float))
     return path_metrics(cfg, run.backend.grid, run.map_law.target.depth, run.backend.removal.depth,
                         rec["t"][span], xy, f, optimum=optimum, max_force=cfg.safety.max_force)
+
+
+def simulate_twin_stroke(cfg: Config, mode: str, know, *, ideal: bool = False, **kw):
+    """The thesis's stroke on the twin: the laws plan with the stack's knowledge ``know``; the part is
+    sanded with the twin's k_p, through the twin's closed loop (the stack's controller on the twin's
+    plant and sander) or, with ``ideal``, with the force as commanded."""
+    from ..twin.cell import twin_cell
+
+    cell = twin_cell(cfg)
+    if ideal:
+        from ..scenarios import simulate_stroke
+
+        return simulate_stroke(cfg, mode, ideal=True, k_p_plan=know.k_p, k_p_removal=cell.k_p, **kw)
+    from ..closedloop import simulate_stroke
+
+    return simulate_stroke(cfg, mode, know=know, cell=cell, **kw)
+
+
+def simulate_twin_target(cfg: Config, sc, modes, know, *, ideal: bool = False, **kw):
+    """The target scenarios on the twin: the laws plan with the stack's knowledge ``know`` (the map-aware
+    law measures the stack's model of its loop); the run steps the twin's closed loop (the stack's
+    controller on the twin's plant and sander; ``ideal``: the force as commanded) and the twin's k_p
+    removes."""
+    from ..closedloop import knowledge_design
+    from ..depthmap.forceloop import ClosedForceLoop
+    from ..depthmap.scenarios import run_modes
+    from ..twin.cell import twin_cell
+
+    cell = twin_cell(cfg)
+    loop = None
+    if not ideal:
+        dt0 = float(np.median(np.diff(sc.path.t)))
+        loop = ClosedForceLoop(cfg, knowledge_design(know, cfg), cell, dt0)
+    return run_modes(cfg, sc, modes, ideal=ideal, loop=loop, know=know, k_p_removal=cell.k_p, **kw)

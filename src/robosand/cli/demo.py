@@ -14,9 +14,11 @@ from .common import config_option, emit, json_option, load_cfg, show_progress
               help="Folder for report.html, figures/ and data/.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the twin's random numbers.")
 @click.option("--quick", is_flag=True, help="Smaller twin data sets (for tests).")
+@click.option("--profile", "profile_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="Run on this cell profile (default: commission the twin first, into OUT/profile).")
 @config_option
 @json_option
-def demo(out, seed, quick, config_path, as_json):
+def demo(out, seed, quick, profile_dir, config_path, as_json):
     """Run the main job on the digital twin and write report.html (figures embedded).
 
     \b
@@ -32,5 +34,5 @@ def demo(out, seed, quick, config_path, as_json):
         if say:
             click.echo(f"  {title}: {secs:.1f} s", err=True)
 
-    res = run_demo(cfg, out, seed=seed, quick=quick, on_section=on_section)
+    res = run_demo(cfg, out, seed=seed, quick=quick, on_section=on_section, profile=profile_dir)
     emit(res, as_json, lambda r: click.echo(r["report"]))

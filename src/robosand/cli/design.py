@@ -72,11 +72,10 @@ def design(plant_path, settling, band, k_p_gain, k_i_gain, old_k_p, old_k_i, sav
         num, den = pl["num"], pl["den"]
         src = str(plant_path)
     else:
-        from ..twin.plant import SeaPlant
+        from ..profile import nominal_plant
 
-        p = SeaPlant(cfg)
-        num, den = p.num.tolist(), p.den.tolist()
-        src = "twin plant (config)"
+        num, den = nominal_plant()  # the nominal plant the thesis's gains are quoted on
+        src = "nominal plant (thesis defaults)"
     if out is not None:
         out = ensure_out_dir(out)
     c = cfg.controller

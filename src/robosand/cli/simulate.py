@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from . import lazy_group
@@ -30,11 +32,13 @@ def simulate():
                    "from the pad, as on a convex part) or panel:NAME (a test article's top surface).")
 @click.option("--pad-stiffness", type=float, default=None,
               help="Winkler modulus of the pad's compliant layer, Pa/m (default: sander.pad_stiffness).")
+@click.option("--profile", "profile_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="The cell profile (commission --out DIR) the stack runs on; default the thesis's values.")
 @config_option
 @json_option
 @out_option
 def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, simple, surface_spec, pad_stiffness,
-           config_path, as_json, out):
+           profile_dir, config_path, as_json, out):
     """The sinusoidal stroke x = A sin(2 pi t / T) on y = 0 (thesis 6.2, 7.1).
 
     \b
@@ -48,12 +52,14 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
     from ..errors import InputError
     from ..io import ensure_out_dir
 
-    if ideal:
-        from ..scenarios import simulate_stroke
-    else:
-        from ..closedloop import simulate_stroke  # the closed force loop of Fig. 6.6
+    from ..app.session import simulate_twin_stroke
+    from ..profile import knowledge
 
     cfg = load_cfg(config_path)
+    know = knowledge(profile_dir, cfg)  # the stack's knowledge; the twin's truth sands the part
+
+    def simulate_stroke(cfg, mode, **kw):
+        return simulate_twin_stroke(cfg, mode, know, ideal=ideal, **kw)  # without --ideal: Fig. 6.6's loop
     k = cfg.sander.pad_stiffness if pad_stiffness is None else pad_stiffness
     if not (k > 0 and k < float("inf")):
         raise InputError(f"--pad-stiffness: must be positive (Pa/m), got {k!r}")
@@ -78,6 +84,7 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
             save_figure(fig_removal_heatmap(res, m_.replace("-", " ")), out, names[m_])
         save_figure(fig_centerlines({k.replace("-", " "): v for k, v in both.items()}), out, "fig_7_3")
     res = r.to_json()
+    res["profile"] = know.source
     res["surface"] = surface_spec if surface is None or surface_spec == "flat" else _describe(surface_spec, surface)
     res["pad_stiffness"] = k
 

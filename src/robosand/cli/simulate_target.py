@@ -45,11 +45,13 @@ def _xy(value: str) -> tuple[float, float]:
               help="Path speed (stroke peak default 0.18m/s; raster default 0.15m/s).")
 @click.option("--grid", "dx", type=Quantity("length", positive=True), default=None, help="Cell size (default 1mm).")
 @click.option("--save-maps", type=click.Path(dir_okay=False), default=None, help="Write x, y, depth, target (.npz).")
+@click.option("--profile", "profile_dir", type=click.Path(file_okay=False), default=None,
+              help="The cell profile (commission --out DIR) the stack runs on; default the thesis's values.")
 @config_option
 @json_option
 @out_option
 def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height, bump_sigma, bump_at, scan_path,
-           nominal_path, passes, lane, speed, dx, save_maps, config_path, as_json, out):
+           nominal_path, passes, lane, speed, dx, save_maps, profile_dir, config_path, as_json, out):
     """Sand toward a target depth map: constant force, constant MRR, the map-aware law, the optimum.
 
     \b
@@ -63,9 +65,13 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
 
     from ..errors import InputError
     from ..io import ensure_out_dir
-    from ..depthmap.scenarios import ISSUE_MODES, MODES, bump_scenario, run_modes, scan_scenario, stroke_scenario
+    from ..depthmap.scenarios import ISSUE_MODES, MODES, bump_scenario, scan_scenario, stroke_scenario
+
+    from ..app.session import simulate_twin_target
+    from ..profile import knowledge
 
     cfg = load_cfg(config_path)
+    know = knowledge(profile_dir, cfg)  # the stack's knowledge; the twin's truth sands the part
     if save_maps is not None and not str(save_maps).endswith(".npz"):
         raise InputError(f"--save-maps: expected a .npz file name, got {save_maps!r}")
     if scenario != "scan" and (scan_path is not None or nominal_path is not None):
@@ -84,7 +90,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     chosen = ((ISSUE_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
     if out is not None:
         out = ensure_out_dir(out)
-    res = run_modes(cfg, sc, chosen, ideal=ideal, max_force=max_force)
+    res = simulate_twin_target(cfg, sc, chosen, know, ideal=ideal, max_force=max_force)
     if save_maps is not None:
         import io as _io
 
@@ -105,7 +111,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
         save_figure(fig_target_maps(sc, res), out, f"target_{scenario}_maps")
         save_figure(fig_target_centerlines(sc, res), out, f"target_{scenario}_centerlines")
         save_figure(fig_target_forces(sc, res), out, f"target_{scenario}_forces")
-    result = {"scenario": scenario, "ideal": bool(ideal), "grid": sc.grid.to_dict(), "info": sc.info,
+    result = {"scenario": scenario, "ideal": bool(ideal), "profile": know.source, "grid": sc.grid.to_dict(), "info": sc.info,
               "modes": {m: r.to_json() for m, r in res.items()}}
     if len(res) == 1:
         result["metrics"] = next(iter(res.values())).metrics

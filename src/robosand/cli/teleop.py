@@ -45,13 +45,15 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, out_op
               help="The thesis's FF + PI only, without the rate feed-forward through the plant's slow pole.")
 @click.option("--optimum", "with_optimum", is_flag=True,
               help="map-aware: also solve the non-causal optimum on the path the run took (seconds), for the ratio.")
+@click.option("--profile", "profile_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="The cell profile (commission --out DIR) the stack runs on; default the thesis's values.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @config_option
 @json_option
 @out_option
 def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
-           panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, with_optimum, seed,
-           config_path,
+           panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, with_optimum, profile_dir,
+           seed, config_path,
            as_json, out):
     """Run the operator loop: input -> path -> f_ref -> force control -> pose -> IK -> joints.
 
@@ -66,7 +68,10 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
     from ..io import check_output_file, ensure_out_dir
     from ..runtime.faults import FaultInjector
 
+    from ..profile import knowledge
+
     cfg = load_cfg(config_path)
+    know = knowledge(profile_dir, cfg)  # the stack's knowledge of the cell, checked before anything is written
     if busy_wait:
         cfg = cfg.replace("teleop", busy_wait=True)
     if backend == "hardware":
@@ -104,7 +109,7 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
         run = build_twin_run(cfg, mode=mode, input_spec=input_spec, rate=rate, faults=faults,
                              logger=_tee(logger, view), seed=seed, panel=panel, target_depth=target_depth,
                              bump=bump, stroke_periods=periods, trigger=trigger,
-                             rate_feedforward=False if thesis_controller else None)
+                             rate_feedforward=False if thesis_controller else None, know=know)
         if duration is None:
             duration = run.script.t_end + 1.0 if input_spec.startswith("script:") else 20.0
         summary = run.loop.run(duration, realtime=not fast)
@@ -113,6 +118,7 @@ def teleop(backend, input_spec, mode, duration, rate, fast, busy_wait, headless,
             logger.close()
         if view is not None:
             view.close()
+    summary["profile"] = know.source
     if log_path is not None:
         summary["log"] = str(log_path)
     summary["removal"] = _removal_metrics(run)

@@ -10,12 +10,12 @@
 * :mod:`.paths`, :mod:`.scenarios`: the stroke and bump scenarios and the tick loop.
 """
 
-from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop, TwinForceLoop
+from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop, ClosedForceLoop
 from .law import MapAwareLaw
 from .maps import RobustPolySurface, TargetMap, target_from_heights, uniform_target
 from .forecast import Forecast, raster_forecast, stroke_forecast, stroke_speed
 from .plan import ForceField
 
-__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "TwinForceLoop", "MapAwareLaw", "TargetMap",
+__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "ClosedForceLoop", "MapAwareLaw", "TargetMap",
            "RobustPolySurface", "target_from_heights", "uniform_target", "ForceField", "raster_forecast",
            "stroke_forecast", "Forecast", "stroke_speed"]

@@ -7,9 +7,10 @@ omega_m)``, one call per tick. Three loops implement it:
 
 * :class:`IdealForceLoop`: the force exactly as commanded, the orbit speed constant
   (``--ideal``);
-* :class:`TwinForceLoop`: the twin's closed force loop (FF + PI controller on the
+* :class:`ClosedForceLoop`: a closed force loop (FF + PI controller on a cell's
   series-elastic plant, thesis 6.1, Fig. 6.6), stepping the one-sided contact of
   :mod:`robosand.lti` that the twin backend and the closed-loop simulation step too;
+  :meth:`ClosedForceLoop.from_knowledge` is the stack's model of its own loop;
 * :class:`FirstOrderForceLoop`: an APPROXIMATION of a closed force loop's bandwidth
   as a first-order lag ``tau df/dt = f_ref - f`` (exact zero-order-hold
   discretization), with the orbit speed a function of the actual force (e.g. the
@@ -19,7 +20,7 @@ omega_m)``, one call per tick. Three loops implement it:
 A force law needs to know what the loop can follow: :func:`measure_response`
 steps a copy of any loop through a full step up, a full step down and a ramp and
 returns its :class:`LoopResponse` (ramp lag, and the fastest rise and fall at each
-force level). On the twin's loop the rates are set by the push-depth limits acting
+force level). On the default loop the rates are set by the push-depth limits acting
 through the plant's slow pole (about ``(K d_max - f) / tau_1`` up and
 ``(f - K d_min) / tau_1`` down), far below what the loop's small-signal settling
 time suggests.
@@ -34,7 +35,7 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "TwinForceLoop", "LoopResponse", "measure_response"]
+__all__ = ["ForceLoop", "IdealForceLoop", "FirstOrderForceLoop", "ClosedForceLoop", "LoopResponse", "measure_response"]
 
 
 @runtime_checkable
@@ -66,8 +67,8 @@ class IdealForceLoop:
 class FirstOrderForceLoop:
     """First-order lag ``tau df/dt = f_ref - f`` sampled every ``dt``; ``omega = omega_fn(f)``.
 
-    An approximation of a closed force loop's bandwidth (:class:`TwinForceLoop` is the
-    twin's loop itself). The force returned is the force at the end of the tick (held
+    An approximation of a closed force loop's bandwidth (:class:`ClosedForceLoop` is a
+    closed loop itself). The force returned is the force at the end of the tick (held
     over the next interval, like a sampled measurement).
 
     Parameters
@@ -100,46 +101,54 @@ class FirstOrderForceLoop:
         return f, float(self.omega_fn(f))
 
 
-class TwinForceLoop:
-    """The twin's closed force loop as a :class:`ForceLoop`: the blocks of Fig. 6.6.
+class ClosedForceLoop:
+    """A closed force loop as a :class:`ForceLoop`: the blocks of Fig. 6.6.
 
-    The FF + PI controller designed on the twin's plant (6.1, ``closedloop.twin_design``)
-    steps the series-elastic contact (5.1, :class:`~robosand.lti.SeriesElasticContact`:
-    one-sided, the pad cannot pull) at the controller's rate (``controller.rate``,
-    1 kHz) with F/T noise on the measured force; the orbit speed comes from the rpm model
-    (5.2). One :meth:`step` is one tick of the law (``dt``): the reference ramps from the
-    last tick's to the new one over its control steps (a first-order hold, so the
-    controller's rate feed-forward sees the law's rate, not a step), and the force
-    returned is the mean over them (what the pad removed with). With
-    ``rate_feedforward`` (the default, as in the operator loop) the controller feeds
-    forward through the plant's slow pole (``ForceController.tau_ff``). What the loop
-    can follow (ramp lag, rise and fall rates) is measured by :func:`measure_response`.
+    A FF + PI controller (6.1, a :class:`~robosand.control.design.Design`) steps a cell's
+    series-elastic contact (5.1, :class:`~robosand.closedloop.CellModel`: one-sided, the pad
+    cannot pull) at the controller's rate (``controller.rate``, 1 kHz) with the cell's F/T noise
+    on the measured force; the orbit speed comes from the cell's rpm line (5.2).
+    :meth:`from_knowledge` is the stack's model of its own loop (the profile's plant,
+    controller and rpm model, or the thesis's values, and the stack's F/T noise figure):
+    what the map-aware law measures. One :meth:`step` is one tick of the law (``dt``): the
+    reference ramps from the last tick's to the new one over its control steps (a first-order
+    hold, so the controller's rate feed-forward sees the law's rate, not a step), and the force
+    returned is the mean over them (what the pad removed with). With ``rate_feedforward`` (the
+    default, as in the operator loop) the controller feeds forward through the designed-on
+    plant's slow pole (``ForceController.tau_ff``). What the loop can follow (ramp lag, rise
+    and fall rates) is measured by :func:`measure_response`.
     """
 
-    def __init__(self, cfg, dt: float = 0.01, seed: int = 0, rate_feedforward: bool = True):
+    def __init__(self, cfg, design, cell, dt: float = 0.01, seed: int = 0, rate_feedforward: bool = True):
         import numpy as np
-
-        from ..closedloop import plant_tf, twin_design
-        from ..lti import DiscretePlant, SeriesElasticContact
-        from ..rpm import RpmModel
 
         if not dt > 0:
             raise ValueError(f"dt must be positive, got {dt!r}")
-        design = twin_design(cfg)
         ctrl_dt = 1.0 / cfg.controller.rate
         self.substeps = max(1, int(round(dt / ctrl_dt)))
         ctrl_dt = dt / self.substeps
         self.dt = float(dt)
+        self.design, self.cell = design, cell
         self.controller = design.controller(ctrl_dt, d_min=cfg.controller.d_min, d_max=cfg.controller.d_max,
                                             tau_ff=design.slowest_time_constant if rate_feedforward else 0.0)
-        self.contact = SeriesElasticContact(DiscretePlant(*plant_tf(cfg), ctrl_dt))  # the arm on the part (5.1)
-        self.rpm = RpmModel.from_config(cfg)
-        self._sigma = cfg.plant.ft_noise
+        self.contact = cell.contact(ctrl_dt)  # the arm on the part (5.1)
+        self.rpm = cell.rpm
+        self._sigma = cell.ft_noise
         self._rng = np.random.default_rng(seed)
         self._noise: list = []
         self._left = 0
         self._ref = 0.0
         self._ramp = [(k + 1) / self.substeps for k in range(self.substeps)]
+
+    @classmethod
+    def from_knowledge(cls, cfg, know=None, dt: float = 0.01, seed: int = 0,
+                       rate_feedforward: bool = True) -> "ClosedForceLoop":
+        """The stack's model of its loop: ``know`` (a :class:`~robosand.profile.CellKnowledge`; default
+        the thesis's values) for the plant, the controller and the rpm model."""
+        from ..closedloop import _know, knowledge_cell, knowledge_design
+
+        know = _know(cfg, know)
+        return cls(cfg, knowledge_design(know, cfg), knowledge_cell(know, cfg), dt, seed, rate_feedforward)
 
     @property
     def f(self) -> float:

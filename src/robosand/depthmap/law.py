@@ -126,12 +126,12 @@ class MapAwareLaw:
     @classmethod
     def from_config(cls, cfg, target: TargetMap, *, forecast=None, response=None, plan_speed=None,
                     max_force: float | None = None, tolerance: float | None = None, share: float | None = None,
-                    exact: bool = True, **kw) -> "MapAwareLaw":
+                    exact: bool = True, k_p: float | None = None, **kw) -> "MapAwareLaw":
         """The law from config sections ``material``, ``sander`` and ``target`` (``max_force`` default
-        ``target.max_force``; ``plan_speed`` default ``target.raster_speed``); ``kw``: further
-        :class:`MapAwareLaw` / choice parameters."""
+        ``target.max_force``; ``plan_speed`` default ``target.raster_speed``; ``k_p`` the stack's
+        knowledge, default ``material.k_p``); ``kw``: further :class:`MapAwareLaw` / choice parameters."""
         sd, tg = cfg.sander, cfg.target
-        return cls(target, k_p=cfg.material.k_p, R=sd.pad_radius, E=sd.eccentricity,
+        return cls(target, k_p=cfg.material.k_p if k_p is None else k_p, R=sd.pad_radius, E=sd.eccentricity,
                    max_force=tg.max_force if max_force is None else max_force, force_rate=tg.force_rate,
                    response=response, exact=exact, forecast=forecast,
                    tolerance=tg.tolerance if tolerance is None else tolerance,

@@ -248,13 +248,14 @@ def target_metrics(depth: np.ndarray, target: np.ndarray, swept: np.ndarray, for
             "max_force_n": float(np.max(force)) if np.size(force) else 0.0}
 
 
-def make_loop(cfg: Config, ideal: bool, dt: float) -> ForceLoop:
-    """The ideal loop (``--ideal``) or the twin's closed force loop (Fig. 6.6)."""
+def make_loop(cfg: Config, ideal: bool, dt: float, know=None) -> ForceLoop:
+    """The ideal loop (``--ideal``) or the stack's model of its closed force loop (Fig. 6.6), from its
+    knowledge ``know`` (default the thesis's values); a caller simulating a cell passes that cell's loop."""
     if ideal:
         return IdealForceLoop(cfg.sander.orbit_speed)
-    from .forceloop import TwinForceLoop
+    from .forceloop import ClosedForceLoop
 
-    return TwinForceLoop(cfg, dt)
+    return ClosedForceLoop.from_knowledge(cfg, know, dt)
 
 
 def _peak_scale(sc: TargetScenario, unit_depth: np.ndarray) -> float:
@@ -265,9 +266,10 @@ def _peak_scale(sc: TargetScenario, unit_depth: np.ndarray) -> float:
     return T.max() / reach if reach > 0 else 0.0
 
 
-def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool) -> float:
-    """The constant law's setting (force N, or depth per pass m) that takes the peak off on the ideal loop."""
-    sd, k_p = cfg.sander, cfg.material.k_p
+def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool, k_p: float) -> float:
+    """The constant law's setting (force N, or depth per pass m) that takes the peak off on the ideal loop,
+    planned with the stack's ``k_p``."""
+    sd = cfg.sander
     p = sc.path
 
     def unit_map(setting):
@@ -292,35 +294,45 @@ def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool) -> float
 
 def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max_force: float, dt: float,
              share: float | None = None, tolerance: float | None = None, exact: bool = True,
-             law_kw: dict | None = None) -> tuple[ForceLaw, dict]:
+             law_kw: dict | None = None, know=None, model_loop: ForceLoop | None = None) -> tuple[ForceLaw, dict]:
     """The force law of ``mode`` for a scenario (:mod:`robosand.control.laws`), and what was set for it.
+
+    The laws plan with the stack's knowledge ``know`` (its k_p and rpm model; default the thesis's
+    values); the map-aware law measures ``model_loop`` (the stack's model of its loop; default ``loop``).
 
     Constant force and constant MRR are set to take the target's peak off on the ideal loop
     (module docstring); the map-aware law gets the scenario's forecast and what ``loop`` can follow.
     """
     from ..control import MrrLaw
-    from ..rpm import RpmModel
+    from ..profile import knowledge
 
     tc, sd = cfg.target, cfg.sander
+    know = knowledge(None, cfg) if know is None else know
     if mode == "map-aware":
-        resp = measure_response(loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
+        resp = measure_response(loop if model_loop is None else model_loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
         law = MapAwareLaw.from_config(cfg, sc.target, forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed,
                                       max_force=max_force, tolerance=tolerance, share=share, exact=exact,
-                                      **(law_kw or {}))
+                                      k_p=know.k_p, **(law_kw or {}))
         return law, {"tau_s": resp.lag, "slew_limited": resp.limited}
     if mode == "constant-force":
-        setting = _plan(cfg, sc, mode, None, exact)
+        setting = _plan(cfg, sc, mode, None, exact, know.k_p)
         return ConstantForceLaw(setting, max_force=max_force, force_rate=tc.force_rate), {"force_n": setting}
-    mrr = MrrLaw(RpmModel.from_config(cfg), cfg.material.k_p, sd.pad_radius, sd.eccentricity, f_max=max_force)
-    setting = _plan(cfg, sc, mode, mrr, exact)
+    mrr = MrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, f_max=max_force)
+    setting = _plan(cfg, sc, mode, mrr, exact, know.k_p)
     return (ConstantMrrLaw(mrr, setting, max_force=max_force, force_rate=tc.force_rate),
             {"depth_per_pass_m": setting})
 
 
 def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, loop: ForceLoop | None = None,
              max_force: float | None = None, share: float | None = None, tolerance: float | None = None,
-             exact: bool = True, law_kw: dict | None = None) -> TargetResult:
+             exact: bool = True, law_kw: dict | None = None, know=None, model_loop: ForceLoop | None = None,
+             k_p_removal: float | None = None) -> TargetResult:
     """Run one force law on a scenario through the tick loop (or solve the optimum).
+
+    The laws plan with the stack's knowledge ``know`` (default the thesis's values) and the map-aware
+    law measures ``model_loop`` (default the stack's model of its loop); the run steps ``loop`` (a
+    simulated cell's, default that same model) and ``k_p_removal`` (the cell's k_p, default the
+    stack's) removes. The optimum knows the truth: it plans and removes at ``k_p_removal``.
 
     The law is built before the loop (:func:`make_law`); the loop itself is the same for every
     law: :class:`~robosand.control.laws.LawInput` -> ``command`` -> the force loop -> ``record``.
@@ -330,7 +342,11 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     """
     if mode not in MODES:
         raise InputError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
-    tc, sd, k_p = cfg.target, cfg.sander, cfg.material.k_p
+    from ..profile import knowledge
+
+    know = knowledge(None, cfg) if know is None else know
+    tc, sd = cfg.target, cfg.sander
+    k_p = know.k_p if k_p_removal is None else k_p_removal
     R, E = sd.pad_radius, sd.eccentricity
     fmax = tc.max_force if max_force is None else max_force
     require_positive("--max-force", fmax)
@@ -344,7 +360,7 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
             f, info = optimum_forces(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E, fmax,
                                      tc.segment, exact=exact)
         else:  # the best the loop can deliver: its measured slew limits as constraints
-            lp = loop if loop is not None else make_loop(cfg, ideal, dt0)
+            lp = loop if loop is not None else make_loop(cfg, ideal, dt0, know)
             resp = measure_response(lp, fmax, dt0)
             f, info = slew_limited_optimum(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E,
                                            fmax, resp, tc.segment, exact=exact)
@@ -353,9 +369,11 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
         d = removal_map(sc.grid, p.t, p.xy, f, om, k_p, R, E, exact=exact)
         return TargetResult(mode, True, d, f, f.copy(), om, target_metrics(d, sc.target.depth, sc.swept, f),
                             time.perf_counter() - t0, info)
-    loop = loop if loop is not None else make_loop(cfg, ideal, dt0)
+    loop = loop if loop is not None else make_loop(cfg, ideal, dt0, know)
+    if model_loop is None and not ideal:
+        model_loop = make_loop(cfg, False, dt0, know)
     law, info = make_law(cfg, sc, mode, loop, max_force=fmax, dt=dt0, share=share, tolerance=tolerance, exact=exact,
-                         law_kw=law_kw)
+                         law_kw=law_kw, know=know, model_loop=model_loop)
     info = {"loop": type(loop).__name__, **info}
     vel = p.velocity
     speed = np.hypot(vel[:, 0], vel[:, 1])

@@ -63,10 +63,25 @@ def available_sections() -> list[tuple[str, Callable]]:
 
 
 def run_demo(cfg: Config, out: Path, *, seed: int = 0, quick: bool = False,
-             on_section: Callable[[str, float], None] | None = None) -> dict:
-    """Run every available section and write ``out/report.html``; returns a summary."""
+             on_section: Callable[[str, float], None] | None = None, profile: str | Path | None = None) -> dict:
+    """Run every available section and write ``out/report.html``; returns a summary.
+
+    The stack runs on a cell profile: ``profile``, or (without one) the twin commissioned first into
+    ``out/profile``."""
+    from ..profile import load_profile
+
+    know = load_profile(profile) if profile is not None else None  # a bad profile: an error before any work
     out = ensure_out_dir(out)
+    if know is None:
+        from ..app.commission import commission_twin
+
+        t0 = time.perf_counter()
+        commission_twin(cfg, out / "profile", seed=seed)
+        know = load_profile(out / "profile")
+        if on_section:
+            on_section("commissioning", time.perf_counter() - t0)
     ctx = DemoContext(cfg, out, seed, quick)
+    ctx.cache["knowledge"] = know
     ensure_out_dir(ctx.fig_dir)
     sections = []
     timings = {}
@@ -83,5 +98,5 @@ def run_demo(cfg: Config, out: Path, *, seed: int = 0, quick: bool = False,
                   "Reproduces the figures of C. Devine, Material Removal Rate Control for a Teleoperated Robotic "
                   "Sander (UW, 2018) on robosand's digital twin.")
     report = atomic_write_text(out / "report.html", html)
-    return {"report": str(report), "sections": [s.title for s in sections], "timings_s": timings,
+    return {"report": str(report), "profile": know.source, "sections": [s.title for s in sections], "timings_s": timings,
             "metrics": {s.anchor: s.metrics for s in sections}}

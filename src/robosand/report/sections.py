@@ -36,12 +36,15 @@ def section_model(ctx) -> Section:
 def stroke_section(ctx, *, ideal: bool, amplitude: float | None = None, figs=("7.1", "7.2", "7.3"),
                    title: str, anchor: str, intro: str) -> Section:
     """Both modes of the stroke on one configuration: two heatmaps, the centrelines, a metrics table."""
-    if ideal:
-        from ..scenarios import simulate_stroke as simulate
-    else:
-        from ..closedloop import simulate_stroke as simulate  # the closed force loop of Fig. 6.6
+    from ..app.session import simulate_twin_stroke
+    from ..profile import knowledge
 
     cfg = ctx.cfg
+    know = ctx.cache.get("knowledge") or knowledge(None, cfg)  # the stack plans with its knowledge
+
+    def simulate(cfg, mode, **kw):  # on the twin: its k_p removes; without ideal, its closed loop (Fig. 6.6)
+        return simulate_twin_stroke(cfg, mode, know, ideal=ideal, **kw)
+
     s = Section(title, anchor, intro)
     res = {}
     for mode in ("constant-force", "constant-mrr"):

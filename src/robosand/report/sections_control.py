@@ -8,14 +8,14 @@ from . import Section
 
 
 def _plant(ctx):
-    """The identified plant from ``ctx.cache`` (section_identification), else the twin's."""
+    """The identified plant from ``ctx.cache`` (section_identification), else the thesis's nominal plant."""
     p = ctx.cache.get("plant")
     if p is not None:
         return p["continuous"]["num"], p["continuous"]["den"], "identified (ch. 5)"
-    from ..twin.plant import SeaPlant
+    from ..profile import nominal_plant
 
-    sp = SeaPlant(ctx.cfg)
-    return sp.num.tolist(), sp.den.tolist(), "twin (true)"
+    num, den = nominal_plant()
+    return num, den, "nominal"
 
 
 def section_control(ctx) -> Section:
@@ -23,11 +23,11 @@ def section_control(ctx) -> Section:
 
     Leaves ``ctx.cache["gains"]`` (:class:`~robosand.control.design.Design`).
     """
-    from ..closedloop import simulate_mrr
+    from ..closedloop import CellModel, simulate_mrr
     from ..control.design import closed_loop, design_controller, step_metrics
     from ..scenarios import stroke_path
-    from ..twin.plant import SeaPlant
-    from ..rpm import RpmModel
+    from ..profile import thesis_defaults
+    from ..twin.truth import truth_table
     from .figures_control import fig_6_1, fig_6_3, fig_6_4, fig_6_5, fig_6_7, fig_6_8
 
     cfg = ctx.cfg
@@ -59,19 +59,24 @@ def section_control(ctx) -> Section:
             ["FF + PI", d.k_p_gain_normalized, d.k_i_gain_normalized, d.settling_time_s, d.overshoot_percent]]
     rows += [[f"FF + PI on {r['scale']:g} x G", "", "", r["settling_time_s"], r["overshoot_percent"]] for r in d.robustness]
     # the same gains on the twin's true plant (the gains must hold on the real arm)
-    tp = SeaPlant(cfg)
-    ts_true, os_true, _, _ = step_metrics(*closed_loop(tp.num, tp.den, d.k_ff, d.k_p_gain, d.k_i_gain), c.settling_band)
+    truth = truth_table(cfg)  # the twin's truth, beside the design on the identified plant
+    poles = np.asarray(truth["plant_poles"], dtype=float)
+    t_den = np.poly(poles)
+    t_num = [truth["plant_dc_gain"] * t_den[-1]]
+    ts_true, os_true, _, _ = step_metrics(*closed_loop(t_num, t_den, d.k_ff, d.k_p_gain, d.k_i_gain), c.settling_band)
     rows.append(["FF + PI on the twin's true plant", "", "", ts_true, os_true])
     s.table(["loop", "K_P / K_ff", "K_I / K_ff (1/s)", "settling time (s)", "overshoot (%)"], rows,
             f"K_ff = {d.k_ff:.5g} m/N, K_P = {d.k_p_gain:.5g} m/N, K_I = {d.k_i_gain:.5g} m/(N s). Thesis: K_P = 18, K_I = 15, "
             "about 0.25 s in most cases, about 1 s worst case.")
 
-    rpm_model = ctx.cache.get("rpm_model") or RpmModel.from_config(cfg)
+    rpm_model = ctx.cache.get("rpm_model") or thesis_defaults(cfg).rpm
     path = stroke_path(cfg.stroke.amplitude, cfg.stroke.peak_speed, 2.0, c.rate)
-    res = simulate_mrr(cfg, path.t, path.v_l, rpm_model=rpm_model, design=d, seed=ctx.seed)
+    # Fig. 6.7 as the thesis simulates it: the designed loop on the plant it was designed on
+    model = CellModel(tuple(num), tuple(den), rpm_model, cfg.material.k_p, cfg.controller.ft_noise)
+    res = simulate_mrr(cfg, path.t, path.v_l, rpm_model=rpm_model, design=d, cell=model, seed=ctx.seed)
     s.figure(fig_6_7(res, path.xy[:, 0]), "fig_6_7", ctx.fig_dir,
              f"The closed MRR loop of Fig. 6.6 on the sinusoidal stroke for {cfg.stroke.depth * 1e6:g} um per pass: "
-             "position, speed, commanded and controlled force (1 kHz, twin plant, F/T noise), orbit speed.",
+             f"position, speed, commanded and controlled force (1 kHz, {src} plant, F/T noise), orbit speed.",
              "reproduces thesis Fig. 6.7, section 6.2")
     s.figure(fig_6_8(res, cfg), "fig_6_8", ctx.fig_dir,
              "Desired and simulated depth per pass (Eq. 3.18): spikes where the pad slows down, since v_l divides "

@@ -25,10 +25,12 @@ def section_identification(ctx) -> Section:
     from ..identification.readers import read_normalization, read_rpm_log, read_sweep
     from ..identification.rpm import fit_rpm
     from ..io import write_json
-    from ..twin.plant import SeaPlant, normalization_data, rpm_log_data, sweep_data
+    from ..twin.plant import normalization_data, rpm_log_data, sweep_data
+    from ..twin.truth import truth_table
     from .figures_control import fig_5_1, fig_5_2, fig_5_3, fig_5_4, fig_6_9
 
     cfg = ctx.cfg
+    truth = truth_table(cfg)  # the twin's truth, shown beside what was identified
     rng = np.random.default_rng(ctx.seed)
     s = Section("Chapter 5: system identification", "identification",
                 "A sinusoidal sweep of the push depth identifies the series-elastic arm (ARX, bilinear transform to "
@@ -42,10 +44,10 @@ def section_identification(ctx) -> Section:
     ident = identify_plant(t, d, f, dt)
     plant_json = ident.to_json()
     write_json(dd / "plant.json", plant_json)
-    true_dc = SeaPlant(cfg).dcgain
+    true_dc = truth["plant_dc_gain"]
     s.figure(fig_5_1(t, d, f), "fig_5_1", ctx.fig_dir,
-             f"Push depth swept from {cfg.plant.sweep_f0:g} to {cfg.plant.sweep_f1:g} Hz about "
-             f"{cfg.plant.sweep_offset * 1e3:g} mm, and the normal force the twin's F/T sensor measures.",
+             f"Push depth swept from {cfg.identification.sweep_f0:g} to {cfg.identification.sweep_f1:g} Hz about "
+             f"{cfg.identification.sweep_offset * 1e3:g} mm, and the normal force the twin's F/T sensor measures.",
              "reproduces thesis Fig. 5.1, section 5.1")
     s.figure(fig_5_2(t, ident.y, ident.y_sim, ident.fit_percent), "fig_5_2", ctx.fig_dir,
              "The continuous model (ARX 3/3, bilinear transform) simulated on the centred sweep input, against "
@@ -55,7 +57,7 @@ def section_identification(ctx) -> Section:
     s.table(["quantity", "identified", "twin (true)"],
             [["DC gain (N/m)", ident.dc_gain, true_dc],
              ["fit of the continuous model (%)", ident.fit_percent, ""],
-             ["poles (1/s)", poles, ", ".join(f"{-1 / x:.4g}" for x in (cfg.plant.tau_1, cfg.plant.tau_2, cfg.plant.tau_3))]],
+             ["poles (1/s)", poles, ", ".join(f"{x:.4g}" for x in truth["plant_poles"])]],
             "ARX by least squares refined on the simulation error (see docs); the fast poles are weakly excited.")
 
     lg = rpm_log_data(cfg, rng, duration=30.0 if ctx.quick else None)
@@ -69,7 +71,7 @@ def section_identification(ctx) -> Section:
     m = fit.model
     s.figure(fig_5_4(fit), "fig_5_4", ctx.fig_dir,
              f"Median-filtered rpm against low-passed force and its line rpm = {m.intercept_rpm:.0f} "
-             f"{m.slope_rpm_per_n:+.2f} f (twin: {cfg.twin_sander.free_rpm:.0f} {-cfg.twin_sander.rpm_drop_per_n:+.2f} f).",
+             f"{m.slope_rpm_per_n:+.2f} f (twin: {truth['rpm_intercept']:.0f} {truth['rpm_slope']:+.2f} f).",
              "reproduces thesis Fig. 5.4, section 5.2")
 
     nd = normalization_data(cfg, rng)

@@ -77,7 +77,7 @@ class TwinBackend:
         R = cfg.sander.pad_radius
         self.grid = Grid.covering(xmin - R, xmax + R, ymin - R, ymax + R, grid_dx)
         self.removal = RemovalMap(self.grid, R)
-        self._k_p, self._R, self._E = cfg.material.k_p, R, cfg.sander.eccentricity
+        self._k_p, self._R, self._E = cfg.twin.material.k_p, R, cfg.sander.eccentricity  # the part's own k_p
         self._ft_sigma = cfg.plant.ft_noise
         self._rpm_sigma = cfg.twin_sander.rpm_noise
         self._model = self.sander.model

@@ -28,9 +28,10 @@ from ..lti import DiscretePlant, SeriesElasticContact
 
 def plant_coefficients(cfg: Config, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of the twin's plant G(s), highest power first, times ``scale``."""
-    from ..closedloop import plant_tf
+    from ..lti import series_elastic_tf
 
-    return plant_tf(cfg, scale)
+    p = cfg.twin.plant
+    return series_elastic_tf(scale * p.stiffness, (p.tau_1, p.tau_2, p.tau_3))
 
 
 class SeaPlant:

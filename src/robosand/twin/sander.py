@@ -20,7 +20,7 @@ class SanderTwin:
 
     def __init__(self, cfg: Config, rng: np.random.Generator):
         self.cfg = cfg
-        self.model = RpmModel.from_config(cfg)
+        self.model = RpmModel(cfg.twin.sander.free_rpm, -cfg.twin.sander.rpm_drop_per_n)  # the truth (5.2)
         self.rng = rng
 
     def true_omega(self, force) -> np.ndarray:
