@@ -58,14 +58,14 @@ def sweep(out, seed, duration, rate, noise, f0, f1, scale, config_path, as_json)
     from ..twin.plant import SeaPlant, sweep_data
 
     cfg = load_cfg(config_path)
-    fa = cfg.plant.sweep_f0 if f0 is None else f0
-    fb = cfg.plant.sweep_f1 if f1 is None else f1
-    fs = cfg.plant.sweep_rate if rate is None else rate
+    fa = cfg.identification.sweep_f0 if f0 is None else f0
+    fb = cfg.identification.sweep_f1 if f1 is None else f1
+    fs = cfg.identification.sweep_rate if rate is None else rate
     if not fb > fa:
         raise InputError(f"--f1: must be above --f0 ({fb:g} Hz <= {fa:g} Hz)")
     if fb >= fs / 2:
         raise InputError(f"--f1: {fb:g} Hz is not below half the sample rate ({fs / 2:g} Hz)")
-    T = cfg.plant.sweep_duration if duration is None else duration
+    T = cfg.identification.sweep_duration if duration is None else duration
     if T * fs < 50:
         raise InputError(f"--duration: {T:g} s at {fs:g} Hz gives fewer than 50 samples")
     s = sweep_data(cfg, _rng(seed), duration=duration, rate=rate, noise=noise, f0=f0, f1=f1, scale=scale)
@@ -102,9 +102,11 @@ def rpm_log(out, seed, duration, rate, noise, config_path, as_json):
         raise InputError(f"--duration: {T:g} s at {fs:g} Hz gives fewer than 10 samples")
     d = rpm_log_data(cfg, _rng(seed), duration=duration, rate=rate, noise=noise)
     path = _write(out, _csv(("t_s", "force_n", "rpm"), (d.t, d.force, d.rpm)))
-    s = cfg.twin_sander
+    from ..twin.truth import truth_table
+
+    tt = truth_table(cfg)  # the twin's truth, shown beside the data it generated
     res = {"file": str(path), "rows": int(d.t.size), "seed": seed,
-           "true_intercept_rpm": s.free_rpm, "true_slope_rpm_per_n": -s.rpm_drop_per_n}
+           "true_intercept_rpm": tt["rpm_intercept"], "true_slope_rpm_per_n": tt["rpm_slope"]}
     emit(res, as_json, lambda r: table([(k, v) for k, v in r.items()], "force/rpm log"))
 
 
@@ -129,8 +131,10 @@ def normalization(out, seed, points, noise, config_path, as_json):
     cfg = load_cfg(config_path)
     d = normalization_data(cfg, _rng(seed), points=points, noise=noise)
     path = _write(out, _csv(("force_n", "angle_x_rad", "angle_y_rad"), (d.force, d.angle_x, d.angle_y)))
-    p = cfg.plant
+    from ..twin.truth import truth_table
+
+    n = truth_table(cfg)["normalization"]  # the twin's truth, shown beside the data it generated
     res = {"file": str(path), "rows": int(d.force.size), "seed": seed,
-           "true": {"slope_x": p.norm_slope_x, "intercept_x": p.norm_intercept_x,
-                    "slope_y": p.norm_slope_y, "intercept_y": p.norm_intercept_y}}
+           "true": {"slope_x": n["x"]["slope_rad_per_n"], "intercept_x": n["x"]["intercept_rad"],
+                    "slope_y": n["y"]["slope_rad_per_n"], "intercept_y": n["y"]["intercept_rad"]}}
     emit(res, as_json, lambda r: table([(k, v) for k, v in r.items()], "normalization data"))
