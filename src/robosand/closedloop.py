@@ -96,9 +96,17 @@ def knowledge_cell(know, cfg: Config) -> CellModel:
 
 @functools.lru_cache(maxsize=32)
 def _design_of(num: tuple, den: tuple, k_ff: float, k_p_gain: float, k_i_gain: float, band: float) -> Design:
-    from .control.design import closed_loop, fast_step_metrics
+    from .control.design import fast_step_metrics
 
-    ts, os_ = fast_step_metrics(*closed_loop(num, den, k_ff, k_p_gain, k_i_gain), band=band)[:2]
+    # Fig. 6.2: f / f_ref = (K_ff + C) G / (1 + C G), C = K_P + K_I / s, G = N / D (numpy: no python-control
+    # import on the run's path): ((K_ff + K_P) s + K_I) N / (s D + (K_P s + K_I) N)
+    N, D = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    cl_num = np.polymul([k_ff + k_p_gain, k_i_gain], N)
+    sD = np.polymul([1.0, 0.0], D)
+    cl_den = np.polyadd(sD, np.polymul([k_p_gain, k_i_gain], N))
+    if k_i_gain == 0.0:  # the factor s cancels
+        cl_num, cl_den = np.polymul([k_ff + k_p_gain], N), np.polyadd(D, k_p_gain * N)
+    ts, os_ = fast_step_metrics(cl_num, cl_den, band=band)[:2]
     nan = float("nan")
     return Design(k_ff, k_p_gain, k_i_gain, band, float(ts), float(os_), nan, nan, nan,
                   plant={"num": list(num), "den": list(den)})
