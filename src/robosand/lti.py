@@ -11,7 +11,7 @@ of the commanded push into the part, with the force one-sided: the pad cannot pu
 one reset rule: whenever a step leaves the springs' force below zero, the pad has lifted
 off and the springs are relaxed, so the state goes back to rest (zero). The digital twin's
 backend, the closed-loop simulation (:func:`robosand.closedloop.run_force_loop`) and the
-loop model the map-aware law measures (:class:`robosand.depthmap.forceloop.TwinForceLoop`)
+loop model the map-aware law measures (:class:`robosand.depthmap.forceloop.ClosedForceLoop`)
 all step this one model.
 """
 
