@@ -274,10 +274,11 @@ mode = { values = ["constant-force", "constant-mrr"] }
         d, t = c["depth"][:], c["target"][:]
         assert r["metrics.residual_max_m"] == pytest.approx(float((t - d)[t > 0].max()), rel=1e-9)
         depth[r["case"]] = d
-    # a law planned with the k_p it removes with: Eq. 3.19 inverts Eq. 3.16, so the map does not depend on
-    # k_p, but for the force ramps (the force scales with 1/k_p, its rate limit does not; a ramp is ~1e-4 of it)
+    # material.k_p is the stack's belief; the twin removes with its own k_p (1.362e-9): the laws' forces scale
+    # with 1/k_p (Eq. 3.19 inverts Eq. 3.16), so the map scales with 1.362e-9 / k_p, but for the force ramps
+    # (their rate limit does not scale; a ramp is ~1e-4 of it)
     for a, b in ((0, 1), (2, 3)):
-        assert np.max(np.abs(depth[a] - depth[b])) < 1e-3 * np.max(depth[a])
+        assert np.max(np.abs(depth[b] - depth[a] * 1.362e-9 / 1.5883e-9)) < 1e-3 * np.max(depth[a])
     thr = 1e-6
     code, out, err = run_cli("sweep", "report", tmp_path / "o", "--out", tmp_path / "rep", "--threshold", "1um",
                              "--json")

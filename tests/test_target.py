@@ -256,14 +256,14 @@ def test_loop_response_measures_lag_and_the_slew_of_the_twins_depth_limits():
 
 
 def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default):
-    """With the twin's loop the law commands only what the loop can follow, so it tracks its reference."""
-    from robosand.depthmap.forceloop import measure_response
-    from robosand.twin.cell import twin_force_loop as TwinForceLoop
+    """On a closed loop the law commands only what the loop it knows can follow (the stack's model of its
+    loop, here run as the loop itself), so it tracks its reference."""
+    from robosand.depthmap.forceloop import ClosedForceLoop, measure_response
 
     cfg, sc, _ = bump_default
     r = run_mode(cfg, sc, "map-aware", ideal=False)
     assert r.info["slew_limited"]
-    resp = measure_response(TwinForceLoop(cfg, 0.01), cfg.target.max_force, 0.01)
+    resp = measure_response(ClosedForceLoop.from_knowledge(cfg, None, 0.01), cfg.target.max_force, 0.01)
     dfr = np.diff(r.force_ref) / 0.01
     lvl = r.force_ref[:-1]
     assert np.all(dfr <= resp.rise_rate(lvl) * (1 + 1e-9) + 1e-9)

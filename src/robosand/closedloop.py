@@ -90,8 +90,15 @@ class CellModel:
 
 def knowledge_cell(know, cfg: Config) -> CellModel:
     """The stack's model of its cell: the profile's (or the thesis's) plant, rpm line and k_p, and the
-    F/T noise figure of the stack's own configuration (``controller.ft_noise``)."""
-    return CellModel(tuple(know.plant_num), tuple(know.plant_den), know.rpm, know.k_p, cfg.controller.ft_noise)
+    F/T noise figure of the stack's own configuration (``controller.ft_noise``).
+
+    The plant is the profile's poles and DC gain without its zeros: the series-elastic arm of 5.1 is
+    all-pole, and the zeros an ARX(3,3) fit leaves are weakly excited and can lie in the right half
+    plane, whose inverse response the one-sided contact would clamp (measured: a model that never
+    loads the pad, 0.03 N/s)."""
+    den = np.asarray(know.plant_den, dtype=float)
+    num = (float(know.plant_dc_gain * den[-1]),)  # the same DC gain (Eq. 6.1's K_ff unchanged)
+    return CellModel(num, tuple(den.tolist()), know.rpm, know.k_p, cfg.controller.ft_noise)
 
 
 @functools.lru_cache(maxsize=32)
