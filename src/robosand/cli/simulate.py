@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from ..control.laws import CONSTANT_MODES as STROKE_MODES
@@ -41,11 +43,13 @@ def simulate():
 @click.option("--flat-law", is_flag=True,
               help="constant-mrr on a curved --surface: command the flat model's force (Eq. 3.19) instead of the "
                    "contact-aware law that keeps a flat part's centreline depth per pass (for comparison).")
+@click.option("--profile", "profile_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="The cell profile (commission --out DIR) the stack runs on; default the thesis's values.")
 @config_option
 @json_option
 @out_option
 def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, simple, surface_spec, pad_stiffness,
-           flat_law, config_path, as_json, out):
+           flat_law, profile_dir, config_path, as_json, out):
     """The sinusoidal stroke x = A sin(2 pi t / T) on y = 0 (thesis 6.2, 7.1).
 
     \b
@@ -65,12 +69,14 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
     from ..errors import InputError
     from ..io import ensure_out_dir
 
-    if ideal:
-        from ..scenarios import simulate_stroke
-    else:
-        from ..closedloop import simulate_stroke  # the closed force loop of Fig. 6.6
+    from ..app.session import simulate_twin_stroke
+    from ..profile import knowledge
 
     cfg = load_cfg(config_path)
+    know = knowledge(profile_dir, cfg)  # the stack's knowledge; the twin's truth sands the part
+
+    def simulate_stroke(cfg, mode, **kw):
+        return simulate_twin_stroke(cfg, mode, know, ideal=ideal, **kw)  # without --ideal: Fig. 6.6's loop
     k = cfg.sander.pad_stiffness if pad_stiffness is None else pad_stiffness
     if not (k > 0 and k < float("inf")):
         raise InputError(f"--pad-stiffness: must be positive (Pa/m), got {k!r}")
@@ -112,6 +118,7 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
         line_name = "fig_7_3" if a == cfg.stroke.amplitude else f"fig_7_3_amplitude_{a * 1e3:g}mm"
         save_figure(fig_centerlines({k.replace("-", " "): v for k, v in both.items()}), out, line_name)
     res = r.to_json()
+    res["profile"] = know.source
     res["surface"] = surface_spec if surface is None or surface_spec == "flat" else _describe(surface_spec, surface)
     res["pad_stiffness"] = k
     res["law"] = r.extra["law"]

@@ -56,12 +56,14 @@ from .common import output_dir, output_file  # output folders and files: --overw
               help="The thesis's FF + PI only, without the rate feed-forward through the plant's slow pole.")
 @click.option("--optimum", "with_optimum", is_flag=True,
               help="map-aware: also solve the non-causal optimum on the path the run took (seconds), for the ratio.")
+@click.option("--profile", "profile_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="The cell profile (commission --out DIR) the stack runs on; default the thesis's values.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @config_option
 @json_option
 @out_option
 def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
-           panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, with_optimum, seed,
+           panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, with_optimum, profile_dir, seed,
            config_path,
            as_json, out):
     """Run the operator loop: input -> path -> f_ref -> force control -> pose -> IK -> joints.
@@ -78,7 +80,10 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rat
     from ..io import check_output_file, ensure_out_dir
     from ..runtime.faults import FaultInjector
 
+    from ..profile import knowledge
+
     cfg = load_cfg(config_path)
+    know = knowledge(profile_dir, cfg)  # the stack's knowledge of the cell, checked before anything is written
     if busy_wait:
         cfg = cfg.replace("teleop", busy_wait=True)
     if backend == "hardware":
@@ -132,7 +137,7 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rat
                 click.echo(f"live view: {view.url} (Foxglove: open connection)", err=True)
         common = dict(mode=mode, input_spec=input_spec, rate=rate, logger=_tee(logger, view), seed=seed, panel=panel,
                       target_depth=target_depth, bump=bump, stroke_periods=periods, trigger=trigger,
-                      rate_feedforward=False if thesis_controller else None)
+                      rate_feedforward=False if thesis_controller else None, know=know)
         if backend == "franka":
             from ..app.franka import run_on_arm
 
@@ -147,6 +152,7 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rat
             logger.close()
         if view is not None:
             view.close()
+    summary["profile"] = know.source
     if log_path is not None:
         summary["log"] = str(log_path)
     summary["removal"] = _removal_metrics(run)
