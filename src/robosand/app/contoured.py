@@ -5,7 +5,14 @@ Used by ``robosand simulate stroke --surface`` and the report's "Contoured panel
 
 from __future__ import annotations
 
-__all__ = ["realize_surface", "contact_stroke"]
+__all__ = ["realize_surface", "contact_stroke", "twin_k_p"]
+
+
+def twin_k_p(cfg) -> float:
+    """The k_p with which the twin's cell removes material (its truth: the stack never plans with it)."""
+    from ..twin.cell import twin_cell
+
+    return twin_cell(cfg).k_p
 
 
 def realize_surface(surface, grid):
@@ -20,28 +27,33 @@ def realize_surface(surface, grid):
     return HeightField(grid.x0, grid.y0, grid.dx, surface.height(X, Y), name=f"panel:{surface.name}")
 
 
-def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: float = 4e-3, **kw):
+def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: float = 4e-3, know=None, **kw):
     """The stroke at constant MRR with the contact-aware law (:class:`robosand.contact.mrr.PathContactMrrLaw`).
 
     Ideal: the flat model's force (Eq. 3.19 at the nominal rpm) mapped to the force with the same
     centreline integral on ``surface``, so the centreline depth per pass is a flat part's. Closed
     loop: the law's force at the rpm model (the fixed point of the MRR law) is the loop's reference.
-    Stations every ``station`` metres along the stroke.
+    Stations every ``station`` metres along the stroke. The law plans with the stack's knowledge
+    ``know`` (default the thesis's values); the twin's cell (plant, sander, k_p) sands.
     """
     import numpy as np
 
     from .. import scenarios
     from ..contact.mrr import PathContactMrrLaw
-    from ..rpm import RpmModel
+    from ..profile import knowledge
+    from ..twin.cell import twin_cell
 
     sd = cfg.sander
     A = cfg.stroke.amplitude if kw.get("amplitude") is None else kw["amplitude"]
     xs = np.arange(-A, A + 0.5 * station, station)
     centres = np.column_stack([xs, np.zeros_like(xs)])
-    law = PathContactMrrLaw(RpmModel.from_config(cfg), cfg.material.k_p, sd.pad_radius, sd.eccentricity, k,
+    know = knowledge(None, cfg) if know is None else know
+    cell = twin_cell(cfg)
+    law = PathContactMrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, k,
                             surface, centres, cfg.controller.f_max)
     if ideal:
-        r = scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=True, **kw)
+        r = scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=True, k_p_plan=know.k_p,
+                                      k_p_removal=cell.k_p, **kw)
         r.force = law.equivalent(r.force, r.path.xy)
         r.f_ref = r.force  # the map is redone on the surface by the caller
         return r
@@ -51,9 +63,10 @@ def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: 
     def loop(cfg_, path, mode, f_ref_ideal, depth_):
         h = cfg.stroke.depth if depth_ is None else depth_
         f_ref = law.force(h, path.v_l, path.xy)
-        lr = simulate_loop(cfg_, path.t, path.v_l, f_ref)
+        lr = simulate_loop(cfg_, path.t, path.v_l, f_ref, know=know, cell=cell)
         if lr.t.size == path.t.size:
             return lr.force, lr.omega_m, lr.f_ref
         return (np.interp(path.t, lr.t, lr.force), np.interp(path.t, lr.t, lr.omega_m), f_ref)
 
-    return scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=False, closed_loop=loop, **kw)
+    return scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=False, closed_loop=loop,
+                                     k_p_plan=know.k_p, k_p_removal=cell.k_p, **kw)

@@ -95,7 +95,7 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
 
     def run(m):
         contact = m == "constant-mrr" and surface is not None and not flat_law
-        r_ = contact_stroke(cfg, surface, k, ideal, **kw) if contact else simulate_stroke(cfg, m, **kw)
+        r_ = contact_stroke(cfg, surface, k, ideal, know=know, **kw) if contact else simulate_stroke(cfg, m, **kw)
         r_.extra["law"] = "contact" if contact else ("flat" if m == "constant-mrr" else "constant-force")
         return _on_surface(r_, cfg, surface, k, not simple)
 
@@ -174,12 +174,12 @@ def _on_surface(r, cfg, surface, k: float, exact: bool):
     from ..scenarios import stroke_metrics
 
     R, E = cfg.sander.pad_radius, cfg.sander.eccentricity
-    from ..app.contoured import realize_surface
+    from ..app.contoured import realize_surface, twin_k_p
 
     p = r.path
     surface = realize_surface(surface, r.grid)
     if surface is not None:
-        r.depth = removal_map(r.grid, p.t, p.xy, r.force, r.omega_m, cfg.material.k_p, R, E, exact=exact,
+        r.depth = removal_map(r.grid, p.t, p.xy, r.force, r.omega_m, twin_k_p(cfg), R, E, exact=exact,
                               surface=surface, pad_stiffness=k)
         r.metrics = stroke_metrics(r.grid, r.depth, p.amplitude, R, r.force)
     # mean contact area over the run: time-weighted over at most 400 evenly spaced samples
