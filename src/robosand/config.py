@@ -22,6 +22,7 @@ Subsystems add their own section here (one dataclass, one field of
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
