@@ -161,11 +161,15 @@ def make_loop(dev=None, *, rate=100.0, laws=None, world=None, surface=None, robo
 
 
 def release_first(loop, st, dev):
-    """A tick with the trigger released: the supervisor engages on a press (a rising edge), not a held trigger."""
+    """A tick with the trigger released: the supervisor engages on a press (a rising edge), not a held trigger.
+
+    Released, the pad is off the part: the sensor reads no force (a force above the contact force while
+    idle is the fault ``unload``)."""
     trigger, dev.trigger = dev.trigger, 0.0
+    fz, dev.fz = dev.fz, 0.0
     for stage in (loop.sense, loop.reference, loop.supervise):
         stage(st)
-    dev.trigger = trigger
+    dev.trigger, dev.fz = trigger, fz
 
 
 def test_sense_reads_the_devices_and_the_buttons():

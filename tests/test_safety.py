@@ -11,14 +11,19 @@ from robosand.config import Config
 from robosand.kinematics import IKResult
 from robosand.runtime.faults import FaultInjector, FaultSpec
 from robosand.ports import TeleopInput, Wrench
-from robosand.runtime.safety import FAULT_KINDS, LATCHING, Action, Observation, SafetySupervisor, State
+from robosand.runtime.safety import (FAULT_KINDS, LATCHING, SUPERVISOR_KINDS, Action, Observation, SafetySupervisor,
+                                     State)
 from robosand.rpm import RpmModel
 
 CFG = Config()
 FAULT_AT = 1.0
 
 
-def _run(kind, rate, *, duration=math.inf, t_end=1.6, seed=0, engage_until=math.inf, rpm_fn=None):
+UNLOAD_AFTER = 0.02  # s: in the harness, the part is unloaded this long after a retract begins (the twin: ~10 ms)
+
+
+def _run(kind, rate, *, duration=math.inf, t_end=1.6, seed=0, engage_until=math.inf, rpm_fn=None,
+         unload_after=UNLOAD_AFTER, idle_load=None):
     """A healthy sanding run with one injected fault; returns the supervisor and per-tick records.
 
     The healthy signals are the twin's: measured force = the commanded force (thesis 6.2's
@@ -33,6 +38,7 @@ def _run(kind, rate, *, duration=math.inf, t_end=1.6, seed=0, engage_until=math.
     t, k, overrun, stalled = 0.0, 0, 0.0, 0.0
     sup.stall_end = None  # the harness notes when an injected stall ended
     held = None
+    t_lift = None
     ik_res = IKResult(np.zeros(7), True, 0.0, 0.0, 1)
     rec = []
     obs = Observation(t=0.0)
@@ -40,6 +46,10 @@ def _run(kind, rate, *, duration=math.inf, t_end=1.6, seed=0, engage_until=math.
         f_ref = 15.0 + 10.0 * math.sin(2 * math.pi * t)
         contact = t >= 0.1
         f_true = f_ref if contact else 0.0
+        if t_lift is not None and t >= t_lift + unload_after:
+            f_true = 0.0  # lifted off the part
+        if idle_load is not None and idle_load[0] <= t:
+            f_true = idle_load[1]  # something presses on the pad (after the run's end, say)
         w = Wrench(t=t, force=np.array([0.0, 0.0, f_true + 0.05 * rng.standard_normal()]), torque=np.zeros(3), seq=k)
         if not inj.is_active("ft-stuck", t):
             held = w
@@ -60,6 +70,8 @@ def _run(kind, rate, *, duration=math.inf, t_end=1.6, seed=0, engage_until=math.
         obs.overrun = overrun
         obs.f_ref = f_ref
         d = sup.update(obs)
+        if t_lift is None and d.state is State.RETRACT:
+            t_lift = t
         rec.append((t, d))
         stall = inj.stall_between(t, t + dt)
         overrun = stall
@@ -95,14 +107,20 @@ def test_each_fault_retracts_within_20ms(kind, rate):
     t0 = sup.stall_end if kind == "loop-stall" else FAULT_AT
     assert t_fault - t0 <= 0.020 + 1e-9, (kind, rate, t_fault)
     assert t_fault >= t0 - 1e-9
-    # then: retracting for retract_time, then stopped (latching) or idle (recoverable)
+    # then: retracting until the measured force is below the contact force (the harness unloads the part
+    # UNLOAD_AFTER into the retract), then stopped (latching) or idle (recoverable); a sensor that cannot
+    # show the unload (NaN, stale, frozen, spiked for ever) holds the retract for retract_time, then stops
     t_end, d_end = _first([(t, d) for t, d in rec if t > t_fault], lambda d: d.action is not Action.RETRACT)
     assert d_end is not None
-    assert t_end - t_fault == pytest.approx(CFG.safety.retract_time, abs=1.5 / rate + 0.05 if kind == "loop-stall" else 1.5 / rate)
-    if kind in LATCHING:
-        assert d_end.state is State.STOPPED and d_end.action is Action.STOP
+    if kind in ("ft-nan", "ft-dropout", "ft-stuck", "ft-spike"):
+        assert t_end - t_fault == pytest.approx(CFG.safety.retract_time, abs=1.5 / rate)
+        assert d_end.state is State.STOPPED and "unload" in sup.latched
     else:
-        assert d_end.state is State.IDLE and d_end.action is Action.NONE
+        assert t_end - t_fault == pytest.approx(UNLOAD_AFTER, abs=1.5 / rate)
+        if kind in LATCHING:
+            assert d_end.state is State.STOPPED and d_end.action is Action.STOP
+        else:
+            assert d_end.state is State.IDLE and d_end.action is Action.NONE
     assert all(math.isfinite(d.f_ref) for _, d in rec)
 
 
@@ -202,7 +220,7 @@ def test_never_nan_decision(ticks):
                                    estop=estop, engage=engage, ik_ok=ik, in_workspace=ws, overrun=ov, f_ref=ref))
         assert math.isfinite(d.f_ref) and 0.0 <= d.f_ref <= sup.config.max_force
         assert isinstance(d.state, State) and isinstance(d.action, Action)
-        assert all(f.kind in FAULT_KINDS and math.isfinite(f.t) for f in d.faults)
+        assert all(f.kind in FAULT_KINDS + SUPERVISOR_KINDS and math.isfinite(f.t) for f in d.faults)
 
 
 def test_safety_config_from_toml(tmp_path):
@@ -226,3 +244,26 @@ def test_safety_config_from_toml(tmp_path):
     with pytest.raises(Exception, match="safety.max_force"):
         p.write_text('[safety]\nmax_force = "3m"\n')
         load_config(p)
+
+
+@pytest.mark.parametrize("rate", [100.0, 1000.0])
+def test_a_retract_that_does_not_unload_stops_with_the_fault_unload(rate):
+    # the pad stays loaded (the harness never lifts it): retract for retract_time, then the latching fault
+    sup, rec = _run("input-disconnect", rate, unload_after=math.inf)
+    t_fault, _ = _first(rec, lambda d: d.faults)
+    t_un, d_un = _first(rec, lambda d: any(f.kind == "unload" for f in d.faults))
+    assert d_un is not None
+    assert t_un - t_fault == pytest.approx(CFG.safety.retract_time, abs=1.5 / rate)
+    assert d_un.state is State.STOPPED and d_un.f_ref == 0.0
+    assert rec[-1][1].state is State.STOPPED
+
+
+@pytest.mark.parametrize("load", [CFG.safety.contact_force + 0.5, 20.0])
+def test_a_force_above_the_contact_force_while_idle_is_a_fault(load):
+    # a normal end (engage released at 1.2 s), then 3 N or 20 N on the pad at 1.4 s while idle
+    sup, rec = _run(None, 100.0, engage_until=1.2, idle_load=(1.4, load), t_end=1.8)
+    assert [d.state for t, d in rec if 1.3 <= t < 1.4] == [State.IDLE] * 10
+    t_un, d_un = _first(rec, lambda d: any(f.kind == "unload" for f in d.faults))
+    assert 1.4 - 1e-9 <= t_un <= 1.4 + 0.011
+    assert d_un.action is Action.RETRACT  # lift off whatever presses, then stop
+    assert rec[-1][1].state is State.STOPPED

@@ -133,11 +133,13 @@ def test_cli_json_keys_and_log(run_cli, tmp_path):
     for k in ("ticks", "rate_hz", "duration_s", "tick_compute_p99_ms", "period_jitter_p99_ms",
               "force_tracking_rmse_n", "max_force_n", "faults", "final_state"):
         assert k in d
-    assert d["ticks"] == 500
+    # 5 s at 100 Hz, then the run ends off the part: a retract until the measured force is below the
+    # contact force (the twin unloads within ~20 ms: 1-3 ticks), never ending sanding
+    assert 500 < d["ticks"] <= 503 and d["final_state"] == "idle" and d["final_force_n"] < 2.0
     from robosand.runtime.runlog import read_run
 
     run = read_run(log)
-    assert run.force.t.size == 500 and len(run.depth) >= 5 and run.scan is not None
+    assert run.force.t.size == d["ticks"] and len(run.depth) >= 5 and run.scan is not None
 
 
 def test_bad_fault_spec_writes_nothing(run_cli, tmp_path):
@@ -223,7 +225,11 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop():
     assert m["rms_over_optimum"] <= 2.0
     # the law's own map is the twin's (measured force against true force): it books every engaged tick,
     # also those the supervisor still calls approach because the law asks for little force there
-    assert float(np.abs(run.map_law.depth - d).max()) <= 0.25e-6  # 0.43 um when approach went unbooked
+    # ... up to the twin's rpm curve, which the law's line (5.2) does not contain: removal scales with the
+    # orbit speed, so the maps differ by at most the square term's share of it at the run's largest force
+    ts, fm = cfg.twin.sander, s["max_force_n"]
+    rel = ts.rpm_curvature * fm ** 2 / (ts.free_rpm - ts.rpm_drop_per_n * fm - ts.rpm_curvature * fm ** 2)
+    assert float(np.abs(run.map_law.depth - d).max()) <= 0.25e-6 + rel * float(d.max())  # 0.43 um unbooked
 
 
 def test_operator_buttons_switch_mode_and_stop_the_run(tmp_path):

@@ -127,7 +127,8 @@ class SafetyConfig:
     stall_time: float = q(0.015, "time", "illustrative: no tick for this long is a loop stall (the watchdog then "
                           "lifts the pad, so a stall is acted on within 20 ms)")
     max_overruns: int = q(5, "count", "illustrative: more consecutive late ticks than this is a loop stall")
-    retract_time: float = q(0.3, "time", "illustrative: time allowed to retract along the normal before idle/stop")
+    retract_time: float = q(0.3, "time", "illustrative: longest time a retract may take to unload the part (measured force below "
+                        "contact_force) before the supervisor stops with the fault unload")
 
 
 @dataclass(frozen=True)
@@ -223,6 +224,20 @@ class TwinPlantConfig:
     tau_3: float = q(0.004, "time", "illustrative: fast servo pole")
     delay: float = q(0.0, "time", "illustrative: transport delay from the push-depth command to the force",
                      positive=False)
+    gantry_tau: float = q(0.004, "time", "illustrative: time constant of the gantry's z position servo (a rigid "
+                          "ball-screw axis: fast beside the arm's SEA pole)")
+    z_friction: float = q(20.0, "force", "illustrative: Coulomb friction of the gantry's z bearing", positive=False)
+    z_servo_stiffness: float = q(2.0e6, "stiffness", "illustrative: stiffness of the gantry's z position servo; "
+                                 "friction / stiffness is the axis's stick band (10 um)")
+    sea_travel: float = q(0.02, "length", "illustrative: stroke of the arm's series springs: the pad's face trails "
+                          "the commanded face by at most this much (beyond the controller's 10 mm pull-away)")
+    wander_compliance: float = q(0.0, None, "m/N, how far the sanding friction's torque twists the pad about the "
+                                 "z bearing per newton of normal force (8.1: low torsional stiffness); 3e-4 gives "
+                                 "8.1's wander (9 mm at 30 N), off by default: the stack does not model it and the "
+                                 "map-aware law's bump raster then reaches 2.28x the optimum (1.86x without)",
+                                 positive=False)
+    wander_max: float = q(0.0127, "length", "8.1: the pad wanders off the commanded path by up to about half an "
+                          "inch under load", positive=False)
     ft_noise: float = q(0.05, "force", "illustrative: F/T sensor noise on the normal force (1 sigma)")
     sanding_force_noise: float = q(1.5, "force", "illustrative: force noise while sanding (vibration), as in Fig. 5.3")
 
@@ -233,6 +248,10 @@ class TwinSanderConfig:
 
     free_rpm: float = q(6100.0, None, "illustrative: orbit speed at zero force (Fig. 5.4 gives the fit only as a plot)")
     rpm_drop_per_n: float = q(12.0, None, "illustrative: rpm lost per newton; keeps omega_m >= ~600 rad/s to 6 lbf (3.7)")
+    rpm_curvature: float = q(0.05, None, "illustrative: rpm lost per newton squared beyond the line (the motor's "
+                             "torque-speed curve is not quite linear, 5.2)", positive=False)
+    pad_stiffness: float = q(1.2e6, None, "illustrative: Pa/m, Winkler modulus of the twin's own interface pad "
+                             "(near sanding_sim_v2's 1.41e6, 8.1, but not equal: the stack must not know it)")
     rpm_noise: float = q(15.0, None, "illustrative: tachometer noise, rpm (1 sigma)")
     spike_probability: float = q(0.004, None, "illustrative: fraction of rpm samples that spike (4.3, 5.2)")
     max_pinned_start: int = q(20, "count", "illustrative: up to this many initial readings pinned at 6e7 (4.3)")

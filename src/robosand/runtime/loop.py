@@ -130,6 +130,8 @@ class OperatorLoop:
         self.fault_events: list[dict] = []
         self.mode_changes: list[dict] = []
         self.overruns = 0
+        self._q_push = 0.0  # push depth (m) of the last joints the IK solved
+        self._lifted = 0.0  # how far (m) the last joints commanded hold the pad's face out of the part
         self.watchdog = self._watchdog()
 
     def _watchdog(self):
@@ -174,6 +176,8 @@ class OperatorLoop:
                         self._stall(st, pacer, realtime)
                 if not self.tick(st):
                     break
+            else:
+                self._end_off_the_part(st, pacer)
             if self.logger is not None and self.world is not None:
                 self.logger.log_depth(st.t, *self.world.depth_map())
         finally:
@@ -203,7 +207,7 @@ class OperatorLoop:
         self.actuate(st)
         st.compute = time.perf_counter() - c0
         if st.stopping and st.dec.state is State.IDLE:
-            self._record(st)
+            self.publish(st)  # the last row, off the part, in the record and the log alike
             return False
         self.advance(st)
         self.publish(st)
@@ -298,16 +302,40 @@ class OperatorLoop:
             st.offsets = self.normalization.offsets(f_for_offsets)
 
     def actuate(self, st: LoopState) -> None:
-        """Goal pose -> IK -> joint command (kept when the IK fails); the watchdog sees the tick."""
+        """Goal pose -> IK -> joint command; a retract lifts the gantry's z axis on top; the watchdog sees it.
+
+        Retracting (or stopped), the pad goes to the hover pose along the normal and the gantry's z axis
+        rises by the push-depth range on top, in joint space: together past the controller's full
+        pull-away. When the IK fails the lift needs none: the last good joints with the gantry raised
+        by the hover gap plus the range (as the watchdog does), so a failed IK never holds a pressing pose.
+        """
         rob = self.robot
         pos, axis = rob.pose_for_contact((st.px, st.py, st.pz), (st.nx, st.ny, st.nz), st.d_cmd, st.offsets)
         res = rob.ik(pos, axis, st.q)
-        st.ik_ok = bool(res.ok)
+        st.ik_ok = bool(res.ok) and math.isfinite(float(res.q.sum()))
         st.in_ws = bool(rob.in_workspace(pos))
-        if st.ik_ok and math.isfinite(float(res.q.sum())):
-            st.q = res.q
+        action = st.dec.action if st.dec is not None else Action.NONE
+        if action is Action.RETRACT or action is Action.STOP:
+            s = self.s
+            if st.ik_ok:
+                st.q, self._q_push = res.q, st.d_cmd
+                q_cmd = rob.lift_joints(st.q, s.max_push_depth)
+                self._lifted = s.max_push_depth - st.d_cmd
+            else:
+                q_cmd = rob.lift_joints(st.q, self._retract_lift())
+                self._lifted = self._retract_lift() - self._q_push
+            self.manipulator.command(q_cmd)
+            self.watchdog.kick(st.t, q_cmd)
+            return
+        if st.ik_ok:
+            st.q, self._q_push, self._lifted = res.q, st.d_cmd, -st.d_cmd
             self.manipulator.command(st.q)
         self.watchdog.kick(st.t, st.q)
+
+    def _retract_lift(self) -> float:
+        """How far to raise the gantry's z over the last good joints (pushed ``_q_push`` into the part):
+        out of the push, then the hover gap and the whole push-depth range beyond it."""
+        return max(self._q_push, 0.0) + self.s.hover_gap + self.s.max_push_depth
 
     def advance(self, st: LoopState) -> None:
         """The world moves (twin only); the laws book what the tick delivered while the pad pressed.
@@ -351,6 +379,23 @@ class OperatorLoop:
                            self.world.force_true if self.world is not None else math.nan, st.rpm, st.d_cmd,
                            dec.state.value, st.compute, st.period)
 
+    def _end_off_the_part(self, st: LoopState, pacer) -> None:
+        """The run's time is up: the operator's engage ends, the loop retracts until the part is unloaded.
+
+        Ticks on past the duration (at most the supervisor's retract bound and a margin) until the
+        supervisor reads the measured force below the contact force (idle) or has stopped."""
+        st.stopping = True
+        n = int(math.ceil((self.supervisor.config.retract_time + 0.1) * self.s.rate))
+        for _ in range(n):
+            dec = st.dec
+            if dec is not None and dec.state is State.STOPPED and st.f_meas < self.supervisor.config.contact_force:
+                return
+            if dec is not None and dec.state is State.IDLE and st.f_meas < self.supervisor.config.contact_force:
+                return
+            st.t, st.period = pacer.wait()
+            if not self.tick(st):
+                return
+
     def _stall(self, st: LoopState, pacer, realtime: bool) -> None:
         """A loop-stall fault: the loop stops ticking for a while (the watchdog lifts the pad meanwhile)."""
         stall = self.stall(st.t - st.dt, st.t)
@@ -374,9 +419,11 @@ class OperatorLoop:
                 self.world.step(dt)
 
     def _retract_joints(self, q):
-        """The watchdog's retract: the last joints with the pad raised by the hover gap plus the push-depth
-        range (a joint-space move, no kinematics needed while the loop is stalled)."""
-        self.manipulator.command(self.robot.lift_joints(q, self.s.hover_gap + self.s.max_push_depth))
+        """The watchdog's retract: the last joints with the pad raised out of its push, by the hover gap and
+        the push-depth range beyond (a joint-space move, no kinematics needed while the loop is stalled)."""
+        s = self.s
+        lift = max(s.hover_gap + s.max_push_depth - self._lifted, 0.0)
+        self.manipulator.command(self.robot.lift_joints(q, lift))
 
     def _close(self) -> None:
         """Close every device once; the first error is raised after all were tried."""
@@ -414,4 +461,5 @@ class OperatorLoop:
             "sanding_s": float(sanding.sum() / self.s.rate),
             "faults": faults,
             "final_state": str(r["state"][-1]) if r["state"].size else "idle",
+            "final_force_n": float(r["f_meas"][-1]) if r["f_meas"].size else 0.0,
         }

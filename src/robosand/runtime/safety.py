@@ -6,11 +6,18 @@ States and transitions (the loop moves the robot; the supervisor decides)::
     APPROACH ──measured force >= contact_force──▶ SANDING
     APPROACH/SANDING ──engage released──▶ RETRACT            (normal end, no fault)
     APPROACH/SANDING ──any fault──▶ RETRACT                   (action "retract" on the same tick)
-    RETRACT ──retract_time elapsed──▶ IDLE, or STOPPED if a latching fault occurred
+    RETRACT ──measured force below contact_force──▶ IDLE, or STOPPED if a latching fault occurred
+    RETRACT ──still loaded after retract_time──▶ STOPPED              (fault "unload", latching)
+    IDLE ──measured force above contact_force, not engaging──▶ RETRACT, then STOPPED (fault "unload")
     IDLE ──latching fault (estop, ft-spike, ft-stuck)──▶ STOPPED   (action "stop")
     STOPPED ──reset() by the operator──▶ IDLE
 
-Retract means: move the pad back along the surface normal, force reference 0. Every fault
+Retract means: lift the pad off the part (the loop raises the gantry's z axis and backs the arm off
+along the normal, past the controller's full pull-away), force reference 0; it ends on the measured
+force, not on a timer: only once the F/T sensor reads less than ``contact_force`` is the part
+unloaded. A pad still loaded ``retract_time`` after the retract began, or a measured force above
+``contact_force`` while idle, is the fault ``unload`` (latching: something holds the pad on the
+part, and the operator must look). Every fault
 in APPROACH or SANDING retracts on the tick it is observed (so the robot is moving away
 within 2 ticks). Latching faults (``estop``, ``ft-spike`` -- the abort force was exceeded,
 ``ft-stuck`` -- the sensor is broken) end in STOPPED and need :meth:`SafetySupervisor.reset`;
@@ -67,7 +74,9 @@ class Action(str, Enum):
 
 FAULT_KINDS = ("ft-dropout", "ft-nan", "ft-spike", "ft-stuck", "rpm-pin", "input-disconnect",
                "loop-stall", "ik-fail", "estop", "workspace")
-LATCHING = frozenset({"estop", "ft-spike", "ft-stuck"})
+LATCHING = frozenset({"estop", "ft-spike", "ft-stuck", "unload"})
+#: faults the supervisor finds on the force itself (not injectable: they follow from the physics)
+SUPERVISOR_KINDS = ("unload",)
 _EPS = 1e-9  # s: keeps a sample exactly one period old from reading as "more than" the period
 
 
@@ -261,6 +270,19 @@ class SafetySupervisor:
             found = found or []
             found.append(("loop-stall", f"{self._overruns} consecutive late ticks"))
 
+        # --- the part unloaded? (a load that should not be there) -----------------------------
+        # unloaded: a fresh, finite measurement within +-contact_force (a large pull is no unload either)
+        unloaded = finite and obs.ft_fresh and -self._contact < f < self._contact
+        if st is State.IDLE and not obs.engage and finite and obs.ft_fresh and not f < self._contact:
+            found = found or []
+            found.append(("unload", f"measured force {f:.1f} N above the contact force {self._contact:.1f} N "
+                                    f"while idle"))
+        elif st is State.RETRACT and not unloaded and t - self._retract_t0 > self._retract_time:
+            found = found or []
+            what = f"measured force {f:.1f} N" if finite and obs.ft_fresh else "no valid force measurement"
+            found.append(("unload", f"{what} {(t - self._retract_t0) * 1e3:.0f} ms into the retract "
+                                    f"(contact force {self._contact:.1f} N)"))
+
         # --- faults: report new ones, latch, transition -----------------------------------
         new = _NO_FAULTS
         if found is None:
@@ -287,10 +309,14 @@ class SafetySupervisor:
             elif st is State.APPROACH and finite and obs.ft_fresh and f >= self._contact:
                 st = State.SANDING
         elif st is State.RETRACT:
-            if t - self._retract_t0 >= self._retract_time:
+            if unloaded and t > self._retract_t0:
                 st = State.STOPPED if self.latched else State.IDLE
+            elif "unload" in self.latched:
+                st = State.STOPPED  # still loaded after the bound: stop there (the lift is held)
         elif st is State.IDLE:
-            if self.latched:
+            if "unload" in self.latched:
+                st = self._start_retract(t)
+            elif self.latched:
                 st = State.STOPPED
             elif pressed and found is None:
                 st = State.APPROACH

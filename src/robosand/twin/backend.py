@@ -3,11 +3,14 @@
 It implements the loop's device protocols (:class:`~robosand.ports.Manipulator`,
 ``ForceSensor``, ``SanderDevice``, ``Clocked``) and the :class:`~robosand.ports.World` the loop
 steps between ticks. Each tick the loop commands joint angles; the twin
-puts the pad where forward kinematics says those angles put it, measures how far the pad
-is pressed into the panel along the panel's true normal, and drives the series-elastic
-plant G (thesis 5.1) with that penetration: the contact force is the plant's output, and
-contact is one-sided (no pull). The sander slows with force (5.2), the F/T sensor adds
-noise, and the removal map accumulates from the true force, orbit speed and path.
+puts the pad where forward kinematics says those angles put it, except where the cell's own
+physics moves it (:class:`~robosand.twin.plant.TwinArm`: the gantry's z servo trails the command
+and sticks in its bearing's friction; thesis 8.1: the z bearing's low torsional stiffness lets the
+sanding friction twist the pad off the commanded path, up to about half an inch), measures how far
+the pad is pressed into the panel along the panel's true normal, and drives the arm with that
+penetration: delay, series-elastic preload (5.1) and the pad's compliance, one-sided (no pull). The
+sander slows with force, not quite linearly (5.2), the F/T sensor adds noise, and the removal map
+accumulates from the true force, orbit speed and path where the pad really is.
 """
 
 from __future__ import annotations
@@ -56,12 +59,17 @@ class TwinBackend:
 
     def __init__(self, cfg: Config, panel, robot, dt: float, rng: np.random.Generator, grid_dx: float = 1e-3,
                  plant_scale: float = 1.0):
-        from .plant import SeaPlant
+        from .plant import TwinArm
         from .sander import SanderTwin
 
         self.cfg, self.panel, self.robot, self.dt = cfg, panel, robot, float(dt)
-        self.contact = SeaPlant(cfg, plant_scale).contact(dt)  # G (5.1) pressed on the part, one-sided
+        self.arm = TwinArm(cfg, dt, plant_scale)  # z servo + delay + G (5.1) + pad, one-sided
+        self.contact = self.arm.contact
         self.plant = self.contact.plant
+        tp = cfg.twin.plant
+        self._wander_c, self._wander_max = float(tp.wander_compliance), float(tp.wander_max)
+        self.wander = (0.0, 0.0)  # the pad's offset from the commanded path (m), thesis 8.1
+        self._z_cmd = None
         self.sander = SanderTwin(cfg, rng)
         self.noise = _Noise(rng)
         self.q = np.array(robot.q_home, dtype=float)
@@ -73,14 +81,14 @@ class TwinBackend:
         self.pad = np.zeros(3)
         self.penetration = 0.0
         self._prev_xy = None
+        self._prev_cmd = (0.0, 0.0)
         xmin, xmax, ymin, ymax = panel.bounds
         R = cfg.sander.pad_radius
         self.grid = Grid.covering(xmin - R, xmax + R, ymin - R, ymax + R, grid_dx)
         self.removal = RemovalMap(self.grid, R)
-        self._k_p, self._R, self._E = cfg.material.k_p, R, cfg.sander.eccentricity
-        self._ft_sigma = cfg.plant.ft_noise
-        self._rpm_sigma = cfg.twin_sander.rpm_noise
-        self._model = self.sander.model
+        self._k_p, self._R, self._E = cfg.twin.material.k_p, R, cfg.sander.eccentricity
+        self._ft_sigma = cfg.twin.plant.ft_noise
+        self._rpm_sigma = cfg.twin.sander.rpm_noise
 
     def depth_preview(self, factor: int):
         """Every ``factor``-th cell of the removal map, and its grid (for live logs at ~2 Hz).
@@ -132,20 +140,37 @@ class TwinBackend:
         """Advance the world by one tick under the last joint command."""
         dt = self.dt if dt is None else dt
         pos, rot = self.robot.fk(self.q)
-        self.pad = pos
-        x, y = float(pos[0]), float(pos[1])
+        arm = self.arm
+        zc = float(pos[2])
+        if self._z_cmd is not None:
+            arm.command_moved(zc - self._z_cmd)  # the z servo trails the commanded move
+        self._z_cmd = zc
+        # thesis 8.1: the sanding friction (against the motion) twists the pad about the z bearing
+        wx, wy = self.wander
+        cx, cy = float(pos[0]), float(pos[1])
+        if self._prev_xy is not None:
+            vx, vy = cx - self._prev_cmd[0], cy - self._prev_cmd[1]
+            vn = math.hypot(vx, vy)
+            if vn > 1e-9:
+                w = min(self._wander_c * self.force_true, self._wander_max)
+                wx, wy = -w * vx / vn, -w * vy / vn
+            elif self.force_true <= 0.0:
+                wx = wy = 0.0
+        self._prev_cmd = (cx, cy)
+        self.wander = (wx, wy)
+        x, y = cx + wx, cy + wy
+        self.pad = np.array([x, y, zc + arm.lag])
         if self.panel.contains(x, y):
             h, hx, hy = self.panel.surface(x, y)  # one evaluation of the true surface: height and slopes
             nz = 1.0 / math.sqrt(1.0 + float(hx) ** 2 + float(hy) ** 2)
-            # penetration along the true normal: positive when the pad is pressed into the part
-            pen = (float(h) - float(pos[2])) * nz
+            # commanded penetration along the true normal: positive when the pad face is inside the part
+            pen = (float(h) - zc) * nz
         else:
             pen = -1.0
-        self.penetration = pen
-        # The plant G (5.1) maps the commanded push along the normal to the springs' preload, i.e. the
-        # contact force; the contact is one-sided (lti.SeriesElasticContact: the pad cannot pull).
-        self.force_true = self.contact.step(pen)
-        self.omega_true = float(max(self._model.omega(self.force_true), 0.0))
+        # the arm (plant.TwinArm): z servo lag, delay, SEA preload (5.1), the pad's compliance; one-sided
+        self.force_true = arm.step(pen)
+        self.penetration = arm.pen
+        self.omega_true = self.sander.true_omega1(self.force_true)
         # removal under the pad while it is in contact (Preston's rate x dt, as removal_map)
         if self._prev_xy is not None and self.force_true > 0.0:
             px, py = self._prev_xy

@@ -10,6 +10,17 @@ multiply-adds a step) and :meth:`SeaPlant.contact` wraps that in the one-sided s
 contact (:class:`~robosand.lti.SeriesElasticContact`) that the twin backend, the closed-loop
 simulation and the map-aware law's loop model step at the control rate.
 
+:class:`TwinArm` is the whole push path of the twin, outside the models' class: the gantry's z
+position servo (fast, first order, with the Coulomb friction of its bearing as a stick band), a
+transport delay, the series-elastic arm (G: the motors building the springs' preload, slow) and
+the pad's own compliance (the twin's Winkler modulus, :mod:`robosand.contact`), all in series and
+one-sided. The motors build the springs' preload slowly (G), but the springs extend only over
+their stroke (``[twin.plant] sea_travel``): the pad's face can trail the commanded face by at most
+that much, and the pad carries no more than its compression's force there. Within the controller's
+push range the stroke never runs out (the thesis's slow plant); a lift beyond it (the retract:
+gantry z up by more than the stroke) unloads the part as fast as the z servo moves, whatever the
+slow pole is doing. The same physics feeds the twin backend and the frequency sweep.
+
 Data generators (``robosand twin sweep | rpm-log | normalization``):
 :func:`sweep_data` (Fig. 5.1), :func:`rpm_log_data` (Fig. 5.3), :func:`normalization_data`
 (Fig. 6.9).
@@ -60,6 +71,78 @@ class SeaPlant:
         return SeriesElasticContact(self.discrete(dt))
 
 
+class TwinArm:
+    """Gantry z servo + transport delay + series-elastic arm + pad, in series, one-sided (see the module).
+
+    :meth:`step` takes the commanded penetration along the normal (m: how far the commanded pad face
+    lies inside the part) and returns the contact force (N) at the step's start; :attr:`lag` is the
+    gantry's position error (m, along the normal, positive when the axis trails a push), which the
+    twin backend adds to the pad's actual place.
+    """
+
+    def __init__(self, cfg: Config, dt: float, scale: float = 1.0):
+        from ..contact.pad import flat_approach
+
+        p, s = cfg.twin.plant, cfg.twin.sander
+        self.dt = float(dt)
+        self.contact = SeaPlant(cfg, scale).contact(dt)  # the SEA preload: G (5.1), one-sided
+        self.plant = self.contact.plant
+        self.n_delay = max(int(round(float(p.delay) / self.dt)), 0)
+        self._buf = [0.0] * self.n_delay
+        self._i = 0
+        self.a_servo = math.exp(-self.dt / float(p.gantry_tau)) if p.gantry_tau > 0 else 0.0
+        self.stick = float(p.z_friction) / float(p.z_servo_stiffness)  # the bearing's stick band (m)
+        # the pad's stiffness in full contact on a flat part: F = k pi R^2 delta (robosand.contact)
+        self.k_pad = 1.0 / flat_approach(1.0, float(s.pad_stiffness), float(cfg.sander.pad_radius))
+        self.travel = float(p.sea_travel)
+        self.lag = 0.0
+        self.force = 0.0
+        self.pen = -1.0
+
+    def reset(self, force: float = 0.0, penetration: float | None = None) -> None:
+        """At rest pressing with ``force`` (N), the axis settled; or off the part."""
+        self.contact.reset(force)
+        f = self.contact.force
+        pen = f / self.plant.dc_gain if penetration is None else float(penetration)
+        self._buf = [pen] * self.n_delay
+        self.lag = 0.0
+        self.force = f
+        self.pen = pen
+
+    def step(self, pen_cmd: float) -> float:
+        """One step with the commanded penetration ``pen_cmd`` (m); the force (N, >= 0) at its start."""
+        # the z servo: the axis follows the command with its time constant, except inside the stick band
+        # of its bearing's Coulomb friction, where it stays put
+        lag = self.lag
+        if lag > self.stick or lag < -self.stick:
+            lag = self.a_servo * lag + (1.0 - self.a_servo) * (self.stick if lag > 0.0 else -self.stick)
+            self.lag = lag
+        pen = pen_cmd - lag  # what the pad's face really lies inside the part
+        self.pen = pen
+        # the transport delay from the joint command to the motors' preload
+        if self.n_delay:
+            u = self._buf[self._i]
+            self._buf[self._i] = pen
+            self._i = (self._i + 1) % self.n_delay
+        else:
+            u = pen
+        f_sea = self.contact.step(u)
+        reach = pen + self.travel  # how deep the pad's face can be, the springs fully extended
+        cap = self.k_pad * reach if reach > 0.0 else 0.0
+        if f_sea > cap:
+            # the springs are at the end of their stroke: the pad carries its compression's force only
+            f = cap
+            self.contact.reset(cap)
+        else:
+            f = f_sea
+        self.force = f
+        return f
+
+    def command_moved(self, dz: float) -> None:
+        """The commanded pad face moved ``dz`` (m) along the normal, outwards positive: the axis trails it."""
+        self.lag -= dz
+
+
 @dataclass
 class SweepData:
     """A frequency sweep (Fig. 5.1): times, push-depth command, measured force."""
@@ -88,9 +171,14 @@ def sweep_data(cfg: Config, rng: np.random.Generator, *, duration: float | None 
     k = math.log(fb / fa) / T
     phase = 2.0 * math.pi * fa * (np.exp(k * t) - 1.0) / k
     d = p.sweep_offset + p.sweep_amplitude * np.sin(phase)
-    plant = SeaPlant(cfg, scale).discrete(1.0 / fs)
-    plant.reset(u0=p.sweep_offset)
-    f = plant.simulate(d)
+    arm = TwinArm(cfg, 1.0 / fs, scale)
+    arm.reset(penetration=p.sweep_offset, force=p.sweep_offset * arm.plant.dc_gain)
+    f = np.empty(n)
+    prev = p.sweep_offset
+    for k in range(n):
+        arm.command_moved(prev - float(d[k]))  # a deeper push moves the commanded face inwards
+        prev = float(d[k])
+        f[k] = arm.step(prev)
     return SweepData(t, d, f + sigma * rng.standard_normal(n))
 
 

@@ -1,10 +1,12 @@
-"""The twin's random-orbit sander: orbit speed falling linearly with force (thesis 5.2).
+"""The twin's random-orbit sander: orbit speed falling with force, not quite linearly (thesis 5.2).
 
-``omega_m(f) = intercept - slope * f`` (rpm), plus tachometer noise, occasional
+``omega_m(f) = free_rpm - rpm_drop_per_n f - rpm_curvature f^2`` (rpm, config section
+``[twin.sander]``; the stack fits the line of 5.2 to it), plus tachometer noise, occasional
 large spikes, and readings pinned at 6e7 rpm at start-up (the artefacts that
 thesis 4.3 and 5.2 clean with median filters). The intercept and slope are
 illustrative (the thesis gives Fig. 5.4's fit only as a plot): they keep
-omega_m above about 600 rad/s up to the trials' 6 lbf, as 3.7 reports.
+omega_m above about 600 rad/s up to the trials' 6 lbf, as 3.7 reports. The small square term is the
+motor's torque-speed curve bending: the twin is not in the stack's linear model class.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import RPM, Config
-from ..rpm import RpmModel
 
 
 class SanderTwin:
@@ -20,12 +21,20 @@ class SanderTwin:
 
     def __init__(self, cfg: Config, rng: np.random.Generator):
         self.cfg = cfg
-        self.model = RpmModel.from_config(cfg)
+        s = cfg.twin.sander
+        self.free_rpm, self.drop, self.curv = float(s.free_rpm), float(s.rpm_drop_per_n), float(s.rpm_curvature)
         self.rng = rng
 
     def true_omega(self, force) -> np.ndarray:
         """The physical orbit speed (rad/s), never below zero."""
-        return np.maximum(self.model.omega(np.maximum(force, 0.0)), 0.0)
+        f = np.maximum(force, 0.0)
+        return np.maximum((self.free_rpm - self.drop * f - self.curv * f * f) * RPM, 0.0)
+
+    def true_omega1(self, force: float) -> float:
+        """:meth:`true_omega` for one float (the twin backend's per-tick call)."""
+        f = force if force > 0.0 else 0.0
+        w = (self.free_rpm - self.drop * f - self.curv * f * f) * RPM
+        return w if w > 0.0 else 0.0
 
     def measure_rpm(self, force, *, pinned_start: bool = True) -> np.ndarray:
         """Tachometer readings (rpm) for true forces: noise, spikes and start-up pins."""
