@@ -115,7 +115,7 @@ def check(cases):
 
 # In `make test`: every kind x phase for constant force and constant MRR at 100 Hz and 1 kHz, and for the
 # map-aware law at 100 Hz at mid-sanding (its per-tick re-plan costs ~20 ms at 1 kHz on this machine, so a
-# full map-aware matrix takes minutes: `python tests/test_fault_matrix.py` runs every case, for the README).
+# full map-aware matrix would take tens of minutes). `python tests/test_fault_matrix.py` prints the README's table.
 GROUPS = [(m, r, tuple(PHASES)) for m in ("constant-force", "constant-mrr") for r in RATES]
 GROUPS.append(("map-aware", 100.0, ("mid-sanding",)))
 
@@ -126,8 +126,8 @@ def test_every_fault_unloads_the_part_within_100ms(mode, rate, phases):
 
 
 def matrix():
-    """The table of the README's Safety part: per kind, the worst case over phases, modes and rates."""
-    res = check([(k, p, m, r) for r in RATES for m in MODES for p in PHASES for k in FAULT_KINDS])
+    """The table of the README's Safety part: per kind, the worst case over the cases of :data:`GROUPS`."""
+    res = check([(k, p, m, r) for m, r, phases in GROUPS for p in phases for k in FAULT_KINDS])
     print("| fault | detected after (ms, max) | force < 2 N after (ms, max) | max force after detection (N) |")
     print("|---|---|---|---|")
     for k in FAULT_KINDS:
