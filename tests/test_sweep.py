@@ -276,8 +276,16 @@ mode = { values = ["constant-force", "constant-mrr"] }
         depth[r["case"]] = d
     # a law planned with the k_p it removes with: Eq. 3.19 inverts Eq. 3.16, so the map does not depend on
     # k_p, but for the force ramps (the force scales with 1/k_p, its rate limit does not; a ramp is ~1e-4 of it)
+    # and for the twin's rpm curve (a square term the stack's line does not contain): the orbit speed at the
+    # two k_p's forces differs by at most curv (F^2 - (F k_a / k_b)^2) / rpm, F up to the max force
+    from robosand.config import Config
+
+    cfg = Config()
+    ts, F = cfg.twin.sander, cfg.safety.max_force
+    rel = ts.rpm_curvature * F ** 2 * (1 - (1.362 / 1.5883) ** 2) / (
+        ts.free_rpm - ts.rpm_drop_per_n * F - ts.rpm_curvature * F ** 2)
     for a, b in ((0, 1), (2, 3)):
-        assert np.max(np.abs(depth[a] - depth[b])) < 1e-3 * np.max(depth[a])
+        assert np.max(np.abs(depth[a] - depth[b])) < (1e-3 + rel) * np.max(depth[a])
     thr = 1e-6
     code, out, err = run_cli("sweep", "report", tmp_path / "o", "--out", tmp_path / "rep", "--threshold", "1um",
                              "--json")
