@@ -279,19 +279,24 @@ mode = { values = ["constant-force", "constant-mrr"] }
     # ramp: from 0 at the configured rate r to a force F. Against a step to F the ramp misses at most F^2 / (2 r)
     # of force x time, and a cell under the pad loses at most k_p p |v_rel| of depth per second, p = F / (pi R^2)
     # (Eq. 3.16), |v_rel| <= omega e + v (the pad's orbit at the free orbit speed plus the stroke's peak speed).
-    # Either map (the first scaled) misses at most that; they differ by at most the larger.
+    # Either map (the first scaled) misses at most that; they differ by at most the larger. The twin's rpm
+    # curve (a square term the stack's line does not contain) adds: the orbit speed at the two k_p's forces
+    # differs by at most curv (F^2 - (F k_a / k_b)^2) / rpm, F up to the max force.
     from robosand.config import Config
 
     cfg = Config()
     v_rel = cfg.sander.orbit_speed * cfg.sander.eccentricity + cfg.stroke.peak_speed
     twin_k_p = cfg.twin.material.k_p
+    ts, F = cfg.twin.sander, cfg.safety.max_force
+    rel = ts.rpm_curvature * F ** 2 * (1 - (1.362 / 1.5883) ** 2) / (
+        ts.free_rpm - ts.rpm_drop_per_n * F - ts.rpm_curvature * F ** 2)
     for a, b in ((0, 1), (2, 3)):
         scale = rows[a]["material.k_p"] / rows[b]["material.k_p"]
         missed = [twin_k_p * v_rel / (math.pi * R_PAD**2) * rows[i]["metrics.max_force_n"] ** 2
                   / (2 * cfg.target.force_rate) for i in (a, b)]
         assert rows[a]["metrics.max_force_n"] * K_P == pytest.approx(rows[b]["metrics.max_force_n"] * 1.5883e-9,
                                                                       rel=1e-3)  # F ~ 1/k_p
-        assert np.max(np.abs(depth[b] - depth[a] * scale)) <= max(missed[0] * scale, missed[1])
+        assert np.max(np.abs(depth[b] - depth[a] * scale)) <= max(missed[0] * scale, missed[1]) + rel * np.max(depth[b])
     thr = 1e-6
     code, out, err = run_cli("sweep", "report", tmp_path / "o", "--out", tmp_path / "rep", "--threshold", "1um",
                              "--json")
