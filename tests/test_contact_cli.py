@@ -64,10 +64,15 @@ def test_contact_law_keeps_the_flat_centreline_depth(run_cli, surface):
     assert abs(f["metrics"]["mean_depth_m"] / flat["mean_depth_m"] - 1) > 0.05
 
 
-def test_contact_law_in_the_closed_loop(run_cli):
+def test_contact_law_in_the_closed_loop(run_cli, tmp_path):
     # the twin's force loop tracks the contact-aware law's reference (at the rpm model): the 8, 8 /m
-    # part gets the flat part's centreline depth per pass, where the flat-model law cuts about twice it
-    args = ("simulate", "stroke", "--mode", "constant-mrr", "--grid", "2mm", "--json")
+    # part gets the flat part's centreline depth per pass, where the flat-model law cuts about twice it.
+    # The law can keep the depth only as well as its rpm model describes the sander (the flat and the
+    # curved part run at different forces): the twin's sander here turns as the stack's rpm model without
+    # a profile says (the thesis's 5946 rpm, no drop with force to speak of)
+    cfg = tmp_path / "cell.toml"
+    cfg.write_text("[twin.sander]\nfree_rpm = 5946\nrpm_drop_per_n = 1e-9\nrpm_curvature = 0\n")
+    args = ("simulate", "stroke", "--mode", "constant-mrr", "--grid", "2mm", "--json", "--config", cfg)
     flat = json.loads(run_cli(*args)[1])["metrics"]
     code, out, err = run_cli(*args, "--surface", "curvature:8,8")
     assert code == 0, err

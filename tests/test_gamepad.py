@@ -205,18 +205,23 @@ def test_keyboard_key_map_names_every_key_of_the_table():
 
 def test_open_input_takes_the_deadbands_from_config(sdl):
     """`--input gamepad` builds the pad with config's devices.stick_deadband / trigger_deadband (not the
-    defaults, 0.12 and 0.03); what the deadbands do to the axes is test_deadbands' and the virtual pad's."""
+    defaults, 0.12 and 0.03); what the deadbands do to the axes is test_deadbands' and the virtual pad's.
+    A controller must be connected (none: 'no game controller found'), so a virtual one is attached."""
     from robosand.app.session import open_input
     from robosand.config import Config
 
-    cfg = Config().replace("devices", stick_deadband=0.3, trigger_deadband=0.2)
-    gp = open_input("gamepad", cfg=cfg)
+    pad = VirtualPad(sdl)
     try:
-        assert (gp.deadband, gp.trigger_db) == (0.3, 0.2)
+        cfg = Config().replace("devices", stick_deadband=0.3, trigger_deadband=0.2)
+        gp = open_input("gamepad", cfg=cfg)
+        try:
+            assert (gp.deadband, gp.trigger_db) == (0.3, 0.2)
+        finally:
+            gp.close()
+        gp = open_input("gamepad")
+        try:
+            assert (gp.deadband, gp.trigger_db) == (Config().devices.stick_deadband, Config().devices.trigger_deadband)
+        finally:
+            gp.close()
     finally:
-        gp.close()
-    gp = open_input("gamepad")
-    try:
-        assert (gp.deadband, gp.trigger_db) == (Config().devices.stick_deadband, Config().devices.trigger_deadband)
-    finally:
-        gp.close()
+        pad.detach()

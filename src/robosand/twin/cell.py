@@ -1,5 +1,5 @@
 """The twin's force dynamics as a :class:`~robosand.closedloop.CellModel`: its true plant (5.1),
-its sander's true rpm line (5.2), its Bondo's mean k_p (4.4) and its F/T sensor's noise.
+its sander's true rpm curve (5.2), its Bondo's mean k_p (4.4) and its F/T sensor's noise.
 
 What the simulations (``simulate stroke``, ``simulate target`` without ``--ideal``) close the
 stack's controller on, and remove material with: the stack plans with its own knowledge.
@@ -18,7 +18,7 @@ def twin_cell(cfg: Config) -> CellModel:
     import numpy as np
 
     sp = SeaPlant(cfg)
-    rpm = SanderTwin(cfg, np.random.default_rng(0)).model
+    rpm = SanderTwin(cfg, np.random.default_rng(0))  # its true rpm curve (5.2), not the stack's line
     return CellModel(tuple(float(x) for x in sp.num), tuple(float(x) for x in sp.den), rpm, cfg.twin.material.k_p,
                      cfg.twin.plant.ft_noise)
 

@@ -30,6 +30,10 @@ class SanderTwin:
         f = np.maximum(force, 0.0)
         return np.maximum((self.free_rpm - self.drop * f - self.curv * f * f) * RPM, 0.0)
 
+    def omega(self, force) -> np.ndarray:
+        """The true orbit speed as a cell's rpm model (``omega(force)``, as :class:`~robosand.rpm.RpmModel`)."""
+        return self.true_omega(force)
+
     def true_omega1(self, force: float) -> float:
         """:meth:`true_omega` for one float (the twin backend's per-tick call)."""
         f = force if force > 0.0 else 0.0
