@@ -28,7 +28,7 @@ def simulate():
               help="Force law: a constant force, or Eq. 3.19's force for a constant depth per pass.")
 @click.option("--force", type=Quantity("force", nonnegative=True, hi=500.0, what="a sanding force"), default=None, help="Force for constant-force (default 20N).")
 @click.option("--depth", type=Quantity("length", nonnegative=True, hi=1e-3, what="a depth per pass"), default=None, help="Depth per pass for constant-mrr (default 5um).")
-@click.option("--periods", type=FiniteRange(min=0, min_open=True), default=1.0, show_default=True, help="Stroke periods.")
+@click.option("--periods", type=FiniteRange(min=0, max=1000, min_open=True), default=1.0, show_default=True, help="Stroke periods.")
 @click.option("--amplitude", type=Quantity("length", positive=True), default=None, help="Stroke amplitude A (default 0.2m).")
 @click.option("--speed", "peak_speed", type=Quantity("speed", positive=True), default=None, help="Peak speed (default 0.18m/s).")
 @click.option("--grid", "dx", type=Quantity("length", positive=True), default=None, help="Cell size (default 1mm).")

@@ -36,7 +36,7 @@ def _xy(value: str) -> tuple[float, float]:
 @click.option("--max-force", type=Quantity("force", positive=True), default=None, help="Force bound (default 35N).")
 @click.option("--target", "target_depth", type=Quantity("length", positive=True, hi=5e-3, what="a depth to sand"), default=None,
               help="stroke: uniform depth over the swept band (default 25um).")
-@click.option("--periods", type=FiniteRange(min=0, min_open=True), default=None, help="stroke: periods (default 4).")
+@click.option("--periods", type=FiniteRange(min=0, max=1000, min_open=True), default=None, help="stroke: periods (default 4).")
 @click.option("--bump-height", type=Quantity("length", positive=True, hi=0.02, what="a filler bump's height"), default=None, help="bump: height (default 50um).")
 @click.option("--bump-sigma", type=Quantity("length", positive=True), default=None, help="bump: Gaussian sigma (default 60mm).")
 @click.option("--bump-at", default="0,0", show_default=True, help="bump: centre X,Y (m, or with units).")

@@ -43,7 +43,7 @@ from .common import output_dir, output_file  # output folders and files: --overw
 @click.option("--viz-port", type=click.IntRange(1, 65535), default=8765, show_default=True, help="Port of the live view.")
 @click.option("--panel", type=click.Choice(["flat", "moose-nose", "sidewall"]), default=None,
               help="The twin's part (default: config teleop.panel, flat).")
-@click.option("--periods", type=FiniteRange(min=0, min_open=True), default=1.0, show_default=True,
+@click.option("--periods", type=FiniteRange(min=0, max=1000, min_open=True), default=1.0, show_default=True,
               help="Periods of the scripted stroke.")
 @click.option("--trigger", type=FiniteRange(0, 1), default=None,
               help="Scripted trigger (default: the stroke's force or depth from config).")

@@ -169,7 +169,7 @@ class TwinBackend:
             pen = -1.0
         # the arm (plant.TwinArm): z servo lag, delay, SEA preload (5.1), the pad's compliance; one-sided
         self.force_true = arm.step(pen)
-        self.penetration = arm.pen
+        self.penetration = pen  # the commanded pad face inside the part (the arm.pen: after its z servo)
         self.omega_true = self.sander.true_omega1(self.force_true)
         # removal under the pad while it is in contact (Preston's rate x dt, as removal_map)
         if self._prev_xy is not None and self.force_true > 0.0:
