@@ -111,7 +111,7 @@ def test_each_fault_retracts_within_20ms(kind, rate):
     # UNLOAD_AFTER into the retract), then stopped (latching) or idle (recoverable); a sensor that cannot
     # show the unload (NaN, stale, frozen, spiked for ever) holds the retract for retract_time, then stops
     t_end, d_end = _first([(t, d) for t, d in rec if t > t_fault], lambda d: d.action is not Action.RETRACT)
-    assert d_end is not None
+    assert d_end is not None, (kind, rate, "the retract never ended")
     if kind in ("ft-nan", "ft-dropout", "ft-stuck", "ft-spike"):
         assert t_end - t_fault == pytest.approx(CFG.safety.retract_time, abs=1.5 / rate)
         assert d_end.state is State.STOPPED and "unload" in sup.latched
@@ -252,7 +252,7 @@ def test_a_retract_that_does_not_unload_stops_with_the_fault_unload(rate):
     sup, rec = _run("input-disconnect", rate, unload_after=math.inf)
     t_fault, _ = _first(rec, lambda d: d.faults)
     t_un, d_un = _first(rec, lambda d: any(f.kind == "unload" for f in d.faults))
-    assert d_un is not None
+    assert d_un is not None, (rate, "no unload fault while the pad stayed loaded")
     assert t_un - t_fault == pytest.approx(CFG.safety.retract_time, abs=1.5 / rate)
     assert d_un.state is State.STOPPED and d_un.f_ref == 0.0
     assert rec[-1][1].state is State.STOPPED
