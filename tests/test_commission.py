@@ -12,22 +12,9 @@ import pytest
 
 SRC = Path(__file__).parent.parent / "src" / "robosand"
 
-# The odd twin: stiffness x1.5, the three poles moved, rpm slope x1.3, k_p 2.05e-9 with 1 % scatter.
-K_P, STIFFNESS, TAUS, RPM_DROP = 2.05e-9, 6000.0, (1.2, 0.013, 0.005), 12.0 * 1.3
-ODD_TOML = f"""
-[twin.plant]
-stiffness = "{STIFFNESS}N/m"
-tau_1 = "{TAUS[0]}s"
-tau_2 = "{TAUS[1] * 1e3}ms"
-tau_3 = "{TAUS[2] * 1e3}ms"
+from odd_twin import K_P, RPM_DROP, STIFFNESS, TAUS, odd_toml
 
-[twin.sander]
-rpm_drop_per_n = {RPM_DROP}
-
-[twin.material]
-k_p = {K_P}
-k_p_sigma = {0.01 * K_P}
-"""
+ODD_TOML = odd_toml()
 # the thesis's relative trial-to-trial scatter (4.4: sigma 2.263e-10 on k_p 1.362e-9)
 THESIS_SCATTER = 2.263e-10 / 1.362e-9
 

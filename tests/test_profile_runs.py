@@ -14,22 +14,10 @@ import json
 
 import pytest
 
-K_P_TWIN, K_P_THESIS, THESIS_RPM, FREE_RPM, RPM_DROP = 2.05e-9, 1.362e-9, 5946.0, 6100.0, 12.0 * 1.3
-ODD_TOML = f"""
-[twin.plant]
-stiffness = "6000N/m"
-tau_1 = "1.2s"
-tau_2 = "13ms"
-tau_3 = "5ms"
-delay = "10ms"
+from odd_twin import K_P as K_P_TWIN, RPM_DROP, odd_toml
 
-[twin.sander]
-rpm_drop_per_n = {RPM_DROP}
-
-[twin.material]
-k_p = {K_P_TWIN}
-k_p_sigma = {0.01 * K_P_TWIN}
-"""
+K_P_THESIS, THESIS_RPM, FREE_RPM = 1.362e-9, 5946.0, 6100.0
+ODD_TOML = odd_toml(delay_s=0.010)
 
 
 def run(*args):
