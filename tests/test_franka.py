@@ -194,6 +194,48 @@ def test_command_stream_within_limits_for_random_targets(limits_name):
         assert filt.at_rest(last)
 
 
+def test_stream_after_missed_cycles_is_what_the_robot_accepts():
+    """Cycles the client misses (a stalled control thread): the FCI fills each with a waypoint
+    extrapolated at the last command's acceleration ("keep acceleration constant and integrate",
+    libfranka's docs), then differences the client's next command against that reference. The
+    reference is modelled here on its own; the stream's backward differences against it stay
+    within the filter's limits for gaps of 2-19 cycles (20 stop the robot), on any limits."""
+    from robosand.devices.franka.model import FR3
+    from robosand.devices.franka.motion import JointTargetFilter
+
+    dt = 0.001
+    lo, hi = np.array(FR3.q_min), np.array(FR3.q_max)
+    for seed in range(12):
+        rng = np.random.default_rng(100 + seed)
+        vf, af, jf = rng.uniform(0.1, 0.9, 3)
+        filt = JointTargetFilter(lo + (hi - lo) * rng.uniform(0.2, 0.8, 7), velocity_fraction=vf,
+                                 acceleration_fraction=af, jerk_fraction=jf)
+        ref_q, ref_v, ref_a = filt.q.copy(), np.zeros(7), np.zeros(7)  # the robot's reference
+        worst = np.zeros(3)
+        gaps = 0
+        for k in range(3000):
+            if k % 600 == 0:
+                target = lo + (hi - lo) * rng.uniform(0.1, 0.9, 7)
+            cycles = int(rng.integers(2, 20)) if rng.uniform() < 0.04 else 1
+            gaps += cycles > 1
+            for _ in range(cycles - 1):  # the robot's extrapolation (semi-implicit: v first, then q)
+                ref_v = ref_v + ref_a * dt
+                ref_q = ref_q + ref_v * dt
+            cmd = filt.advance(target, cycles, dt).copy()
+            v = (cmd - ref_q) / dt
+            a = (v - ref_v) / dt
+            j = (a - ref_a) / dt
+            worst = np.maximum(worst, [np.max(np.abs(v) / (vf * np.array(FR3.dq_max))),
+                                       np.max(np.abs(a) / (af * np.array(FR3.ddq_max))),
+                                       np.max(np.abs(j) / (jf * np.array(FR3.dddq_max)))])
+            ref_q, ref_v, ref_a = cmd, v, a
+        assert gaps > 60, seed
+        # the coast over a long gap at full acceleration may carry v past v_max by a_max * gap
+        assert worst[0] <= 1.0 + 19 * dt * np.max(af * np.array(FR3.ddq_max) / (vf * np.array(FR3.dq_max))), (seed, worst)
+        # (the bound: rounding of differences taken three deep over 1 ms; the old stream broke it by 2-7x)
+        assert worst[1] <= 1.0 + 1e-4 and worst[2] <= 1.0 + 1e-4, (seed, worst)
+
+
 def test_fr3_kinematics_match_the_dh_table():
     """pinocchio on the generated URDF (flange link8, pad 0.15 m on, z reversed) == the DH table here."""
     from robosand.devices.franka.model import FR3, HOME_Q, Mount, Part, fr3_kinematics
@@ -317,8 +359,12 @@ def test_driver_streams_at_1khz_names_a_reflex_and_the_simulators_own_pose(new_s
     bad.start()
     target = np.array(HOME_Q)
     target[0] += 1.0
+    bad.command(target)  # streamed (a move_to would run at the gentler point-to-point acceleration)
     with pytest.raises(DeviceError, match="reflex on robot 127.0.0.1: .*(discontinuity|limits_violation)"):
-        bad.move_to(target, timeout=10)
+        t_end = time.monotonic() + 10
+        while time.monotonic() < t_end:
+            bad.read()
+            time.sleep(0.01)
     assert not bad.running
     with pytest.raises(DeviceError):
         bad.command(HOME_Q)

@@ -79,18 +79,19 @@ def home(backend, robot_ip, timeout, max_time, as_json):
 
     import numpy as np
 
-    from ..devices.franka.arm import FrankaArm
     from ..devices.franka.model import HOME_Q, fr3_kinematics, pose_dict
+    from ..devices.franka.process import FrankaArmProcess
 
     target = np.array(HOME_Q)
     t0 = time.monotonic()
-    with FrankaArm(robot_ip, connect_timeout=timeout) as a:
-        a.start()
-        try:
-            st = a.move_to(target, timeout=max_time)
-        finally:
-            a.stop()
-        peak = a.max_command_step
+    # the 1 kHz loop in its own process: this one's interpreter lock cannot hold it up
+    a = FrankaArmProcess(robot_ip, connect_timeout=timeout)
+    a.start()
+    try:
+        st = a.move_to(target, timeout=max_time)
+    finally:
+        a.stop()
+    peak = a.max_command_step
     kin = fr3_kinematics()
     out = {"reached": True, "seconds": round(time.monotonic() - t0, 3), "q": [float(v) for v in st.q],
            "max_error_rad": float(np.max(np.abs(st.q - target))), "flange_pose": pose_dict(*kin.frame(st.q, "link8")),

@@ -34,7 +34,7 @@ import numpy as np
 
 from .. import DeviceError
 from .model import FR3, HOME_Q, FR3Limits, JOINT_NAMES
-from .motion import JointTargetFilter
+from .motion import MOVE_ACCELERATION_FRACTION, JointTargetFilter
 
 CYCLE_S = 0.001  # the FCI's control period
 FCI_PORT = 1337  # libfranka's command port (TCP); the state stream is UDP
@@ -198,13 +198,13 @@ class FrankaArm:
                     target = self._target
                 done = finishing and filt.at_rest(target, tol=1e-5)
                 if not done:
-                    # the command answers the robot's time now: advance the stream by every
-                    # cycle that passed (the robot extrapolated the ones we missed)
-                    for _ in range(steps):
-                        filt.step(target, CYCLE_S)
-                        peak = np.maximum(peak, [np.max(np.abs(filt.v)), np.max(np.abs(filt.a)),
-                                                 np.max(np.abs(filt.a - prev_a)) / CYCLE_S])
-                        prev_a = filt.a.copy()
+                    # the command answers the robot's time now. The robot filled the cycles we
+                    # missed by extrapolating at the last command's acceleration: follow the
+                    # same waypoints, then take one step of the filter from where the robot is
+                    filt.advance(target, steps, CYCLE_S)
+                    peak = np.maximum(peak, [np.max(np.abs(filt.v)), np.max(np.abs(filt.a)),
+                                             np.max(np.abs(filt.a - prev_a)) / CYCLE_S])
+                    prev_a = filt.a.copy()
                 cmd = pf.JointPositions(filt.q.tolist())
                 if done:
                     cmd.motion_finished = True
@@ -261,18 +261,25 @@ class FrankaArm:
         return self._running.is_set()
 
     def move_to(self, q, *, timeout: float = 30.0, tol: float = 1e-3) -> ArmState:
-        """Command ``q`` and wait until the measured joints are within ``tol`` rad of it (or a fault)."""
+        """Command ``q`` and wait until the measured joints are within ``tol`` rad of it (or a fault),
+        at the point-to-point acceleration (:data:`~.motion.MOVE_ACCELERATION_FRACTION`)."""
         target = self._filter.clip_target(q)
-        self.command(target)
-        t_end = time.monotonic() + timeout
-        while time.monotonic() < t_end:
-            st = self._check_latest()
-            if not self._running.is_set():
-                raise DeviceError(f"franka: {self.fault or f'robot {self.host}: motion ended'}")
-            if np.max(np.abs(st.q - target)) < tol and np.max(np.abs(st.dq)) < 10 * tol:
-                return st
-            time.sleep(0.01)
-        raise DeviceError(f"franka: robot {self.host}: did not reach the target within {timeout:g} s")
+        with self._lock:
+            self._filter.set_acceleration_fraction(MOVE_ACCELERATION_FRACTION)
+        try:
+            self.command(target)
+            t_end = time.monotonic() + timeout
+            while time.monotonic() < t_end:
+                st = self._check_latest()
+                if not self._running.is_set():
+                    raise DeviceError(f"franka: {self.fault or f'robot {self.host}: motion ended'}")
+                if np.max(np.abs(st.q - target)) < tol and np.max(np.abs(st.dq)) < 10 * tol:
+                    return st
+                time.sleep(0.01)
+            raise DeviceError(f"franka: robot {self.host}: did not reach the target within {timeout:g} s")
+        finally:
+            with self._lock:
+                self._filter.set_acceleration_fraction(None)
 
     def stop(self, timeout: float = 5.0) -> None:
         """Brake to rest, finish the motion and join the control thread."""

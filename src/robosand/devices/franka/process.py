@@ -30,7 +30,8 @@ _PEAK = slice(33, 36)
 _POSE = slice(36, 52)
 _SSEQ = 52                                      # state sequence (odd while writing)
 _WRENCH = slice(53, 59)                         # O_F_ext_hat_K: the estimated external wrench, base frame
-_N = 59
+_AFRAC = 59                                     # acceleration fraction of a move_to (0: the filter's own)
+_N = 60
 
 
 def _child(host, options, shared, stop, conn):
@@ -44,6 +45,7 @@ def _child(host, options, shared, stop, conn):
         return
     buf = np.frombuffer(shared, dtype=float)
     last = [0.0]
+    last_frac = [0.0]
 
     def sync(a):
         seq = buf[_TSEQ]
@@ -53,6 +55,11 @@ def _child(host, options, shared, stop, conn):
                 with a._lock:
                     a._target = tgt
                 last[0] = seq
+        frac = float(buf[_AFRAC])
+        if frac != last_frac[0]:
+            with a._lock:
+                a._filter.set_acceleration_fraction(frac if frac > 0 else None)
+            last_frac[0] = frac
         st = a._latest
         buf[_SSEQ] += 1
         buf[_Q], buf[_DQ], buf[_QD] = st.q, st.dq, st.q_d
@@ -122,12 +129,12 @@ class FrankaArmProcess:
             self._write_target(self._buf[_QD].copy())
         return self
 
-    def _poll(self) -> None:
+    def _poll(self, wait: float = 0.0) -> None:
         if self._done or self._conn is None:
             return
         while True:
             try:
-                if not self._conn.poll():
+                if not self._conn.poll(wait):
                     break
                 kind, msg = self._conn.recv()
             except (EOFError, OSError):  # the child is gone: its state says how it ended
@@ -144,6 +151,9 @@ class FrankaArmProcess:
     @property
     def running(self) -> bool:
         self._poll()
+        if not self._done and self._buf[_RUNNING] != 1.0 and self._buf[_CYCLES] >= 1:
+            # the child has stopped streaming: its last word (the fault, if any) is on its way
+            self._poll(wait=2.0)
         return not self._done and self._buf[_RUNNING] == 1.0
 
     @property
@@ -188,15 +198,21 @@ class FrankaArmProcess:
     def move_to(self, q, *, timeout: float = 30.0, tol: float = 1e-3) -> ArmState:
         from .model import FR3
 
+        from .motion import MOVE_ACCELERATION_FRACTION
+
         target = np.clip(np.asarray(q, dtype=float), np.array(FR3.q_min) + 0.05, np.array(FR3.q_max) - 0.05)
-        self.command(target)
-        t_end = time.monotonic() + timeout
-        while time.monotonic() < t_end:
-            st = self.read()
-            if np.max(np.abs(st.q - target)) < tol and np.max(np.abs(st.dq)) < 10 * tol:
-                return st
-            time.sleep(0.01)
-        raise DeviceError(f"franka: robot {self.host}: did not reach the target within {timeout:g} s")
+        self._buf[_AFRAC] = MOVE_ACCELERATION_FRACTION
+        try:
+            self.command(target)
+            t_end = time.monotonic() + timeout
+            while time.monotonic() < t_end:
+                st = self.read()
+                if np.max(np.abs(st.q - target)) < tol and np.max(np.abs(st.dq)) < 10 * tol:
+                    return st
+                time.sleep(0.01)
+            raise DeviceError(f"franka: robot {self.host}: did not reach the target within {timeout:g} s")
+        finally:
+            self._buf[_AFRAC] = 0.0
 
     def stop(self, timeout: float = 5.0) -> None:
         if self._proc is None:
