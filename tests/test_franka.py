@@ -532,6 +532,46 @@ def test_control_process_reports_a_killed_simulator(new_sim):
 STROKE_RATE_HZ = 500  # see docs/franka.md, "The loop's rate on the arm"
 
 
+def test_commission_on_the_arm_identifies_the_plant_it_runs_on(new_sim, tmp_path):
+    """commission --backend franka: the sweep of 5.1 through the arm (IK, the 1 kHz stream, the
+    simulator's joint servo) and the twin's part at the measured pose, then identify and design.
+    The fit's DC gain is the twin's contact stiffness (its series-elastic plant's DC gain, its
+    truth, read here) within 15 %; the controller is designed on that plant (K_ff = 1/dcgain,
+    Eq. 6.1, and the plant hash); the sander's documents come from --profile unchanged."""
+    from robosand.config import Config
+    from robosand.profile import load_profile, plant_hash
+    from robosand.twin.plant import TwinArm
+
+    base = tmp_path / "base"
+    code, out, err, _ = _cli("commission", "--backend", "twin", "--out", base, "--json", timeout=120)
+    assert code == 0, err
+    new_sim()
+    prof = tmp_path / "arm"
+    code, out, err, dt = _cli("commission", "--backend", "franka", "--robot-ip", "127.0.0.1", "--profile", base,
+                              "--out", prof, "--sweep-duration", "30s", "--sweep-f0", "0.1Hz", "--json", timeout=150)
+    assert code == 0, err[-3000:]
+    r = json.loads(out)
+    truth_dc = TwinArm(Config(), 1.0 / 500).plant.dc_gain
+    assert r["plant"]["dc_gain"] == pytest.approx(truth_dc, rel=0.15), (r["plant"], truth_dc)
+    assert r["plant"]["fit_percent"] > 70.0, r["plant"]
+    know, base_know = load_profile(prof), load_profile(base)
+    assert know.k_ff == pytest.approx(1.0 / know.plant_dc_gain, rel=1e-9)
+    ctl = json.loads((prof / "controller.json").read_text())
+    assert ctl["plant_hash"] == plant_hash(know.plant_num, know.plant_den)
+    assert (know.k_p, know.rpm, know.normalization) == (base_know.k_p, base_know.rpm, base_know.normalization)
+    assert know.plant_dc_gain != pytest.approx(base_know.plant_dc_gain, rel=1e-6)  # the arm's own fit
+    # the sweep at its rate, the arm answering about every robot cycle
+    assert r["sweep"]["rate_hz"] == 500.0 and r["sweep"]["duration_s"] == pytest.approx(30.0, abs=0.01)
+    assert r["arm"]["missed_cycles"] <= 0.02 * r["arm"]["cycles"], r["arm"]
+    # options that make no sense for the twin, and --ft franka for a sweep: named, exit 2
+    for args, option in [(("--backend", "twin", "--robot-ip", "127.0.0.1"), "--robot-ip"),
+                         (("--backend", "franka"), "--robot-ip"),
+                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--ft", "franka"), "--ft")]:
+        code, out, err, _ = _cli("commission", *args, "--out", tmp_path / "x")
+        assert code == 2 and option in err and "Traceback" not in err, (args, err)
+        assert not (tmp_path / "x").exists()
+
+
 def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path):
     """A 10 s constant-MRR stroke through the CLI against the simulator (motion limits and
     communication constraints enforced): no reflex, every tick run, the run log complete and
