@@ -1,143 +1,21 @@
-"""ATI Net F/T force/torque sensor over RDT (Raw Data Transfer, UDP port 49152).
-
-The sensor between the arm and the sander (thesis 2.1) measures the contact
-force that the force loop (Fig. 6.6) tracks. RDT: the host sends 8-byte
-requests ``!HHI`` (header 0x1234, command, sample count; 0 = until stopped):
-
-====  =================================================
-0     stop streaming
-2     start high-speed real-time streaming
-0x42  set software bias (the sensor tares itself)
-====  =================================================
-
-and the sensor answers with one 36-byte record ``!IIIiiiiii`` per datagram:
-RDT sequence, F/T sequence, status, Fx Fy Fz Tx Ty Tz in counts (force =
-counts / counts-per-force; the Net F/T's default is 1,000,000 for both).
-
-:class:`NetFT` keeps the latest sample from a reader thread, so
-:meth:`NetFT.read` never blocks the loop: it returns a
-:class:`~robosand.ports.Wrench` with ``fresh=False`` when no new
-sample came since the last read, and raises :class:`~robosand.devices.SensorTimeout`
-when none came within ``timeout``. Sequence gaps (dropped datagrams),
-malformed datagrams and stale reads are counted in :attr:`NetFT.stats`.
-
-Sequence numbers: a datagram is taken only when its RDT sequence number is
-ahead of the newest one taken by at most ``window``. One at most
-:data:`LATE_WINDOW` behind it arrived late (reordered or duplicated: never
-taken, and a gap it fills is no longer counted as lost); one further away is
-out of the window (a wild datagram, or a
-sensor that rebooted with its sequence back at 1) and is never taken either.
-``resync`` consecutive out-of-window datagrams that follow one another within
-the window are a new stream: the driver resynchronises on it (a reboot), so a
-single wild datagram never reaches the loop and a reboot costs ``resync - 1``
-samples. A record whose RDT status word is not 0 is a sensor fault: it reads
-as NaN (the force is unknown; the supervisor's non-finite-sample fault
-retracts) with the status in :attr:`Wrench.status <robosand.ports.Wrench>`.
-
-Examples
---------
->>> with NetFT("192.168.1.1") as ft:          # doctest: +SKIP
-...     ft.tare()                             # software bias: mean of 100 samples
-...     w = ft.read()                         # w.force, w.torque (N, N m), w.seq, w.fresh
-"""
+"""The Net F/T driver: a connected UDP socket and a reader thread keeping the latest sample
+(see :mod:`robosand.devices.netft`)."""
 
 from __future__ import annotations
 
 import collections
-import math
 import socket
-import struct
 import threading
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, require_positive
-from ..ports import Wrench
-from . import DeviceError, SensorTimeout
-
-__all__ = ["NetFT", "NetFTStats", "parse_record", "parse_records", "request", "parse_address", "check_counts",
-           "status_bits",
-           "RDT_PORT", "HEADER", "CMD_STOP", "CMD_START_REALTIME", "CMD_SET_BIAS", "RECORD"]
-
-RDT_PORT = 49152
-HEADER = 0x1234
-CMD_STOP = 0x0000
-CMD_START_REALTIME = 0x0002
-CMD_SET_BIAS = 0x0042
-REQUEST = struct.Struct("!HHI")
-RECORD = struct.Struct("!IIIiiiiii")
-LATE_WINDOW = 64  # a datagram at most this far behind the newest came late (reordered); further is out of window
-COUNTS_RANGE = (1.0, 1e9)  # counts per N or N m: ATI calibrations are 1e6 (Net F/T default) up to a few 1e6
-RECORD_DTYPE = np.dtype([("rdt_seq", ">u4"), ("ft_seq", ">u4"), ("status", ">u4"), ("ft", ">i4", 6)])
-
-
-def request(command: int, count: int = 0) -> bytes:
-    """An RDT request datagram."""
-    return REQUEST.pack(HEADER, command, count)
-
-
-def parse_record(data: bytes) -> tuple:
-    """(rdt_seq, ft_seq, status, fx, fy, fz, tx, ty, tz) of one 36-byte record (counts)."""
-    if len(data) != RECORD.size:
-        raise ValueError(f"RDT record must be {RECORD.size} bytes, got {len(data)}")
-    return RECORD.unpack(data)
-
-
-def parse_records(buf: bytes) -> np.ndarray:
-    """Many concatenated records at once, as a structured array (for bulk data, benchmarks)."""
-    if len(buf) % RECORD.size:
-        raise ValueError(f"{len(buf)} bytes is not a whole number of {RECORD.size}-byte RDT records")
-    return np.frombuffer(buf, dtype=RECORD_DTYPE)
-
-
-def check_counts(value, option: str) -> float:
-    """A counts-per-force/torque value: finite and within :data:`COUNTS_RANGE`, else an InputError naming ``option``."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{option}: expected a number of counts per unit, got {value!r}") from None
-    lo, hi = COUNTS_RANGE
-    if not (math.isfinite(v) and lo <= v <= hi):
-        raise InputError(f"{option}: {value!r} counts per unit is not plausible (expected a finite value in "
-                         f"{lo:g}..{hi:g}; the Net F/T's default is 1e6)")
-    return v
-
-
-def status_bits(status: int) -> str:
-    """``0x80010000 (bits 31, 16)``: an RDT status word and the numbers of its set bits."""
-    bits = [b for b in range(31, -1, -1) if status >> b & 1]
-    return f"0x{status:08x} (bit{'s' if len(bits) > 1 else ''} {', '.join(map(str, bits))})"
-
-
-def parse_address(address: str, default_port: int = RDT_PORT, option: str = "--address") -> tuple[str, int]:
-    """``HOST``, ``HOST:PORT`` or ``[IPv6]:PORT`` -> (host, port); bad forms are InputErrors."""
-    a = address.strip()
-    if not a:
-        raise InputError(f"{option}: empty address")
-    port_s = None
-    if a.startswith("["):
-        host, sep, rest = a[1:].partition("]")
-        if not sep:
-            raise InputError(f"{option}: {address!r}: missing ']' after an IPv6 address")
-        if rest:
-            if not rest.startswith(":"):
-                raise InputError(f"{option}: {address!r}: expected [HOST]:PORT")
-            port_s = rest[1:]
-    elif a.count(":") == 1:
-        host, port_s = a.split(":")
-    else:
-        host = a  # a bare IPv6 address has several colons and no port
-    if not host:
-        raise InputError(f"{option}: {address!r}: missing host")
-    port = default_port
-    if port_s is not None:
-        if not (port_s.isascii() and port_s.isdigit()) or not 0 < int(port_s) < 65536:  # '²'.isdigit() is True
-            raise InputError(f"{option}: {address!r}: port must be a number in 1..65535")
-        port = int(port_s)
-    return host, port
-
+from ...errors import InputError, require_positive
+from ...ports import Wrench
+from .. import DeviceError, SensorTimeout
+from .protocol import (CMD_SET_BIAS, CMD_START_REALTIME, CMD_STOP, LATE_WINDOW, RDT_PORT, RECORD, check_counts,
+                       parse_address, parse_record, request, status_bits)
 
 @dataclass
 class NetFTStats:
