@@ -15,7 +15,7 @@ from ...errors import InputError, require_positive
 from ...ports import Wrench
 from .. import DeviceError, SensorTimeout
 from .protocol import (CMD_SET_BIAS, CMD_START_REALTIME, CMD_STOP, LATE_WINDOW, RDT_PORT, RECORD, check_counts,
-                       parse_address, parse_record, request, status_bits)
+                       parse_address, request, status_bits)
 
 @dataclass
 class NetFTStats:
