@@ -36,7 +36,19 @@ def cell(tmp_path_factory):
     code, out, err = run("commission", "--backend", "twin", "--config", str(d / "odd.toml"), "--out", str(d / "cell"),
                          "--seed", "3", "--json")
     assert code == 0, err
+    (d / "commission.json").write_text(out)
     return d
+
+
+def test_identification_through_the_delay_keeps_the_dc_gain(cell):
+    """5.1 on the delayed twin: the ARX(3,3) + Tustin fit's DC gain within 5 % of the twin's
+    stiffness (6000 N/m, its truth) although the fit has no delay term; K_ff = 1 / dcgain (6.1)."""
+    from odd_twin import STIFFNESS
+
+    r = json.loads((cell / "commission.json").read_text())
+    assert r["truth"]["plant_delay_s"] == pytest.approx(0.010)
+    assert r["plant"]["dc_gain"] == pytest.approx(STIFFNESS, rel=0.05)
+    assert r["controller"]["k_ff"] == pytest.approx(1.0 / r["plant"]["dc_gain"], rel=1e-9)
 
 
 @pytest.fixture(scope="module")
