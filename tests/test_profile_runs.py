@@ -71,7 +71,8 @@ def test_the_defaults_over_sand_by_the_calibration_error(stroke_runs, seed):
     p, d = stroke_runs["profile", seed], stroke_runs["defaults", seed]
     f = d["max_force_n"]  # the deepest cells lie where the force is largest (the stroke's ends)
     expected = (K_P_TWIN / K_P_THESIS) * (FREE_RPM - RPM_DROP * f) / THESIS_RPM
-    ratio = d["removal"]["max_depth_m"] / p["removal"]["max_depth_m"]
+    # what the twin removed (its truth; "removal" is the depth the stack predicts from the run's samples)
+    ratio = d["twin_removal"]["max_depth_m"] / p["twin_removal"]["max_depth_m"]
     assert ratio == pytest.approx(expected, rel=0.05)
 
 

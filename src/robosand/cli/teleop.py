@@ -23,6 +23,8 @@ from .common import output_dir, output_file  # output folders and files: --overw
               help="franka: the part frame's origin in the arm's base frame (m; default 0.57,0,0.05).")
 @click.option("--input", "input_spec", default="script:stroke", show_default=True,
               help="script:stroke | script:FILE.csv | gamepad | keyboard.")
+@click.option("--wait-input", is_flag=True,
+              help="gamepad: with no controller connected, wait for one (Ctrl-C to give up) instead of exit 1.")
 @click.option("--mode", type=click.Choice(MODES), default="constant-mrr",
               show_default=True, help="Force law: constant force, constant depth per pass (Eq. 3.19), or map-aware.")
 @click.option("--duration", type=Quantity("time", positive=True), default=None,
@@ -62,7 +64,7 @@ from .common import output_dir, output_file  # output folders and files: --overw
 @config_option
 @json_option
 @out_option
-def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
+def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
            panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, with_optimum, profile_dir, seed,
            config_path,
            as_json, out):
@@ -102,6 +104,8 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rat
     elif robot_ip or ft_spec != "twin" or panel_at:
         raise InputError("--robot-ip, --ft, --panel-at: only with --backend franka")
     FaultInjector.parse(faults)  # validate before anything is written
+    if wait_input and input_spec != "gamepad":
+        raise InputError(f"--wait-input: only with --input gamepad (got --input {input_spec})")
     if log_path is not None:
         output_file(log_path, "--log")
     if out is not None:
@@ -117,13 +121,19 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rat
         raise InputError("--mode map-aware: give --target DEPTH or a bump (--bump-height ...)")
     from ..app.session import build_twin_run
 
+    if wait_input:
+        from ..devices.gamepad import Gamepad
+
+        Gamepad.wait_for_controller(cfg, say=lambda m: click.echo(m, err=True))
     logger = view = None
     try:
         if log_path is not None:
             from ..runtime.runlog import RunLogger
 
             logger = RunLogger(log_path, chunk_seconds=cfg.devices.log_chunk_seconds,
-                               metadata={"mode": mode, "input": input_spec, "backend": backend})
+                               metadata={"mode": mode, "input": input_spec, "backend": backend,
+                                         # what `robosand analyze` predicts this run's removal with
+                                         "k_p": repr(float(know.k_p)), "profile": str(know.source or "thesis")})
         if viz:
             from ..runtime.liveview import LiveView
 
@@ -155,7 +165,10 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rat
     summary["profile"] = know.source
     if log_path is not None:
         summary["log"] = str(log_path)
-    summary["removal"] = _removal_metrics(run)
+    summary["removal"] = _removal_metrics(run, cfg, know)
+    if backend == "twin":
+        d = run.backend.removal.depth  # what the twin's world removed (its truth), beside the prediction
+        summary["twin_removal"] = {"max_depth_m": float(d.max()), "volume_m3": float(d.sum() * run.backend.grid.dx ** 2)}
     if run.map_law is not None:
         from ..app.session import run_target_metrics
 
@@ -167,11 +180,13 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, mode, duration, rat
     def human(s):
         rows = [("ticks", f"{s['ticks']} at {s['rate_hz']:g} Hz ({'real time' if s['realtime'] else 'simulated time'})"),
                 ("mode", s["mode"]), ("sanding", f"{s['sanding_s']:.2f} s"),
-                ("force tracking RMSE", "-" if s["force_tracking_rmse_n"] is None else f"{s['force_tracking_rmse_n']:.3f} N"),
+                ("force tracking RMSE", "-" if s["force_tracking_rmse_n"] is None else f"{s['force_tracking_rmse_n']:.3f} N"
+                 + " (measured vs reference, while sanding)"),
                 ("max force", f"{s['max_force_n']:.2f} N"),
                 ("tick compute p99", f"{s['tick_compute_p99_ms']:.3f} ms"),
                 ("period jitter p99", f"{s['period_jitter_p99_ms']:.3f} ms"),
-                ("removed (max)", f"{s['removal']['max_depth_m'] * 1e6:.2f} um"),
+                ("removed (max)", _removed_text(s)),
+                *_excluded_rows(s["excluded"]),
                 *_target_rows(s.get("target")),
                 ("final state", s["final_state"])]
         rows += [(f"fault {f.get('spec') or f['kind']}", _fault_text(f)) for f in s["faults"]]
@@ -196,9 +211,32 @@ def _tee(logger, view):
     return logger if logger is not None else view
 
 
-def _removal_metrics(run) -> dict:
-    d = run.backend.removal.depth
-    return {"max_depth_m": float(d.max()), "volume_m3": float(d.sum() * run.backend.grid.dx ** 2)}
+def _removal_metrics(run, cfg, know) -> dict:
+    """The removed depth predicted from the run's samples: `robosand analyze`'s number on this run's log."""
+    from ..runtime.numbers import fault_spans, removed_depth
+
+    loop = run.loop
+    samples = loop.samples()
+    unreliable, _ = fault_spans(samples, loop.supervisor.config, loop.supervisor.rpm_pinned)
+    return removed_depth(samples, unreliable, cfg, k_p=know.k_p).summary
+
+
+def _removed_text(s: dict) -> str:
+    r = s["removal"]
+    if not r.get("available"):
+        return r.get("reason", "not available")
+    text = f"{r['max_depth_m'] * 1e6:.2f} um predicted from the measured force (k_p {r['k_p']:.4g})"
+    tw = s.get("twin_removal")
+    if tw is not None:
+        text += f"; the twin removed {tw['max_depth_m'] * 1e6:.2f} um"
+    return text
+
+
+def _excluded_rows(x: dict) -> list:
+    if not x["spans"]:
+        return []
+    spans = ", ".join(f"{sp['t_start_s']:.2f}-{sp['t_end_s']:.2f} s" for sp in x["spans"])
+    return [("excluded", f"{x['seconds']:.2f} s the faults made unreliable ({', '.join(x['faults'])}): {spans}")]
 
 
 def _target_rows(m) -> list:

@@ -135,6 +135,34 @@ class Gamepad:
                 "map-aware, right trigger: force, B: E-stop, Back: end the run)")
         return pad
 
+    @classmethod
+    def wait_for_controller(cls, cfg=None, *, say=None, poll_s: float = 0.1, timeout: float | None = None) -> bool:
+        """Wait until SDL sees a game controller (``teleop --wait-input``); True once one is connected.
+
+        None connected: ``say`` gets ``waiting for a game controller... (Ctrl-C to give up)`` once, then
+        SDL's event queue is pumped every ``poll_s`` seconds, so a controller plugged in later is seen
+        through SDL's hot-plug events (Ctrl-C raises KeyboardInterrupt: the CLI's exit 130). The
+        controller found is released again; :meth:`for_operator` opens it for the run. ``timeout``
+        (s; default: forever) returns False when it passes.
+        """
+        import time
+
+        pad = cls.from_config(cfg) if cfg is not None else cls()
+        try:
+            if pad.connected:
+                return True
+            if say is not None:
+                say("waiting for a game controller... (connect an Xbox-layout controller; Ctrl-C to give up)")
+            t_end = None if timeout is None else time.monotonic() + float(timeout)
+            while not pad.connected:
+                if t_end is not None and time.monotonic() >= t_end:
+                    return False
+                time.sleep(poll_s)
+                pad._handle_events()
+            return True
+        finally:
+            pad.close()
+
     def __init__(self, index: int | None = None, *, deadband: float = DevicesConfig.stick_deadband,
                  trigger_deadband: float = DevicesConfig.trigger_deadband):
         if not 0 <= deadband < 1 or not 0 <= trigger_deadband < 1:

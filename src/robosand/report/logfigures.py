@@ -23,10 +23,20 @@ def plot_force_tracking(t, reference_n, measured_n, smoothed_n, window: float, t
 
 
 def fig_force_tracking(res):
-    """Fig. 7.8 from a run log's analysis."""
-    return plot_force_tracking(res.t, res.reference_n, res.measured_n, res.smoothed_n,
-                               res.summary["moving_average_window_s"],
-                               f"Force tracking, RMSE {res.summary['force_tracking_rmse_n']:.3g} N")
+    """Fig. 7.8 from a run log's analysis; the spans a fault made unreliable shaded (and left out of the RMSE)."""
+    rmse = res.summary["force_tracking_rmse_n"]
+    fig = plot_force_tracking(res.t, res.reference_n, res.measured_n, res.smoothed_n,
+                              res.summary["moving_average_window_s"],
+                              "Force tracking, RMSE " + ("-" if rmse is None else f"{rmse:.3g} N") + " while sanding")
+    spans = res.summary.get("excluded", {}).get("spans", [])
+    if spans and res.t.size:
+        ax = fig.axes[0]
+        t0 = res.t[0]
+        for i, sp in enumerate(spans):
+            ax.axvspan(sp["t_start_s"] - t0, sp["t_end_s"] - t0, color="tab:red", alpha=0.15, lw=0,
+                       label="excluded: " + ", ".join(sp["faults"]) if i == 0 else None)
+        ax.legend(loc="best", fontsize=8)
+    return fig
 
 
 def fig_rpm(res):

@@ -9,6 +9,7 @@ from .figures_teleop import fig_force_tracking, fig_run_heatmap
 def section_teleop(ctx) -> Section:
     """Both modes of the scripted stroke through the whole loop: scan, MRR law, FF + PI, IK, twin."""
     from ..app.session import build_twin_run
+    from ..runtime.numbers import fault_spans, removed_depth
 
     cfg = ctx.cfg
     s = Section("Chapter 7.2 on the twin: the operator loop sanding the stroke", "teleop",
@@ -34,12 +35,19 @@ def section_teleop(ctx) -> Section:
                      "Desired force f_ref from the constant-MRR law and the measured force, raw and with a "
                      f"{cfg.devices.force_average_window:g} s moving average, through the closed loop of Fig. 6.6.",
                      "the twin's analogue of thesis Fig. 7.8, section 7.2")
+        # the removed depth as teleop and analyze give it (predicted from the run's samples), and the twin's own
+        loop = run.loop
+        samples = loop.samples()
+        unreliable, _ = fault_spans(samples, loop.supervisor.config, loop.supervisor.rpm_pinned)
+        rem = removed_depth(samples, unreliable, cfg, k_p=run.knowledge.k_p).summary
+        summ = {**summ, "removal": rem}
         d = run.backend.removal.depth
         rows.append([mode, summ["ticks"], summ["force_tracking_rmse_n"], summ["max_force_n"],
-                     summ["tick_compute_p99_ms"], d.max() * 1e6])
+                     summ["tick_compute_p99_ms"], rem["max_depth_m"] * 1e6, d.max() * 1e6])
         s.metrics[mode] = summ
     s.table(["mode", "ticks", "force tracking RMSE (N)", "max force (N)", "tick compute p99 (ms)",
-             "max depth (um)"], rows,
+             "max depth (um)", "twin's max depth (um)"], rows,
             f"{cfg.teleop.rate:g} Hz loop on simulated time (--fast); RMSE of measured against desired force while "
-            "sanding. The loop uses the rate feed-forward (beyond the thesis; --thesis-controller turns it off).")
+            "sanding; max depth predicted from the measured force, path and rpm (the numbers teleop and analyze "
+            "report for the run), beside the depth the twin removed. The loop uses the rate feed-forward (beyond the thesis; --thesis-controller turns it off).")
     return s

@@ -371,12 +371,12 @@ class OperatorLoop:
 
     def publish(self, st: LoopState) -> None:
         """The tick's record row; the run log or live view (a depth preview every 1 / depth_log_rate s)."""
-        self._record(st)
+        pos, rot = self.robot.fk(st.q)  # the pad's pose from the joints: the record and the log alike
+        self._record(st, pos)
         lg = self.logger
         if lg is None:
             return
         t, dec = st.t, st.dec
-        pos, rot = self.robot.fk(st.q)
         lg.log_force(t, dec.f_ref, st.f_meas, st.d_cmd)
         lg.log_rpm(t, st.rpm)
         lg.log_pose(t, pos, rotation_quaternion(rot))
@@ -391,11 +391,18 @@ class OperatorLoop:
                 lg.log_depth(t, *self.world.depth_preview(self.s.depth_log_factor))
 
     # ---- helpers ----
-    def _record(self, st: LoopState) -> None:
+    def _record(self, st: LoopState, pos) -> None:
         dec = st.dec
         self.record.append(st.t, st.x, st.y, dec.f_ref, st.f_meas,
                            self.world.force_true if self.world is not None else math.nan, st.rpm, st.d_cmd,
-                           dec.state.value, st.compute, st.period)
+                           dec.state.value, st.compute, st.period, float(pos[0]), float(pos[1]),
+                           [f.kind for f in dec.faults] if dec.faults else ())
+
+    def samples(self):
+        """The run's ticks as its log holds them (:class:`robosand.runtime.numbers.RunSamples`)."""
+        from .numbers import RunSamples
+
+        return RunSamples.from_record(self.record.arrays(), self.record.faults)
 
     def _end_off_the_part(self, st: LoopState, pacer) -> None:
         """The run's time is up: the operator's engage ends, the loop retracts until the part is unloaded.
@@ -461,9 +468,12 @@ class OperatorLoop:
             raise err
 
     def summary(self, realtime: bool) -> dict:
+        from .numbers import RunSamples, excluded, fault_spans, force_tracking_rmse
+
         r = self.record.arrays()
         sanding = r["state"] == "sanding"
-        err = (r["f_ref"] - r["f_meas"])[sanding]
+        samples = RunSamples.from_record(r, self.record.faults)
+        unreliable, spans = fault_spans(samples, self.supervisor.config, self.supervisor.rpm_pinned)
         comp = r["compute_s"]
         per = r["period_s"][1:]
         jitter = np.abs(per - 1.0 / self.s.rate) if realtime and per.size else np.zeros(1)
@@ -489,7 +499,8 @@ class OperatorLoop:
             "tick_compute_p99_ms": float(np.percentile(comp, 99) * 1e3) if comp.size else 0.0,
             "period_jitter_p99_ms": float(np.percentile(jitter, 99) * 1e3),
             "overruns": int(self.overruns),
-            "force_tracking_rmse_n": float(np.sqrt(np.mean(err ** 2))) if err.size else None,
+            "force_tracking_rmse_n": force_tracking_rmse(samples, unreliable),
+            "excluded": excluded(samples, spans),
             "max_force_n": float(np.nanmax(r["f_meas"])) if r["f_meas"].size else 0.0,
             "sanding_s": float(sanding.sum() / self.s.rate),
             "faults": faults,
