@@ -225,3 +225,69 @@ def test_open_input_takes_the_deadbands_from_config(sdl):
             gp.close()
     finally:
         pad.detach()
+
+
+def test_wait_input_waits_past_2s_and_ends_on_ctrl_c():
+    """`teleop --input gamepad --wait-input` with no controller: the prompt on stderr, still waiting well past
+    the 2 s in which the no-wait path has answered, and Ctrl-C (SIGINT) ends it with the CLI's interrupt
+    status, 130, and one line; nothing on stdout, none of SDL's warnings."""
+    import os
+    import select
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
+    env.pop("XDG_RUNTIME_DIR", None)
+    p = subprocess.Popen([sys.executable, "-m", "robosand.cli", "teleop", "--input", "gamepad", "--wait-input",
+                          "--fast", "--duration", "1", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, env=env)
+    try:
+        ready, _, _ = select.select([p.stderr], [], [], 60.0)
+        assert ready, "no prompt within 60 s"
+        prompt = p.stderr.readline()
+        assert prompt.startswith("waiting for a game controller..."), prompt
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 2.5:
+            assert p.poll() is None, p.communicate()
+            time.sleep(0.1)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, err
+    # the CLI's interrupt lines (click turns Ctrl-C into its Abort: "aborted"; elsewhere "interrupted")
+    lines = err.strip().splitlines()
+    assert out == "" and len(lines) == 1 and lines[0] in ("robosand: aborted", "robosand: interrupted"), err
+    assert "XDG_RUNTIME_DIR" not in prompt + err
+
+
+def test_wait_for_controller_sees_one_plugged_in_while_waiting(sdl):
+    """The wait returns once SDL reports a controller (a virtual one, attached after the prompt: the hot-plug
+    event path); with none it waits, here until its timeout, and says so once."""
+    import time
+
+    said = []
+    t0 = time.monotonic()
+    assert Gamepad.wait_for_controller(say=said.append, poll_s=0.05, timeout=0.5) is False
+    assert 0.5 <= time.monotonic() - t0 < 5.0 and len(said) == 1 and said[0].startswith("waiting for a game")
+    pads = []
+    try:
+        t0 = time.monotonic()
+        assert Gamepad.wait_for_controller(say=lambda m: pads.append(VirtualPad(sdl)), poll_s=0.05, timeout=10.0)
+        assert time.monotonic() - t0 < 5.0 and len(pads) == 1
+        # connected from the start: no prompt, at once
+        said.clear()
+        assert Gamepad.wait_for_controller(say=said.append, timeout=0.0) is True and said == []
+    finally:
+        for pad in pads:
+            pad.detach()
+
+
+def test_wait_input_is_for_the_gamepad_only(run_cli):
+    code, out, err = run_cli("teleop", "--input", "keyboard", "--wait-input", "--fast")
+    assert code == 2 and err.strip().splitlines() == [
+        "robosand: error: --wait-input: only with --input gamepad (got --input keyboard)"]
