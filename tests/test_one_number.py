@@ -35,6 +35,7 @@ CASES = [
     ("constant-force", 100, ("loop-stall@6:0.2",), 6, False),
     ("constant-mrr", 200, ("ft-nan@4.5:0.1",), 7, True),
     ("constant-mrr", 100, ("input-disconnect@6:0.1",), 8, False),
+    ("map-aware", 100, ("ft-spike@7:0.1",), 10, False),
 ]
 
 
@@ -84,6 +85,8 @@ def _excluded(log, injected):
 def _run(tmp_path, run_cli, mode, rate, faults, seed, odd):
     log = tmp_path / "run.mcap"
     args = ["teleop", "--fast", "--mode", mode, "--rate", str(rate), "--seed", str(seed), "--log", log, "--json"]
+    if mode == "map-aware":
+        args += ["--target", "4um"]
     for f in faults:
         args += ["--fault", f]
     if odd:  # only [twin.*] differs: the stack's configuration (k_p, R, E, rpm cleaning) stays the default
@@ -147,3 +150,33 @@ def test_a_spike_is_excluded_not_booked(tmp_path, run_cli):
     assert ana["removal"]["max_depth_m"] == pytest.approx(tele["twin_removal"]["max_depth_m"], rel=0.03)
     assert ana["excluded"]["spans"][0]["faults"] == ["ft-spike"]
     assert ana["excluded"]["spans"][0]["t_start_s"] == pytest.approx(6.0, abs=1e-6)
+
+
+def test_a_stale_sensor_is_excluded_from_its_first_repeated_reading():
+    """A driver that drops out repeats its last sample (the Net F/T's, fresh=False): the span starts at the first
+    repeat, before the supervisor's timeout reports it, and ends with the retract; NaN readings and a pinned
+    tachometer likewise from their first sample."""
+    from robosand.runtime.numbers import RunSamples, fault_spans, force_tracking_rmse
+
+    n, dt = 400, 0.01
+    t = np.arange(n) * dt
+    rng = np.random.default_rng(5)
+    ref = np.full(n, 10.0)
+    meas = ref + 0.3 * rng.standard_normal(n)
+    meas[200:230] = meas[199]  # stale from tick 200; the supervisor's timeout reports it at 203
+    state = np.array(["sanding"] * 203 + ["retract"] * 20 + ["idle"] * (n - 223))
+    rpm = np.full(n, 5946.0)
+    s = RunSamples(t, ref, meas, np.zeros((n, 2)), rpm, state, [(203, ("ft-dropout",))])
+    bad, spans = fault_spans(s)
+    assert np.flatnonzero(bad).tolist() == list(range(200, 223))
+    assert spans == [{"faults": ["ft-dropout"], "t_start_s": t[200], "t_end_s": t[223], "seconds": t[223] - t[200]}]
+    e = (meas - ref)[:200]
+    assert force_tracking_rmse(s, bad) == pytest.approx(math.sqrt(np.mean(e ** 2)), rel=1e-12)
+    # a pinned tachometer (thesis 4.3: 6e7) from tick 150, reported 3 ticks later; an E-stop changes nothing
+    rpm2 = rpm.copy()
+    rpm2[150:190] = 6e7
+    s2 = RunSamples(t, ref, meas, np.zeros((n, 2)), rpm2, state, [(153, ("rpm-pin", "estop"))])
+    bad2, spans2 = fault_spans(s2)
+    assert np.flatnonzero(bad2).tolist() == list(range(150, 223)) and spans2[0]["faults"] == ["rpm-pin"]
+    s3 = RunSamples(t, ref, meas, np.zeros((n, 2)), rpm, state, [(153, ("estop",))])
+    assert not fault_spans(s3)[0].any()
