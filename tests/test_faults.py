@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from robosand.errors import InputError
@@ -167,13 +167,16 @@ def test_stall_fires_once_for_random_starts(start, rate):
 
 @settings(max_examples=200, deadline=None)
 @given(st.floats(0.0, 4.99, allow_nan=False), st.floats(1e-6, 0.02), st.sampled_from(F.FAULT_KINDS[:-1]))
+@example(1e-9, 1e-6, "ft-dropout")  # a start within EPS of tick 0 is on tick 0
 def test_short_timed_faults_act_on_at_least_one_tick(start, duration, kind):
     # a fault shorter than the 10 ms tick still acts on the first tick at or after its start
     # (and on no tick before it), and fires once
     kind = kind if kind != "loop-stall" else "ft-nan"
     inj = F.FaultInjector([F.FaultSpec(kind, start, duration)])
     on = [k for k in range(500) if inj.is_active(kind, k * 0.01)]
-    first = math.ceil(start * 100 - 1e-7)
+    # the first tick at or after the start, by the injector's documented rule: a start within EPS of a
+    # tick is on it (counted tick by tick: ceil(start * 100 - 1e-7) rounds 1e-9 up to tick 1)
+    first = next(k for k in range(500) if k * 0.01 >= start - F.EPS)
     assert on and on[0] == first
     # independent count: the ticks inside [start, start + duration), at least the first
     inside = [k for k in range(500) if start - 1e-9 <= k * 0.01 < start + duration - 1e-9]
