@@ -91,8 +91,13 @@ def solve_approach(gap, area, F, k: float, max_iter: int = 60) -> np.ndarray:
     smallest gap (no pressure anywhere), never NaN.
     """
     g = np.asarray(gap, dtype=float)
+    a_ = np.asarray(area, dtype=float)
+    if g.ndim >= 2 and g.shape[-1] > 0 and not any(g.strides[:-1]) and a_.ndim <= 1:
+        # one gap for every force (a broadcast row): solved exactly from the sorted gaps
+        Fb = np.broadcast_to(np.maximum(np.asarray(F, dtype=float), 0.0), g.shape[:-1])
+        return _solve_sorted(g.reshape(-1, g.shape[-1])[0], np.broadcast_to(a_, g.shape[-1:]), Fb, k)
     g = np.where(np.isfinite(g), g, np.inf)
-    A = np.broadcast_to(np.asarray(area, dtype=float), g.shape)
+    A = np.broadcast_to(a_, g.shape)
     F = np.maximum(np.asarray(F, dtype=float), 0.0)
     sup = np.isfinite(g)
     As = np.where(sup, A, 0.0)
@@ -112,6 +117,23 @@ def solve_approach(gap, area, F, k: float, max_iter: int = 60) -> np.ndarray:
         if not np.any(np.abs(step) > 1e-15 * np.maximum(np.abs(d), 1e-9)):
             break
     return np.where(has & (F > 0), d, np.where(np.isfinite(gmin), gmin, 0.0))
+
+
+def _solve_sorted(gap: np.ndarray, area: np.ndarray, F: np.ndarray, k: float) -> np.ndarray:
+    """W.2 for one gap row and many forces, exactly: ``F(d) = k sum_{g_i < d} A_i (d - g_i)`` is piecewise
+    linear between the sorted gaps, so the segment that holds each force is found by bisection on
+    the forces at the breakpoints and ``d = (F / k + sum A g) / sum A`` over the points in contact."""
+    sup = np.isfinite(gap) & (area > 0)
+    if not np.any(sup):
+        return np.zeros(F.shape)
+    order = np.argsort(gap[sup], kind="stable")
+    gs, As = gap[sup][order], area[sup][order]
+    S = np.cumsum(As)
+    G = np.cumsum(As * gs)
+    Fb = k * (gs * S - G)  # the force when the approach reaches each gap (nondecreasing)
+    j = np.clip(np.searchsorted(Fb, F, side="right") - 1, 0, gs.size - 1)
+    d = (F / k + G[j]) / S[j]
+    return np.where(F > 0, d, gs[0])
 
 
 def pressure(gap, d, k: float) -> np.ndarray:
