@@ -39,7 +39,7 @@ from .errors import InputError
 from .model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
 
 __all__ = ["Grid", "removal_map", "sample_weights", "pad_kernel", "RemovalMap", "path_speed", "bin_points",
-           "contact_footprint", "DEFAULT_PAD_STIFFNESS"]
+           "contact_footprint", "contact_footprints", "DEFAULT_PAD_STIFFNESS"]
 
 DEFAULT_PAD_STIFFNESS = 1.41e6  # Pa/m; the config's sander.pad_stiffness default (see config.SanderConfig)
 
@@ -314,6 +314,23 @@ def contact_footprint(surface, centre, force, R: float, dx: float, k: float) -> 
     out = np.zeros(F.shape + mask.shape)
     out[:, mask] = p
     return out[0] if np.ndim(force) == 0 else out
+
+
+def contact_footprints(surface, centres, forces, R: float, dx: float, k: float) -> np.ndarray:
+    """:func:`contact_footprint` at many pad positions, one force each: ``(n, 2h+1, 2h+1)`` for
+    ``centres`` (n, 2) and ``forces`` (n,) (one gap per position, one vectorized solve)."""
+    from .contact.pad import pressure, solve_approach
+
+    offs, area, mask = _pad_points(float(R), float(dx))
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    F = np.broadcast_to(np.asarray(forces, dtype=float), (c.shape[0],))
+    gap = np.asarray(surface.gap(c, offs), dtype=float)
+    p = pressure(gap, solve_approach(gap, area, F, k), k) * area
+    tot = p.sum(-1, keepdims=True)
+    p = np.where(tot > 0, p * (math.pi * R * R / (dx * dx)) / np.where(tot > 0, tot, 1.0), 0.0)
+    out = np.zeros((c.shape[0],) + mask.shape)
+    out[:, mask] = p
+    return out
 
 
 def _force_nodes(f: np.ndarray, anchor: float, step: float, fmin: float):

@@ -5,7 +5,7 @@ Used by ``robosand simulate stroke --surface`` and the report's "Contoured panel
 
 from __future__ import annotations
 
-__all__ = ["realize_surface", "contact_stroke", "twin_k_p"]
+__all__ = ["realize_surface", "contact_stroke", "twin_k_p", "target_surfaces", "contoured_target"]
 
 
 def twin_k_p(cfg) -> float:
@@ -70,3 +70,35 @@ def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: 
 
     return scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=False, closed_loop=loop,
                                      k_p_plan=know.k_p, k_p_removal=cell.k_p, **kw)
+
+
+def target_surfaces(cfg, surface, sc):
+    """What ``simulate target --surface`` plans and sands with: ``(stack's surface, twin's surface, twin's
+    pad modulus)``.
+
+    A curvature is the same shape for both. A panel (a twin article): the stack plans on its nominal top
+    surface (its CAD shape) sampled on the scenario's grid; the twin sands its own article, the panel
+    with the scenario's bump on it, with its own pad (``[twin.sander] pad_stiffness``).
+    """
+    from ..twin.pad import pad_modulus
+
+    k_twin = pad_modulus(cfg)
+    if surface is None or hasattr(surface, "gap"):
+        return surface, surface, k_twin
+    truth = surface
+    if "bump_height_m" in sc.info:
+        cx, cy = sc.info["bump_at_m"]
+        truth = surface.with_bump(sc.info["bump_height_m"], sc.info["bump_sigma_m"], cx, cy)
+    return realize_surface(surface, sc.grid), realize_surface(truth, sc.grid), k_twin
+
+
+def contoured_target(cfg, sc, modes, know, surface, pad_stiffness: float, *, ideal: bool = False, **kw):
+    """``simulate target`` on a curved part: the laws and the optimums with contact footprints (the stack's
+    ``surface`` and ``pad_stiffness``; the optimums, which know the truth, the twin's), the twin's removal
+    with its own surface and pad (:func:`target_surfaces`)."""
+    from .session import simulate_twin_target
+
+    known, true_surface, k_twin = target_surfaces(cfg, surface, sc)
+    res = simulate_twin_target(cfg, sc, modes, know, ideal=ideal, surface=known, pad_stiffness=pad_stiffness,
+                               removal_surface=true_surface, removal_pad_stiffness=k_twin, **kw)
+    return res, k_twin

@@ -12,7 +12,7 @@ from .common import output_dir  # output folders and files: --overwrite
 # what the library's errors call its parameters: this command's options
 OPTIONS = {"mode": "--mode", "max_force": "--max-force", "depth": "--target", "periods": "--periods",
            "height": "--bump-height", "sigma": "--bump-sigma", "scan": "--scan", "passes": "--passes",
-           "lane": "--lane", "speed": "--speed", "dx": "--grid"}
+           "lane": "--lane", "speed": "--speed", "dx": "--grid", "pad_stiffness": "--pad-stiffness"}
 
 
 def _xy(value: str) -> tuple[float, float]:
@@ -50,6 +50,12 @@ def _xy(value: str) -> tuple[float, float]:
 @click.option("--speed", type=Quantity("speed", positive=True), default=None,
               help="Path speed (stroke peak default 0.18m/s; raster default 0.15m/s).")
 @click.option("--grid", "dx", type=Quantity("length", positive=True), default=None, help="Cell size (default 1mm).")
+@click.option("--surface", "surface_spec", default="flat", show_default=True, metavar="SURFACE",
+              help="The part under the pad: flat, curvature:KX,KY (1/m, positive where the part falls away "
+                   "from the pad, as on a convex part) or panel:NAME (a test article's top surface).")
+@click.option("--pad-stiffness", type=float, default=None,
+              help="Winkler modulus of the pad's compliant layer the stack plans with, Pa/m (default: the "
+                   "profile's pad.json, else sander.pad_stiffness).")
 @click.option("--save-maps", type=click.Path(dir_okay=False), default=None, help="Write x, y, depth, target (.npz).")
 @click.option("--profile", "profile_dir", type=click.Path(file_okay=False), default=None,
               help="The cell profile (commission --out DIR) the stack runs on; default the thesis's values.")
@@ -57,7 +63,8 @@ def _xy(value: str) -> tuple[float, float]:
 @json_option
 @out_option
 def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height, bump_sigma, bump_at, scan_path,
-           nominal_path, passes, lane, speed, dx, save_maps, profile_dir, config_path, as_json, out):
+           nominal_path, passes, lane, speed, dx, surface_spec, pad_stiffness, save_maps, profile_dir, config_path,
+           as_json, out):
     """Sand toward a target depth map: constant force, constant MRR, the map-aware law, the optimum.
 
     \b
@@ -66,6 +73,12 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
       robosand simulate target --scenario stroke --target 25um --mode map-aware --mode optimum
       robosand simulate target --scenario bump --bump-height 30um --bump-at 20mm,0 --out figs/ --save-maps m.npz
       robosand simulate target --scenario scan --scan part.ply --nominal cad.ply --mode map-aware --mode optimum
+      robosand simulate target --scenario bump --surface panel:sidewall --mode map-aware --mode optimum
+      robosand simulate target --scenario bump --surface curvature:4,4 --pad-stiffness 1.2e6 --ideal
+
+    \b
+    With a --surface other than flat, the laws and the optimums use the pad's contact footprints on it
+    (thesis 8.1) and the twin sands with its own pad on its own article.
     """
     from pathlib import Path
 
@@ -75,8 +88,15 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     from ..app.session import simulate_twin_target
     from ..profile import knowledge
 
+    from .simulate import _describe, _parse_surface
+
     cfg = load_cfg(config_path)
     know = knowledge(profile_dir, cfg)  # the stack's knowledge; the twin's truth sands the part
+    k = pad_stiffness if pad_stiffness is not None else (
+        know.pad_stiffness if getattr(know, "pad_stiffness", None) is not None else cfg.sander.pad_stiffness)
+    if not (k > 0 and k < float("inf")):
+        raise InputError(f"--pad-stiffness: must be positive (Pa/m), got {k!r}")
+    surface = _parse_surface(surface_spec)
     if save_maps is not None and not str(save_maps).endswith(".npz"):
         raise InputError(f"--save-maps: expected a .npz file name, got {save_maps!r}")
     if scenario != "scan" and (scan_path is not None or nominal_path is not None):
@@ -96,7 +116,18 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     chosen = ((IDEAL_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
     if out is not None:
         out = output_dir(out)
-    res = simulate_twin_target(cfg, sc, chosen, know, ideal=ideal, max_force=max_force, names=OPTIONS)
+    if surface is None:
+        res = simulate_twin_target(cfg, sc, chosen, know, ideal=ideal, max_force=max_force, names=OPTIONS)
+    else:
+        from ..app.contoured import contoured_target
+
+        res, _ = contoured_target(cfg, sc, chosen, know, surface, k, ideal=ideal, max_force=max_force, names=OPTIONS)
+    if surface is None:  # the flat pad touches with its whole disk whenever it presses
+        from ..depthmap.scenarios import mean_contact_area
+
+        for r in res.values():
+            r.metrics["contact_area_m2"] = mean_contact_area(None, k, sc.path.t, sc.path.xy, r.force,
+                                                             cfg.sander.pad_radius)
     if save_maps is not None:
         import io as _io
 
@@ -118,6 +149,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
         save_figure(fig_target_centerlines(sc, res), out, f"target_{scenario}_centerlines")
         save_figure(fig_target_forces(sc, res), out, f"target_{scenario}_forces")
     result = {"scenario": scenario, "ideal": bool(ideal), "profile": know.source, "grid": sc.grid.to_dict(), "info": sc.info,
+              "surface": "flat" if surface is None else _describe(surface_spec, surface), "pad_stiffness": k,
               "modes": {m: r.to_json() for m, r in res.items()}}
     if len(res) == 1:
         result["metrics"] = next(iter(res.values())).metrics

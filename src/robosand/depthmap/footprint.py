@@ -100,5 +100,5 @@ class FootprintChoice:
                                R=self.R, tau=self.tau, horizon=self.horizon, share=self.share,
                                tolerance=self.tolerance, visit=self.visit)
 
-    def spend(self, s, w: float) -> None:
+    def spend(self, s, w: float, force: float | None = None) -> None:
         return None

@@ -17,19 +17,34 @@ __all__ = ["least_room", "memory_gains", "memory_bound", "brake_bound"]
 
 
 def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.ndarray, window, x: float, y: float,
-               R: float, step: int = 1) -> float | None:
+               R: float, step: int = 1, weight: np.ndarray | None = None) -> float | None:
     """Least room ``ceiling - depth`` (m) over the cells under the pad centred at ``(x, y)``.
 
     ``window``: the ``(rows, cols)`` slices the pad can touch there (``RemovalMap.window``); every
-    ``step``-th cell is read. None when the pad is off the map.
+    ``step``-th cell is read. None when the pad is off the map. ``weight``: the pad's footprint on the
+    grid (a contact footprint, :func:`~robosand.removal.contact_footprint`, whose cells carry the
+    relative pressure): the room of each cell is divided by what the footprint delivers there, so the
+    bound holds where the pressure peaks (None: the flat pad, uniform under the disk).
     """
     sy, sx = window
     X = gx[sx][::step] - x
     Y = gy[sy][::step] - y
     if X.size == 0 or Y.size == 0:
         return None
-    under = (X[None, :] ** 2 + Y[:, None] ** 2) <= R * R
-    room = (ceiling[sy, sx][::step, ::step] - depth[sy, sx][::step, ::step])[under]
+    room = ceiling[sy, sx][::step, ::step] - depth[sy, sx][::step, ::step]
+    if weight is None:
+        under = (X[None, :] ** 2 + Y[:, None] ** 2) <= R * R
+        room = room[under]
+    else:
+        n, hk = weight.shape[0], weight.shape[0] // 2
+        dx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
+        ix = np.rint(X / dx).astype(np.int64) + hk
+        iy = np.rint(Y / dx).astype(np.int64) + hk
+        okx, oky = (ix >= 0) & (ix < n), (iy >= 0) & (iy < n)
+        W = np.zeros(room.shape)
+        W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
+        under = W > 1e-6 * float(weight.max())
+        room = room[under] / W[under]
     return float(room.min()) if room.size else None
 
 

@@ -16,6 +16,11 @@ is three parts:
 * the force and rate limits (:class:`~robosand.control.laws.RateLimiter`; with a loop that slews,
   no faster than its measured rise and fall rates at the reference's level).
 
+On a curved part (``surface`` and ``pad_stiffness``, :mod:`robosand.contact`) the estimate stamps
+each tick's contact footprint (the pad's pressure on the local shape at the delivered force) and the
+field choice plans and guards with the footprint at its planned force: in partial contact the removal
+is not linear in the force, and the plan is linearized around that force (:class:`~.plan.FieldChoice`).
+
 How each choice works and what it was measured to do: docs/target.md.
 """
 
@@ -36,7 +41,13 @@ __all__ = ["MapAwareLaw", "RemovalEstimate", "make_choice"]
 class RemovalEstimate:
     """The removal so far on the target's grid (m), from what the loop delivered each tick."""
 
-    def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, exact: bool = True):
+    def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, exact: bool = True,
+                 surface=None, pad_stiffness: float | None = None):
+        self.surface = surface
+        self.pad_stiffness = None if pad_stiffness is None else float(pad_stiffness)
+        if surface is not None and not (self.pad_stiffness is not None and self.pad_stiffness > 0
+                                        and math.isfinite(self.pad_stiffness)):
+            raise ValueError(f"pad_stiffness: a surface needs a positive modulus, got {pad_stiffness!r}")
         self.target_map = target
         self.grid = target.grid
         self.gx, self.gy = self.grid.x, self.grid.y
@@ -46,7 +57,10 @@ class RemovalEstimate:
         self.reset()
 
     def reset(self) -> None:
-        self.map = RemovalMap(self.grid, self.R)
+        if self.surface is None:
+            self.map = RemovalMap(self.grid, self.R)
+        else:
+            self.map = RemovalMap(self.grid, self.R, surface=self.surface, pad_stiffness=self.pad_stiffness)
 
     @property
     def depth(self) -> np.ndarray:
@@ -63,7 +77,10 @@ class RemovalEstimate:
     def add(self, s: LawInput, force: float, omega: float) -> float:
         """Stamp the tick ``s`` began, at the delivered force and orbit speed; returns its depth (m)."""
         w = tick_depth(force, omega, s.v_l, s.dt, self.k_p, self.R, self.E, exact=self.exact)
-        self.map.add(s.x, s.y, w)
+        if self.surface is None:
+            self.map.add(s.x, s.y, w)
+        else:  # the contact footprint at the delivered force
+            self.map.add(s.x, s.y, w, force)
         return w
 
 
@@ -101,9 +118,12 @@ class MapAwareLaw:
         Time constant of the force loop (s), 0 for an ideal loop.
     exact : bool
         Mean speed from Eq. 3.8 (default) or Eq. 3.17.
+    surface, pad_stiffness : optional
+        The part's shape under the pad and the pad's Winkler modulus (Pa/m): the estimate and the
+        field choice use contact footprints (module docstring); None: the flat pad.
     choice : object, optional
         A ready choice (``reset(estimate)``, ``plan(estimate, rho)``, ``choose(s, estimate, rho, f_prev)``,
-        ``spend(s, w)``); otherwise :func:`make_choice` with ``choice_kw`` (``forecast``, ``tolerance``,
+        ``spend(s, w, force)``); otherwise :func:`make_choice` with ``choice_kw`` (``forecast``, ``tolerance``,
         ``share``, ``horizon``, ``visit``, ``plan_cell``, ``plan_iterations``, ``tick_iterations``,
         ``smooth``, ``used_radius``, ``plan_speed``, ``slew_weight``).
     """
@@ -112,12 +132,15 @@ class MapAwareLaw:
 
     def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, max_force: float,
                  force_rate: float = math.inf, response=None, tau: float | None = None, exact: bool = True,
-                 choice=None, **choice_kw):
+                 choice=None, surface=None, pad_stiffness: float | None = None, **choice_kw):
         self.target = target
         self.max_force = float(max_force)
         self.response = response if response is not None and response.limited else None
         self.tau = float(tau if tau is not None else (response.lag if response is not None else 0.0))
-        self.estimate = RemovalEstimate(target, k_p=k_p, R=R, E=E, exact=exact)
+        self.estimate = RemovalEstimate(target, k_p=k_p, R=R, E=E, exact=exact, surface=surface,
+                                        pad_stiffness=pad_stiffness)
+        if choice is None and surface is not None and choice_kw.get("forecast") is not None:
+            choice_kw.update(surface=surface, pad_stiffness=pad_stiffness)
         self.choice = choice if choice is not None else make_choice(target, R=R, max_force=max_force, tau=self.tau,
                                                                      response=self.response, **choice_kw)
         self.limiter = RateLimiter(force_rate)
@@ -174,7 +197,7 @@ class MapAwareLaw:
         """Book the tick that ``s`` began at the force (N) and orbit speed (rad/s) the loop delivered;
         returns its depth (m)."""
         w = self.estimate.add(s, force, omega)
-        self.choice.spend(s, w)
+        self.choice.spend(s, w, force)
         return w
 
     def follow_from(self, force: float) -> None:

@@ -25,6 +25,16 @@ deliver* could do. The rates come from the loop's measured
 ``rise = a_r - b_r f`` and ``fall = a_f + b_f f`` over the middle of the range
 (where a full step is slewing; exact for a first-order plant behind a saturating
 command, as the twin's: ``a_r = K d_max / tau_1``, ``b = 1 / tau_1``).
+
+On a curved part (``surface``, :mod:`robosand.contact`) each column is the segment's contact
+footprint (the pad's relative pressure on the local shape, :func:`~robosand.removal.contact_footprints`)
+instead of the flat disk. The footprint's pressure is affine in the force in full contact
+(``F / (pi R^2)`` plus a force-free part ``k (d0 - gap)`` of zero volume) and not linear in partial
+contact, where it narrows as the force falls: the map is linearized around the planned force,
+``P(f) ~ P(f0_j) + P'(f0_j) (f - f0_j)`` per segment (``P'`` by a central difference of +-5 %; exact in
+full contact), column ``j`` being ``P'`` and the affine remainder moved to the target's side. The
+planned force is the flat-pad optimum first; then the problem is solved again around its own
+solution (``relinearize`` times, Gauss-Newton).
 """
 
 from __future__ import annotations
@@ -45,7 +55,8 @@ def coarse_grid(grid: Grid, max_cells: int = 40_000) -> tuple[Grid, int]:
 
 
 def _footprints(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
-                R: float, E: float, segment: float, exact: bool, max_cells: int):
+                R: float, E: float, segment: float, exact: bool, max_cells: int, surface=None,
+                pad_stiffness: float | None = None, f_plan=None):
     """The sparse ``M`` (swept coarse cells x segments, depth per newton), the target ``b`` on those
     cells, each sample's segment, the sample count, the samples per segment and the coarse grid."""
     import scipy.sparse as sp
@@ -66,6 +77,19 @@ def _footprints(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_
     h = K.shape[0] // 2
     fx = (xy[:-1, 0] - cg.x0) / cg.dx
     fy = (xy[:-1, 1] - cg.y0) / cg.dx
+    Ks = Kr = None
+    if surface is not None:  # each segment's footprint linearized at its planned force (the tangent)
+        from ..removal import contact_footprints
+
+        centres = np.array([xy[j * per:min((j + 1) * per, n)].mean(axis=0) for j in range(nseg)]).reshape(-1, 2)
+        f0 = np.maximum(np.broadcast_to(np.asarray(f_plan, dtype=float), (nseg,)), 1e-3)
+        args = (float(R), float(cg.dx), float(pad_stiffness))
+        hi, lo = 1.05 * f0, 0.95 * f0
+        P0 = f0[:, None, None] * contact_footprints(surface, centres, f0, *args)  # absolute footprint (per unit rho)
+        Ks = (hi[:, None, None] * contact_footprints(surface, centres, hi, *args)
+              - lo[:, None, None] * contact_footprints(surface, centres, lo, *args)) / (hi - lo)[:, None, None]
+        Kr = P0 - Ks * f0[:, None, None]  # the affine part: zero volume (the footprint's volume is the force)
+    rest = np.zeros(cg.nx * cg.ny)
     rows, cols, vals = [], [], []
     for j in range(nseg):
         idx = slice(j * per, min((j + 1) * per, n))
@@ -77,11 +101,19 @@ def _footprints(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_
         bx, by = ax - ix, ay - iy
         for dx_, dy_, f in ((0, 0, (1 - bx) * (1 - by)), (1, 0, bx * (1 - by)), (0, 1, (1 - bx) * by), (1, 1, bx * by)):
             np.add.at(patch, (iy + dy_ - iy0, ix + dx_ - ix0), ww * f)
-        foot = oaconvolve(patch, K)  # footprint of the segment per newton
-        foot[foot < 1e-12 * foot.max()] = 0.0  # FFT round-off outside the footprint
+        foot = oaconvolve(patch, K if Ks is None else Ks[j])  # footprint of the segment per newton
+        foot[np.abs(foot) < 1e-12 * np.abs(foot).max()] = 0.0  # FFT round-off outside the footprint
         jj, ii = np.nonzero(foot)
         gy, gx = jj + iy0 - h, ii + ix0 - h
         ok = (gx >= 0) & (gx < cg.nx) & (gy >= 0) & (gy < cg.ny)
+        if Kr is not None:  # the depth the linearization's affine part adds whatever the force
+            fr = oaconvolve(patch, Kr[j])
+            oy, ox = iy0 - h, ix0 - h
+            y0_, x0_ = max(oy, 0), max(ox, 0)
+            y1_, x1_ = min(oy + fr.shape[0], cg.ny), min(ox + fr.shape[1], cg.nx)
+            if y0_ < y1_ and x0_ < x1_:
+                rv = rest.reshape(cg.ny, cg.nx)
+                rv[y0_:y1_, x0_:x1_] += fr[y0_ - oy:y1_ - oy, x0_ - ox:x1_ - ox]
         gy, gx = gy[ok], gx[ok]
         keep = Sc[gy, gx]
         rows.append(gy[keep] * cg.nx + gx[keep])
@@ -93,7 +125,7 @@ def _footprints(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_
     r = remap[np.concatenate(rows)] if rows else np.zeros(0, int)
     M = sp.csr_matrix((np.concatenate(vals) if vals else np.zeros(0), (r, np.concatenate(cols) if cols else r)),
                       shape=(cells.size, nseg))
-    b = Tc.ravel()[cells]
+    b = Tc.ravel()[cells] - rest[cells]  # what the force must add beyond the affine part
     return M, b, seg, n, per, cg
 
 
@@ -136,14 +168,35 @@ def _bounded_lsq(M, b, max_force: float, rows=()) -> tuple[np.ndarray, dict]:
 
 def optimum_forces(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
                    R: float, E: float, max_force: float, segment: float = 0.05, *, exact: bool = True,
-                   max_cells: int = 20_000) -> tuple[np.ndarray, dict]:
+                   max_cells: int = 20_000, surface=None, pad_stiffness: float | None = None,
+                   relinearize: int = 2) -> tuple[np.ndarray, dict]:
     """Per-sample force (N samples, piecewise constant over segments) minimising the squared error.
 
+    ``surface`` / ``pad_stiffness``: the part's shape and the pad's Winkler modulus (Pa/m); the footprints
+    are then the contact footprints, linearized around the planned force (module docstring).
     Returns ``(force, info)``; ``info`` has the coarse grid, the segment count and the solver's status.
     """
-    M, b, seg, n, per, cg = _footprints(grid, target, swept, t, xy, omega_m, k_p, R, E, segment, exact, max_cells)
-    fseg, sol = _bounded_lsq(M, b, max_force)
+    return _solve(grid, target, swept, t, xy, omega_m, k_p, R, E, max_force, segment, exact, max_cells, surface,
+                  pad_stiffness, relinearize, None)
+
+
+def _solve(grid, target, swept, t, xy, omega_m, k_p, R, E, max_force, segment, exact, max_cells, surface,
+           pad_stiffness, relinearize, rows_of):
+    """The flat-pad problem, then (with a surface) ``relinearize`` solves around the last solution."""
+    args = (grid, target, swept, t, xy, omega_m, k_p, R, E, segment, exact, max_cells)
+    M, b, seg, n, per, cg = _footprints(*args)
+    fseg, sol = _bounded_lsq(M, b, max_force, () if rows_of is None else rows_of(M.shape[1], per, t))
+    changes = []
+    if surface is not None:
+        for _ in range(max(int(relinearize), 1)):
+            M, b, seg, n, per, cg = _footprints(*args, surface=surface, pad_stiffness=pad_stiffness,
+                                                f_plan=np.maximum(fseg, 0.02 * max_force))
+            new, sol = _bounded_lsq(M, b, max_force, () if rows_of is None else rows_of(M.shape[1], per, t))
+            changes.append(float(np.sqrt(np.mean((new - fseg) ** 2))))
+            fseg = new
     info = {"coarse_dx_m": cg.dx, "segments": int(M.shape[1]), "rows": int(M.shape[0]), "nnz": int(M.nnz), **sol}
+    if surface is not None:
+        info["relinearized_change_rms_n"] = changes
     return _per_sample(fseg, seg, n), info
 
 
@@ -166,31 +219,41 @@ def affine_rates(response, max_force: float, band=(0.2, 0.8)) -> tuple[float, fl
 
 def slew_limited_optimum(grid: Grid, target: np.ndarray, swept: np.ndarray, t, xy, omega_m: float, k_p: float,
                          R: float, E: float, max_force: float, response, segment: float = 0.05, *,
-                         exact: bool = True, max_cells: int = 20_000) -> tuple[np.ndarray, dict]:
+                         exact: bool = True, max_cells: int = 20_000, surface=None,
+                         pad_stiffness: float | None = None, relinearize: int = 2) -> tuple[np.ndarray, dict]:
     """The optimum a loop with ``response``'s rates could deliver: :func:`optimum_forces` with
 
         f_{j+1} - f_j <=  D (a_r - b_r f_j),    f_j - f_{j+1} <= D (a_f + b_f f_j)
 
     between consecutive segments of duration ``D`` (:func:`affine_rates`), a quadratic program solved
-    by OSQP. Without slew limits (``response.limited`` false) it is :func:`optimum_forces`.
+    by OSQP. Without slew limits (``response.limited`` false) it is :func:`optimum_forces`. On a
+    ``surface`` the footprints are linearized around the planned force as there.
     """
     if not response.limited:
         return optimum_forces(grid, target, swept, t, xy, omega_m, k_p, R, E, max_force, segment, exact=exact,
-                              max_cells=max_cells)
+                              max_cells=max_cells, surface=surface, pad_stiffness=pad_stiffness,
+                              relinearize=relinearize)
     import scipy.sparse as sp
 
-    M, b, seg, n, per, cg = _footprints(grid, target, swept, t, xy, omega_m, k_p, R, E, segment, exact, max_cells)
-    nseg = M.shape[1]
-    ts = np.asarray(t, dtype=float)
-    D = float(np.mean(np.diff(ts))) * per if ts.size > 1 else float(segment)
     ar, br, af, bf = affine_rates(response, max_force)
-    m1 = nseg - 1
+    meta = {}
 
-    def step(bb):  # rows f_{j+1} - (1 - D bb) f_j
-        return sp.diags([-(1.0 - D * bb) * np.ones(m1), np.ones(m1)], [0, 1], shape=(m1, nseg))
+    def rows_of(nseg, per, t):
+        ts = np.asarray(t, dtype=float)
+        D = float(np.mean(np.diff(ts))) * per if ts.size > 1 else float(segment)
+        meta["D"] = D
+        m1 = nseg - 1
 
-    fseg, sol = _bounded_lsq(M, b, max_force, ((step(br), np.full(m1, -np.inf), np.full(m1, D * ar)),
-                                               (step(bf), np.full(m1, -D * af), np.full(m1, np.inf))))
-    info = {"coarse_dx_m": cg.dx, "segments": nseg, "segment_s": D, "rates": {"a_r": ar, "b_r": br, "a_f": af,
-            "b_f": bf}, **sol}
-    return _per_sample(fseg, seg, n), info
+        def step(bb):  # rows f_{j+1} - (1 - D bb) f_j
+            return sp.diags([-(1.0 - D * bb) * np.ones(m1), np.ones(m1)], [0, 1], shape=(m1, nseg))
+
+        return ((step(br), np.full(m1, -np.inf), np.full(m1, D * ar)),
+                (step(bf), np.full(m1, -D * af), np.full(m1, np.inf)))
+
+    f, info = _solve(grid, target, swept, t, xy, omega_m, k_p, R, E, max_force, segment, exact, max_cells, surface,
+                     pad_stiffness, relinearize, rows_of)
+    info.pop("rows", None)
+    info.pop("nnz", None)
+    info = {"coarse_dx_m": info.pop("coarse_dx_m"), "segments": info.pop("segments"), "segment_s": meta["D"],
+            "rates": {"a_r": ar, "b_r": br, "a_f": af, "b_f": bf}, **info}
+    return f, info

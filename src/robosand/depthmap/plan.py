@@ -37,6 +37,14 @@ A :class:`Forecast` splits the time by the direction of motion (a raster's +x, -
 +y, -y lanes) and the field has one layer ``g_l`` per direction, all adding to the
 one removal, ``Phi g = rho K * sum_l M(tau_rem,l) g_l``; each layer's slew penalty
 acts along its own direction only.
+
+On a curved part ``K`` is the pad's contact footprint on the part's shape (the relative pressure
+of :func:`~robosand.removal.contact_footprint`, normalized as the flat disk's), taken where the
+target is (its depth-weighted centre). In partial contact the footprint narrows as the force falls,
+so ``Phi`` is not linear in ``g``: it is linearized around the planned force, the footprint at
+``plan_force`` (default: half the force bound, then the plan's own time-weighted mean force, twice),
+and the per-tick re-solve against the measured removal (stamped with the true footprint of each
+tick's force) corrects what the linearization misses.
 """
 
 from __future__ import annotations
@@ -100,14 +108,18 @@ class ForceField:
         The largest rise (N) from one cell to the next at force ``level``; default ``slew_step``.
     slew_weight : float
         Weight of that penalty relative to ``||Phi||^2``.
+    kernel : ndarray, optional
+        The pad's footprint on ``grid`` (default the flat disk, :func:`~robosand.removal.pad_kernel`; on a
+        curved part a contact footprint, same normalization).
 
     The error counts on the cells the forecast's footprint reaches.
     """
 
     def __init__(self, grid: Grid, forecast, *, R: float, max_force: float, smooth: float = 0.0,
-                 used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0, rise_step=None):
+                 used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0, rise_step=None,
+                 kernel=None):
         self.grid = grid
-        self.K = pad_kernel(R, grid.dx)
+        self.K = pad_kernel(R, grid.dx) if kernel is None else np.asarray(kernel, dtype=float)
         self.conv = _Conv(grid.shape, self.K)
         ur = R if used_radius is None else float(used_radius)
         uconv = self.conv if ur == R else _Conv(grid.shape, pad_kernel(ur, grid.dx))
@@ -324,8 +336,12 @@ class FieldChoice:
     def __init__(self, target, forecast, *, R: float, max_force: float, tau: float = 0.0, tolerance: float = 0.0,
                  plan_cell: float | None = None, plan_iterations: int = 300, tick_iterations: int = 1,
                  smooth: float = 5e-3, used_radius: float | None = None, response=None, plan_speed=None,
-                 slew_weight: float = 0.3):
+                 slew_weight: float = 0.3, surface=None, pad_stiffness: float | None = None,
+                 plan_force: float | None = None):
         g = target.grid
+        self.surface = surface
+        self.pad_stiffness = None if pad_stiffness is None else float(pad_stiffness)
+        self.plan_force = None if plan_force is None else float(plan_force)
         self.forecast = as_forecast(forecast)
         if self.forecast.time.shape[1:] != g.shape:
             raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.time.shape[1:]}")
@@ -362,13 +378,43 @@ class FieldChoice:
                          cg.dx * np.nan_to_num(block_mean(1.0 / self.plan_speed, k, cg.shape)))
             fall = lambda lo, r=self.response: r.fall_rate(lo) * cell_time  # noqa: E731
             rise = lambda hi, r=self.response: r.rise_rate(hi) * cell_time  # noqa: E731
-        self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth,
-                                used_radius=self.used_radius, slew_step=fall, rise_step=rise,
-                                slew_weight=self.slew_weight)
-        self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
+        self._field_args = (cg, fc, dict(R=self.R, max_force=self.max_force, smooth=self.smooth,
+                                          used_radius=self.used_radius, slew_step=fall, rise_step=rise,
+                                          slew_weight=self.slew_weight))
+        self._guard_K = None
+        if self.surface is None:
+            self.field = ForceField(cg, fc, **self._field_args[2])
+            self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
+        else:
+            T = np.asarray(self.target.depth, dtype=float)
+            gx, gy = np.meshgrid(self.target.grid.x, self.target.grid.y)
+            wsum = float(T.sum())
+            self._centre = ((float((gx * T).sum() / wsum), float((gy * T).sum() / wsum)) if wsum > 0 else
+                            (float(gx.mean()), float(gy.mean())))
+            self._linearize(0.5 * self.max_force if self.plan_force is None else self.plan_force)
+            self._coarse = RemovalMap(cg, self.R, surface=self.surface, pad_stiffness=self.pad_stiffness)
         self.allowance = None
         self._planned = False
         self._v = (0.0, 0.0)
+
+    def _linearize(self, force: float) -> None:
+        """A fresh field whose footprint (and the guard's) is the contact footprint at ``force`` (N)."""
+        from ..removal import contact_footprint
+
+        cg, fc, kw = self._field_args
+        f = max(float(force), 1e-3 * self.max_force)
+        self.linearized_at = f
+        K = contact_footprint(self.surface, self._centre, f, self.R, cg.dx, self.pad_stiffness)
+        self.field = ForceField(cg, fc, kernel=K, **kw)
+        self._guard_K = contact_footprint(self.surface, self._centre, f, self.R, self.target.grid.dx,
+                                          self.pad_stiffness)
+
+    def _mean_planned_force(self) -> float:
+        """The field's time-weighted mean over the cells where it sands (N)."""
+        F = self.field
+        on = F.g > 1e-3 * self.max_force
+        wt = F.tau_tot * on
+        return float((F.g * wt).sum() / wt.sum()) if wt.sum() > 0 else self.linearized_at
 
     def plan(self, estimate, rho: float) -> None:
         """Solve the field for the whole job, and the over-sand the plan accepts (the guard's allowance)."""
@@ -376,6 +422,14 @@ class FieldChoice:
 
         F = self.field
         F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
+        if self.surface is not None and self.plan_force is None:  # linearize around the plan's own force
+            for _ in range(2):
+                f1 = self._mean_planned_force()
+                if abs(f1 - self.linearized_at) <= 0.05 * self.linearized_at:
+                    break
+                self._linearize(f1)
+                F = self.field
+                F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
         over = np.maximum(F.predicted(rho) - self._Tc, 0.0)
         over = maximum_filter(over, size=3, mode="nearest")  # the plan's cells are coarse: spread by one
         k = self._k
@@ -389,7 +443,7 @@ class FieldChoice:
         from .guard import least_room
 
         return least_room(self._ceiling, estimate.depth, estimate.gx, estimate.gy, estimate.window(x, y), x, y,
-                          self.R, step)
+                          self.R, step, weight=self._guard_K)
 
     def choose(self, s, estimate, rho: float, f_prev: float) -> float:
         """The reference (N, before the force and rate limits) at the pad's state ``s`` (a LawInput)."""
@@ -413,7 +467,11 @@ class FieldChoice:
                                    x, y, vx, vy, a, s.dt, self.tolerance, self.max_force, self.plan_cell / 2.0))
         return f
 
-    def spend(self, s, w: float) -> None:
-        """Book the tick just done: its removal ``w`` on the plan's grid, its time out of the forecast."""
-        self._coarse.add(s.x, s.y, w)
+    def spend(self, s, w: float, force: float | None = None) -> None:
+        """Book the tick just done: its removal ``w`` (at the delivered ``force``, for a contact footprint)
+        on the plan's grid, its time out of the forecast."""
+        if self.surface is None:
+            self._coarse.add(s.x, s.y, w)
+        else:
+            self._coarse.add(s.x, s.y, w, force)
         self.field.spend(s.x, s.y, s.dt, *self._v)

@@ -16,6 +16,13 @@ removal reaches the target's maximum over the target's peak (the cells within 2 
 of its maximum). *Constant MRR* (:class:`~robosand.control.laws.ConstantMrrLaw`, the operator loop's
 law: Eq. 3.19 x pad area at the orbit speed the rpm model gives at that force, 5.2): the depth
 per pass whose removal after all the passes reaches the target's maximum over the same cells.
+
+On a curved part (``surface``, ``pad_stiffness``: the stack's knowledge of the part's shape and of its
+pad) the laws plan with contact footprints (:mod:`robosand.contact`): the constant settings from
+contact maps (a fixed point, the map being non-linear in the force in partial contact), the map-aware
+law's estimate and field from the footprints, the optimums from footprints linearized around their
+planned force. The cell removes with ``removal_surface`` and ``removal_pad_stiffness`` (its truth;
+default the stack's), and the optimums, which know the truth, plan with those.
 """
 
 from __future__ import annotations
@@ -38,7 +45,8 @@ from .paths import Path, raster_path, stroke_target_path
 from .forecast import raster_forecast, stroke_forecast, stroke_speed
 
 __all__ = ["MODES", "IDEAL_MODES", "make_law", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario",
-           "scan_scenario", "run_mode", "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics"]
+           "scan_scenario", "run_mode", "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics",
+           "mean_contact_area"]
 
 MODES = LAW_MODES + ("optimum", "optimum-loop")  # the force laws, then the two yardsticks
 IDEAL_MODES = MODES[:4]  # "all" with --ideal (where optimum-loop is the optimum)
@@ -270,9 +278,10 @@ def _peak_scale(sc: TargetScenario, unit_depth: np.ndarray) -> float:
     return T.max() / reach if reach > 0 else 0.0
 
 
-def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool, k_p: float) -> float:
+def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool, k_p: float, surface=None,
+          pad_stiffness=None) -> float:
     """The constant law's setting (force N, or depth per pass m) that takes the peak off on the ideal loop,
-    planned with the stack's ``k_p``."""
+    planned with the stack's ``k_p`` (and its ``surface``: contact maps, then a fixed point for both laws)."""
     sd = cfg.sander
     p = sc.path
 
@@ -281,10 +290,22 @@ def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool, k_p: flo
             f = setting
         else:  # the MRR law's forces along the path (Eq. 3.19 x area at the rpm model's orbit speed)
             f = mrr.force(setting, np.append(np.hypot(*p.velocity.T), 0.0))
-        return removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact)
+        if surface is None:
+            return removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity,
+                               exact=exact)
+        return removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact,
+                           surface=surface, pad_stiffness=pad_stiffness)
 
-    if mode == "constant-force":  # the map is linear in the force: one unit run scales exactly
+    if mode == "constant-force" and surface is None:  # the map is linear in the force: one unit run scales exactly
         return _peak_scale(sc, unit_map(1.0))
+    if mode == "constant-force":  # in partial contact it is not: the same fixed point as the MRR law's
+        f = _peak_scale(sc, unit_map(1.0))
+        for _ in range(8):
+            k = _peak_scale(sc, unit_map(f))
+            f *= k
+            if abs(k - 1.0) < 1e-6 or k == 0.0:
+                break
+        return f
     # the MRR law's force is c / (a + b f) (5.2): nearly linear in the depth; a few fixed-point steps
     # of the scaling reach the target's maximum over its peak (to 1e-9)
     h = 1e-6
@@ -298,7 +319,8 @@ def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool, k_p: flo
 
 def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max_force: float, dt: float,
              share: float | None = None, tolerance: float | None = None, exact: bool = True,
-             law_kw: dict | None = None, know=None, model_loop: ForceLoop | None = None) -> tuple[ForceLaw, dict]:
+             law_kw: dict | None = None, know=None, model_loop: ForceLoop | None = None, surface=None,
+             pad_stiffness: float | None = None) -> tuple[ForceLaw, dict]:
     """The force law of ``mode`` for a scenario (:mod:`robosand.control.laws`), and what was set for it.
 
     The laws plan with the stack's knowledge ``know`` (its k_p and rpm model; default the thesis's
@@ -316,13 +338,13 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
         resp = measure_response(loop if model_loop is None else model_loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
         law = MapAwareLaw.from_config(cfg, sc.target, forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed,
                                       max_force=max_force, tolerance=tolerance, share=share, exact=exact,
-                                      k_p=know.k_p, **(law_kw or {}))
+                                      k_p=know.k_p, surface=surface, pad_stiffness=pad_stiffness, **(law_kw or {}))
         return law, {"tau_s": resp.lag, "slew_limited": resp.limited}
     if mode == "constant-force":
-        setting = _plan(cfg, sc, mode, None, exact, know.k_p)
+        setting = _plan(cfg, sc, mode, None, exact, know.k_p, surface, pad_stiffness)
         return ConstantForceLaw(setting, max_force=max_force, force_rate=tc.force_rate), {"force_n": setting}
     mrr = MrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, f_max=max_force)
-    setting = _plan(cfg, sc, mode, mrr, exact, know.k_p)
+    setting = _plan(cfg, sc, mode, mrr, exact, know.k_p, surface, pad_stiffness)
     return (ConstantMrrLaw(mrr, setting, max_force=max_force, force_rate=tc.force_rate),
             {"depth_per_pass_m": setting})
 
@@ -330,13 +352,19 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
 def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, loop: ForceLoop | None = None,
              max_force: float | None = None, share: float | None = None, tolerance: float | None = None,
              exact: bool = True, law_kw: dict | None = None, names=None, know=None,
-             model_loop: ForceLoop | None = None, k_p_removal: float | None = None) -> TargetResult:
+             model_loop: ForceLoop | None = None, k_p_removal: float | None = None, surface=None,
+             pad_stiffness: float | None = None, removal_surface=None,
+             removal_pad_stiffness: float | None = None) -> TargetResult:
     """Run one force law on a scenario through the tick loop (or solve the optimum).
 
     The laws plan with the stack's knowledge ``know`` (default the thesis's values) and the map-aware
     law measures ``model_loop`` (default the stack's model of its loop); the run steps ``loop`` (a
     simulated cell's, default that same model) and ``k_p_removal`` (the cell's k_p, default the
     stack's) removes. The optimum knows the truth: it plans and removes at ``k_p_removal``.
+
+    ``surface``, ``pad_stiffness``: the part's shape and the pad's modulus the laws plan with (None: the
+    flat pad); ``removal_surface``, ``removal_pad_stiffness``: what the cell removes with (default the
+    same), which the optimums plan with. Each result's metrics then include ``contact_area_m2``.
 
     The law is built before the loop (:func:`make_law`); the loop itself is the same for every
     law: :class:`~robosand.control.laws.LawInput` -> ``command`` -> the force loop -> ``record``.
@@ -358,27 +386,40 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     p = sc.path
     t0 = time.perf_counter()
     n = p.t.size
+    r_surf = surface if removal_surface is None else removal_surface
+    r_k = pad_stiffness if removal_pad_stiffness is None else removal_pad_stiffness
+    if surface is not None and not (pad_stiffness is not None and pad_stiffness > 0 and math.isfinite(pad_stiffness)):
+        raise InputError(f"{option_name(names, 'pad_stiffness')}: must be positive (Pa/m), got {pad_stiffness!r}")
+    contact = {} if r_surf is None else {"surface": r_surf, "pad_stiffness": r_k}
+
+    def final_map(f, om):
+        return removal_map(sc.grid, p.t, p.xy, f, om, k_p, R, E, exact=exact, **contact)
+
+    def metrics(d, f):
+        m = target_metrics(d, sc.target.depth, sc.swept, f)
+        if r_surf is not None:
+            m["contact_area_m2"] = mean_contact_area(r_surf, r_k, p.t, p.xy, f, R)
+        return m
     dts = np.diff(p.t)
     dt0 = float(np.median(dts))
     if mode in ("optimum", "optimum-loop"):
         if mode == "optimum":
             f, info = optimum_forces(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E, fmax,
-                                     tc.segment, exact=exact)
+                                     tc.segment, exact=exact, **contact)
         else:  # the best the loop can deliver: its measured slew limits as constraints
             lp = loop if loop is not None else make_loop(cfg, ideal, dt0, know)
             resp = measure_response(lp, fmax, dt0)
             f, info = slew_limited_optimum(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E,
-                                           fmax, resp, tc.segment, exact=exact)
+                                           fmax, resp, tc.segment, exact=exact, **contact)
             info["loop"] = type(lp).__name__
         om = np.full(n, sd.orbit_speed)
-        d = removal_map(sc.grid, p.t, p.xy, f, om, k_p, R, E, exact=exact)
-        return TargetResult(mode, True, d, f, f.copy(), om, target_metrics(d, sc.target.depth, sc.swept, f),
-                            time.perf_counter() - t0, info)
+        d = final_map(f, om)
+        return TargetResult(mode, True, d, f, f.copy(), om, metrics(d, f), time.perf_counter() - t0, info)
     loop = loop if loop is not None else make_loop(cfg, ideal, dt0, know)
     if model_loop is None and not ideal:
         model_loop = make_loop(cfg, False, dt0, know)
     law, info = make_law(cfg, sc, mode, loop, max_force=fmax, dt=dt0, share=share, tolerance=tolerance, exact=exact,
-                         law_kw=law_kw, know=know, model_loop=model_loop)
+                         law_kw=law_kw, know=know, model_loop=model_loop, surface=surface, pad_stiffness=pad_stiffness)
     info = {"loop": type(loop).__name__, **info}
     vel = p.velocity
     speed = np.hypot(vel[:, 0], vel[:, 1])
@@ -401,13 +442,30 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
         tick[i] = clock() - a
         f_ref[i], f_act[i], om[i] = fr, f_now, w_now
     f_ref[-1], f_act[-1], om[-1] = f_ref[-2], f_act[-2], om[-2]
-    d = removal_map(sc.grid, p.t, p.xy, f_act, om, k_p, R, E, exact=exact)
+    d = final_map(f_act, om)
     info["tick_mean_s"] = float(tick.mean())
     info["tick_p99_s"] = float(np.quantile(tick, 0.99))
     if isinstance(law, MapAwareLaw):
         info["incremental_vs_batch_max_m"] = float(np.max(np.abs(law.depth - d)))
-    return TargetResult(mode, ideal, d, f_act, f_ref, om, target_metrics(d, sc.target.depth, sc.swept, f_act),
-                        time.perf_counter() - t0, info)
+        if hasattr(law.choice, "linearized_at"):  # the force its plan's footprint was linearized around
+            info["linearized_at_n"] = float(law.choice.linearized_at)
+    return TargetResult(mode, ideal, d, f_act, f_ref, om, metrics(d, f_act), time.perf_counter() - t0, info)
+
+
+def mean_contact_area(surface, k: float, t, xy, force, R: float, samples: int = 400) -> float:
+    """The pad's contact area (m^2) over a run, time-weighted over at most ``samples`` evenly spaced
+    samples in contact (:func:`robosand.contact.mrr.contact_area`, one solve for them all)."""
+    from ..contact.mrr import contact_area
+
+    dt = np.diff(np.asarray(t, dtype=float))
+    f = np.asarray(force, dtype=float)[:-1]
+    on = np.flatnonzero((f > 0) & (dt > 0))
+    if on.size == 0:
+        return 0.0
+    idx = on[np.unique(np.linspace(0, on.size - 1, min(samples, on.size)).round().astype(int))]
+    same = not hasattr(surface, "key_rows") or type(surface).__name__ == "Curvature"  # one shape everywhere
+    a = contact_area(surface, np.zeros((1, 2)) if same else np.asarray(xy, dtype=float)[idx], f[idx], k, R)
+    return float(np.sum(a * dt[idx]) / np.sum(dt[idx]))
 
 
 def run_modes(cfg: Config, sc: TargetScenario, modes=None, **kw) -> dict[str, TargetResult]:

@@ -1,0 +1,138 @@
+"""Sanding toward a target on curved parts: the map-aware law, its estimate and the optimums with the
+pad's contact footprints (thesis 8.1), against a twin that differs from the defaults.
+
+Grids are 4 mm and the optimum's segments 0.1 s (as in tests/test_target.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from odd_twin import odd_toml
+from robosand.config import load_config
+from robosand.contact import Curvature
+from robosand.depthmap.scenarios import bump_scenario, run_mode
+from robosand.twin.panels import get_panel
+
+DX = 4e-3
+TWIN_PAD = 1.2e6  # the odd twin's own pad (Pa/m); the stack plans with sander.pad_stiffness, 1.41e6
+
+
+@pytest.fixture(scope="module")
+def odd_cfg(tmp_path_factory):
+    d = tmp_path_factory.mktemp("odd_contact")
+    toml = odd_toml().replace("[twin.sander]\n", f"[twin.sander]\npad_stiffness = {TWIN_PAD}\n")
+    (d / "odd.toml").write_text(toml)
+    return load_config(d / "odd.toml").replace("target", segment=0.1)
+
+
+# (panel, bump sigma): the moose nose's bump is narrower so that the raster keeps the pad on the part
+CASES = {"sidewall": ("sidewall", 60e-3), "moose-nose": ("moose-nose", 46e-3)}
+
+
+@pytest.fixture(scope="module", params=[(name, 0) for name in CASES], ids=lambda p: f"{p[0]}-seed{p[1]}")
+def curved_run(request, odd_cfg):
+    from robosand.app.contoured import contoured_target
+    from robosand.profile import knowledge
+
+    name, seed = request.param
+    panel, sigma = CASES[name]
+    rng = np.random.default_rng(seed)
+    sc = bump_scenario(odd_cfg, height=rng.uniform(45e-6, 55e-6), sigma=sigma * rng.uniform(0.97, 1.0),
+                       at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX)
+    res, k_twin = contoured_target(odd_cfg, sc, ("map-aware", "optimum"), knowledge(None, odd_cfg), get_panel(panel),
+                                   odd_cfg.sander.pad_stiffness, ideal=False)
+    return name, sc, res, k_twin
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="target not met yet: measured on the odd twin's loop, 4 mm, moose nose 3.50 um against "
+                          "the optimum's 0.140 um (24.9x); sidewall with a sharper bump (sigma 43-50 mm) 3.4-6.5x; "
+                          "see docs/target.md, 'Curved parts'", strict=False)
+def test_map_aware_on_curved_panels_within_twice_the_optimum(curved_run):
+    """The bump on the sidewall (a cylinder) and on the moose nose (doubly curved), the twin's closed loop:
+    the final map's RMS error against the target within 2x of the optimum's (docs/target.md's metric)."""
+    name, sc, res, k_twin = curved_run
+    assert k_twin == TWIN_PAD
+    ma, op = res["map-aware"].metrics, res["optimum"].metrics
+    assert ma["rms_error_m"] <= 2.0 * op["rms_error_m"], (name, ma["rms_error_m"], op["rms_error_m"])
+    # both sanded on the twin's curved article: the pad touched less than its flat disk
+    for r in (ma, op):
+        assert 0.0 < r["contact_area_m2"] < math.pi * 0.0635 ** 2
+
+
+def test_tangent_linearization_is_exact_in_full_contact_and_not_in_partial():
+    """The optimums linearize each footprint ``P(f) = f x relative footprint`` around the planned force by a
+    +-5 % central difference. In full contact ``P`` is affine in the force (``F / (pi R^2)`` plus the force-free
+    ``k (d0 - gap)``), so the tangent reproduces ``P`` at any other full-contact force; in partial contact
+    (8 /m, the ellipse inside the pad) it does not. Both from the closed forms of contact.pad (W.1, W.2)."""
+    from robosand.removal import contact_footprint
+
+    R, dx, k = 0.0635, 2e-3, 1.41e6
+
+    def P(s, f):
+        return f * contact_footprint(s, (0.0, 0.0), f, R, dx, k)
+
+    def tangent_error(s, f0, f):
+        d = (P(s, 1.05 * f0) - P(s, 0.95 * f0)) / (0.1 * f0)
+        return np.abs(P(s, f0) + d * (f - f0) - P(s, f)).max() / P(s, f).max()
+
+    gentle = Curvature(0.1, 0.1)  # full contact from F = k pi R^2 R^2 (0.1 - 0.05) = 3.6 N
+    assert tangent_error(gentle, 20.0, 30.0) < 1e-9
+    assert tangent_error(gentle, 20.0, 8.0) < 1e-9
+    assert tangent_error(Curvature(8.0, 8.0), 20.0, 8.0) > 0.05
+
+
+def test_cli_target_surface_json_and_contact_area(run_cli):
+    """``--surface curvature:8,8`` at constant force: partial contact, the contact ellipse's area
+    ``2 pi d / sqrt(kx ky)`` with ``d = sqrt(F sqrt(kx ky) / (pi k))`` (the ramp from rest is 2 % of the run)."""
+    code, out, err = run_cli("simulate", "target", "--scenario", "stroke", "--ideal", "--periods", "0.25",
+                             "--grid", "6mm", "--mode", "constant-force", "--surface", "curvature:8,8",
+                             "--pad-stiffness", "1.41e6", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["surface"] == "curvature:8,8" and d["pad_stiffness"] == 1.41e6
+    m = d["metrics"]
+    F = d["modes"]["constant-force"]["info"]["force_n"]
+    k = 1.41e6  # the default twin's pad
+    dd = math.sqrt(F * 8.0 / (math.pi * k))
+    assert math.sqrt(2 * dd / 8.0) < 0.0635  # the ellipse inside the pad: partial contact
+    assert m["contact_area_m2"] == pytest.approx(2 * math.pi * dd / 8.0, rel=0.03)
+
+
+@pytest.mark.parametrize("args, word", [
+    (("--surface", "curvature:8"), "--surface"),
+    (("--surface", "panel:nope"), "--surface"),
+    (("--surface", "bumpy"), "--surface"),
+    (("--pad-stiffness", "-3"), "--pad-stiffness"),
+    (("--pad-stiffness", "0"), "--pad-stiffness"),
+])
+def test_cli_target_surface_bad_input_exit_2(run_cli, args, word):
+    code, out, err = run_cli("simulate", "target", "--scenario", "stroke", "--ideal", "--grid", "6mm", *args)
+    assert code == 2
+    assert word in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_concave_part_runs_without_nan():
+    """A bowl (the moose nose upside down): the pad touches at its rim; the law's estimate and the final map
+    stay finite and the removal's volume is what the force did (Preston's law is linear in the pressure)."""
+    from robosand.app.contoured import realize_surface
+    from robosand.config import Config
+    from robosand.removal import removal_map
+
+    cfg = Config()
+    bowl = dataclasses.replace(get_panel("moose-nose"), name="bowl", param=-0.06)
+    sc = bump_scenario(cfg, height=50e-6, sigma=40e-3, dx=6e-3)
+    hf = realize_surface(bowl, sc.grid)
+    p, sd = sc.path, cfg.sander
+    f = np.full(p.t.size, 15.0)
+    d = removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, cfg.material.k_p, sd.pad_radius, sd.eccentricity,
+                    surface=hf, pad_stiffness=1.41e6)
+    d0 = removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, cfg.material.k_p, sd.pad_radius, sd.eccentricity)
+    assert np.all(np.isfinite(d))
+    assert d.sum() == pytest.approx(d0.sum(), rel=1e-9)
