@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from odd_twin import odd_toml
+from odd_twin import K_P as K_P_TWIN, odd_toml
 from robosand.config import load_config
 from robosand.contact import Curvature
 from robosand.depthmap.scenarios import bump_scenario, run_mode
@@ -45,15 +45,18 @@ def curved_run(request, odd_cfg):
     rng = np.random.default_rng(seed)
     sc = bump_scenario(odd_cfg, height=rng.uniform(45e-6, 55e-6), sigma=sigma * rng.uniform(0.97, 1.0),
                        at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX)
-    res, k_twin = contoured_target(odd_cfg, sc, ("map-aware", "optimum"), knowledge(None, odd_cfg), get_panel(panel),
+    # the stack knows the cell's k_p (chapter 4's volume-based k_p does not see the pressure distribution:
+    # tests/test_contact.py), not its pad (it plans with sander.pad_stiffness) nor its plant (thesis design)
+    know = dataclasses.replace(knowledge(None, odd_cfg), k_p=K_P_TWIN)
+    res, k_twin = contoured_target(odd_cfg, sc, ("map-aware", "optimum"), know, get_panel(panel),
                                    odd_cfg.sander.pad_stiffness, ideal=False)
     return name, sc, res, k_twin
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="target not met yet: measured on the odd twin's loop, 4 mm, moose nose 3.50 um against "
-                          "the optimum's 0.140 um (24.9x); sidewall with a sharper bump (sigma 43-50 mm) 3.4-6.5x; "
-                          "see docs/target.md, 'Curved parts'", strict=False)
+@pytest.mark.xfail(reason="target not met yet: measured on the odd twin's loop, 4 mm: sidewall 0.681 um against "
+                          "the optimum's 0.198 um (3.43x), moose nose 1.511 against 0.147 um (10.3x); "
+                          "docs/target.md, 'Curved parts'", strict=False)
 def test_map_aware_on_curved_panels_within_twice_the_optimum(curved_run):
     """The bump on the sidewall (a cylinder) and on the moose nose (doubly curved), the twin's closed loop:
     the final map's RMS error against the target within 2x of the optimum's (docs/target.md's metric)."""

@@ -41,10 +41,13 @@ acts along its own direction only.
 On a curved part ``K`` is the pad's contact footprint on the part's shape (the relative pressure
 of :func:`~robosand.removal.contact_footprint`, normalized as the flat disk's), taken where the
 target is (its depth-weighted centre). In partial contact the footprint narrows as the force falls,
-so ``Phi`` is not linear in ``g``: it is linearized around the planned force, the footprint at
-``plan_force`` (default: half the force bound, then the plan's own time-weighted mean force, twice),
-and the per-tick re-solve against the measured removal (stamped with the true footprint of each
-tick's force) corrects what the linearization misses.
+so ``Phi`` is not linear in ``g``. It is linearized around the planned force itself: footprints at
+force nodes ``f_max 2^-j`` (j = 0..5), each cell's force split linearly between the two nodes
+around it (hat weights, as :func:`~robosand.removal.removal_map` splits a sample), the weights taken
+at the current field at every gradient step (a Gauss-Newton step: their derivative is left out).
+With ``plan_force`` given, one footprint at that force instead. The guard reads the footprint at the
+plan's time-weighted mean force. The per-tick re-solve against the measured removal (stamped with
+the true footprint of each tick's force) corrects what the linearization misses.
 """
 
 from __future__ import annotations
@@ -117,10 +120,13 @@ class ForceField:
 
     def __init__(self, grid: Grid, forecast, *, R: float, max_force: float, smooth: float = 0.0,
                  used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0, rise_step=None,
-                 kernel=None):
+                 kernel=None, kernels=None):
         self.grid = grid
         self.K = pad_kernel(R, grid.dx) if kernel is None else np.asarray(kernel, dtype=float)
         self.conv = _Conv(grid.shape, self.K)
+        # footprints that change with the force: (force nodes ascending, one convolution per node)
+        self._nodes = None if kernels is None else np.array([float(f) for f, _ in kernels])
+        self._convs = None if kernels is None else [_Conv(grid.shape, np.asarray(K, dtype=float)) for _, K in kernels]
         ur = R if used_radius is None else float(used_radius)
         uconv = self.conv if ur == R else _Conv(grid.shape, pad_kernel(ur, grid.dx))
         fc = as_forecast(forecast)
@@ -172,11 +178,51 @@ class ForceField:
         # M(tau) g = (tau S g + S (tau g)) / 2, S the mass stencil: the time-weighted mass matrix of bilinear
         # interpolation (symmetric), what a path spending tau per cell deposits when the force is the field
         # read bilinearly at each position; summed over the layers, the second half needs one smoothing
+        if self._nodes is not None:
+            return self._forward_nodes(tau, g, rho)
         m = 0.5 * ((tau * self._smooth(g)).sum(axis=0) + self._smooth((tau * g).sum(axis=0)[None])[0])
         return rho * self.conv(m)
 
+    def _weights(self, g: np.ndarray) -> np.ndarray:
+        """Hat weights (nodes, layers, ny, nx) of each cell's force between the force nodes (summing to 1;
+        below the lowest node all on it, above the highest on that one)."""
+        nodes = self._nodes
+        j = np.clip(np.searchsorted(nodes, g) - 1, 0, nodes.size - 2) if nodes.size > 1 else np.zeros(g.shape, int)
+        w = np.zeros((nodes.size,) + g.shape)
+        if nodes.size == 1:
+            w[0] = 1.0
+            return w
+        lo, hi = nodes[j], nodes[j + 1]
+        a = np.clip((g - lo) / (hi - lo), 0.0, 1.0)
+        np.put_along_axis(w, j[None], (1.0 - a)[None], axis=0)
+        np.put_along_axis(w, (j + 1)[None], a[None], axis=0)
+        return w
+
+    def _forward_nodes(self, tau, g, rho):
+        # the footprint at each cell's own force: g split between the force nodes around it, each part
+        # deposited with its node's footprint (the weights taken at the current field: a Gauss-Newton step)
+        w = self._weights(g)
+        out = 0.0
+        for b, conv in enumerate(self._convs):
+            gb = g * w[b]
+            if not gb.any():
+                continue
+            m = 0.5 * ((tau * self._smooth(gb)).sum(axis=0) + self._smooth((tau * gb).sum(axis=0)[None])[0])
+            out = out + conv(m)
+        return rho * out if not np.isscalar(out) else np.zeros(self.grid.shape)
+
     def _adjoint(self, tau: np.ndarray, e: np.ndarray, rho: float) -> np.ndarray:
         """The forward's transpose applied to a depth error ``e`` (m per cell): one gradient per layer."""
+        if self._nodes is not None:
+            w = self._weights(self._y if getattr(self, "_y", None) is not None and self._y.shape == tau.shape
+                              else np.zeros(tau.shape))
+            out = np.zeros(tau.shape)
+            for b, conv in enumerate(self._convs):
+                if not w[b].any():
+                    continue
+                c = conv(e)[None]
+                out += w[b] * (0.5 * (tau * self._smooth(c) + self._smooth(tau * c)))
+            return rho * out
         c = self.conv(e)[None]
         return rho * 0.5 * (tau * self._smooth(c) + self._smooth(tau * c))
 
@@ -217,6 +263,17 @@ class ForceField:
         return out
 
     def _lipschitz(self, tau: np.ndarray, rho: float) -> float:
+        if self._nodes is not None:  # the largest of the nodes' (the hat weights sum to one)
+            nodes, convs, conv = self._nodes, self._convs, self.conv
+            try:
+                self._nodes = None
+                lips = []
+                for c in convs:
+                    self.conv = c
+                    lips.append(self._lipschitz(tau, rho))
+            finally:
+                self._nodes, self._convs, self.conv = nodes, convs, conv
+            return max(lips)
         # ||Phi||^2 by power iteration (Phi^T Phi is symmetric positive semidefinite)
         v = np.ones(self.g.shape)
         lam = 0.0
@@ -404,10 +461,29 @@ class FieldChoice:
         cg, fc, kw = self._field_args
         f = max(float(force), 1e-3 * self.max_force)
         self.linearized_at = f
-        K = contact_footprint(self.surface, self._centre, f, self.R, cg.dx, self.pad_stiffness)
-        self.field = ForceField(cg, fc, kernel=K, **kw)
-        self._guard_K = contact_footprint(self.surface, self._centre, f, self.R, self.target.grid.dx,
-                                          self.pad_stiffness)
+        if self.plan_force is None:  # a footprint per force node: each cell's own force picks its footprint
+            nodes = self.max_force * 2.0 ** -np.arange(5, -1, -1)
+            Ks = contact_footprint(self.surface, self._centre, nodes, self.R, cg.dx, self.pad_stiffness)
+            self.field = ForceField(cg, fc, kernel=Ks[-1], kernels=list(zip(nodes, Ks)), **kw)
+        else:
+            K = contact_footprint(self.surface, self._centre, f, self.R, cg.dx, self.pad_stiffness)
+            self.field = ForceField(cg, fc, kernel=K, **kw)
+        self._guard_K = self._guard_kernel(f)
+
+    def _guard_kernel(self, force: float):
+        """The guard's footprint on the target's grid at ``force`` (N): the contact footprint at the nearest
+        of the geometric force nodes ``max_force 1.1^-j`` (cached); None on a flat part."""
+        if self.surface is None:
+            return None
+        from ..removal import contact_footprint
+
+        j = int(round(math.log(self.max_force / max(float(force), 1e-3 * self.max_force)) / math.log(1.1)))
+        cache = self.__dict__.setdefault("_guard_cache", {})
+        K = cache.get(j)
+        if K is None:
+            K = cache[j] = contact_footprint(self.surface, self._centre, self.max_force * 1.1 ** (-j), self.R,
+                                             self.target.grid.dx, self.pad_stiffness)
+        return K
 
     def _mean_planned_force(self) -> float:
         """The field's time-weighted mean over the cells where it sands (N)."""
@@ -422,14 +498,9 @@ class FieldChoice:
 
         F = self.field
         F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
-        if self.surface is not None and self.plan_force is None:  # linearize around the plan's own force
-            for _ in range(2):
-                f1 = self._mean_planned_force()
-                if abs(f1 - self.linearized_at) <= 0.05 * self.linearized_at:
-                    break
-                self._linearize(f1)
-                F = self.field
-                F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
+        if self.surface is not None and self.plan_force is None:  # the guard's force: the plan's own mean
+            self.linearized_at = self._mean_planned_force()
+            self._guard_K = self._guard_kernel(self.linearized_at)
         over = np.maximum(F.predicted(rho) - self._Tc, 0.0)
         over = maximum_filter(over, size=3, mode="nearest")  # the plan's cells are coarse: spread by one
         k = self._k
@@ -439,11 +510,11 @@ class FieldChoice:
         self._ceiling = T + self.allowance  # the guard's bound on the depth
         self._planned = True
 
-    def _room(self, estimate, x: float, y: float, step: int = 1) -> float | None:
+    def _room(self, estimate, x: float, y: float, step: int = 1, weight=None) -> float | None:
         from .guard import least_room
 
         return least_room(self._ceiling, estimate.depth, estimate.gx, estimate.gy, estimate.window(x, y), x, y,
-                          self.R, step, weight=self._guard_K)
+                          self.R, step, weight=self._guard_K if weight is None else weight)
 
     def choose(self, s, estimate, rho: float, f_prev: float) -> float:
         """The reference (N, before the force and rate limits) at the pad's state ``s`` (a LawInput)."""
@@ -456,11 +527,17 @@ class FieldChoice:
             self.field.iterate(self._Tc - self._coarse.depth, rho, self.tick_iterations, momentum=False)
         x, y, vx, vy = s.x, s.y, s.vx, s.vy
         f = self.field.at(x + vx * self.tau, y + vy * self.tau, vx, vy)  # lag compensation: where the force lands
-        room = self._room(estimate, x, y)
-        if room is None:  # off the map
-            return f
         a, b = memory_gains(rho, s.force, self.tau, s.dt)
-        f = min(f, memory_bound(room, self.tolerance, a, b))
+        if self.surface is None:
+            room = self._room(estimate, x, y)
+            if room is None:  # off the map
+                return f
+            f = min(f, memory_bound(room, self.tolerance, a, b))
+        else:  # the guard's footprint: at the plan's mean force (see _linearize)
+            room = self._room(estimate, x, y)
+            if room is None:
+                return f
+            f = min(f, memory_bound(room, self.tolerance, a, b))
         if self.response is not None:
             stride = max(1, int(round(self.R / 16.0 / estimate.grid.dx)))
             f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
