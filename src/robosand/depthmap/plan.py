@@ -37,6 +37,17 @@ A :class:`Forecast` splits the time by the direction of motion (a raster's +x, -
 +y, -y lanes) and the field has one layer ``g_l`` per direction, all adding to the
 one removal, ``Phi g = rho K * sum_l M(tau_rem,l) g_l``; each layer's slew penalty
 acts along its own direction only.
+
+On a curved part ``K`` is the pad's contact footprint on the part's shape (the relative pressure
+of :func:`~robosand.removal.contact_footprint`, normalized as the flat disk's), taken where the
+target is (its depth-weighted centre). In partial contact the footprint narrows as the force falls,
+so ``Phi`` is not linear in ``g``. It is linearized around the planned force itself: footprints at
+force nodes ``f_max 2^-j`` (j = 0..5), each cell's force split linearly between the two nodes
+around it (hat weights, as :func:`~robosand.removal.removal_map` splits a sample), the weights taken
+at the current field at every gradient step (a Gauss-Newton step: their derivative is left out).
+With ``plan_force`` given, one footprint at that force instead. The guard reads the footprint at the
+plan's time-weighted mean force. The per-tick re-solve against the measured removal (stamped with
+the true footprint of each tick's force) corrects what the linearization misses.
 """
 
 from __future__ import annotations
@@ -100,15 +111,22 @@ class ForceField:
         The largest rise (N) from one cell to the next at force ``level``; default ``slew_step``.
     slew_weight : float
         Weight of that penalty relative to ``||Phi||^2``.
+    kernel : ndarray, optional
+        The pad's footprint on ``grid`` (default the flat disk, :func:`~robosand.removal.pad_kernel`; on a
+        curved part a contact footprint, same normalization).
 
     The error counts on the cells the forecast's footprint reaches.
     """
 
     def __init__(self, grid: Grid, forecast, *, R: float, max_force: float, smooth: float = 0.0,
-                 used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0, rise_step=None):
+                 used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0, rise_step=None,
+                 kernel=None, kernels=None):
         self.grid = grid
-        self.K = pad_kernel(R, grid.dx)
+        self.K = pad_kernel(R, grid.dx) if kernel is None else np.asarray(kernel, dtype=float)
         self.conv = _Conv(grid.shape, self.K)
+        # footprints that change with the force: (force nodes ascending, one convolution per node)
+        self._nodes = None if kernels is None else np.array([float(f) for f, _ in kernels])
+        self._convs = None if kernels is None else [_Conv(grid.shape, np.asarray(K, dtype=float)) for _, K in kernels]
         ur = R if used_radius is None else float(used_radius)
         uconv = self.conv if ur == R else _Conv(grid.shape, pad_kernel(ur, grid.dx))
         fc = as_forecast(forecast)
@@ -160,11 +178,51 @@ class ForceField:
         # M(tau) g = (tau S g + S (tau g)) / 2, S the mass stencil: the time-weighted mass matrix of bilinear
         # interpolation (symmetric), what a path spending tau per cell deposits when the force is the field
         # read bilinearly at each position; summed over the layers, the second half needs one smoothing
+        if self._nodes is not None:
+            return self._forward_nodes(tau, g, rho)
         m = 0.5 * ((tau * self._smooth(g)).sum(axis=0) + self._smooth((tau * g).sum(axis=0)[None])[0])
         return rho * self.conv(m)
 
+    def _weights(self, g: np.ndarray) -> np.ndarray:
+        """Hat weights (nodes, layers, ny, nx) of each cell's force between the force nodes (summing to 1;
+        below the lowest node all on it, above the highest on that one)."""
+        nodes = self._nodes
+        j = np.clip(np.searchsorted(nodes, g) - 1, 0, nodes.size - 2) if nodes.size > 1 else np.zeros(g.shape, int)
+        w = np.zeros((nodes.size,) + g.shape)
+        if nodes.size == 1:
+            w[0] = 1.0
+            return w
+        lo, hi = nodes[j], nodes[j + 1]
+        a = np.clip((g - lo) / (hi - lo), 0.0, 1.0)
+        np.put_along_axis(w, j[None], (1.0 - a)[None], axis=0)
+        np.put_along_axis(w, (j + 1)[None], a[None], axis=0)
+        return w
+
+    def _forward_nodes(self, tau, g, rho):
+        # the footprint at each cell's own force: g split between the force nodes around it, each part
+        # deposited with its node's footprint (the weights taken at the current field: a Gauss-Newton step)
+        w = self._weights(g)
+        out = 0.0
+        for b, conv in enumerate(self._convs):
+            gb = g * w[b]
+            if not gb.any():
+                continue
+            m = 0.5 * ((tau * self._smooth(gb)).sum(axis=0) + self._smooth((tau * gb).sum(axis=0)[None])[0])
+            out = out + conv(m)
+        return rho * out if not np.isscalar(out) else np.zeros(self.grid.shape)
+
     def _adjoint(self, tau: np.ndarray, e: np.ndarray, rho: float) -> np.ndarray:
         """The forward's transpose applied to a depth error ``e`` (m per cell): one gradient per layer."""
+        if self._nodes is not None:
+            w = self._weights(self._y if getattr(self, "_y", None) is not None and self._y.shape == tau.shape
+                              else np.zeros(tau.shape))
+            out = np.zeros(tau.shape)
+            for b, conv in enumerate(self._convs):
+                if not w[b].any():
+                    continue
+                c = conv(e)[None]
+                out += w[b] * (0.5 * (tau * self._smooth(c) + self._smooth(tau * c)))
+            return rho * out
         c = self.conv(e)[None]
         return rho * 0.5 * (tau * self._smooth(c) + self._smooth(tau * c))
 
@@ -205,6 +263,17 @@ class ForceField:
         return out
 
     def _lipschitz(self, tau: np.ndarray, rho: float) -> float:
+        if self._nodes is not None:  # the largest of the nodes' (the hat weights sum to one)
+            nodes, convs, conv = self._nodes, self._convs, self.conv
+            try:
+                self._nodes = None
+                lips = []
+                for c in convs:
+                    self.conv = c
+                    lips.append(self._lipschitz(tau, rho))
+            finally:
+                self._nodes, self._convs, self.conv = nodes, convs, conv
+            return max(lips)
         # ||Phi||^2 by power iteration (Phi^T Phi is symmetric positive semidefinite)
         v = np.ones(self.g.shape)
         lam = 0.0
@@ -324,8 +393,12 @@ class FieldChoice:
     def __init__(self, target, forecast, *, R: float, max_force: float, tau: float = 0.0, tolerance: float = 0.0,
                  plan_cell: float | None = None, plan_iterations: int = 300, tick_iterations: int = 1,
                  smooth: float = 5e-3, used_radius: float | None = None, response=None, plan_speed=None,
-                 slew_weight: float = 0.3):
+                 slew_weight: float = 0.3, surface=None, pad_stiffness: float | None = None,
+                 plan_force: float | None = None):
         g = target.grid
+        self.surface = surface
+        self.pad_stiffness = None if pad_stiffness is None else float(pad_stiffness)
+        self.plan_force = None if plan_force is None else float(plan_force)
         self.forecast = as_forecast(forecast)
         if self.forecast.time.shape[1:] != g.shape:
             raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.time.shape[1:]}")
@@ -362,13 +435,62 @@ class FieldChoice:
                          cg.dx * np.nan_to_num(block_mean(1.0 / self.plan_speed, k, cg.shape)))
             fall = lambda lo, r=self.response: r.fall_rate(lo) * cell_time  # noqa: E731
             rise = lambda hi, r=self.response: r.rise_rate(hi) * cell_time  # noqa: E731
-        self.field = ForceField(cg, fc, R=self.R, max_force=self.max_force, smooth=self.smooth,
-                                used_radius=self.used_radius, slew_step=fall, rise_step=rise,
-                                slew_weight=self.slew_weight)
-        self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
+        self._field_args = (cg, fc, dict(R=self.R, max_force=self.max_force, smooth=self.smooth,
+                                          used_radius=self.used_radius, slew_step=fall, rise_step=rise,
+                                          slew_weight=self.slew_weight))
+        self._guard_K = None
+        if self.surface is None:
+            self.field = ForceField(cg, fc, **self._field_args[2])
+            self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
+        else:
+            T = np.asarray(self.target.depth, dtype=float)
+            gx, gy = np.meshgrid(self.target.grid.x, self.target.grid.y)
+            wsum = float(T.sum())
+            self._centre = ((float((gx * T).sum() / wsum), float((gy * T).sum() / wsum)) if wsum > 0 else
+                            (float(gx.mean()), float(gy.mean())))
+            self._linearize(0.5 * self.max_force if self.plan_force is None else self.plan_force)
+            self._coarse = RemovalMap(cg, self.R, surface=self.surface, pad_stiffness=self.pad_stiffness)
         self.allowance = None
         self._planned = False
         self._v = (0.0, 0.0)
+
+    def _linearize(self, force: float) -> None:
+        """A fresh field whose footprint (and the guard's) is the contact footprint at ``force`` (N)."""
+        from ..removal import contact_footprint
+
+        cg, fc, kw = self._field_args
+        f = max(float(force), 1e-3 * self.max_force)
+        self.linearized_at = f
+        if self.plan_force is None:  # a footprint per force node: each cell's own force picks its footprint
+            nodes = self.max_force * 2.0 ** -np.arange(5, -1, -1)
+            Ks = contact_footprint(self.surface, self._centre, nodes, self.R, cg.dx, self.pad_stiffness)
+            self.field = ForceField(cg, fc, kernel=Ks[-1], kernels=list(zip(nodes, Ks)), **kw)
+        else:
+            K = contact_footprint(self.surface, self._centre, f, self.R, cg.dx, self.pad_stiffness)
+            self.field = ForceField(cg, fc, kernel=K, **kw)
+        self._guard_K = self._guard_kernel(f)
+
+    def _guard_kernel(self, force: float):
+        """The guard's footprint on the target's grid at ``force`` (N): the contact footprint at the nearest
+        of the geometric force nodes ``max_force 1.1^-j`` (cached); None on a flat part."""
+        if self.surface is None:
+            return None
+        from ..removal import contact_footprint
+
+        j = int(round(math.log(self.max_force / max(float(force), 1e-3 * self.max_force)) / math.log(1.1)))
+        cache = self.__dict__.setdefault("_guard_cache", {})
+        K = cache.get(j)
+        if K is None:
+            K = cache[j] = contact_footprint(self.surface, self._centre, self.max_force * 1.1 ** (-j), self.R,
+                                             self.target.grid.dx, self.pad_stiffness)
+        return K
+
+    def _mean_planned_force(self) -> float:
+        """The field's time-weighted mean over the cells where it sands (N)."""
+        F = self.field
+        on = F.g > 1e-3 * self.max_force
+        wt = F.tau_tot * on
+        return float((F.g * wt).sum() / wt.sum()) if wt.sum() > 0 else self.linearized_at
 
     def plan(self, estimate, rho: float) -> None:
         """Solve the field for the whole job, and the over-sand the plan accepts (the guard's allowance)."""
@@ -376,6 +498,9 @@ class FieldChoice:
 
         F = self.field
         F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
+        if self.surface is not None and self.plan_force is None:  # the guard's force: the plan's own mean
+            self.linearized_at = self._mean_planned_force()
+            self._guard_K = self._guard_kernel(self.linearized_at)
         over = np.maximum(F.predicted(rho) - self._Tc, 0.0)
         over = maximum_filter(over, size=3, mode="nearest")  # the plan's cells are coarse: spread by one
         k = self._k
@@ -385,11 +510,11 @@ class FieldChoice:
         self._ceiling = T + self.allowance  # the guard's bound on the depth
         self._planned = True
 
-    def _room(self, estimate, x: float, y: float, step: int = 1) -> float | None:
+    def _room(self, estimate, x: float, y: float, step: int = 1, weight=None) -> float | None:
         from .guard import least_room
 
         return least_room(self._ceiling, estimate.depth, estimate.gx, estimate.gy, estimate.window(x, y), x, y,
-                          self.R, step)
+                          self.R, step, weight=self._guard_K if weight is None else weight)
 
     def choose(self, s, estimate, rho: float, f_prev: float) -> float:
         """The reference (N, before the force and rate limits) at the pad's state ``s`` (a LawInput)."""
@@ -402,18 +527,28 @@ class FieldChoice:
             self.field.iterate(self._Tc - self._coarse.depth, rho, self.tick_iterations, momentum=False)
         x, y, vx, vy = s.x, s.y, s.vx, s.vy
         f = self.field.at(x + vx * self.tau, y + vy * self.tau, vx, vy)  # lag compensation: where the force lands
-        room = self._room(estimate, x, y)
-        if room is None:  # off the map
-            return f
         a, b = memory_gains(rho, s.force, self.tau, s.dt)
-        f = min(f, memory_bound(room, self.tolerance, a, b))
+        if self.surface is None:
+            room = self._room(estimate, x, y)
+            if room is None:  # off the map
+                return f
+            f = min(f, memory_bound(room, self.tolerance, a, b))
+        else:  # the guard's footprint: at the plan's mean force (see _linearize)
+            room = self._room(estimate, x, y)
+            if room is None:
+                return f
+            f = min(f, memory_bound(room, self.tolerance, a, b))
         if self.response is not None:
             stride = max(1, int(round(self.R / 16.0 / estimate.grid.dx)))
             f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
                                    x, y, vx, vy, a, s.dt, self.tolerance, self.max_force, self.plan_cell / 2.0))
         return f
 
-    def spend(self, s, w: float) -> None:
-        """Book the tick just done: its removal ``w`` on the plan's grid, its time out of the forecast."""
-        self._coarse.add(s.x, s.y, w)
+    def spend(self, s, w: float, force: float | None = None) -> None:
+        """Book the tick just done: its removal ``w`` (at the delivered ``force``, for a contact footprint)
+        on the plan's grid, its time out of the forecast."""
+        if self.surface is None:
+            self._coarse.add(s.x, s.y, w)
+        else:
+            self._coarse.add(s.x, s.y, w, force)
         self.field.spend(s.x, s.y, s.dt, *self._v)
