@@ -102,7 +102,9 @@ def test_cli_target_surface_json_and_contact_area(run_cli):
     assert d["surface"] == "curvature:8,8" and d["pad_stiffness"] == 1.41e6
     m = d["metrics"]
     F = d["modes"]["constant-force"]["info"]["force_n"]
-    k = 1.41e6  # the default twin's pad
+    from robosand.config import Config
+
+    k = Config().twin.sander.pad_stiffness  # the default twin's own pad (its truth), which sanded
     dd = math.sqrt(F * 8.0 / (math.pi * k))
     assert math.sqrt(2 * dd / 8.0) < 0.0635  # the ellipse inside the pad: partial contact
     assert m["contact_area_m2"] == pytest.approx(2 * math.pi * dd / 8.0, rel=0.03)

@@ -258,7 +258,6 @@ class TwinSanderConfig:
     rpm_noise: float = q(15.0, None, "illustrative: tachometer noise, rpm (1 sigma)")
     spike_probability: float = q(0.004, None, "illustrative: fraction of rpm samples that spike (4.3, 5.2)")
     max_pinned_start: int = q(20, "count", "illustrative: up to this many initial readings pinned at 6e7 (4.3)")
-    pad_stiffness: float = q(1.41e6, None, "Pa/m, the twin pad's Winkler modulus; sanding_sim_v2's value (8.1)")
 
 
 @dataclass(frozen=True)
