@@ -414,10 +414,13 @@ def test_simulator_killed_mid_run_is_the_fault_path(new_sim):
 @pytest.mark.parametrize("panel_at,mount", [
     ((0.50, 0.0, 0.10), None),
     ((0.40, 0.15, 0.05), ((0.045, 0.05, 0.4), (0.20, 0.08, 2.2))),
+    ((0.57, 0.0, 0.05, 90.0), None),  # the default: the part turned, the stroke across the arm
+    ((0.45, -0.1, 0.08, -35.0), ((0.045, 0.05, 0.4), (0.20, 0.08, 2.2))),
 ])
 def test_part_frame_robot_goal_pose_of_2_2_2(panel_at, mount):
     """Surface point, normal and push depth -> joints whose pad (by the DH table here) is the point
-    pushed d along -n, the sander's axis along n; lift_joints raises the pad by dz."""
+    pushed d along -n, the sander's axis along n (both turned by the part's yaw about the base's z);
+    lift_joints raises the pad by dz."""
     from robosand.app.franka import FrankaPartRobot
     from robosand.devices.franka.model import FR3, Mount, Part
 
@@ -446,8 +449,10 @@ def test_part_frame_robot_goal_pose_of_2_2_2(panel_at, mount):
         assert np.all(q >= lo) and np.all(q <= hi)
         T = dh_fk(q)
         pad = T[:3, 3] + T[:3, 2] * m.pad_offset_m
-        np.testing.assert_allclose(pad - np.array(panel_at), point - d * n, atol=2e-5)
-        np.testing.assert_allclose(-T[:3, 2], n, atol=2e-5)
+        yaw = math.radians(panel_at[3]) if len(panel_at) > 3 else 0.0
+        Rz = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
+        np.testing.assert_allclose(pad - np.array(panel_at[:3]), Rz @ (point - d * n), atol=2e-5)
+        np.testing.assert_allclose(-T[:3, 2], Rz @ n, atol=2e-5)
         p_part, R = robot.fk(q)
         np.testing.assert_allclose(p_part, point - d * n, atol=2e-5)
         q_up = robot.lift_joints(q, 0.05)
@@ -648,6 +653,7 @@ def test_teleop_franka_options_are_checked_before_anything_runs():
     for args, option in [(("--backend", "franka"), "--robot-ip"),
                          (("--backend", "franka", "--robot-ip", "127.0.0.1", "--ft", "ati"), "--ft"),
                          (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,0"), "--panel-at"),
+                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,0,0,90,1"), "--panel-at"),
                          (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,nan,0"), "--panel-at"),
                          (("--ft", "franka"), "--ft")]:
         code, out, err, _ = _cli("teleop", *args)

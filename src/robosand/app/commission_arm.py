@@ -30,9 +30,9 @@ import numpy as np
 
 from .franka import DEFAULT_PANEL_AT, LOOP_PRIORITY, loop_priority, parse_ft
 
-#: The pad's peak acceleration the sweep asks of the arm (m/s^2): a third of what the FR3's
+#: The pad's peak acceleration the sweep asks of the arm (m/s^2): a tenth of what the FR3's
 #: stream (0.3 of its joint acceleration limit) gives at the pad in the default pose.
-SWEEP_ACCELERATION = 1.0
+SWEEP_ACCELERATION = 0.3
 #: Seconds to press in from hover to the sweep's mean depth, to settle there, and to lift off.
 RAMP_IN_S, SETTLE_S, RAMP_OUT_S = 2.0, 5.0, 1.0
 

@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Where the part frame's origin sits in the arm's base frame by default (m): in front of the
-#: arm, 0.57 m out and 0.05 m above the base's mounting plane, where the pad reaches a
-#: horizontal panel over x +-0.22 m, y +-0.1 m (the scripted stroke's span) with the sander
-#: vertical, from 6 mm above the surface to 30 mm into it, every joint at least 0.15 rad inside
-#: its limits (the elbow, joint 4, is the closest, at the near end of the stroke; at 0.50 m out it
-#: folds onto its limit there).
-DEFAULT_PANEL_AT = (0.57, 0.0, 0.05)
+#: Where the part frame sits in the arm's base frame by default: its origin 0.57 m in front of the
+#: arm and 0.05 m above the base's mounting plane (m), its x axis turned 90 degrees about the
+#: base's z (the fourth number), so the scripted stroke (part x +-0.22 m, y +-0.1 m) runs across
+#: the arm. The pad then stays 0.47-0.67 m out from the base: the arm's shoulder turns (joint 1)
+#: and the elbow barely moves. Along the arm (yaw 0) the same stroke spans 0.35-0.79 m out, near
+#: the FR3's reach at the far end, where joint 4 needs 1.3 rad/s at the stroke's 0.18 m/s.
+DEFAULT_PANEL_AT = (0.57, 0.0, 0.05, 90.0)
 
 #: The FR3's reach (m): shoulder (joint 2, 0.333 m above the base) to the wrist centre.
 FR3_REACH_M = 0.855
@@ -43,7 +43,11 @@ class FrankaPartRobot:
         margin = 0.05
         self.robot.lower = np.maximum(self.robot.lower, np.array(FR3.q_min) + margin)
         self.robot.upper = np.minimum(self.robot.upper, np.array(FR3.q_max) - margin)
-        self.origin = np.asarray(panel_at, dtype=float).reshape(3)
+        at = tuple(float(v) for v in panel_at)
+        self.origin = np.asarray(at[:3], dtype=float)
+        yaw = np.radians(at[3] if len(at) > 3 else 0.0)
+        c, s_ = float(np.cos(yaw)), float(np.sin(yaw))
+        self.rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])  # part frame -> base frame
         self.joint_names = self.robot.joint_names
         self.q_home = np.array(HOME_Q, dtype=float)
         self.min_height_m = float(min_height_m)
@@ -52,7 +56,7 @@ class FrankaPartRobot:
 
     def pose_for_contact(self, point, normal, push_depth, offsets=(0.0, 0.0)):
         pos, axis = self.robot.pose_for_contact(point, normal, push_depth, offsets)
-        return pos + self.origin, axis
+        return self.rot @ np.asarray(pos, dtype=float) + self.origin, self.rot @ np.asarray(axis, dtype=float)
 
     def ik(self, position, axis, q0):
         return self.robot.ik(position, axis, q0)
@@ -76,7 +80,7 @@ class FrankaPartRobot:
     def fk(self, q):
         """Pad position in the part frame and orientation."""
         p, R = self.robot.fk(q)
-        return p - self.origin, R
+        return self.rot.T @ (p - self.origin), self.rot.T @ R
 
 
 class TwinContactAtArm:
@@ -204,8 +208,9 @@ def parse_ft(spec: str) -> tuple[str, str | None]:
     raise InputError(f"--ft: expected twin, franka or netft:HOST[:PORT], got {spec!r}")
 
 
-def parse_panel_at(text: str | None) -> tuple[float, float, float]:
-    """``X,Y,Z`` (m, the arm's base frame) -> a tuple; None -> :data:`DEFAULT_PANEL_AT`."""
+def parse_panel_at(text: str | None) -> tuple[float, ...]:
+    """``X,Y,Z[,YAW]`` (m in the arm's base frame; the part's turn about the base's z in degrees,
+    default 0) -> a tuple; None -> :data:`DEFAULT_PANEL_AT`."""
     import math
 
     from ..errors import InputError
@@ -216,8 +221,8 @@ def parse_panel_at(text: str | None) -> tuple[float, float, float]:
         v = tuple(float(x) for x in text.split(","))
     except ValueError:
         v = ()
-    if len(v) != 3 or not all(math.isfinite(x) for x in v):
-        raise InputError(f"--panel-at: expected X,Y,Z in metres, got {text!r}")
+    if len(v) not in (3, 4) or not all(math.isfinite(x) for x in v):
+        raise InputError(f"--panel-at: expected X,Y,Z in metres (and a yaw in degrees), got {text!r}")
     return v
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .common import Quantity, config_option, emit, json_option, load_cfg, show_progress, table
+from .common import Quantity, config_option, emit, franka_cell_options, json_option, load_cfg, show_progress, table
 
 
 @click.command(name="commission")
@@ -18,12 +18,10 @@ from .common import Quantity, config_option, emit, json_option, load_cfg, show_p
               help="Profile folder: calibration.json, plant.json, controller.json, rpm.json, normalization.json, pad.json, "
                    "profile.json, and report.html with its figures.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Random seed of the twin's data.")
-@click.option("--robot-ip", "robot_ip", default=None, metavar="HOST", help="franka: the robot's FCI address.")
+@franka_cell_options
 @click.option("--ft", "ft_spec", default="twin", show_default=True, metavar="twin|netft:HOST[:PORT]",
               help="franka: the force sensor of the sweep (the twin's part at the arm's measured pose, or an ATI "
                    "Net F/T at the flange).")
-@click.option("--panel-at", "panel_at", default=None, metavar="X,Y,Z",
-              help="franka: the part frame's origin in the arm's base frame (m; default 0.57,0,0.05).")
 @click.option("--profile", "base_profile", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="franka: the profile whose sander knowledge (calibration, rpm, normalization, pad) the arm's "
                    "profile keeps; default the thesis's values.")

@@ -178,3 +178,12 @@ def table(rows: list[tuple[str, Any]], title: str | None = None) -> None:
     w = max((len(k) for k, _ in rows), default=0)
     for k, v in rows:
         click.echo(f"  {k:<{w}}  {v}")
+
+
+def franka_cell_options(f):
+    """``--robot-ip`` and ``--panel-at``: where the FR3 is and where the part lies before it."""
+    f = click.option("--panel-at", "panel_at", default=None, metavar="X,Y,Z[,YAW]",
+                     help="franka: the part frame in the arm's base frame: its origin (m) and its turn about "
+                          "the base's z (deg; default 0.57,0,0.05,90: the stroke runs across the arm).")(f)
+    f = click.option("--robot-ip", "robot_ip", default=None, metavar="HOST", help="franka: the robot's FCI address.")(f)
+    return f

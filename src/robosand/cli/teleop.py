@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..control.laws import MODES
-from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
+from .common import Quantity, config_option, emit, franka_cell_options, json_option, load_cfg, out_option, table
 from .common import FiniteRange  # float options: finite only
 from .common import output_dir, output_file  # output folders and files: --overwrite
 
@@ -15,12 +15,10 @@ from .common import output_dir, output_file  # output folders and files: --overw
 @click.command(name="teleop")
 @click.option("--backend", type=click.Choice(["twin", "hardware", "franka"]), default="twin", show_default=True,
               help="The digital twin, the real cell through its drivers, or a Franka FR3 (--robot-ip).")
-@click.option("--robot-ip", "robot_ip", default=None, metavar="HOST", help="franka: the robot's FCI address.")
+@franka_cell_options
 @click.option("--ft", "ft_spec", default="twin", show_default=True, metavar="twin|franka|netft:HOST[:PORT]",
               help="franka: the force the loop controls on: the twin's part at the arm's measured pose, the arm's "
                    "estimated external wrench, or an ATI Net F/T at the flange.")
-@click.option("--panel-at", "panel_at", default=None, metavar="X,Y,Z",
-              help="franka: the part frame's origin in the arm's base frame (m; default 0.57,0,0.05).")
 @click.option("--input", "input_spec", default="script:stroke", show_default=True,
               help="script:stroke | script:FILE.csv | gamepad | keyboard.")
 @click.option("--wait-input", is_flag=True,
