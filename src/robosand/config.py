@@ -35,14 +35,15 @@ INCH = 0.0254
 
 
 def q(default: Any, dimension: str | None, source: str, *, positive: bool = True,
-      lo: float | None = None, hi: float | None = None) -> Any:
+      lo: float | None = None, hi: float | None = None, unit: str | None = None) -> Any:
     """A config field: default (SI), dimension for unit parsing, where it comes from, and its plausible
-    range (the dimension's, :data:`robosand.units.PLAUSIBLE`, narrowed by ``lo`` / ``hi``)."""
+    range (the dimension's, :data:`robosand.units.PLAUSIBLE`, narrowed by ``lo`` / ``hi``). ``unit``
+    names the unit of a value with no dimension to parse (``Pa/m``, ``rpm``; shown by ``config show``)."""
     rng = plausible_range(dimension, lo, hi) if dimension not in (None, "count") else None
     if rng is not None and positive and rng[0] < 0:
         rng = (0.0, rng[1])
     kw: dict[str, Any] = {"metadata": {"dimension": dimension, "source": source, "positive": positive,
-                                       "range": rng}}
+                                       "range": rng, "unit": unit}}
     if isinstance(default, (list, tuple)):
         kw["default_factory"] = lambda d=tuple(default): tuple(d)
     else:
@@ -62,7 +63,7 @@ class SanderConfig:
     pad_stiffness: float = q(1.41e6, None,
                              "Pa/m, Winkler modulus of a 5 in soft interface pad (foam modulus over thickness, "
                              "about 14 kPa / 10 mm); 1.41e6 Pa/m is the value of sanding_sim_v2, the later "
-                             "simulator by the thesis's author (8.1)")
+                             "simulator by the thesis's author (8.1)", unit="Pa/m")
 
 
 @dataclass(frozen=True)
@@ -104,7 +105,7 @@ class TrialsConfig:
     (``robosand.twin.trials.APPENDIX_A``; trial 32 is reconstructed: the text lists 31)."""
 
     duration: float = q(60.0, "time", "illustrative: the thesis does not give a trial's duration")
-    rpm_pinned: float = q(6e7, None, "4.3: rpm readings pinned at 6e7")
+    rpm_pinned: float = q(6e7, None, "4.3: rpm readings pinned at 6e7", unit="rpm")
     rpm_median_window: int = q(7, "count", "4.3: rolling median, 7 samples")
 
 
@@ -155,8 +156,8 @@ class DevicesConfig:
     """Run logs and devices: the F/T sensor (ATI Net F/T, RDT), the controller, the log's chunking."""
 
     netft_port: int = q(49152, "count", "ATI Net F/T manual: RDT listens on UDP port 49152")
-    counts_per_force: float = q(1e6, None, "ATI Net F/T default calibration: 1,000,000 counts per N")
-    counts_per_torque: float = q(1e6, None, "ATI Net F/T default calibration: 1,000,000 counts per N m")
+    counts_per_force: float = q(1e6, None, "ATI Net F/T default calibration: 1,000,000 counts per N", unit="1/N")
+    counts_per_torque: float = q(1e6, None, "ATI Net F/T default calibration: 1,000,000 counts per N m", unit="1/(N m)")
     netft_timeout: float = q(0.5, "time", "illustrative: 0.5 s without a sample is a sensor fault")
     tare_samples: int = q(100, "count", "illustrative: software bias = mean of 100 samples")
     stick_deadband: float = q(0.12, None, "illustrative: Xbox stick drift stays under ~0.1 of full scale")
@@ -238,7 +239,7 @@ class TwinPlantConfig:
                                  "z bearing per newton of normal force (8.1: low torsional stiffness); 3e-4 gives "
                                  "8.1's wander (9 mm at 30 N), off by default: the stack does not model it and the "
                                  "map-aware law's bump raster then reaches 2.28x the optimum (1.86x without)",
-                                 positive=False)
+                                 positive=False, unit="m/N")
     wander_max: float = q(0.0127, "length", "8.1: the pad wanders off the commanded path by up to about half an "
                           "inch under load", positive=False)
     ft_noise: float = q(0.05, "force", "illustrative: F/T sensor noise on the normal force (1 sigma)")
@@ -249,16 +250,16 @@ class TwinPlantConfig:
 class TwinSanderConfig:
     """The twin's sander: rpm falling linearly with force (thesis 5.2, Fig. 5.4). Illustrative values."""
 
-    free_rpm: float = q(6100.0, None, "illustrative: orbit speed at zero force (Fig. 5.4 gives the fit only as a plot)")
-    rpm_drop_per_n: float = q(12.0, None, "illustrative: rpm lost per newton; keeps omega_m >= ~600 rad/s to 6 lbf (3.7)")
+    free_rpm: float = q(6100.0, None, "illustrative: orbit speed at zero force (Fig. 5.4 gives the fit only as a plot)", unit="rpm")
+    rpm_drop_per_n: float = q(12.0, None, "illustrative: rpm lost per newton; keeps omega_m >= ~600 rad/s to 6 lbf (3.7)", unit="rpm/N")
     rpm_curvature: float = q(0.05, None, "illustrative: rpm lost per newton squared beyond the line (the motor's "
-                             "torque-speed curve is not quite linear, 5.2)", positive=False)
+                             "torque-speed curve is not quite linear, 5.2)", positive=False, unit="rpm/N^2")
     pad_stiffness: float = q(1.2e6, None, "illustrative: Pa/m, Winkler modulus of the twin's own interface pad "
-                             "(near sanding_sim_v2's 1.41e6, 8.1, but not equal: the stack must not know it)")
-    rpm_noise: float = q(15.0, None, "illustrative: tachometer noise, rpm (1 sigma)")
+                             "(near sanding_sim_v2's 1.41e6, 8.1, but not equal: the stack must not know it)", unit="Pa/m")
+    rpm_noise: float = q(15.0, None, "illustrative: tachometer noise, rpm (1 sigma)", unit="rpm")
     spike_probability: float = q(0.004, None, "illustrative: fraction of rpm samples that spike (4.3, 5.2)")
     max_pinned_start: int = q(20, "count", "illustrative: up to this many initial readings pinned at 6e7 (4.3)")
-    pad_stiffness: float = q(1.41e6, None, "Pa/m, the twin pad's Winkler modulus; sanding_sim_v2's value (8.1)")
+    pad_stiffness: float = q(1.41e6, None, "Pa/m, the twin pad's Winkler modulus; sanding_sim_v2's value (8.1)", unit="Pa/m")
 
 
 @dataclass(frozen=True)
@@ -274,8 +275,8 @@ class TwinMaterialConfig:
 class TwinNormalizationConfig:
     """The angle offsets that re-normalize the twin's pad, linear in force plus scatter (6.3). Illustrative."""
 
-    slope_x: float = q(1.2e-3, None, "illustrative: angle offset about x per newton, rad/N (6.3)", positive=False)
-    slope_y: float = q(-0.7e-3, None, "illustrative: angle offset about y per newton, rad/N (6.3)", positive=False)
+    slope_x: float = q(1.2e-3, None, "illustrative: angle offset about x per newton, rad/N (6.3)", positive=False, unit="rad/N")
+    slope_y: float = q(-0.7e-3, None, "illustrative: angle offset about y per newton, rad/N (6.3)", positive=False, unit="rad/N")
     intercept_x: float = q(2.0e-3, "angle", "illustrative: angle offset about x at zero force", positive=False)
     intercept_y: float = q(-1.0e-3, "angle", "illustrative: angle offset about y at zero force", positive=False)
     scatter: float = q(1.0e-3, "angle", "illustrative: scatter of the manual normalization (1 sigma)")
@@ -474,7 +475,8 @@ class Config:
         return _section_dict(self)
 
     def describe(self) -> list[dict[str, Any]]:
-        """Rows ``{key, value, dimension, source}`` for every value (README, ``config show``)."""
+        """Rows ``{key, value, dimension, unit, source}`` for every value (README, ``config show``);
+        ``unit`` is the SI unit of the value as stored ("" for a count, a flag, a name or a fraction)."""
         rows: list[dict[str, Any]] = []
         _describe(self, "", rows)
         return rows
@@ -507,8 +509,16 @@ def _describe(obj: Any, prefix: str, rows: list[dict[str, Any]]) -> None:
             _describe(v, f"{prefix}{g.name}.", rows)
         else:
             rows.append({"key": f"{prefix}{g.name}", "value": _plain(v),
-                         "dimension": g.metadata.get("dimension"), "source": g.metadata.get("source", ""),
+                         "dimension": g.metadata.get("dimension"), "unit": _unit(g),
+                         "source": g.metadata.get("source", ""),
                          "range": list(g.metadata["range"]) if g.metadata.get("range") else None})
+
+
+def _unit(f: dataclasses.Field) -> str:
+    """The SI unit a field's value is stored in: its dimension's, else its ``unit`` metadata."""
+    from .units import SI_UNIT
+
+    return f.metadata.get("unit") or SI_UNIT.get(f.metadata.get("dimension") or "", "")
 
 
 def _plain(v: Any) -> Any:
