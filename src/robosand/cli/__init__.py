@@ -47,6 +47,7 @@ SUBCOMMANDS: dict[str, dict[str, tuple[str, str]]] = {
         "rpm-log": ("robosand.cli.twin_ident:rpm_log", "A force and rpm log (Fig. 5.3)."),
         "normalization": ("robosand.cli.twin_ident:normalization", "Manual normalization data (Fig. 6.9)."),
         "pad-sweep": ("robosand.cli.twin_ident:pad_sweep", "Force against approach of the pad on a test part (8.1)."),
+        "panel": ("robosand.cli.twin_panel:panel", "A test article of App. A and its nominal (CAD) surface as points."),
     },
 }
 

@@ -27,12 +27,14 @@ def scan():
               help="1-sigma range noise along the beam (default 0.5mm).")
 @click.option("--bump", nargs=4, type=Quantity("length"), default=None, metavar="HEIGHT SIGMA X Y",
               help="Add a Gaussian bump (e.g. a Bondo repair): --bump 2mm 30mm 0 0.")
-@click.option("--ascii", "ascii_", is_flag=True, help="Write ASCII instead of binary.")
+@click.option("--format", "fmt", type=click.Choice(["ply", "pcd", "npy"]), default=None,
+              help="File format (default: from the --out suffix). pcd: WIDTH beams x HEIGHT lines, NaN dropouts.")
+@click.option("--ascii", "ascii_", is_flag=True, help="Write ASCII instead of binary (PLY, PCD).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the noise and dropouts.")
 @config_option
 @json_option
 @overwrite_option
-def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, as_json):
+def simulate(panel, out, lines, beams, noise, bump, fmt, ascii_, seed, config_path, as_json):
     """Scan a panel with the twin's gantry LIDAR (one line per gantry position).
 
     The cloud keeps its organization as the PLY properties ``line`` and ``beam``;
@@ -42,18 +44,19 @@ def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, a
     Examples:
       robosand scan simulate --panel sidewall --out scan.ply
       robosand scan simulate --panel flat --lines 300 --beams 300 --noise 1mm --json --out small.ply
+      robosand scan simulate --panel flat --format pcd --out cloud.pcd
     """
-    from ..io import check_output_file
-    from ..perception.io import write_cloud
+    from ..perception.io import cloud_format, write_cloud
     from ..twin.lidar import LidarSpec, simulate_scan
     from ..twin.panels import get_panel
 
     cfg = load_cfg(config_path)
-    out = output_file(out, "--out")
-    if out.suffix.lower() not in (".ply", ".pcd", ".npy"):
+    fmt = cloud_format(out, fmt)
+    if ascii_ and fmt == "npy":
         from ..errors import InputError
 
-        raise InputError(f"--out: {out}: use a .ply, .pcd or .npy file name")
+        raise InputError("--ascii: applies to PLY and PCD; an NPY file is binary")
+    out = output_file(out, "--out")
     p = get_panel(panel)
     if bump is not None:
         if not bump[1] > 0:
@@ -67,8 +70,8 @@ def simulate(panel, out, lines, beams, noise, bump, ascii_, seed, config_path, a
     s = simulate_scan(p, lines=lines or cfg.scan.lines, beams=beams or cfg.scan.beams, spec=spec, seed=seed,
                       names={"lines": "--lines", "beams": "--beams", "range_noise": "--noise"})
     cloud = s.to_cloud()
-    write_cloud(out, cloud, binary=not ascii_)
-    res = {"panel": panel, "out": str(out), "lines": s.shape[0], "beams": s.shape[1], "rays": int(s.label.size),
+    write_cloud(out, cloud, binary=not ascii_, fmt=fmt)
+    res = {"panel": panel, "out": str(out), "format": fmt, "lines": s.shape[0], "beams": s.shape[1], "rays": int(s.label.size),
            "points": len(cloud), "dropouts": int(s.dropped.sum()), "noise_m": spec.range_noise,
            "panel_bounds": list(p.bounds), "elapsed_s": s.elapsed_s}
 

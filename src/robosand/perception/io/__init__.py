@@ -61,9 +61,30 @@ def read_cloud(path: str | Path, data: bytes | None = None) -> Cloud:
         raise InputError(f"{path}: malformed {fmt.upper()} file ({type(exc).__name__}: {exc})") from None
 
 
-def write_cloud(path: str | Path, cloud: Cloud, *, binary: bool = True) -> Path:
-    """Write by suffix: ``.ply`` (default binary little endian), ``.pcd`` or ``.npy``."""
-    suf = Path(path).suffix.lower()
+FORMATS = ("ply", "pcd", "npy")
+"""The point-cloud formats the writers write (and the readers read)."""
+
+
+def cloud_format(path: str | Path, fmt: str | None = None, option: str = "--out") -> str:
+    """The format to write ``path`` in: ``fmt`` when given (a file name ending in another format's suffix
+    is an error: the name would lie), else the suffix (``.ply``, ``.pcd``, ``.npy``)."""
+    suf = Path(path).suffix.lower().lstrip(".")
+    if fmt is not None:
+        if fmt not in FORMATS:
+            raise InputError(f"--format: {fmt!r}: use one of {', '.join(FORMATS)}")
+        if suf in FORMATS and suf != fmt:
+            raise InputError(f"{option}: {path}: the name says {suf.upper()} but --format is {fmt}; "
+                             f"name it .{fmt} or drop --format")
+        return fmt
+    if suf in FORMATS:
+        return suf
+    raise InputError(f"{option}: {path}: use a .ply, .pcd or .npy file name (or give --format)")
+
+
+def write_cloud(path: str | Path, cloud: Cloud, *, binary: bool = True, fmt: str | None = None) -> Path:
+    """Write by suffix, or in ``fmt`` (:func:`cloud_format`): PLY (default binary little endian), PCD
+    (``DATA binary`` or ``ascii``) or NPY."""
+    suf = "." + cloud_format(path, fmt) if fmt is not None else Path(path).suffix.lower()
     if suf == ".pcd":
         return write_pcd(path, cloud, binary=binary)
     if suf == ".npy":
@@ -73,5 +94,5 @@ def write_cloud(path: str | Path, cloud: Cloud, *, binary: bool = True) -> Path:
     raise InputError(f"--out: {path}: unknown point-cloud suffix {suf!r} (use .ply, .pcd or .npy)")
 
 
-__all__ = ["Cloud", "read_cloud", "write_cloud", "read_ply", "write_ply", "read_pcd", "write_pcd", "read_npy",
+__all__ = ["Cloud", "FORMATS", "cloud_format", "read_cloud", "write_cloud", "read_ply", "write_ply", "read_pcd", "write_pcd", "read_npy",
            "write_npy", "sniff_format"]
