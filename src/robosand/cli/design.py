@@ -18,13 +18,13 @@ from .common import output_dir  # output folders and files: --overwrite
               help="Settling target of FF + P (default 0.25s, thesis 6.1).")
 @click.option("--band", type=FiniteRange(0, 0.5, min_open=True), default=None,
               help="Settling band as a fraction (default 0.05).")
-@click.option("--k-p-gain", "k_p_gain", type=FiniteRange(min=0), default=None,
+@click.option("--k-p-gain", "k_p_gain", type=FiniteRange(min=0, max=1e6), default=None,
               help="Use this proportional gain K_P in units of K_ff (the thesis's 18) instead of designing it.")
-@click.option("--k-i-gain", "k_i_gain", type=FiniteRange(min=0), default=None,
+@click.option("--k-i-gain", "k_i_gain", type=FiniteRange(min=0, max=1e6), default=None,
               help="Use this integral gain K_I in units of K_ff per second (the thesis's 15) instead of designing it.")
-@click.option("--k-p", "old_k_p", type=FiniteRange(min=0), default=None, hidden=True,
+@click.option("--k-p", "old_k_p", type=FiniteRange(min=0, max=1e6), default=None, hidden=True,
               help="Deprecated spelling of --k-p-gain (k_p is Preston's constant).")
-@click.option("--k-i", "old_k_i", type=FiniteRange(min=0), default=None, hidden=True,
+@click.option("--k-i", "old_k_i", type=FiniteRange(min=0, max=1e6), default=None, hidden=True,
               help="Deprecated spelling of --k-i-gain.")
 @click.option("--save", type=click.Path(path_type=Path), default=None,
               help="Write controller.json (the gains and the plant's hash) into this profile folder "

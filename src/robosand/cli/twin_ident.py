@@ -45,7 +45,7 @@ seed_option = click.option("--seed", type=click.IntRange(min=0), default=0, show
 @click.option("--noise", type=Quantity("force", nonnegative=True), default=None, help="F/T noise, 1 sigma (default 0.05N).")
 @click.option("--f0", type=Quantity("frequency", positive=True), default=None, help="Start frequency (default 0.01Hz).")
 @click.option("--f1", type=Quantity("frequency", positive=True), default=None, help="End frequency (default 20Hz).")
-@click.option("--scale", type=FiniteRange(min=0, min_open=True), default=1.0, show_default=True,
+@click.option("--scale", type=FiniteRange(min=0, max=1e3, min_open=True), default=1.0, show_default=True,
               help="Multiply the twin's plant by this (a softer or stiffer arm).")
 @config_option
 @json_option
