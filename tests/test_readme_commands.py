@@ -17,9 +17,12 @@ The rule (also stated in the README's conventions):
 * Net F/T examples (``robosand ft ...``) read an RDT responder on loopback
   (tests/test_netft.py's): their ``--address`` is replaced by the responder's.
 
-Every runnable example runs in order, through the installed ``robosand`` executable, in one
-scratch folder; every failure is reported at the end (one drifting example does not hide the
-others).
+Every runnable example runs in order in one scratch folder, through the installed CLI: the
+``robosand`` console script's entry point (``robosand.cli:main``, found through the package's
+metadata, as the script finds it), called in one child process for all examples, so that numpy,
+scipy and matplotlib are imported once: as one process per example the imports alone cost about
+40 s of CPU. ``test_the_installed_script_runs`` runs the executable itself. Every failure is
+reported at the end (one drifting example does not hide the others).
 """
 
 from __future__ import annotations
@@ -30,7 +33,6 @@ import shlex
 import shutil
 import subprocess
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -227,16 +229,84 @@ def test_examples_that_need_hardware(ex):
 # every runnable example, in order
 
 
+RUNNER = r"""
+import contextlib, io, json, os, resource, sys, time
+from importlib.metadata import entry_points
+main = entry_points(group="console_scripts", name="robosand")[0].load()  # what the robosand script runs
+out = os.fdopen(int(sys.argv[1]), "w", buffering=1)
+def cpu():
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+for line in sys.stdin:
+    args = json.loads(line)
+    so, se = io.StringIO(), io.StringIO()
+    c0, t0 = cpu(), time.perf_counter()
+    with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
+        try:
+            code = main(args)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException as exc:
+            code, _ = None, print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
+    out.write(json.dumps({"code": code, "stderr": se.getvalue(), "stdout": so.getvalue()[-2000:],
+                          "cpu": cpu() - c0, "wall": time.perf_counter() - t0}) + "\n")
+"""
+
+
+class Runner:
+    """One child process that runs robosand command lines through the console script's entry point."""
+
+    def __init__(self, cwd: Path, env: dict):
+        r, w = os.pipe()
+        self.proc = subprocess.Popen([sys.executable, "-c", RUNNER, str(w)], cwd=cwd, env=env, pass_fds=(w,),
+                                     stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                     text=True)
+        os.close(w)
+        self.results = os.fdopen(r)
+
+    def run(self, args: list[str], timeout: float) -> dict:
+        import json
+        import select
+
+        self.proc.stdin.write(json.dumps(args) + "\n")
+        self.proc.stdin.flush()
+        ready, _, _ = select.select([self.results], [], [], timeout)
+        line = self.results.readline() if ready else ""
+        if not line:
+            self.close()
+            return {"code": None, "stderr": f"no answer within {timeout:.0f} s (or the process died)", "cpu": 0.0,
+                    "wall": timeout}
+        return json.loads(line)
+
+    def close(self):
+        if self.proc.poll() is None:
+            self.proc.stdin.close()
+            try:
+                self.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def test_the_installed_script_runs(tmp_path):
+    """The executable itself, once: the first runnable example of the reference, and --help."""
+    exe = _robosand()
+    first = next(e for e in EXAMPLES if e.kind == "run")
+    for args in (first.commands[0][1:], ["--help"]):
+        p = subprocess.run(exe + args, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+        assert p.returncode == first.expect if args != ["--help"] else p.returncode == 0, p.stderr
+
+
 def test_every_example_runs_as_documented(tmp_path):
     sys.path.insert(0, str(Path(__file__).parent))
     from test_netft import RdtResponder
 
     env = {**os.environ, "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy",
            "COLUMNS": "120"}
-    exe = _robosand()
+    runner = Runner(tmp_path, env)
     failures: list[str] = []
     timings: list[tuple[float, int, str]] = []
-    ran = 0
+    ran, wall = 0, 0.0
     for ex in EXAMPLES:
         if ex.kind == "file":
             (tmp_path / ex.name).write_text(ex.body)
@@ -250,17 +320,16 @@ def test_every_example_runs_as_documented(tmp_path):
             if args[:1] == ["ft"] and "--address" in args:
                 responder = RdtResponder(rate=2000.0, max_seconds=20.0)
                 args[args.index("--address") + 1] = f"127.0.0.1:{responder.port}"
-            t0 = time.perf_counter()
             try:
-                p = subprocess.run(exe + args, cwd=tmp_path, env=env, stdin=subprocess.DEVNULL, capture_output=True,
-                                   text=True, timeout=TIMEOUT_S)
-                code, err = p.returncode, p.stderr.strip()
-            except subprocess.TimeoutExpired:
-                code, err = None, f"no answer within {TIMEOUT_S} s"
+                res = runner.run(args, TIMEOUT_S)
             finally:
                 if responder is not None:
                     responder.close()
-            timings.append((time.perf_counter() - t0, ex.line, " ".join(["robosand", *args])))
+            code, err = res["code"], res["stderr"].strip()
+            if runner.proc.poll() is not None:  # it hung or died: a fresh one for the rest
+                runner = Runner(tmp_path, env)
+            timings.append((res["cpu"], ex.line, " ".join(["robosand", *args])))
+            wall += res["wall"]
             ran += 1
             want = ex.expect if last else 0
             if code != want:
@@ -271,8 +340,10 @@ def test_every_example_runs_as_documented(tmp_path):
                 lines = err.splitlines()
                 if len(lines) != 1 or "Traceback" in err:
                     failures.append(f"README line {ex.line}: a refusal is one line on stderr, got {len(lines)}")
+    runner.close()
     slowest = sorted(timings, reverse=True)[:8]
-    print(f"\n{ran} README commands in {sum(t for t, _, _ in timings):.1f} s; slowest:")
+    print(f"\n{ran} README commands: {sum(t for t, _, _ in timings):.1f} s of CPU, {wall:.1f} s of wall time; "
+          "the most CPU:")
     for t, line, cmd in slowest:
         print(f"  {t:6.2f} s  line {line}: {cmd}")
     assert not failures, "\n".join(failures)
