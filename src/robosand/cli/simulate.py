@@ -38,7 +38,7 @@ def simulate():
 @click.option("--surface", "surface_spec", default="flat", show_default=True, metavar="SURFACE",
               help="The part under the pad: flat, curvature:KX,KY (1/m, positive where the part falls away "
                    "from the pad, as on a convex part) or panel:NAME (a test article's top surface).")
-@click.option("--pad-stiffness", type=float, default=None,
+@click.option("--pad-stiffness", type=FiniteRange(min=0, max=1e10, min_open=True), default=None,
               help="Winkler modulus of the pad's compliant layer, Pa/m (default: sander.pad_stiffness).")
 @click.option("--flat-law", is_flag=True,
               help="constant-mrr on a curved --surface: command the flat model's force (Eq. 3.19) instead of the "
