@@ -9,7 +9,7 @@ The rule (also stated in the README's conventions):
 * A fenced ``toml`` block whose first line is ``# NAME.toml ...`` is the file NAME.toml: it is
   written into the folder when the walk reaches it.
 * The comment says what the test expects: ``exit N`` (the last command's exit status; 0 without
-  it); ``slow: ...; tested with OPTIONS`` (the options are appended: click keeps the last value
+  it; ``exit N: MESSAGE``: MESSAGE is on its stderr); ``slow: ...; tested with OPTIONS`` (the options are appended: click keeps the last value
   of an option, so ``--grid 4mm`` replaces a grid given before); ``needs hardware`` or ``needs a
   ... scheduler`` (skipped, with the comment as the reason).
 * A line with ``[optional]`` parts is a synopsis: not run; each ``--option`` of it must be an
@@ -51,6 +51,7 @@ class Example:
     commands: list[list[str]] = field(default_factory=list)
     kind: str = "run"  # run | synopsis | skip | file
     expect: int = 0
+    message: str = ""  # "exit N: MESSAGE": on stderr
     extra: list[str] = field(default_factory=list)  # "tested with" options
     reason: str = ""
     body: str = ""  # kind == "file": the file's text
@@ -101,9 +102,9 @@ def parse_examples(markdown: str, first_line: int = 1) -> list[Example]:
             text = text[:-1].rstrip() + " " + lines[i].strip()
         cmd, comment = _split_comment(text)
         ex = Example(n, cmd, comment)
-        m = re.search(r"\bexit (?:status )?(\d+)\b", comment)
+        m = re.search(r"\bexit (?:status )?(\d+)\b(?::\s*(.+))?", comment)
         if m:
-            ex.expect = int(m.group(1))
+            ex.expect, ex.message = int(m.group(1)), (m.group(2) or "").strip()
         m = re.search(r"\btested with (.+?)\s*(?:[;)]|$)", comment)
         if m:
             ex.extra = shlex.split(m.group(1))
@@ -166,7 +167,7 @@ def test_the_rule_on_a_small_readme():
     ex = parse_examples(md, 10)
     assert [(e.line, e.kind) for e in ex] == [(12, "run"), (13, "run"), (14, "synopsis"), (15, "run"), (16, "skip"),
                                              (18, "file"), (25, "run")]
-    assert ex[0].expect == 2 and ex[0].commands == [["robosand", "model", "--speed", "0.18", "--json"]]
+    assert ex[0].expect == 2 and ex[0].message == "something" and ex[0].commands == [["robosand", "model", "--speed", "0.18", "--json"]]
     assert ex[1].commands == [["robosand", "twin", "sweep", "s.csv"], ["robosand", "identify", "plant", "s.csv"]]
     assert ex[3].extra == ["--grid", "4mm"] and ex[3].expect == 0
     assert ex[4].reason == "needs hardware (franka-sim)"
@@ -340,6 +341,8 @@ def test_every_example_runs_as_documented(tmp_path):
                 lines = err.splitlines()
                 if len(lines) != 1 or "Traceback" in err:
                     failures.append(f"README line {ex.line}: a refusal is one line on stderr, got {len(lines)}")
+            if last and ex.message and ex.message not in err:
+                failures.append(f"README line {ex.line}: stderr does not say {ex.message!r}: {err!r}")
     runner.close()
     slowest = sorted(timings, reverse=True)[:8]
     print(f"\n{ran} README commands: {sum(t for t, _, _ in timings):.1f} s of CPU, {wall:.1f} s of wall time; "
