@@ -537,7 +537,25 @@ def test_control_process_reports_a_killed_simulator(new_sim):
 STROKE_RATE_HZ = 500  # see docs/franka.md, "The loop's rate on the arm"
 
 
-def test_commission_on_the_arm_identifies_the_plant_it_runs_on(new_sim, tmp_path):
+@pytest.fixture(scope="module")
+def arm_cell(fr3_model, tmp_path_factory):
+    """A twin-commissioned sander profile, then ``commission --backend franka`` on the simulator
+    (a 30 s sweep): ``(base, profile, its --json)``."""
+    d = tmp_path_factory.mktemp("armcell")
+    base, prof = d / "base", d / "arm"
+    code, out, err, _ = _cli("commission", "--backend", "twin", "--out", base, "--json", timeout=120)
+    assert code == 0, err
+    sim = Sim(_sim_venv(), fr3_model, d / "sim.log")
+    try:
+        code, out, err, _ = _cli("commission", "--backend", "franka", "--robot-ip", "127.0.0.1", "--profile", base,
+                                 "--out", prof, "--sweep-duration", "30s", "--sweep-f0", "0.1Hz", "--json", timeout=150)
+    finally:
+        sim.stop()
+    assert code == 0, err[-3000:]
+    return base, prof, json.loads(out)
+
+
+def test_commission_on_the_arm_identifies_the_plant_it_runs_on(arm_cell, tmp_path):
     """commission --backend franka: the sweep of 5.1 through the arm (IK, the 1 kHz stream, the
     simulator's joint servo) and the twin's part at the measured pose, then identify and design.
     The fit's DC gain is the twin's contact stiffness (its series-elastic plant's DC gain, its
@@ -547,15 +565,7 @@ def test_commission_on_the_arm_identifies_the_plant_it_runs_on(new_sim, tmp_path
     from robosand.profile import load_profile, plant_hash
     from robosand.twin.plant import TwinArm
 
-    base = tmp_path / "base"
-    code, out, err, _ = _cli("commission", "--backend", "twin", "--out", base, "--json", timeout=120)
-    assert code == 0, err
-    new_sim()
-    prof = tmp_path / "arm"
-    code, out, err, dt = _cli("commission", "--backend", "franka", "--robot-ip", "127.0.0.1", "--profile", base,
-                              "--out", prof, "--sweep-duration", "30s", "--sweep-f0", "0.1Hz", "--json", timeout=150)
-    assert code == 0, err[-3000:]
-    r = json.loads(out)
+    base, prof, r = arm_cell
     truth_dc = TwinArm(Config(), 1.0 / 500).plant.dc_gain
     assert r["plant"]["dc_gain"] == pytest.approx(truth_dc, rel=0.15), (r["plant"], truth_dc)
     assert r["plant"]["fit_percent"] > 70.0, r["plant"]
@@ -577,17 +587,19 @@ def test_commission_on_the_arm_identifies_the_plant_it_runs_on(new_sim, tmp_path
         assert not (tmp_path / "x").exists()
 
 
-def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path):
+def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell):
     """A 10 s constant-MRR stroke through the CLI against the simulator (motion limits and
-    communication constraints enforced): no reflex, every tick run, the run log complete and
-    equal to the loop's own record, the part sanded; force tracking RMSE <= 2 N is the target."""
+    communication constraints enforced) on the profile commissioned on the arm: no reflex, every
+    tick run, the run log complete and equal to the loop's own record, the part sanded, force
+    tracking RMSE <= 2 N."""
     from robosand.config import Config
     from robosand.runtime.runlog.reader import read_run
 
     sim = new_sim()
     log = tmp_path / "arm.mcap"
     code, out, err, _ = _cli("teleop", "--backend", "franka", "--robot-ip", "127.0.0.1", "--ft", "twin",
-                             "--rate", STROKE_RATE_HZ, "--duration", "10s", "--log", log, "--json", timeout=120)
+                             "--rate", STROKE_RATE_HZ, "--duration", "10s", "--log", log, "--profile", arm_cell[1],
+                             "--json", timeout=120)
     if code == 1 and "reflex on robot" in err:
         # measured since the loop retracts at the end of every run and lifts on faults through joint space:
         # the simulator reports a motion-discontinuity reflex in this run (a target for the arm, not met)
@@ -612,10 +624,8 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path):
     assert not run.truncated, run.problem
     assert run.force.t.size == s["ticks"]
     assert float(np.max(run.force.measured_n)) == pytest.approx(s["max_force_n"], rel=1e-6)
-    rmse = s["force_tracking_rmse_n"]
-    if rmse > 2.0:
-        pytest.xfail(f"force tracking RMSE {rmse:.2f} N > 2 N on the arm (the twin's controller design does not "
-                     "know the arm's motion lag; see docs/franka.md)")
+    assert s["profile"] == str(arm_cell[1])
+    assert s["force_tracking_rmse_n"] <= 2.0, s  # the target (measured 1.55-1.58 N; docs/franka.md)
 
 
 def test_teleop_simulator_killed_mid_run_exit_1_log_closed(new_sim, tmp_path):

@@ -30,8 +30,10 @@ import numpy as np
 
 from .franka import DEFAULT_PANEL_AT, LOOP_PRIORITY, loop_priority, parse_ft
 
-#: The pad's peak acceleration the sweep asks of the arm (m/s^2): a tenth of what the FR3's
-#: stream (0.3 of its joint acceleration limit) gives at the pad in the default pose.
+#: The pad's peak acceleration the sweep asks of the arm (m/s^2): about a tenth of what the FR3's
+#: stream (0.3 of its joint acceleration limit) gives at the pad in the default pose. At 1 m/s^2
+#: the sustained high-frequency part of the sweep ended in a discontinuity reflex when the
+#: simulator stalled (see devices.franka.motion); at 0.3 the fit is the same (85 %).
 SWEEP_ACCELERATION = 0.3
 #: Seconds to press in from hover to the sweep's mean depth, to settle there, and to lift off.
 RAMP_IN_S, SETTLE_S, RAMP_OUT_S = 2.0, 5.0, 1.0
