@@ -89,6 +89,14 @@ def test_hostile_numbers_with_units(run_cli, case, x, unit):
     assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, (path, opt, x, unit, err)
 
 
+@pytest.mark.parametrize("case", CASES, ids=lambda c: " ".join((*c[0], c[1])))
+def test_every_numeric_option_refuses_1e300(run_cli, case):
+    # every option, not a random sample of them: 1e300 (no unit) is beyond any plausible range
+    path, opt, nargs, typ = case
+    code, out, err = _run(run_cli, path, opt, nargs, "1e300")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, (path, opt, err)
+
+
 # ---- inputs checked before they are read; outputs never replaced by surprise ------------------------
 
 

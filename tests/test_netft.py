@@ -261,6 +261,24 @@ def test_status_word_is_a_sensor_fault_read_as_nan():
     assert np.isnan(taken[50:]).all() and np.allclose(taken[:50, 2], 30.0)
 
 
+def test_collect_keeps_the_samples_that_came_before_it_and_drops_stale_ones():
+    """collect(n) right after the stream started: the samples already in the buffer are the next
+    ones (a whole 100-sample burst in it gives all 100, never "99 of 100, then none"); samples
+    older than the timeout are stale and not returned."""
+    grams = [_rec(s, (0, 0, float(s), 0, 0, 0)) for s in range(1, 101)]
+    with ScriptedSender(grams) as srv, NetFT("127.0.0.1", srv.port, timeout=0.3) as ft:
+        assert srv.done.wait(5)
+        time.sleep(0.05)  # every datagram taken before collect starts
+        data = ft.collect(100)
+        np.testing.assert_allclose(data[:, 3], np.arange(1, 101))  # fz of each datagram, in order
+    grams = [_rec(s, (0, 0, 1.0, 0, 0, 0)) for s in range(1, 21)]
+    with ScriptedSender(grams) as srv, NetFT("127.0.0.1", srv.port, timeout=0.2) as ft:
+        assert srv.done.wait(5)
+        time.sleep(0.4)  # older than the timeout: stale
+        with pytest.raises(SensorTimeout):
+            ft.collect(1)
+
+
 def test_cli_status_fault_exit_1_names_the_bits(run_cli):
     grams = [_rec(s, (0, 0, -2000.0, 0, 0, 0), 0x80010000 if s % 2 else 0) for s in range(1, 101)]
     with ScriptedSender(grams) as srv:

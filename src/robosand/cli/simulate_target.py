@@ -53,7 +53,7 @@ def _xy(value: str) -> tuple[float, float]:
 @click.option("--surface", "surface_spec", default="flat", show_default=True, metavar="SURFACE",
               help="The part under the pad: flat, curvature:KX,KY (1/m, positive where the part falls away "
                    "from the pad, as on a convex part) or panel:NAME (a test article's top surface).")
-@click.option("--pad-stiffness", type=float, default=None,
+@click.option("--pad-stiffness", type=FiniteRange(min=0, max=1e10, min_open=True), default=None,
               help="Winkler modulus of the pad's compliant layer the stack plans with, Pa/m (default: the "
                    "profile's pad.json, else sander.pad_stiffness).")
 @click.option("--save-maps", type=click.Path(dir_okay=False), default=None, help="Write x, y, depth, target (.npz).")

@@ -274,7 +274,11 @@ class NetFT:
         if n < 1:
             raise InputError(f"--samples: must be at least 1, got {n}")
         timeout = self.timeout if timeout is None else timeout
-        self._buf.clear()
+        # the next samples: what arrived within the last timeout counts (a stream that has just
+        # started may already have delivered its first ones), older ones are stale
+        now = self.clock()
+        while self._buf and self._buf[0][0] < now - timeout:
+            self._buf.popleft()
         out = []
         last = time.monotonic()
         while len(out) < n:
