@@ -65,3 +65,29 @@ def test_bad_input_keeps_existing_output(run_cli, tmp_path):
     code, out, err = run_cli("scan", "process", tmp_path / "bad.ply", "--out", dst, "--overwrite")
     assert code == 2 and "truncated" in err
     assert dst.read_bytes() == b"precious"
+
+
+def test_an_unorganized_cloud_too_large_for_knn_normals_is_refused_before_them(run_cli, tmp_path):
+    """scan.max_unorganized_points caps the points *above the table* of an unorganized cloud (KD-tree
+    normals cost about 20 s per million points): over it, one line naming the file, the count and
+    the key, exit 2, nothing written; a larger cloud that is mostly table passes."""
+    from robosand.perception.io import Cloud, write_cloud
+
+    rng = np.random.default_rng(4)
+    cfg = tmp_path / "cap.toml"
+    cfg.write_text("[scan]\nmax_unorganized_points = 1000\n")
+    cube = tmp_path / "cube.ply"
+    write_cloud(cube, Cloud(rng.uniform(-0.1, 0.1, (3000, 3))))  # no table: all 3000 need normals
+    out_file = tmp_path / "out.ply"
+    code, out, err = run_cli("scan", "process", cube, "--out", out_file, "--config", cfg)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert str(cube) in err and "3,000 points" in err and "scan.max_unorganized_points (1,000)" in err
+    assert not out_file.exists()
+    # a table of 6000 points and a 400-point part above it: 400 <= 1000
+    table = np.column_stack([rng.uniform(-0.2, 0.2, (6000, 2)), 1e-5 * rng.standard_normal(6000)])
+    part = np.column_stack([rng.uniform(-0.05, 0.05, (400, 2)), 0.02 + 1e-3 * rng.uniform(0, 1, 400)])
+    mixed = tmp_path / "mixed.ply"
+    write_cloud(mixed, Cloud(np.vstack([table, part])))
+    code, out, err = run_cli("scan", "process", mixed, "--out", out_file, "--config", cfg, "--json")
+    assert code == 0, err
+    assert json.loads(out)["points_in"] == 6400 and 0 < json.loads(out)["points_out"] <= 400

@@ -381,6 +381,9 @@ class ScanConfig:
                            "noise and ~1 mm spacing 19 gives a median error ~0.35 deg, p95 ~0.7 deg (17 is the "
                            "smallest that meets <= 0.5 deg; bench/scan.py)")
     normal_knn: int = q(50, "count", "neighbours for normals of an unorganized cloud (KD-tree)")
+    max_unorganized_points: int = q(2_000_000, "count", "illustrative: most points above the table an "
+                                    "unorganized cloud may have for KD-tree normals (about 20 s per million "
+                                    "on a 2-core machine); thin a larger cloud first")
     surface_cell: float = q(2e-3, "length", "cell of the surface map's regular xy grid")
 
 

@@ -25,6 +25,7 @@ class ProcessParams:
     min_table_fraction: float = ScanConfig.min_table_fraction
     window: int = ScanConfig.normal_window
     knn: int = ScanConfig.normal_knn
+    max_unorganized: int = ScanConfig.max_unorganized_points
     min_points: int = 6
     seed: int = 0
 
@@ -32,7 +33,8 @@ class ProcessParams:
     def from_config(cls, cfg, **over) -> "ProcessParams":
         s = cfg.scan
         p = cls(threshold=s.table_threshold, ransac_iterations=s.ransac_iterations, ransac_time=s.ransac_time,
-                min_table_fraction=s.min_table_fraction, window=s.normal_window, knn=s.normal_knn)
+                min_table_fraction=s.min_table_fraction, window=s.normal_window, knn=s.normal_knn,
+                max_unorganized=s.max_unorganized_points)
         for k, v in over.items():
             if v is not None:
                 setattr(p, k, v)
@@ -58,12 +60,14 @@ class ProcessResult:
                 "elapsed_s": float(sum(self.timings.values()))}
 
 
-def process_cloud(cloud: Cloud, params: ProcessParams | None = None) -> ProcessResult:
+def process_cloud(cloud: Cloud, params: ProcessParams | None = None, source: str | None = None) -> ProcessResult:
     """Drop the table and estimate the normals of what remains (thesis 2.2.1).
 
     Points whose normal cannot be fitted (fewer than ``min_points`` valid neighbours, or a
     degenerate neighbourhood such as all points on a line) are dropped from the output.
-    An empty cloud gives an empty result (no table found).
+    An empty cloud gives an empty result (no table found). An unorganized cloud with more than
+    ``params.max_unorganized`` points above the table is an InputError (naming ``source``) before
+    the normals: they would take minutes.
     """
     p = params or ProcessParams()
     if p.threshold <= 0 or not np.isfinite(p.threshold):
@@ -103,6 +107,11 @@ def process_cloud(cloud: Cloud, params: ProcessParams | None = None) -> ProcessR
             nrm = np.empty((0, 3))
         method = f"organized {p.window}x{p.window} window"
     else:
+        n_keep = int(np.count_nonzero(keep))
+        if n_keep > p.max_unorganized:
+            raise InputError(f"{source or 'the cloud'}: {n_keep:,} points above the table in an unorganized cloud, "
+                             f"more than scan.max_unorganized_points ({p.max_unorganized:,}): thin it first "
+                             "(a voxel grid) or raise that key")
         nrm = normals_knn(pts[keep], p.knn) if keep.any() else np.empty((0, 3))
         method = f"kd-tree {p.knn} nearest"
     ok = np.isfinite(nrm[:, 0] + nrm[:, 1] + nrm[:, 2])
@@ -125,7 +134,7 @@ def process_file(src: str | Path, dst: str | Path, params: ProcessParams | None 
     t0 = time.perf_counter()
     cloud = read_cloud(src)
     t_read = time.perf_counter() - t0
-    res = process_cloud(cloud, params)
+    res = process_cloud(cloud, params, source=str(src))
     if len(res.cloud) == 0:  # an empty part is no result: never replace a good file with it
         from ..errors import InputError
 
