@@ -296,25 +296,22 @@ def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool, k_p: flo
         return removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact,
                            surface=surface, pad_stiffness=pad_stiffness)
 
+    def fixed_point(x: float, tol: float) -> float:
+        # scale the setting until the map's maximum is the target's peak
+        for _ in range(8):
+            k = _peak_scale(sc, unit_map(x))
+            x *= k
+            if abs(k - 1.0) < tol or k == 0.0:
+                break
+        return x
+
     if mode == "constant-force" and surface is None:  # the map is linear in the force: one unit run scales exactly
         return _peak_scale(sc, unit_map(1.0))
     if mode == "constant-force":  # in partial contact it is not: the same fixed point as the MRR law's
-        f = _peak_scale(sc, unit_map(1.0))
-        for _ in range(8):
-            k = _peak_scale(sc, unit_map(f))
-            f *= k
-            if abs(k - 1.0) < 1e-6 or k == 0.0:
-                break
-        return f
+        return fixed_point(_peak_scale(sc, unit_map(1.0)), 1e-6)
     # the MRR law's force is c / (a + b f) (5.2): nearly linear in the depth; a few fixed-point steps
     # of the scaling reach the target's maximum over its peak (to 1e-9)
-    h = 1e-6
-    for _ in range(8):
-        k = _peak_scale(sc, unit_map(h))
-        h *= k
-        if abs(k - 1.0) < 1e-9 or k == 0.0:
-            break
-    return h
+    return fixed_point(1e-6, 1e-9)
 
 
 def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max_force: float, dt: float,
