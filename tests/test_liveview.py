@@ -160,3 +160,40 @@ def test_non_loopback_viz_host_is_warned(host, exposed):
         assert host in w and "anyone" in w
     if host in ("0.0.0.0", "::"):
         assert "every network interface" in w
+
+
+def test_viewers_beyond_the_cap_are_refused_and_a_freed_place_is_taken():
+    """max_clients viewers at once: one more gets HTTP 503 at its handshake (never reaches the
+    server); when one leaves, the next is served; the loop's side keeps publishing meanwhile."""
+    from websockets.asyncio.client import connect
+    from websockets.exceptions import InvalidStatus
+
+    async def hello(ws):
+        msg = json.loads(await asyncio.wait_for(ws.recv(), 5))
+        return msg["op"]
+
+    async def scenario(view):
+        a = await connect(view.url, subprotocols=SUBPROTOCOLS, open_timeout=5)
+        b = await connect(view.url, subprotocols=SUBPROTOCOLS, open_timeout=5)
+        assert await hello(a) == "serverInfo" and await hello(b) == "serverInfo"
+        assert view.clients == 2
+        with pytest.raises(InvalidStatus) as ei:
+            await connect(view.url, subprotocols=SUBPROTOCOLS, open_timeout=5)
+        assert ei.value.response.status_code == 503 and view.refused == 1
+        for k in range(100):
+            view.log_force(k * 0.01, 20.0, 19.5, 1e-3)
+        await a.close()
+        for _ in range(100):  # the front frees the place when the viewer's connection ends
+            if view.clients == 1:
+                break
+            await asyncio.sleep(0.02)
+        assert view.clients == 1
+        c = await connect(view.url, subprotocols=SUBPROTOCOLS, open_timeout=5)
+        assert await hello(c) == "serverInfo" and view.clients == 2
+        await b.close()
+        await c.close()
+
+    with LiveView(port=0, max_clients=2) as view:
+        asyncio.run(asyncio.wait_for(scenario(view), 30))
+    with pytest.raises(Exception, match="--viz-max-clients"):
+        LiveView(port=0, max_clients=0)
