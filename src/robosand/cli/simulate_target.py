@@ -114,6 +114,13 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
                            passes=passes, dx=dx, names=OPTIONS)
     chosen = ((IDEAL_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
+    from ..depthmap.estimate import estimate_text, job_estimate, scenario_plan
+
+    estimate = job_estimate(sc.target, scenario_plan(sc, cfg), k_p=know.k_p, rpm=know.rpm, R=cfg.sander.pad_radius,
+                            E=cfg.sander.eccentricity,
+                            max_force=cfg.target.max_force if max_force is None else max_force)
+    if not as_json:  # before the run: what the job holds and needs
+        click.echo("\n".join(estimate_text(estimate)), err=True)
     if out is not None:
         out = output_dir(out)
     if surface is None:
@@ -150,7 +157,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
         save_figure(fig_target_forces(sc, res), out, f"target_{scenario}_forces")
     result = {"scenario": scenario, "ideal": bool(ideal), "profile": know.source, "grid": sc.grid.to_dict(), "info": sc.info,
               "surface": "flat" if surface is None else _describe(surface_spec, surface), "pad_stiffness": k,
-              "modes": {m: r.to_json() for m, r in res.items()}}
+              "job_estimate": estimate, "modes": {m: r.to_json() for m, r in res.items()}}
     if len(res) == 1:
         result["metrics"] = next(iter(res.values())).metrics
     else:

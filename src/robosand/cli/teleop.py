@@ -123,7 +123,7 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
         from ..devices.gamepad import Gamepad
 
         Gamepad.wait_for_controller(cfg, say=lambda m: click.echo(m, err=True))
-    logger = view = None
+    logger = view = estimate = None
     try:
         if log_path is not None:
             from ..runtime.runlog import RunLogger
@@ -152,6 +152,9 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
             run, summary = run_on_arm(cfg, robot_ip, ft=ft_spec, panel_at=arm_at, duration=duration, **common)
         else:
             run = build_twin_run(cfg, faults=faults, **common)
+            estimate = _job_estimate(run, cfg, know)
+            if estimate is not None and not as_json:  # before the run: what the target holds and needs
+                click.echo("\n".join(_estimate_text(estimate)), err=True)
             if duration is None:
                 duration = run.script.t_end + 1.0 if input_spec.startswith("script:") else 20.0
             summary = run.loop.run(duration, realtime=not fast)
@@ -161,6 +164,8 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
         if view is not None:
             view.close()
     summary["profile"] = know.source
+    if backend != "franka" and estimate is not None:
+        summary["job_estimate"] = estimate
     if log_path is not None:
         summary["log"] = str(log_path)
     summary["removal"] = _removal_metrics(run, cfg, know)
@@ -191,6 +196,29 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
         table(rows)
 
     emit(summary, as_json, human)
+
+
+def _job_estimate(run, cfg, know):
+    """The map-aware run's job estimate (robosand.depthmap.estimate) from its target and the script's plan."""
+    if run.map_law is None:
+        return None
+    from ..depthmap.estimate import job_estimate, raster_plan, stroke_plan
+
+    sc, plan = run.script, None
+    if hasattr(sc, "peak_speed") and hasattr(sc, "periods"):  # the scripted stroke
+        plan = stroke_plan(sc.amplitude, sc.peak_speed, sc.periods)
+    elif getattr(sc, "plan", None):  # a scripted raster
+        p = sc.plan
+        plan = raster_plan(p["half"], p["lane"], p["speed"], cfg.teleop.max_acceleration, cfg.sander.pad_radius,
+                           p["coverages"])
+    return job_estimate(run.map_law.target, plan, k_p=know.k_p, rpm=know.rpm, R=cfg.sander.pad_radius,
+                        E=cfg.sander.eccentricity, max_force=cfg.safety.max_force)
+
+
+def _estimate_text(e):
+    from ..depthmap.estimate import estimate_text
+
+    return estimate_text(e)
 
 
 def _fault_text(f: dict) -> str:

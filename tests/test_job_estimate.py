@@ -1,0 +1,236 @@
+"""The job estimate (robosand.depthmap.estimate): volume, coverages, time, the up-front 'cannot reach' line.
+
+Every expected number is computed here independently: the volume as an analytic integral of the
+target (the stroke's stadium, a Gaussian bump) and as a trapezoid integral of the map; the depth per
+pass from Preston's rate (Eq. 3.1 with v = E omega, 3.17) times the pad's mean dwell on a crossed
+line (3.15); a raster coverage from the pad's area over the raster's time density 1 / (lane v); the
+removal of one simulated coverage at the force bound; the raster's time from its own path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.special import erf
+
+from robosand.config import Config
+from robosand.depthmap.estimate import job_estimate, raster_plan, scenario_plan, stroke_plan
+from robosand.depthmap.scenarios import bump_scenario, stroke_scenario
+from robosand.profile import thesis_defaults
+from robosand.rpm import RpmModel
+
+RPM_TO_RAD = 2 * math.pi / 60
+
+
+def _omega(rpm: RpmModel, f: float) -> float:
+    return (rpm.intercept_rpm + rpm.slope_rpm_per_n * f) * RPM_TO_RAD
+
+
+def _pass_depth(k_p, f, omega, R, E, v):
+    """Preston's rate at the mean pressure times the mean dwell on a crossed line, pi R / (2 v)."""
+    rate = k_p * (f / (math.pi * R * R)) * (E * omega)
+    return rate * math.pi * R / (2 * v)
+
+
+def _estimate(cfg, sc, know, f):
+    return job_estimate(sc.target, scenario_plan(sc, cfg), k_p=know.k_p, rpm=know.rpm, R=cfg.sander.pad_radius,
+                        E=cfg.sander.eccentricity, max_force=f)
+
+
+ODD = dataclasses.replace(thesis_defaults(Config()), k_p=3.1e-9, rpm=RpmModel(5200.0, -21.0), source="odd")
+
+
+@pytest.mark.parametrize("depth,amp,dx", [(25e-6, 0.2, 1e-3), (7e-6, 0.12, 2e-3), (300e-6, 0.25, 1.5e-3)])
+def test_stroke_volume_is_the_stadium(cfg, depth, amp, dx):
+    sc = stroke_scenario(cfg, depth=depth, amplitude=amp, dx=dx, periods=1)
+    e = _estimate(cfg, sc, thesis_defaults(cfg), 35.0)
+    R = cfg.sander.pad_radius
+    stadium = 2 * amp * 2 * R + math.pi * R * R  # the band within R of the segment |x| <= A
+    assert e["volume_m3"] == pytest.approx(depth * stadium, rel=0.01 * dx / 1e-3)
+    assert e["peak_depth_m"] == pytest.approx(depth, rel=1e-12)
+    assert e["mean_depth_m"] == pytest.approx(depth, rel=1e-12)
+    assert e["area_m2"] == pytest.approx(stadium, rel=0.01 * dx / 1e-3)
+
+
+@pytest.mark.parametrize("H,sigma,at,dx", [(50e-6, 0.03, (0.0, 0.0), 1e-3), (2e-3, 0.045, (0.03, -0.02), 2e-3),
+                                           (12e-6, 0.025, (-0.01, 0.04), 1.5e-3)])
+def test_gaussian_volume_and_mean(cfg, H, sigma, at, dx):
+    """A Gaussian target: the volume is 2 pi sigma^2 H (the grid reaches 6 sigma); the mean over the cells at
+    least 2 % of the peak is its mean over the disk r <= sigma sqrt(2 ln 50)."""
+    from robosand.depthmap.maps import TargetMap
+    from robosand.removal import Grid
+
+    m = 6 * sigma
+    g = Grid.covering(at[0] - m, at[0] + m, at[1] - m, at[1] + m, dx)
+    r2 = (g.x[None, :] - at[0]) ** 2 + (g.y[:, None] - at[1]) ** 2
+    e = job_estimate(TargetMap(g, H * np.exp(-r2 / (2 * sigma ** 2))), None, k_p=1.362e-9, rpm=RpmModel(5946, 0),
+                     R=0.0635, E=0.0047625, max_force=35.0)
+    assert e["volume_m3"] == pytest.approx(2 * math.pi * sigma ** 2 * H, rel=1e-6)
+    rc2 = 2 * sigma ** 2 * math.log(50)  # T = 2 % of the peak
+    area = math.pi * rc2
+    assert e["area_m2"] == pytest.approx(area, rel=0.02 * dx / 1e-3)
+    mean = 2 * math.pi * sigma ** 2 * H * (1 - 0.02) / area  # the Gaussian's integral over that disk / its area
+    assert e["mean_depth_m"] == pytest.approx(mean, rel=0.02 * dx / 1e-3)
+    assert e["plan"] is None and "coverages_needed" not in e
+
+
+@pytest.mark.parametrize("H,sigma,at", [(50e-6, 0.03, (0.0, 0.0)), (2e-3, 0.045, (0.03, -0.02)),
+                                        (12e-6, 0.025, (-0.01, 0.04))])
+def test_bump_volume_is_the_target_maps_integral(cfg, H, sigma, at):
+    sc = bump_scenario(cfg, height=H, sigma=sigma, at=at, dx=3e-3)
+    e = _estimate(cfg, sc, thesis_defaults(cfg), 35.0)
+    g = sc.grid
+    trap = np.trapezoid(np.trapezoid(sc.target.depth, g.x, axis=1), g.y)
+    assert e["volume_m3"] == pytest.approx(trap, rel=1e-3)
+    assert e["peak_depth_m"] == pytest.approx(float(sc.target.depth.max()), rel=1e-12)
+
+
+@pytest.mark.parametrize("know", [thesis_defaults(Config()), ODD], ids=["thesis", "odd-profile"])
+@pytest.mark.parametrize("f,v,depth", [(35.0, 0.18, 25e-6), (20.0, 0.08, 60e-6), (12.5, 0.3, 4e-6)])
+def test_stroke_coverages_are_peak_over_preston_pass(cfg, know, f, v, depth):
+    sc = stroke_scenario(cfg, depth=depth, speed=v, periods=2, dx=4e-3)
+    e = _estimate(cfg, sc, know, f)
+    R, E = cfg.sander.pad_radius, cfg.sander.eccentricity
+    h = _pass_depth(know.k_p, f, _omega(know.rpm, f), R, E, v)
+    assert e["depth_per_pass_m"] == pytest.approx(h, rel=1e-9)
+    assert e["coverages_needed"] == pytest.approx(depth / h, rel=1e-9)
+    A = cfg.stroke.amplitude
+    assert e["time_s"] == pytest.approx(math.ceil(depth / h - 1e-9) * math.pi * A / v, rel=1e-9)  # half periods
+    assert e["reachable"] == (depth / h <= 4.0)
+    assert e["left_m"] == pytest.approx(max(depth - 4 * h, 0.0), abs=1e-15)
+
+
+@pytest.mark.parametrize("know", [thesis_defaults(Config()), ODD], ids=["thesis", "odd-profile"])
+@pytest.mark.parametrize("f,v,lane,H", [(35.0, 0.15, 0.03, 50e-6), (22.0, 0.1, 0.02, 2e-3), (30.0, 0.25, 0.045, 80e-6)])
+def test_raster_coverages_are_peak_over_area_time_density(cfg, know, f, v, lane, H):
+    sc = bump_scenario(cfg, height=H, sigma=0.03, lane=lane, speed=v, passes=2, dx=4e-3)
+    e = _estimate(cfg, sc, know, f)
+    R, E = cfg.sander.pad_radius, cfg.sander.eccentricity
+    w = _omega(know.rpm, f)
+    # a coverage spends 1 / (lane v) s per m^2: the pad's area pi R^2 at Preston's rate k_p (F / pi R^2) E w
+    per_cov = know.k_p * f * E * w / (lane * v)
+    assert e["depth_per_coverage_m"] == pytest.approx(per_cov, rel=1e-9)
+    assert e["depth_per_pass_m"] == pytest.approx(_pass_depth(know.k_p, f, w, R, E, v), rel=1e-9)
+    peak = float(sc.target.depth.max())
+    assert e["coverages_needed"] == pytest.approx(peak / per_cov, rel=1e-9)
+    assert e["reachable"] == (peak / per_cov <= 2)
+
+
+@pytest.mark.parametrize("lane,v,half", [(0.03, 0.15, 0.09), (0.02, 0.1, 0.06), (0.045, 0.25, 0.12)])
+def test_raster_time_is_the_planned_paths(cfg, lane, v, half):
+    """N coverages of the estimate take what an N-coverage raster path takes; a coverage's length is its lanes
+    and step-overs (each a rest-to-rest move: length / v + v / a at the bounded acceleration)."""
+    from robosand.depthmap.paths import raster_path
+
+    from robosand.depthmap.maps import TargetMap
+    from robosand.removal import Grid
+
+    know, f, a = thesis_defaults(cfg), 35.0, cfg.motion.max_acceleration
+    per = know.k_p * f * cfg.sander.eccentricity * _omega(know.rpm, f) / (lane * v)  # a coverage's depth
+    p = raster_plan(half, lane, v, a, cfg.sander.pad_radius, 2)
+    n = int(math.floor(2 * half / lane + 1e-9)) + 1
+    assert p.length == pytest.approx(n * 2 * half + (n - 1) * lane, rel=1e-12)
+    for N in (1, 3, 6):  # the estimate's time for N coverages against the N-coverage path's
+        e = job_estimate(TargetMap(Grid(0, 0, 1e-3, 2, 2), np.full((2, 2), N * 0.999 * per)), p, k_p=know.k_p,
+                         rpm=know.rpm, R=cfg.sander.pad_radius, E=cfg.sander.eccentricity, max_force=f)
+        assert e["time_s"] == pytest.approx(raster_path((0, 0), half, lane, v, a, 100.0, N).duration, rel=1e-6)
+
+    def move(L):  # a rest-to-rest move of length L at speed v, acceleration a
+        return L / v + v / a if L * a >= v * v else 2 * math.sqrt(L / a)
+
+    lanes = n * move(2 * half)
+    steps = (n - 1) * move(lane)
+    o = (n - 1) * lane / 2  # the outer lanes' offset; coverage 1 ends its last lane at x = +-half
+    end = (half if (n - 1) % 2 == 0 else -half, o)
+    link = move(math.hypot(end[0] + o, end[1] + half))  # to coverage 2's first lane, x = -o from y = -half
+    assert p.time == pytest.approx(lanes + steps, rel=1e-9)
+    assert p.link == pytest.approx(link, rel=1e-9)
+
+
+def test_one_coverage_at_the_bound_removes_the_estimate(cfg):
+    """Physics: the removal map of one raster coverage at the force bound (the stack's k_p, constant orbit
+    speed) averages the estimate's depth per coverage over the raster's interior (a lane period wide)."""
+    from robosand.depthmap.paths import raster_path
+    from robosand.removal import Grid, removal_map
+
+    know = thesis_defaults(cfg)
+    sd = cfg.sander
+    half, lane, v, f = 0.12, 0.03, 0.15, 35.0
+    path = raster_path((0.0, 0.0), half, lane, v, cfg.motion.max_acceleration, 100.0, 1)
+    g = Grid.covering(-0.2, 0.2, -0.2, 0.2, 2e-3)
+    d = removal_map(g, path.t, path.xy, f, sd.orbit_speed, know.k_p, sd.pad_radius, sd.eccentricity)
+    inner = (np.abs(g.x)[None, :] <= 0.05) & (np.abs(g.y)[:, None] <= lane)
+    p = raster_plan(half, lane, v, cfg.motion.max_acceleration, sd.pad_radius, 1)
+    from robosand.depthmap.maps import TargetMap
+
+    e = job_estimate(TargetMap(g, np.full(g.shape, 1e-5)), p, k_p=know.k_p, rpm=know.rpm, R=sd.pad_radius,
+                     E=sd.eccentricity, max_force=f)
+    assert float(d[inner].mean()) == pytest.approx(e["depth_per_coverage_m"], rel=0.03)
+
+
+def test_no_twin_truth(cfg):
+    """The estimate is the same on a twin unlike the defaults (its k_p, its sander): it reads the stack only."""
+    sc = bump_scenario(cfg, sigma=0.03, dx=4e-3)
+    odd = cfg.replace("twin.material", k_p=4e-9).replace("twin.sander", free_rpm=4000.0)
+    assert _estimate(odd, sc, thesis_defaults(odd), 35.0) == _estimate(cfg, sc, thesis_defaults(cfg), 35.0)
+
+
+def _needed(cfg, depth, f=35.0, v=None):
+    v = cfg.stroke.peak_speed if v is None else v
+    return depth / _pass_depth(cfg.material.k_p, f, cfg.sander.orbit_speed, cfg.sander.pad_radius,
+                               cfg.sander.eccentricity, v)
+
+
+@pytest.mark.parametrize("depth_um,periods", [(100, 1), (19.5, 1.5), (17.7, 1.5), (25, 4)])
+def test_cli_cannot_reach_line(run_cli, cfg, depth_um, periods):
+    code, out, err = run_cli("simulate", "target", "--scenario", "stroke", "--ideal", "--mode", "constant-force",
+                             "--grid", "6mm", "--target", f"{depth_um}um", "--periods", periods)
+    assert code == 0
+    need = _needed(cfg, depth_um * 1e-6)
+    assert "job estimate:" in err and "mm^3" in err
+    line = [ln for ln in err.splitlines() if ln.startswith("the target needs about")]
+    if need > 2 * periods:
+        h = depth_um * 1e-6 / need
+        left = depth_um - 2 * periods * h * 1e6
+        assert line == [f"the target needs about {math.ceil(need)} coverages; this run makes {2 * periods:g}: "
+                        f"expect {left:.3g} um left"]
+    else:
+        assert line == []
+    assert "job estimate" not in out
+
+
+def test_cli_json_has_the_object(run_cli, cfg, tmp_path):
+    toml = tmp_path / "c.toml"
+    toml.write_text("[material]\nk_p = 2.7e-9\n[target]\nmax_force = \"25N\"\n")
+    code, out, err = run_cli("simulate", "target", "--scenario", "bump", "--bump-sigma", "30mm", "--grid", "4mm",
+                             "--ideal", "--mode", "constant-force", "--bump-height", "200um", "--config", toml, "--json")
+    assert code == 0 and "job estimate" not in err
+    e = json.loads(out)["job_estimate"]
+    per = 2.7e-9 * 25.0 * cfg.sander.eccentricity * cfg.sander.orbit_speed / (cfg.target.lane * cfg.target.raster_speed)
+    assert e["depth_per_coverage_m"] == pytest.approx(per, rel=1e-9)
+    assert e["coverages_needed"] == pytest.approx(e["peak_depth_m"] / per, rel=1e-9)
+    assert e["peak_depth_m"] == pytest.approx(200e-6, rel=0.02)
+    assert e["reachable"] is (e["peak_depth_m"] / per <= 2) and e["coverages_planned"] == 2
+    assert e["volume_m3"] == pytest.approx(2 * math.pi * 0.03 ** 2 * 200e-6, rel=0.02)
+
+
+def test_teleop_map_aware_says_it_up_front(run_cli, cfg):
+    need = _needed(cfg, 30e-6, f=cfg.safety.max_force)
+    code, out, err = run_cli("teleop", "--mode", "map-aware", "--target", "30um", "--periods", "0.5", "--fast",
+                             "--duration", "3s", "--json")
+    assert code == 0
+    e = json.loads(out)["job_estimate"]
+    assert e["coverages_needed"] == pytest.approx(need, rel=1e-9) and e["coverages_planned"] == 1
+    assert e["reachable"] is False
+    assert e["mean_depth_m"] == pytest.approx(30e-6, rel=1e-12)
+    code, out, err = run_cli("teleop", "--mode", "map-aware", "--target", "30um", "--periods", "0.5", "--fast",
+                             "--duration", "3s")
+    assert code == 0
+    assert f"the target needs about {math.ceil(need)} coverages; this run makes 1: " in err
+    assert "job estimate: " in err and "ticks" in out
+    code, out, err = run_cli("teleop", "--mode", "constant-mrr", "--fast", "--duration", "2s", "--json")
+    assert code == 0 and "job_estimate" not in json.loads(out)
