@@ -179,6 +179,18 @@ def test_no_twin_truth(cfg):
     assert _estimate(odd, sc, thesis_defaults(odd), 35.0) == _estimate(cfg, sc, thesis_defaults(cfg), 35.0)
 
 
+def test_a_stalled_sander_removes_nothing(cfg):
+    """An rpm model whose orbit speed is <= 0 at the force bound (1000 - 40 x 35 rpm): no coverage reaches."""
+    from robosand.depthmap.estimate import estimate_text
+
+    sc = stroke_scenario(cfg, depth=10e-6, periods=1, dx=4e-3)
+    know = dataclasses.replace(thesis_defaults(cfg), rpm=RpmModel(1000.0, -40.0))
+    e = _estimate(cfg, sc, know, 35.0)
+    assert e["depth_per_pass_m"] == 0.0 and math.isinf(e["coverages_needed"]) and e["reachable"] is False
+    assert e["left_m"] == pytest.approx(10e-6, rel=1e-12)
+    assert "stalls the sander" in estimate_text(e)[-1]
+
+
 def _needed(cfg, depth, f=35.0, v=None):
     v = cfg.stroke.peak_speed if v is None else v
     return depth / _pass_depth(cfg.material.k_p, f, cfg.sander.orbit_speed, cfg.sander.pad_radius,

@@ -104,7 +104,8 @@ def job_estimate(target, plan: CoveragePlan | None, *, k_p: float, rpm, R: float
         out["plan"] = None
         return out
     omega = float(rpm.omega(max_force))
-    h = float(depth_per_pass(max_force, plan.speed, omega, k_p, R, E, exact=False))  # Eq. 3.18
+    # Eq. 3.18; an rpm model that stalls the sander at the bound removes nothing there
+    h = float(depth_per_pass(max_force, plan.speed, omega, k_p, R, E, exact=False)) if omega > 0 else 0.0
     per = h * plan.passes
     need = peak / per if per > 0 else math.inf
     planned = plan.coverages
@@ -146,13 +147,17 @@ def estimate_text(e: dict) -> list[str]:
         lines.append("  no planned path: the coverages and the time depend on the operator's speed")
         return lines
     t = e["time_s"]
+    if not math.isfinite(e["coverages_needed"]):
+        lines.append(f"  at {e['max_force_n']:.3g} N the rpm model stalls the sander "
+                     f"({e['orbit_speed_rad_s']:.3g} rad/s): no coverage removes anything")
+        return lines
     when = f"{t / 60:.3g} min" if t >= 120 else f"{t:.3g} s"
     lines.append(f"  at {e['max_force_n']:.3g} N and {e['speed_m_s']:.3g} m/s a {e['plan']} coverage removes up to "
                  f"{_n(e['depth_per_coverage_m'] * 1e6)} um ({e['passes_per_coverage']:.3g} pass{'' if e['passes_per_coverage'] == 1 else 'es'} of "
                  f"{_n(e['depth_per_pass_m'] * 1e6)} um, Eq. 3.18): about {_count(_whole(e['coverages_needed']), 'coverage')}, "
                  f"{when} ({e['coverage_length_m']:.3g} m / {e['speed_m_s']:.3g} m/s + "
                  f"{e['turnaround_s']:.3g} s of turnarounds each)")
-    if e.get("reachable") is False:
+    if e.get("reachable") is False and e["coverages_planned"] is not None:
         lines.append(f"the target needs about {_whole(e['coverages_needed']):g} coverages; this run makes "
                      f"{e['coverages_planned']:g}: expect {_n(e['left_m'] * 1e6)} um left")
     return lines
