@@ -41,6 +41,8 @@ from .common import output_dir, output_file  # output folders and files: --overw
 @click.option("--viz", is_flag=True, help="Serve a live Foxglove view (WebSocket) while running.")
 @click.option("--viz-host", default="127.0.0.1", show_default=True, help="Address of the live view (loopback by default).")
 @click.option("--viz-port", type=click.IntRange(1, 65535), default=8765, show_default=True, help="Port of the live view.")
+@click.option("--viz-max-clients", type=click.IntRange(1, 64), default=4, show_default=True,
+              help="Viewers of the live view at once; one more is refused (HTTP 503).")
 @click.option("--panel", type=click.Choice(["flat", "moose-nose", "sidewall"]), default=None,
               help="The twin's part (default: config teleop.panel, flat).")
 @click.option("--periods", type=FiniteRange(min=0, max=1000, min_open=True), default=1.0, show_default=True,
@@ -62,7 +64,7 @@ from .common import output_dir, output_file  # output folders and files: --overw
 @config_option
 @json_option
 @out_option
-def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port,
+def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, duration, rate, fast, busy_wait, headless, log_path, faults, viz, viz_host, viz_port, viz_max_clients,
            panel, periods, trigger, target_depth, bump_height, bump_sigma, bump_at, thesis_controller, with_optimum, profile_dir, seed,
            config_path,
            as_json, out):
@@ -140,7 +142,7 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
             warning = exposure_warning(viz_host)
             if warning:
                 click.echo(f"robosand: warning: {warning}", err=True)
-            view = LiveView(viz_host, viz_port)
+            view = LiveView(viz_host, viz_port, max_clients=viz_max_clients)
             if not as_json:
                 click.echo(f"live view: {view.url} (Foxglove: open connection)", err=True)
         common = dict(mode=mode, input_spec=input_spec, rate=rate, logger=_tee(logger, view), seed=seed, panel=panel,
