@@ -606,6 +606,13 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell):
         pytest.xfail(f"the stroke on the arm ends in a reflex: {err.strip().splitlines()[-1]}")
     assert code == 0, err[-3000:]
     s = json.loads(out)
+    stalls = [f for f in s["faults"] if f["kind"] == "loop-stall" and not f["injected"]]
+    if stalls:
+        # the machine held the loop thread past its watchdog (nothing injected one): the supervisor
+        # retracted, as it must, and the stroke ended off the part early (seen once in ~6 runs with
+        # the simulator and the arm's control process on the same two cores)
+        assert s["final_state"] != "sanding" and s["final_force_n"] < 2.0, s
+        pytest.xfail(f"the loop stalled on this machine at {stalls[0].get('t_s')} s (watchdog retract)")
     assert "aborting the motion" not in sim.text() and "violation" not in sim.text().lower(), sim.text()[-3000:]
     assert s["arm"]["fault"] is None
     # the duration's ticks, then the end-of-run retract until the part is unloaded (at most the supervisor's
