@@ -21,6 +21,7 @@ paces on monotonic deadlines; ``realtime=False`` (``--fast``) runs the twin on s
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import time
@@ -174,6 +175,12 @@ class OperatorLoop:
         self.watchdog = wd = self._watchdog()
         switch = sys.getswitchinterval()
         try:
+            if realtime:
+                # what exists now (modules, the scan, the maps) is out of the collector's reach for the
+                # run, so a full collection walks only what the run made: one over the whole heap
+                # stopped the loop 16.6 ms in a 10 s run at 500 Hz here, 31 ms under load (a loop stall)
+                gc.collect()
+                gc.freeze()
             pacer.start()
             for dev in self.clocked:
                 dev.use_clock(pacer.now)
@@ -198,6 +205,8 @@ class OperatorLoop:
         finally:
             wd.stop()
             sys.setswitchinterval(switch)
+            if realtime:
+                gc.unfreeze()
             for dev in self.clocked:
                 dev.use_clock(None)
             self._close()
