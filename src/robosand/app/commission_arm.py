@@ -160,7 +160,7 @@ class ArmCommissioning:
     def to_json(self) -> dict:
         c = self.design.to_json()
         return {"profile": str(self.out), "backend": "franka", "base_profile": self.base,
-                "plant": {**self.plant.to_json(), "dc_gain": self.plant.dc_gain, "fit_percent": self.plant.fit_percent},
+                "plant": self.plant.to_json(),
                 "controller": c, "sweep": {"duration_s": float(self.sweep.t[-1] + 1.0 / self.sweep.rate),
                                            "rate_hz": self.sweep.rate, "overruns": self.sweep.overruns,
                                            "force_mean_n": float(np.mean(self.sweep.force)),

@@ -96,10 +96,7 @@ def _commission_franka(config_path, out, seed, robot_ip, ft_spec, panel_at, base
 
     if not robot_ip:
         raise InputError("--backend franka: give --robot-ip HOST")
-    kind, _ = parse_ft(ft_spec)
-    if kind == "franka":
-        raise InputError("--ft franka: the arm's wrench estimate is not a sensor to identify a plant on; "
-                         "use --ft twin or --ft netft:HOST")
+    parse_ft(ft_spec)  # a malformed spec is named before anything runs (--ft franka: by the sweep, before it moves)
     arm_at = parse_panel_at(panel_at)
     cfg = load_cfg(config_path)
     say = show_progress(as_json)
