@@ -463,6 +463,48 @@ def test_part_frame_robot_goal_pose_of_2_2_2(panel_at, mount):
     assert not robot.in_workspace(np.array([1.2, 0.0, 0.2]))
 
 
+def test_the_watchdogs_lift_in_its_thread_leaves_the_loops_ik_alone():
+    """The watchdog lifts the pad from its own thread while the loop's thread may be inside an IK: with
+    the interpreter switching threads every microsecond, the loop's IK along a path and the lifts computed
+    meanwhile are bit for bit what each gives alone (the lift has kinematics of its own)."""
+    import threading
+
+    from robosand.app.franka import FrankaPartRobot
+
+    robot = FrankaPartRobot()
+    xs = np.linspace(-0.1, 0.1, 150)
+    poses = [robot.pose_for_contact((x, 0.02 * x, 0.0), (0.0, 0.0, 1.0), 0.002) for x in xs]
+
+    def path():
+        q, out = robot.q_home.copy(), []
+        for pos, axis in poses:
+            q = robot.ik(pos, axis, q).q
+            out.append(q)
+        return out
+
+    alone = path()
+    lifts_alone = [robot.lift_joints(q, 0.03) for q in alone[::10]]
+    lifts, stop = [], threading.Event()
+
+    def watchdog():
+        while not stop.is_set():
+            lifts.append([robot.lift_joints(q, 0.03) for q in alone[::10]])
+
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    th = threading.Thread(target=watchdog)
+    th.start()
+    try:
+        together = path()
+    finally:
+        stop.set()
+        th.join()
+        sys.setswitchinterval(switch)
+    assert len(lifts) >= 1
+    assert all(np.array_equal(a, b) for a, b in zip(alone, together))
+    assert all(np.array_equal(a, b) for run in lifts for a, b in zip(lifts_alone, run))
+
+
 def test_twin_contact_at_the_arms_measured_pose_through_the_control_process(new_sim):
     """--ft twin's wiring: the twin's penetration is the panel's height over the pad that the
     DH table puts at the arm's *measured* joints (streamed by the control process)."""
@@ -534,7 +576,7 @@ def test_control_process_reports_a_killed_simulator(new_sim):
 
 
 # ---- the operator loop on the arm: `teleop --backend franka` ---------------------------------------
-STROKE_RATE_HZ = 500  # see docs/franka.md, "The loop's rate on the arm"
+STROKE_RATE_HZ = 1000  # the FCI's own rate; see docs/franka.md, "The loop's rate on the arm"
 
 
 @pytest.fixture(scope="module")
@@ -615,6 +657,14 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell):
         pytest.xfail(f"the loop stalled on this machine at {stalls[0].get('t_s')} s (watchdog retract)")
     assert "aborting the motion" not in sim.text() and "violation" not in sim.text().lower(), sim.text()[-3000:]
     assert s["arm"]["fault"] is None
+    # the stream's first three differences within the fractions of the FR3's limits the stream keeps to
+    # (the robot's datasheet limits: 10 rad/s^2 and 5,000 rad/s^3 on every joint, 2.62 rad/s on joint 1-4)
+    from robosand.devices.franka.model import FR3
+
+    peak = s["arm"]["peak_command"]
+    assert peak["acceleration_rad_s2"] <= 0.3 * min(FR3.ddq_max) * (1 + 1e-9), peak
+    assert peak["jerk_rad_s3"] <= 0.2 * min(FR3.dddq_max) * (1 + 1e-9), peak
+    assert peak["velocity_rad_s"] <= 0.3 * max(FR3.dq_max), peak
     # the duration's ticks, then the end-of-run retract until the part is unloaded (at most the supervisor's
     # retract bound and a margin of 0.1 s, as the loop allows), ending off the part
     sc = Config().safety

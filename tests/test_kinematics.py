@@ -216,3 +216,45 @@ def test_rotation_quaternion_of_a_turn_about_z():
     th = 0.3
     R = np.array([[math.cos(th), -math.sin(th), 0.0], [math.sin(th), math.cos(th), 0.0], [0.0, 0.0, 1.0]])
     assert np.allclose(rotation_quaternion(R), [0.0, 0.0, math.sin(th / 2), math.cos(th / 2)])
+
+
+def _fresh_fk(robot, q):
+    """The pad's pose by pinocchio on work data of its own (no state shared with ``robot``)."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, np.asarray(q, dtype=float))
+    M = pin.updateFramePlacement(robot.model, data, robot.model.getFrameId("pad"))
+    return M.translation.copy(), M.rotation.copy()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fk_and_ik_keep_no_stale_state_across_joints(robot, seed):
+    """The robot keeps the pad's placement at the last joints it evaluated: FK after IK calls, FK of other
+    frames and of other joints in any order is the pose pinocchio computes afresh for those joints, and a
+    warm-started IK gives bit for bit what a robot with no history gives from the same start."""
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.lower, robot.upper
+    qs = [lo + (hi - lo) * rng.uniform(0.2, 0.8, robot.nq) for _ in range(8)]
+    fresh = robot.clone()
+    for k in range(40):
+        q = qs[rng.integers(len(qs))]
+        what = rng.integers(4)
+        if what == 0:
+            p, R = robot.fk(q)
+            p0, R0 = _fresh_fk(robot, q)
+            assert np.array_equal(p, p0) and np.array_equal(R, R0)
+        elif what == 1:
+            robot.frame(q, "ft_sensor")  # another frame moves pinocchio's data, not the pad's kept placement
+            p, _ = robot.fk(qs[0])
+            assert np.array_equal(p, _fresh_fk(robot, qs[0])[0])
+        else:
+            target = _fresh_fk(robot, qs[rng.integers(len(qs))])
+            res = robot.ik(target[0] + rng.normal(0, 1e-3, 3), target[1][:, 2], q)
+            ref = robot.clone().ik(target[0] + 0.0, target[1][:, 2], q) if what == 3 else None
+            if ref is not None:  # the same call on a robot with no history
+                res2 = robot.ik(target[0] + 0.0, target[1][:, 2], q)
+                assert np.array_equal(res2.q, ref.q) and res2.iterations == ref.iterations
+            p, R = robot.fk(res.q)
+            assert np.array_equal(p, _fresh_fk(robot, res.q)[0])
+    assert np.array_equal(fresh.fk(qs[1])[0], _fresh_fk(robot, qs[1])[0])

@@ -170,6 +170,10 @@ class Robot:
         if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper)) and np.all(self.lower < self.upper)):
             raise InputError(f"{urdf_path}: every joint needs finite limits, lower < upper")
         self._fid = model.getFrameId(TOOL_FRAME)
+        # the pad's placement and Jacobian at the last joints evaluated (keyed by their bytes): the loop's
+        # next IK starts from the joints the last one ended on, and its record's FK reads the same joints
+        self._key_H = self._key_J = None
+        self._H = self._J = self._HJ = None
         self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         prismatic = np.array([model.joints[i].shortname().startswith("JointModelP") for i in range(1, model.njoints)])
         self.prismatic = prismatic
@@ -199,6 +203,14 @@ class Robot:
         self._lam2I = (self.damping ** 2) * np.eye(5)
         self._zero = np.zeros(self.nq)
 
+    def clone(self) -> "Robot":
+        """The same robot with its own pinocchio work data (for another thread)."""
+        other = Robot(self.model, self.urdf_path, damping=self.damping, posture_gain=self.posture_gain,
+                      max_step_position=self.max_step_position, max_step_angle=self.max_step_angle)
+        other.lower, other.upper = self.lower.copy(), self.upper.copy()
+        other.q_home, other.q_rest = self.q_home.copy(), self.q_rest.copy()
+        return other
+
     # ---- construction --------------------------------------------------------------------
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> "Robot":
@@ -227,10 +239,26 @@ class Robot:
         pin = self._pin
         if not self.model.existFrame(name):
             raise ValueError(f"unknown frame {name!r}")
+        q = np.asarray(q, dtype=float)
+        if name == TOOL_FRAME:
+            H = self._placement(q)
+            return H[:3, 3].copy(), H[:3, :3].copy()
         fid = self.model.getFrameId(name)
-        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        pin.forwardKinematics(self.model, self.data, q)
         M = pin.updateFramePlacement(self.model, self.data, fid)
         return M.translation.copy(), M.rotation.copy()
+
+    def _placement(self, q: np.ndarray) -> np.ndarray:
+        """The pad's homogeneous placement at ``q`` (the last one kept: the same joints are not solved twice)."""
+        key = q.tobytes()
+        if key == self._key_J:
+            return self._HJ
+        if key != self._key_H:
+            pin = self._pin
+            pin.forwardKinematics(self.model, self.data, q)
+            self._H = pin.updateFramePlacement(self.model, self.data, self._fid).homogeneous
+            self._key_H = key
+        return self._H
 
     def jacobian(self, q) -> np.ndarray:
         """6 x nq Jacobian of the pad frame (linear rows, then angular), world-aligned axes."""
@@ -270,8 +298,13 @@ class Robot:
     # ---- inverse kinematics --------------------------------------------------------------
     def _evaluate(self, q: np.ndarray, p_des, a_des):
         """Task error (5,) in self._e, the 5 x nq task Jacobian in self._J5, and both errors."""
-        J = self._pin.computeFrameJacobian(self.model, self.data, q, self._fid, self._lwa)
-        H = self.data.oMf[self._fid].homogeneous
+        key = q.tobytes()
+        if key == self._key_J:
+            J, H = self._J, self._HJ
+        else:
+            J = self._pin.computeFrameJacobian(self.model, self.data, q, self._fid, self._lwa)
+            H = self.data.oMf[self._fid].homogeneous
+            self._key_J, self._J, self._HJ = key, J, H
         (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), _ = H.tolist()
         ex, ey, ez = p_des[0] - px, p_des[1] - py, p_des[2] - pz
         ax, ay, az = a_des

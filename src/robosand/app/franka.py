@@ -13,6 +13,8 @@ impedance turns the push depth into force (thesis 8.1).
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 #: Where the part frame sits in the arm's base frame by default: its origin 0.57 m in front of the
@@ -53,6 +55,11 @@ class FrankaPartRobot:
         self.min_height_m = float(min_height_m)
         # the wrist centre (joints 5-7 meet 0.107 m above the flange... the 0.088 offset aside)
         self._tool_m = self.mount.pad_offset_m + FLANGE_OFFSET_M
+        # the lift has its own kinematics: the loop's watchdog computes it in its own thread while the
+        # loop's thread may be inside an IK (pinocchio's work data and the IK's work arrays are per instance)
+        self._lift_kin = self.robot.clone()
+        self._lift_lock = threading.Lock()
+        self._lift_key, self._lift_q = None, None
 
     def pose_for_contact(self, point, normal, push_depth, offsets=(0.0, 0.0)):
         pos, axis = self.robot.pose_for_contact(point, normal, push_depth, offsets)
@@ -73,9 +80,15 @@ class FrankaPartRobot:
 
     def lift_joints(self, q, dz: float):
         """``q`` with the pad raised ``dz`` along the base's z, its axis kept (IK from ``q``)."""
-        p, R = self.robot.fk(q)
-        res = self.robot.ik(p + np.array([0.0, 0.0, float(dz)]), R[:, 2], q)
-        return res.q if res.ok else np.array(q, dtype=float)
+        q = np.asarray(q, dtype=float)
+        key = (q.tobytes(), float(dz))
+        with self._lift_lock:
+            if key != self._lift_key:  # a retract holds the same joints tick after tick: solved once
+                kin = self._lift_kin
+                p, R = kin.fk(q)
+                res = kin.ik(p + np.array([0.0, 0.0, float(dz)]), R[:, 2], q)
+                self._lift_key, self._lift_q = key, (res.q if res.ok else q.copy())
+            return self._lift_q.copy()
 
     def fk(self, q):
         """Pad position in the part frame and orientation."""
@@ -360,5 +373,12 @@ def run_on_arm(cfg, host: str, *, ft: str = "twin", panel_at=DEFAULT_PANEL_AT, d
             sensor.close()
         raise
     summary["arm"] = {"host": host, "ft": ft, "loop_sched_fifo": LOOP_PRIORITY if realtime else None, "cycles": arm.cycles, "missed_cycles": arm.missed_cycles,
-                      "fault": arm.fault, "panel_at_m": [float(v) for v in panel_at]}
+                      "fault": arm.fault, "panel_at_m": [float(v) for v in panel_at],
+                      "peak_command": peak_command(arm.max_command_step)}
     return run, summary
+
+
+def peak_command(peak) -> dict:
+    """The command stream's largest joint velocity, acceleration and jerk over a run (its first three
+    differences, which the robot checks against the FR3's limits)."""
+    return {"velocity_rad_s": float(peak[0]), "acceleration_rad_s2": float(peak[1]), "jerk_rad_s3": float(peak[2])}

@@ -80,6 +80,7 @@ def home(backend, robot_ip, timeout, max_time, as_json):
     import numpy as np
 
     from ..devices.franka.model import HOME_Q, fr3_kinematics, pose_dict
+    from ..app.franka import peak_command
     from ..devices.franka.process import FrankaArmProcess
 
     target = np.array(HOME_Q)
@@ -95,8 +96,7 @@ def home(backend, robot_ip, timeout, max_time, as_json):
     kin = fr3_kinematics()
     out = {"reached": True, "seconds": round(time.monotonic() - t0, 3), "q": [float(v) for v in st.q],
            "max_error_rad": float(np.max(np.abs(st.q - target))), "flange_pose": pose_dict(*kin.frame(st.q, "link8")),
-           "peak_command": {"velocity_rad_s": float(peak[0]), "acceleration_rad_s2": float(peak[1]),
-                            "jerk_rad_s3": float(peak[2])}}
+           "peak_command": peak_command(peak)}
     if as_json:
         click.echo(json.dumps(out))
     else:

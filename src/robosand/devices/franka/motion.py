@@ -23,7 +23,7 @@ server aborted ``arm home`` and the hover move with a discontinuity reflex. Stre
 operator loop's targets) keeps the full fraction: its accelerations are small anyway.
 
 After cycles the client missed (the robot extrapolated them at constant acceleration), the
-stream first :meth:`~JointTargetFilter.coast`\ s through them the same way.
+stream first :meth:`~JointTargetFilter.coast` runs through them the same way.
 
 By construction the commanded positions' differences are ``v``, ``a`` and ``(a - a_prev)/dt``,
 so the stream's velocity, acceleration and jerk are within the limits on every cycle. The

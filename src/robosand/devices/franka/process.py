@@ -15,6 +15,7 @@ while a write is in progress) and the latest robot state. The parent's API is th
 from __future__ import annotations
 
 import multiprocessing as mp
+import threading
 import time
 
 import numpy as np
@@ -97,6 +98,7 @@ class FrankaArmProcess:
         self._shared = self._ctx.RawArray("d", _N)
         self._buf = np.frombuffer(self._shared, dtype=float)
         self._stop = self._ctx.Event()
+        self._write_lock = threading.Lock()
         self._proc = None
         self._conn = None
         self.fault: str | None = None
@@ -165,10 +167,13 @@ class FrankaArmProcess:
         return int(self._buf[_MISSED])
 
     def _write_target(self, q) -> None:
-        b = self._buf
-        b[_TSEQ] += 1
-        b[_T] = q
-        b[_TSEQ] += 1
+        # one writer at a time (the loop's thread, or its watchdog's while the loop stalls): the sequence
+        # lock the control process reads under only holds with a single writer
+        with self._write_lock:
+            b = self._buf
+            b[_TSEQ] += 1
+            b[_T] = q
+            b[_TSEQ] += 1
 
     def read(self) -> ArmState:
         self._poll()
