@@ -11,7 +11,8 @@ from robosand.config import SafetyConfig
 from robosand.control.laws import ConstantForceLaw, LawInput
 from robosand.kinematics import IKResult
 from robosand.ports import TeleopInput, Wrench
-from robosand.runtime.faults import FaultInjector, inject
+from robosand.runtime.faults import FaultInjector
+from robosand.runtime.faulty import inject
 from robosand.runtime.loop import LoopSettings, OperatorLoop
 from robosand.runtime.safety import SafetySupervisor, State
 

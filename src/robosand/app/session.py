@@ -126,7 +126,8 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..twin.backend import TwinBackend
     from ..twin.lidar import LidarSpec, simulate_scan
     from ..twin.panels import get_panel
-    from ..runtime.faults import FaultInjector, inject
+    from ..runtime.faults import FaultInjector
+    from ..runtime.faulty import inject
     from ..runtime.loop import LoopSettings, OperatorLoop
     from ..runtime.safety import SafetySupervisor
     from ..runtime.scripted import PathScript

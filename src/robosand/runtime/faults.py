@@ -13,8 +13,8 @@ injector remembers when each fault fired (:meth:`FaultInjector.fired`), so a run
 every fault's outcome, including one whose start the run never reached.
 
 The appliers are small pure functions of one sample; the ``FaultInjector.apply_*`` helpers apply
-whichever faults are active at ``t``; and :func:`inject` wraps the devices in fault-injecting
-stand-ins (:class:`FaultySensor`, :class:`FaultySander`, :class:`FaultyInput`, :class:`FaultyRobot`)
+whichever faults are active at ``t``; and :func:`robosand.runtime.faulty.inject` wraps the devices in
+fault-injecting stand-ins (``FaultySensor``, ``FaultySander``, ``FaultyInput``, ``FaultyRobot``)
 that read the loop's clock, so the loop itself never checks for faults (a loop-stall is the one it
 asks for, :meth:`FaultInjector.stall_between`, since a stall is of the loop, not of a device):
 
@@ -45,7 +45,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..units import parse_quantity
-from ..ports import Clock, TeleopInput, Wrench
+from ..ports import TeleopInput, Wrench
 from .safety import FAULT_KINDS
 
 EPS = 1e-9  # s: a start this close to a tick is on it (tick times k * dt carry float error)
@@ -272,113 +272,6 @@ class FaultInjector:
 
     def apply_workspace(self, t: float, inside: bool) -> bool:
         return leave_workspace(inside) if self.is_active("workspace", t) else inside
-
-
-# --------------------------------------------------------------------------------------------
-# The devices, wrapped
-# --------------------------------------------------------------------------------------------
-
-
-class _Timed:
-    """A wrapper that knows the loop's time (:class:`robosand.ports.Clocked`)."""
-
-    def __init__(self, inner, injector: FaultInjector):
-        self.inner, self.injector = inner, injector
-        self._clock: Clock | None = None
-
-    def use_clock(self, clock: Clock | None) -> None:
-        self._clock = clock
-
-    def _now(self) -> float:
-        return self._clock() if self._clock is not None else 0.0
-
-    def close(self) -> None:
-        self.inner.close()
-
-
-class FaultySensor(_Timed):
-    """A :class:`~robosand.ports.ForceSensor` with the injector's F/T faults (ft-stuck holds the last
-    sample it returned before the fault began)."""
-
-    def __init__(self, inner, injector: FaultInjector, abort_force: float):
-        super().__init__(inner, injector)
-        self.abort_force = float(abort_force)
-        self._held: Wrench | None = None
-
-    def read(self) -> Wrench:
-        w = self.injector.apply_wrench(self._now(), self.inner.read(), self._held, self.abort_force)
-        self._held = w
-        return w
-
-    def tare(self) -> None:
-        self.inner.tare()
-
-
-class FaultySander(_Timed):
-    """A :class:`~robosand.ports.SanderDevice` whose tachometer pins (rpm-pin)."""
-
-    def rpm(self) -> float:
-        return self.injector.apply_rpm(self._now(), self.inner.rpm())
-
-
-class FaultyInput:
-    """An :class:`~robosand.ports.InputDevice` that disconnects or presses the E-stop (input-disconnect, estop)."""
-
-    def __init__(self, inner, injector: FaultInjector):
-        self.inner, self.injector = inner, injector
-
-    def poll(self, t: float) -> TeleopInput:
-        return self.injector.apply_input(t, self.inner.poll(t))
-
-    def close(self) -> None:
-        self.inner.close()
-
-
-class FaultyRobot(_Timed):
-    """A :class:`~robosand.ports.RobotModel` whose IK fails (ik-fail) or whose goals leave the workspace."""
-
-    def __init__(self, inner, injector: FaultInjector):
-        super().__init__(inner, injector)
-        self.joint_names = inner.joint_names
-
-    def pose_for_contact(self, point, normal, push_depth, offsets=(0.0, 0.0)):
-        return self.inner.pose_for_contact(point, normal, push_depth, offsets)
-
-    def ik(self, position, axis, q0):
-        return self.injector.apply_ik(self._now(), self.inner.ik(position, axis, q0))
-
-    def in_workspace(self, position) -> bool:
-        return self.injector.apply_workspace(self._now(), self.inner.in_workspace(position))
-
-    def fk(self, q):
-        return self.inner.fk(q)
-
-    def lift_joints(self, q, dz: float):
-        return self.inner.lift_joints(q, dz)
-
-    def close(self) -> None:  # a kinematic model holds nothing
-        pass
-
-
-@dataclass(frozen=True)
-class FaultyDevices:
-    """The devices with the faults wrapped around them; ``clocked`` the wrappers that need the loop's clock."""
-
-    force_sensor: object
-    sander: object
-    input_device: object
-    robot: object
-    clocked: tuple
-
-
-def inject(injector: FaultInjector, *, force_sensor, sander, input_device, robot, abort_force: float) -> FaultyDevices:
-    """Wrap each device in the injector's faults of its kind (an empty injector wraps nothing)."""
-    if not injector:
-        return FaultyDevices(force_sensor, sander, input_device, robot, ())
-    fs = FaultySensor(force_sensor, injector, abort_force)
-    sd = FaultySander(sander, injector)
-    rb = FaultyRobot(robot, injector)
-    return FaultyDevices(fs, sd, FaultyInput(input_device, injector), rb, (fs, sd, rb))
 
 
 # --------------------------------------------------------------------------------------------
