@@ -272,13 +272,20 @@ class TwinMaterialConfig:
 
 @dataclass(frozen=True)
 class TwinNormalizationConfig:
-    """The angle offsets that re-normalize the twin's pad, linear in force plus scatter (6.3). Illustrative."""
+    """The angle offsets that re-normalize the twin's pad, linear in force plus scatter (6.3). Illustrative.
+
+    They are the twin's deflection truth: under normal force f the arm tilts the pad by the inverse of
+    the rotation ``R_y(slope_y f + intercept_y) R_x(slope_x f + intercept_x)`` (robosand.twin.tilt)."""
 
     slope_x: float = q(1.2e-3, None, "illustrative: angle offset about x per newton, rad/N (6.3)", positive=False, unit="rad/N")
     slope_y: float = q(-0.7e-3, None, "illustrative: angle offset about y per newton, rad/N (6.3)", positive=False, unit="rad/N")
     intercept_x: float = q(2.0e-3, "angle", "illustrative: angle offset about x at zero force", positive=False)
     intercept_y: float = q(-1.0e-3, "angle", "illustrative: angle offset about y at zero force", positive=False)
     scatter: float = q(1.0e-3, "angle", "illustrative: scatter of the manual normalization (1 sigma)")
+    tilts: bool = q(False, None, "6.3, 8.1: true: the arm's deflection tilts the pad by the inverse of these "
+                    "offsets under load (the commanded offsets cancel it). Off by default: the thesis's values (no "
+                    "profile) carry no offsets, so a run without a profile would sand with the pad up to 2.3 "
+                    "degrees off square at 35 N and the removal maps of such runs would change")
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,9 @@ import math
 import numpy as np
 
 from ..config import Config
-from ..removal import Grid, RemovalMap, tick_depth
+from ..removal import Grid, tick_depth
 from ..ports import Wrench
+from .tilt import backing_slope
 
 
 class _Noise:
@@ -85,7 +86,13 @@ class TwinBackend:
         xmin, xmax, ymin, ymax = panel.bounds
         R = cfg.sander.pad_radius
         self.grid = Grid.covering(xmin - R, xmax + R, ymin - R, ymax + R, grid_dx)
-        self.removal = RemovalMap(self.grid, R)
+        from .pad import pad_modulus
+        from .tilt import PadDeflection, TiltedRemovalMap
+
+        # the arm's deflection tilts the pad (6.3); the removal feels it through the pad's contact (8.1)
+        self.deflection = PadDeflection(cfg)
+        self.removal = TiltedRemovalMap(self.grid, R, pad_modulus(cfg))
+        self.tilt_slope = (0.0, 0.0)  # the backing's slope across the part (m/m), robosand.twin.tilt
         self._k_p, self._R, self._E = cfg.twin.material.k_p, R, cfg.sander.eccentricity  # the part's own k_p
         self._ft_sigma = cfg.twin.plant.ft_noise
         self._rpm_sigma = cfg.twin.sander.rpm_noise
@@ -162,11 +169,12 @@ class TwinBackend:
         self.pad = np.array([x, y, zc + arm.lag])
         if self.panel.contains(x, y):
             h, hx, hy = self.panel.surface(x, y)  # one evaluation of the true surface: height and slopes
-            nz = 1.0 / math.sqrt(1.0 + float(hx) ** 2 + float(hy) ** 2)
+            hx, hy = float(hx), float(hy)
+            nz = 1.0 / math.sqrt(1.0 + hx * hx + hy * hy)
             # commanded penetration along the true normal: positive when the pad face is inside the part
             pen = (float(h) - zc) * nz
         else:
-            pen = -1.0
+            pen, hx, hy, nz = -1.0, 0.0, 0.0, 1.0
         # the arm (plant.TwinArm): z servo lag, delay, SEA preload (5.1), the pad's compliance; one-sided
         self.force_true = arm.step(pen)
         self.penetration = pen  # the commanded pad face inside the part (the arm.pen: after its z servo)
@@ -175,8 +183,15 @@ class TwinBackend:
         if self._prev_xy is not None and self.force_true > 0.0:
             px, py = self._prev_xy
             v_l = math.hypot(x - px, y - py) / dt
-            self.removal.add(x, y, tick_depth(self.force_true, self.omega_true, v_l, dt, self._k_p, self._R,
-                                              self._E))
+            w = tick_depth(self.force_true, self.omega_true, v_l, dt, self._k_p, self._R, self._E)
+            if self.deflection.enabled:
+                # 6.3: the springs tilt the commanded axis by the deflection at this force; the backing's
+                # slope against the true normal shifts the pad's pressure (robosand.twin.tilt)
+                axis = self.deflection.axis(rot[:, 2], self.force_true)
+                self.tilt_slope = gx, gy = backing_slope(axis, (-hx * nz, -hy * nz, nz))
+                self.removal.add_tilted(x, y, w, self.force_true, gx, gy)
+            else:
+                self.removal.add(x, y, w)
         self._prev_xy = (x, y)
         self.t += dt
         self.seq += 1

@@ -228,11 +228,15 @@ class NormalizationData:
 
 def normalization_data(cfg: Config, rng: np.random.Generator, *, points: int | None = None,
                        noise: float | None = None) -> NormalizationData:
-    """Angle offsets that re-normalize the sander at a range of forces: linear plus scatter (6.3)."""
-    p = cfg.plant
-    n = p.norm_points if points is None else points
-    sigma = p.norm_scatter if noise is None else noise
-    f = np.linspace(p.norm_force_min, p.norm_force_max, n)
-    ax = p.norm_intercept_x + p.norm_slope_x * f + sigma * rng.standard_normal(n)
-    ay = p.norm_intercept_y + p.norm_slope_y * f + sigma * rng.standard_normal(n)
+    """Angle offsets that re-normalize the sander at a range of forces (6.3): the ones that undo the
+    arm's deflection there (:class:`robosand.twin.tilt.PadDeflection`), plus the operator's scatter."""
+    from .tilt import PadDeflection
+
+    ident = cfg.identification
+    n = ident.norm_points if points is None else points
+    sigma = cfg.twin.normalization.scatter if noise is None else noise
+    f = np.linspace(ident.norm_force_min, ident.norm_force_max, n)
+    ax, ay = PadDeflection(cfg).offsets(f)
+    ax = ax + sigma * rng.standard_normal(n)
+    ay = ay + sigma * rng.standard_normal(n)
     return NormalizationData(f, ax, ay)

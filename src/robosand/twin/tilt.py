@@ -1,0 +1,177 @@
+"""The series-elastic deflection that tilts the twin's pad under load (thesis 6.3, Fig. 6.9; 8.1).
+
+The arm's series elastic actuators deflect when the pad presses, and the geometry of the arm turns
+that deflection into a tilt of the sander off the commanded axis. The thesis corrected it with
+angle offsets linear in force, found by normalizing the sander by hand at a range of forces
+(6.3). The twin's truth for it is ``[twin.normalization]``: at normal force ``f`` the offsets
+that put the pad square are ``a(f) = slope f + intercept`` about world x and y (the rotation
+``R_y(a_y) R_x(a_x)`` of :func:`robosand.kinematics.tilt_axis`), so the deflection is the inverse
+rotation ``R_x(-a_x) R_y(-a_y)`` applied to whatever axis the stack commands. Commanding the right
+offsets cancels it; commanding none leaves the pad tilted by ``a(f)``.
+
+A rigid backing tilted on the compliant pad no longer presses evenly: the backing's distance from
+the part grows linearly across the disk, ``gap = g . r`` with ``g = -t / (a . n)`` (``t`` the pad
+axis ``a``'s component along the part, ``n`` the part's normal), and the one contact model of
+:mod:`robosand.contact` (W.1, W.2) gives the pressure. In full contact it is the mean pressure
+plus a gradient, ``p = F / (pi R^2) - k g . r``, whose moment ``k |g| pi R^4 / 4`` moves the
+pressure's centroid by ``k |g| R^2 / (4 F / (pi R^2))``; once ``k |g| R`` passes the mean pressure
+the rim lifts (partial contact).
+
+:class:`TiltedFootprints` gives the removal footprint of a tilted pad through
+:func:`robosand.removal.contact_footprint`: in full contact the footprint is affine in
+``k g / F`` (W.1 with a linear gap), so it is the flat footprint plus two moment footprints, both
+solved once by the contact model at a small tilt (three stamps a tick, no solve); in partial
+contact each footprint is solved by the contact model, cached on ``k g / F`` to 1 % of the
+full-contact limit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..config import Config
+from ..removal import RemovalMap, contact_footprint
+
+__all__ = ["PadDeflection", "TiltPlane", "TiltedFootprints", "TiltedRemovalMap", "backing_slope"]
+
+
+class PadDeflection:
+    """The twin arm's deflection tilt: truth ``[twin.normalization]`` (slopes rad/N, intercepts rad).
+
+    ``enabled`` is ``[twin.normalization] tilts``: False makes a rigid arm (the pad goes where it is
+    commanded)."""
+
+    def __init__(self, cfg: Config):
+        n = cfg.twin.normalization
+        self.slope_x, self.intercept_x = float(n.slope_x), float(n.intercept_x)
+        self.slope_y, self.intercept_y = float(n.slope_y), float(n.intercept_y)
+        self.enabled = bool(n.tilts)
+
+    def offsets(self, force: float) -> tuple[float, float]:
+        """The angle offsets (rad) that square the pad at normal force ``force`` (N)."""
+        return self.slope_x * force + self.intercept_x, self.slope_y * force + self.intercept_y
+
+    def axis(self, commanded, force: float) -> tuple[float, float, float]:
+        """The pad's real axis under ``force`` (N) when the joints point it along ``commanded``:
+        ``R_x(-a_x) R_y(-a_y) commanded``, the inverse of the offsets' rotation (6.3)."""
+        ax, ay = self.offsets(force)
+        x, y, z = float(commanded[0]), float(commanded[1]), float(commanded[2])
+        cy, sy = math.cos(ay), math.sin(ay)
+        x1, z1 = x * cy - z * sy, x * sy + z * cy  # R_y(-a_y)
+        cx, sx = math.cos(ax), math.sin(ax)
+        return x1, y * cx + z1 * sx, -y * sx + z1 * cx  # R_x(-a_x)
+
+
+def backing_slope(axis, normal) -> tuple[float, float]:
+    """The gap's slope ``g`` (m/m) across the pad when its axis is ``axis`` on a part of unit ``normal``:
+    the backing plane is perpendicular to the axis, so it comes closer to the part on the side the axis
+    leans to, ``gap(r) = g . r`` with ``g = -t / (a . n)``, ``t = a - (a . n) n`` (per metre of the
+    part's x and y)."""
+    ax, ay, az = (float(v) for v in axis)
+    nx, ny, nz = (float(v) for v in normal)
+    c = ax * nx + ay * ny + az * nz
+    if not c > 1e-6:
+        return 0.0, 0.0  # the pad is not facing the part
+    return -(ax - c * nx) / c, -(ay - c * ny) / c
+
+
+class TiltPlane:
+    """The gap under a tilted backing on a flat part, ``g . r`` (a surface for :mod:`robosand.contact`)."""
+
+    def __init__(self, gx: float, gy: float):
+        self.gx, self.gy = float(gx), float(gy)
+
+    def gap(self, centres, offsets) -> np.ndarray:
+        o = np.asarray(offsets, dtype=float)
+        g = o[:, 0] * self.gx + o[:, 1] * self.gy
+        return np.broadcast_to(g, (np.asarray(centres).reshape(-1, 2).shape[0], g.size))
+
+
+class TiltedFootprints:
+    """Removal footprints of a pad of radius ``R`` tilted by slope ``g`` (:func:`backing_slope`), on
+    ``dx`` cells, for a compliant layer of modulus ``k`` (Pa/m): see the module."""
+
+    def __init__(self, R: float, dx: float, k: float, cache: int = 256):
+        self.R, self.dx, self.k = float(R), float(dx), float(k)
+        f0 = 1.0
+        self.flat = contact_footprint(TiltPlane(0.0, 0.0), (0.0, 0.0), f0, self.R, self.dx, self.k)
+        h = self.flat.shape[0] // 2
+        off = (np.arange(self.flat.shape[0]) - h) * self.dx
+        X, Y = np.meshgrid(off, off)
+        inside = self.flat > 0
+        self.r_max = float(np.sqrt(X[inside] ** 2 + Y[inside] ** 2).max())
+        # full contact while k |g| r_max <= F / (pi R^2): beta = k g / F below this
+        self.beta_full = 1.0 / (math.pi * self.R ** 2 * self.r_max)
+        eps = 0.1 * self.beta_full * f0 / self.k  # a tilt well inside full contact
+        # the footprint per unit of k g / F about x and y (W.1 is affine in the gap in full contact)
+        self.moment_x = (contact_footprint(TiltPlane(eps, 0.0), (0.0, 0.0), f0, self.R, self.dx, self.k)
+                         - self.flat) * f0 / (self.k * eps)
+        self.moment_y = (contact_footprint(TiltPlane(0.0, eps), (0.0, 0.0), f0, self.R, self.dx, self.k)
+                         - self.flat) * f0 / (self.k * eps)
+        self._q = 0.01 * self.beta_full
+        self._cache: dict = {}
+        self._cache_size = int(cache)
+
+    def full_contact(self, gx: float, gy: float, force: float) -> bool:
+        """Whether the whole disk presses at slope ``(gx, gy)`` and ``force`` (N)."""
+        return self.k * math.hypot(gx, gy) <= self.beta_full * force
+
+    def partial(self, gx: float, gy: float, force: float) -> np.ndarray:
+        """The footprint in partial contact, solved by the contact model (cached on ``k g / F``)."""
+        bx, by = self.k * gx / force, self.k * gy / force
+        key = (round(bx / self._q), round(by / self._q))
+        K = self._cache.get(key)
+        if K is None:
+            if len(self._cache) >= self._cache_size:
+                self._cache.clear()
+            # the footprint depends on k g / F only: solve it at F = 1 N with the slope scaled so
+            gq = (key[0] * self._q / self.k, key[1] * self._q / self.k)
+            K = contact_footprint(TiltPlane(*gq), (0.0, 0.0), 1.0, self.R, self.dx, self.k)
+            self._cache[key] = K
+        return K
+
+    def footprint(self, gx: float, gy: float, force: float) -> np.ndarray:
+        """The relative footprint (sums to ``pi R^2 / dx^2``) at slope ``(gx, gy)`` and ``force`` (N > 0)."""
+        if self.full_contact(gx, gy, force):
+            return self.flat + (self.k / force) * (gx * self.moment_x + gy * self.moment_y)
+        return self.partial(gx, gy, force)
+
+    def centroid(self, gx: float, gy: float, force: float) -> tuple[float, float]:
+        """The pressure's centroid (m) from the pad's centre at slope ``(gx, gy)`` and ``force`` (N)."""
+        K = self.footprint(gx, gy, force)
+        h = K.shape[0] // 2
+        off = (np.arange(K.shape[0]) - h) * self.dx
+        s = float(K.sum())
+        return float(K.sum(0) @ off) / s, float(K.sum(1) @ off) / s
+
+
+class TiltedRemovalMap(RemovalMap):
+    """The twin's removal map: a square pad stamps the flat footprint (as :class:`RemovalMap`), a tilted
+    one the footprint of :class:`TiltedFootprints` (three stamps in full contact, one in partial)."""
+
+    def __init__(self, grid, R: float, pad_stiffness: float):
+        super().__init__(grid, R)
+        self.tilted = TiltedFootprints(R, grid.dx, pad_stiffness)
+        # below this slope the moment stamps change the map by < 1e-9 of its depth: not stamped
+        self._g_min = 1e-9 * self.tilted.beta_full / pad_stiffness
+
+    def add_tilted(self, x: float, y: float, w: float, force: float, gx: float, gy: float) -> None:
+        """Add depth ``w`` (m, the flat pad's mean) under the pad at ``(x, y)`` pressing with ``force`` (N)
+        at backing slope ``(gx, gy)``."""
+        if not w or not force > 0.0:
+            return
+        tf = self.tilted
+        if abs(gx) + abs(gy) <= self._g_min * force:
+            self._stamp(x, y, w, self.kernel)
+        elif tf.full_contact(gx, gy, force):
+            self._stamp(x, y, w, self.kernel)
+            c = w * tf.k / force
+            if gx:
+                self._stamp(x, y, c * gx, tf.moment_x)
+            if gy:
+                self._stamp(x, y, c * gy, tf.moment_y)
+        else:
+            self._stamp(x, y, w, tf.partial(gx, gy, force))
+        self.total_weight += w

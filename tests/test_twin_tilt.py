@@ -1,0 +1,175 @@
+"""The series-elastic deflection tilts the twin's pad (thesis 6.3, Fig. 6.9; 8.1), and the normalization
+offsets that commissioning identifies cancel it.
+
+A rigid backing tilted on the compliant (Winkler) pad presses ``p = F / (pi R^2) - k g . r`` in full
+contact (W.1 with the gap ``g . r``), so the pressure's centroid moves by ``-k g I / F`` from the pad's
+centre, ``I = pi R^4 / 4`` the disk's second moment. With the arm deflected by ``a(f) = s f`` about x
+and nothing commanded against it, ``g_y = -tan(s f)`` on a flat part, so the groove a stroke along x
+cuts has its cross-section's centroid ``k I tan(s f) / f ~= k I s`` off the path, whatever the force
+along the stroke: the number these tests check.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from odd_twin import odd_toml
+
+SLOPE_X, SLOPE_Y, INTERCEPT_Y, PAD_K = 0.55e-3, -0.35e-3, 0.4e-3, 1.5e6
+TILT_TOML = odd_toml() + f"""
+[twin.normalization]
+tilts = true
+slope_x = {SLOPE_X}
+slope_y = {SLOPE_Y}
+intercept_x = 0.0
+intercept_y = {INTERCEPT_Y}
+scatter = 0.5e-3
+"""
+TILT_TOML = TILT_TOML.replace("[twin.sander]\n", f"[twin.sander]\npad_stiffness = {PAD_K}\n", 1)
+R = 0.0635
+I_DISK = math.pi * R ** 4 / 4.0
+
+
+@pytest.fixture(scope="module")
+def cfg(tmp_path_factory):
+    from robosand.config import load_config
+
+    p = Path(tmp_path_factory.mktemp("tilt")) / "tilt.toml"
+    p.write_text(TILT_TOML)
+    c = load_config(p)
+    assert c.twin.normalization.tilts and c.twin.sander.pad_stiffness == PAD_K
+    return c
+
+
+def test_the_offsets_undo_the_deflection_exactly():
+    """The arm's deflection is the inverse of the offsets' rotation (kinematics.tilt_axis): commanding the
+    offsets at the force the pad presses with puts the pad's axis back on the normal, to round-off."""
+    from robosand.config import Config
+    from robosand.kinematics import tilt_axis
+    from robosand.twin.tilt import PadDeflection
+
+    dfl = PadDeflection(Config())
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        n = rng.normal(size=3) * (0.2, 0.2, 0.0) + (0.0, 0.0, 1.0)
+        n /= np.linalg.norm(n)
+        f = rng.uniform(0.0, 40.0)
+        a = dfl.axis(tilt_axis(n, *dfl.offsets(f)), f)
+        assert np.allclose(a, n, atol=1e-14)
+        # without the offsets, on a flat part: the axis leans by the offsets' angle
+        # (tan^2 = tan^2 a_x / cos^2 a_y + tan^2 a_y, exact for R_x(-a_x) R_y(-a_y) z)
+        ax, ay = dfl.offsets(f)
+        a = dfl.axis((0.0, 0.0, 1.0), f)
+        lean = math.atan2(math.hypot(a[0], a[1]), a[2])
+        assert math.tan(lean) ** 2 == pytest.approx(math.tan(ax) ** 2 / math.cos(ay) ** 2 + math.tan(ay) ** 2,
+                                                    rel=1e-9)
+
+
+@pytest.mark.parametrize("g", [(4e-3, 0.0), (-2e-3, 3e-3), (0.0, -5e-3)])
+def test_tilted_footprint_in_full_contact_is_the_one_contact_models(g):
+    """Three stamps (flat + two moments) are the contact model's own solve on the tilted gap, and the
+    pressure's centroid is -k g I / F (closed form, computed here)."""
+    from robosand.removal import contact_footprint
+    from robosand.twin.tilt import TiltPlane, TiltedFootprints
+
+    dx, F = 2e-3, 20.0
+    tf = TiltedFootprints(R, dx, PAD_K)
+    assert tf.full_contact(*g, F)
+    direct = contact_footprint(TiltPlane(*g), (0.0, 0.0), F, R, dx, PAD_K)
+    assert np.max(np.abs(tf.footprint(*g, F) - direct)) <= 1e-9 * direct.max()
+    cx, cy = tf.centroid(*g, F)
+    # the lattice's second moment differs from pi R^4 / 4 by the disk's discretization (< 2 % at 2 mm)
+    assert cx == pytest.approx(-PAD_K * g[0] * I_DISK / F, rel=0.02, abs=1e-6)
+    assert cy == pytest.approx(-PAD_K * g[1] * I_DISK / F, rel=0.02, abs=1e-6)
+
+
+def test_tilted_footprint_in_partial_contact_lifts_the_rim():
+    """Past k |g| R = F / (pi R^2) the rim lifts: the footprint (from the contact model, cached) keeps the
+    volume, has no pressure on the lifted side, and matches an independent bisection of W.2 here."""
+    from robosand.removal import pad_kernel
+    from robosand.twin.tilt import TiltedFootprints
+
+    dx, F = 2e-3, 10.0
+    tf = TiltedFootprints(R, dx, PAD_K)
+    g = (3.0 * F / (math.pi * R ** 2) / (PAD_K * R), 0.0)  # three times the full-contact limit
+    assert not tf.full_contact(*g, F)
+    K = tf.footprint(*g, F)
+    assert K.sum() * dx * dx == pytest.approx(math.pi * R * R, rel=1e-9)
+    # independent: p = k max(0, d - g x) on the kernel's cells, d by bisection on sum p A = F
+    A = pad_kernel(R, dx) * dx * dx
+    h = A.shape[0] // 2
+    X = np.meshgrid((np.arange(A.shape[0]) - h) * dx, (np.arange(A.shape[0]) - h) * dx)[0]
+    lo, hi = -1.0, 1.0
+    for _ in range(200):
+        d = 0.5 * (lo + hi)
+        if (PAD_K * np.maximum(d - g[0] * X, 0.0) * A).sum() > F:
+            hi = d
+        else:
+            lo = d
+    p = PAD_K * np.maximum(d - g[0] * X, 0.0) * A
+    ref = p / p.sum() * math.pi * R * R / (dx * dx)
+    # cached on k g / F to 1 % of the full-contact limit: the rim's pressure within that
+    assert np.max(np.abs(K - ref)) <= 0.02 * ref.max()
+    assert K[:, X[0] > R / 3].sum() == 0.0  # the side the backing lifts from carries nothing
+    assert tf.centroid(*g, F)[0] < -R / 3  # the pressure sits on the side the axis leans to
+
+
+def _stroke(cfg, know, seed):
+    from robosand.app.session import build_twin_run
+
+    run = build_twin_run(cfg, mode="constant-mrr", rate=100.0, seed=seed, know=know)
+    s = run.loop.run(run.script.t_end + 0.5, realtime=False)
+    g, d = run.backend.grid, run.backend.removal.depth
+    rec = run.loop.record.arrays()
+    sanding = rec["state"] == "sanding"
+    y_path = float(np.median(rec["y"][sanding]))
+    assert np.ptp(rec["y"][sanding]) < 1e-9  # the stroke runs along x
+    shift = float(d.sum(1) @ g.y / d.sum()) - y_path  # the groove's cross-section centroid off the path
+    f = rec["f_true"][sanding]
+    return shift, s, f
+
+
+@pytest.fixture(scope="module")
+def strokes(cfg):
+    """The constant-MRR stroke on the tilting odd twin, three seeds, with the offsets commissioning's
+    normalization procedure identifies (6.3, on the twin's manual normalizations) and with them zeroed."""
+    from robosand.app.commission import identify_normalization_step
+    from robosand.profile import knowledge
+
+    base = knowledge(None, cfg)
+    out = []
+    for seed in (0, 1, 2):
+        norm, _ = identify_normalization_step(cfg, np.random.default_rng(100 + seed))
+        fitted = dataclasses.replace(base, normalization=norm.to_json())
+        zero = dataclasses.replace(base, normalization={a: {"slope_rad_per_n": 0.0, "intercept_rad": 0.0}
+                                                        for a in ("x", "y")})
+        out.append((norm, _stroke(cfg, fitted, seed), _stroke(cfg, zero, seed)))
+    return out
+
+
+def test_without_the_offsets_the_groove_moves_by_the_tilts_moment(strokes):
+    """Offsets zeroed: the groove's centroid is k I s_x off the path (10.5 mm here, full contact all along),
+    within 10 % on each seed (the rest is the pose the stack commands from its scan's normals: measured
+    -7 % to +8 % on seeds 0-2)."""
+    want = PAD_K * I_DISK * SLOPE_X
+    for _, _, (shift0, s0, f0) in strokes:
+        assert s0["force_tracking_rmse_n"] <= 1.5 and f0.max() > 15.0
+        assert shift0 == pytest.approx(want, rel=0.10)
+
+
+def test_with_the_profiles_offsets_the_groove_is_centred(strokes):
+    """The identified offsets cancel the deflection: what the two runs differ by is the moment of the
+    commanded offsets, k I (s_fit + i_fit / f) averaged over the removal, within 3 %. The removal rate is
+    k_p (f / pi R^2) v (Eq. 3.1) with v ~ omega_m E nearly constant, so its mean of 1 / f is 1 / mean(f) over
+    the pressing ticks. And the groove with the offsets is at most a fifth as far off the path as without."""
+    for norm, (shift1, s1, f1), (shift0, _, _) in strokes:
+        f_mean = float(f1[f1 > 0].mean())
+        want = PAD_K * I_DISK * (norm.slope_x + norm.intercept_x / f_mean)
+        assert shift0 - shift1 == pytest.approx(want, rel=0.03)
+        assert abs(shift1) <= 0.2 * abs(shift0)
+        assert s1["force_tracking_rmse_n"] <= 1.5  # the tilt leaves the normal force alone
