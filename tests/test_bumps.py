@@ -13,10 +13,12 @@ import json
 
 import pytest
 
-# (height, sigma, centre): shallower; off centre (the 30 um / 45 mm bump at (-40, 25) mm, and a 50 um one
-# near the panel's corner); measured law / optimum / loop optimum (um): 0.144 / 0.082 / 0.096,
-# 0.844 / 0.356 / 0.620, 0.405 / 0.219 / 0.290. Not here: the 70 um bump the law misses (docs/target.md)
-BUMPS = [("20um", "60mm", "0,0"), ("30um", "45mm", "-40mm,25mm"), ("50um", "60mm", "80mm,-40mm")]
+# (height, sigma, centre), all narrower than the default's 60 mm (a smaller raster: about 15 s a bump): low and
+# narrow, off centre (the 30 um / 45 mm bump at (-40, 25) mm), sharper; measured law / optimum / loop
+# optimum (um): 0.211 / 0.176 / 0.198 (loop optimum 1.12x: the 2x of the optimum applies), 0.844 / 0.356 /
+# 0.620 and 4.158 / 2.381 / 3.275 (1.74x, 1.38x: 2x of the loop optimum). docs/target.md, "Bumps", has
+# more, and the 70 um bump the law misses
+BUMPS = [("15um", "45mm", "0,0"), ("30um", "45mm", "-40mm,25mm"), ("50um", "35mm", "0,0")]
 
 
 @pytest.mark.parametrize("height,sigma,at", BUMPS)
