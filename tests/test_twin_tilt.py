@@ -173,3 +173,36 @@ def test_with_the_profiles_offsets_the_groove_is_centred(strokes):
         assert shift0 - shift1 == pytest.approx(want, rel=0.03)
         assert abs(shift1) <= 0.2 * abs(shift0)
         assert s1["force_tracking_rmse_n"] <= 1.5  # the tilt leaves the normal force alone
+
+
+def test_the_tilt_moves_the_removal_not_the_force_nor_the_volume(tmp_path):
+    """The default twin's deflection (1.2e-3 rad/N: past full contact at every force) with no offsets
+    commanded (the thesis's values): the same forces tick for tick as the rigid arm, the same volume
+    removed (W.2: the pressure integrates to the force whatever the tilt), and the groove moved toward the
+    side the pad leans to (+y for a positive tilt about x). At the full-contact limit k |g| R = F / (pi R^2)
+    the centroid is k |g| I / F = R / 4 from the centre, along -g (the disk is symmetric about it); past the
+    limit the rim lifts and it is further: so across the stroke the groove moves by more than R / 4 times
+    the least share of the tilt about x, |a_x| / |a| over the forces."""
+    from robosand.app.session import build_twin_run
+    from robosand.config import load_config
+
+    runs = {}
+    for tilts in (False, True):
+        p = tmp_path / f"t{tilts}.toml"
+        p.write_text(f"[twin.normalization]\ntilts = {str(tilts).lower()}\n")
+        run = build_twin_run(load_config(p), mode="constant-mrr", rate=100.0, seed=5)
+        run.loop.run(run.script.t_end + 0.5, realtime=False)
+        runs[tilts] = run
+    r0, r1 = (runs[t].loop.record.arrays() for t in (False, True))
+    assert np.array_equal(r0["f_true"], r1["f_true"])
+    d0, d1 = runs[False].backend.removal.depth, runs[True].backend.removal.depth
+    assert d1.sum() == pytest.approx(d0.sum(), rel=1e-9)
+    y = runs[True].backend.grid.y
+    shift = float(d1.sum(1) @ y / d1.sum() - d0.sum(1) @ y / d0.sum())
+    twin = load_config(tmp_path / "tTrue.toml").twin
+    n, k = twin.normalization, twin.sander.pad_stiffness
+    f = np.linspace(0.0, 40.0, 401)
+    ax, ay = n.slope_x * f + n.intercept_x, n.slope_y * f + n.intercept_y
+    assert np.all(k * np.hypot(ax, ay) * R > f / (math.pi * R * R))  # partial contact throughout
+    share = float(np.min(np.abs(ax) / np.hypot(ax, ay)))
+    assert R / 4 * share < shift < R, shift
