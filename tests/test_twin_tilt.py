@@ -86,6 +86,13 @@ def test_tilted_footprint_in_full_contact_is_the_one_contact_models(g):
     # the lattice's second moment differs from pi R^4 / 4 by the disk's discretization (< 2 % at 2 mm)
     assert cx == pytest.approx(-PAD_K * g[0] * I_DISK / F, rel=0.02, abs=1e-6)
     assert cy == pytest.approx(-PAD_K * g[1] * I_DISK / F, rel=0.02, abs=1e-6)
+    # the F/T sensor's torque: r x (0, 0, p) summed over the disk, (-k g_y I, k g_x I), as the footprint has it
+    tx, ty = tf.moment(*g, F)
+    assert tx == pytest.approx(-PAD_K * g[1] * I_DISK, rel=0.02, abs=1e-6)
+    assert ty == pytest.approx(PAD_K * g[0] * I_DISK, rel=0.02, abs=1e-6)
+    h = direct.shape[0] // 2
+    X, Y = np.meshgrid((np.arange(direct.shape[0]) - h) * dx, (np.arange(direct.shape[0]) - h) * dx)
+    assert tx == pytest.approx(F * float((direct * Y).sum() / direct.sum()), rel=1e-6, abs=1e-12)
 
 
 def test_tilted_footprint_in_partial_contact_lifts_the_rim():

@@ -93,6 +93,8 @@ class TwinBackend:
         self.deflection = PadDeflection(cfg)
         self.removal = TiltedRemovalMap(self.grid, R, pad_modulus(cfg))
         self.tilt_slope = (0.0, 0.0)  # the backing's slope across the part (m/m), robosand.twin.tilt
+        self.torque_true = (0.0, 0.0)  # its pressure's moment about the pad's centre (N m, x and y)
+        self._torque_noise = _Noise(rng.spawn(1)[0])  # its own stream: the force's noise stays as it was
         self._k_p, self._R, self._E = cfg.twin.material.k_p, R, cfg.sander.eccentricity  # the part's own k_p
         self._ft_sigma = cfg.twin.plant.ft_noise
         self._rpm_sigma = cfg.twin.sander.rpm_noise
@@ -134,7 +136,14 @@ class TwinBackend:
         fz = self.force_true + self._ft_sigma * self.noise()
         # stamped on the loop's clock when it runs in real time (the twin's sensor is always fresh)
         t = self.clock() if self.clock is not None else self.t
-        return Wrench(t, np.array([0.0, 0.0, fz]), np.zeros(3), self.seq, True, 0)
+        # the moment of the pad's pressure about its centre (a tilted pad, 6.3), with the sensor's noise
+        tx, ty = self.torque_true
+        if tx or ty:
+            s = self._ft_sigma * self._R  # the torque channels' noise: the force's at the pad's rim
+            torque = np.array([tx + s * self._torque_noise(), ty + s * self._torque_noise(), 0.0])
+        else:
+            torque = np.zeros(3)
+        return Wrench(t, np.array([0.0, 0.0, fz]), torque, self.seq, True, 0)
 
     def tare(self) -> None:
         pass
@@ -180,6 +189,8 @@ class TwinBackend:
         self.penetration = pen  # the commanded pad face inside the part (the arm.pen: after its z servo)
         self.omega_true = self.sander.true_omega1(self.force_true)
         # removal under the pad while it is in contact (Preston's rate x dt, as removal_map)
+        if self.force_true <= 0.0:
+            self.torque_true = (0.0, 0.0)
         if self._prev_xy is not None and self.force_true > 0.0:
             px, py = self._prev_xy
             v_l = math.hypot(x - px, y - py) / dt
@@ -190,6 +201,7 @@ class TwinBackend:
                 axis = self.deflection.axis(rot[:, 2], self.force_true)
                 self.tilt_slope = gx, gy = backing_slope(axis, (-hx * nz, -hy * nz, nz))
                 self.removal.add_tilted(x, y, w, self.force_true, gx, gy)
+                self.torque_true = self.removal.tilted.moment(gx, gy, self.force_true)
             else:
                 self.removal.add(x, y, w)
         self._prev_xy = (x, y)

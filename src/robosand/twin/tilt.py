@@ -110,6 +110,11 @@ class TiltedFootprints:
                          - self.flat) * f0 / (self.k * eps)
         self.moment_y = (contact_footprint(TiltPlane(0.0, eps), (0.0, 0.0), f0, self.R, self.dx, self.k)
                          - self.flat) * f0 / (self.k * eps)
+        s0 = float(self.flat.sum())
+        # the centroid per unit of k g / F in full contact (the lattice's second moment over the area)
+        self._cxx = float(self.moment_x.sum(0) @ off) / s0
+        self._cyy = float(self.moment_y.sum(1) @ off) / s0
+        self._off = off
         self._q = 0.01 * self.beta_full
         self._cache: dict = {}
         self._cache_size = int(cache)
@@ -139,12 +144,21 @@ class TiltedFootprints:
         return self.partial(gx, gy, force)
 
     def centroid(self, gx: float, gy: float, force: float) -> tuple[float, float]:
-        """The pressure's centroid (m) from the pad's centre at slope ``(gx, gy)`` and ``force`` (N)."""
-        K = self.footprint(gx, gy, force)
-        h = K.shape[0] // 2
-        off = (np.arange(K.shape[0]) - h) * self.dx
+        """The pressure's centroid (m) from the pad's centre at slope ``(gx, gy)`` and ``force`` (N > 0)."""
+        if self.full_contact(gx, gy, force):
+            c = self.k / force
+            return c * gx * self._cxx, c * gy * self._cyy
+        K = self.partial(gx, gy, force)
         s = float(K.sum())
-        return float(K.sum(0) @ off) / s, float(K.sum(1) @ off) / s
+        return float(K.sum(0) @ self._off) / s, float(K.sum(1) @ self._off) / s
+
+    def moment(self, gx: float, gy: float, force: float) -> tuple[float, float]:
+        """The moment (N m) about the pad's centre, x and y, of the part's pressure on the pad pressed with
+        ``force`` (N, along the pad's +z) at slope ``(gx, gy)``: ``r x (0, 0, p)`` summed, ``(F c_y, -F c_x)``."""
+        if not force > 0.0:
+            return 0.0, 0.0
+        cx, cy = self.centroid(gx, gy, force)
+        return force * cy, -force * cx
 
 
 class TiltedRemovalMap(RemovalMap):
