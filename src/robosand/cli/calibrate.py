@@ -48,9 +48,13 @@ def calibrate(directory, density, save, config_path, as_json, out):
         from ..profile import check_save_target
 
         check_save_target(save)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        trials = load_trials(directory)
+    from .common import busy
+
+    with busy(as_json, "calibrate", f"reading {directory}") as tell:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            trials = load_trials(directory)
+        tell("fitting k_p")
     for w in caught:
         click.echo(f"robosand: warning: {w.message}", err=True)
     cal = KpCalibration(density=density, rpm_median_window=cfg.trials.rpm_median_window,

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from .common import Quantity, config_option, emit, franka_cell_options, json_option, load_cfg, show_progress, table
+from .common import stages  # one bar on a terminal, the step named
 
 
 @click.command(name="commission")
@@ -62,11 +63,12 @@ def commission(backend, config_path, out, seed, robot_ip, ft_spec, panel_at, bas
     from ..report.commission import write_commission_report
 
     cfg = load_cfg(config_path)
-    say = show_progress(as_json)
-    res = commission_twin(cfg, out, seed=seed, progress=(lambda m: click.echo(f"  {m}", err=True)) if say else None)
-    identified = res.to_json()
-    truth = twin_truth(cfg) if backend == "twin" else None
-    report = write_commission_report(res, identified, truth, Path(out))
+    with stages(show_progress(as_json), "commission") as tell:  # one bar, the step named
+        res = commission_twin(cfg, out, seed=seed, progress=tell)
+        identified = res.to_json()
+        truth = twin_truth(cfg) if backend == "twin" else None
+        tell("report")
+        report = write_commission_report(res, identified, truth, Path(out))
     identified["timings_s"] = dict(res.timings)
     result = {**identified, "report": str(report), "truth": truth}
 
@@ -99,9 +101,9 @@ def _commission_franka(config_path, out, seed, robot_ip, ft_spec, panel_at, base
     parse_ft(ft_spec)  # a malformed spec is named before anything runs (--ft franka: by the sweep, before it moves)
     arm_at = parse_panel_at(panel_at)
     cfg = load_cfg(config_path)
-    say = show_progress(as_json)
-    res = commission_arm(cfg, robot_ip, out, base=base_profile, ft=ft_spec, panel_at=arm_at, duration=sweep_duration,
-                         f0=sweep_f0, seed=seed, progress=(lambda m: click.echo(f"  {m}", err=True)) if say else None)
+    with stages(show_progress(as_json), "commission arm") as tell:  # one bar, the step named
+        res = commission_arm(cfg, robot_ip, out, base=base_profile, ft=ft_spec, panel_at=arm_at,
+                             duration=sweep_duration, f0=sweep_f0, seed=seed, progress=tell)
     result = res.to_json()
 
     def human(r):

@@ -152,23 +152,82 @@ def emit(result: dict, as_json: bool, human: Callable[[dict], None] | None = Non
 
 
 def show_progress(as_json: bool) -> bool:
-    """Progress bars only for a person at a terminal."""
-    return (not as_json) and sys.stderr.isatty()
+    """Progress bars only for a person at a terminal: never with ``--json``, never when stdout or
+    stderr is not a terminal (a pipe, a file, a test's capture)."""
+    return (not as_json) and _isatty(sys.stdout) and _isatty(sys.stderr)
+
+
+def _isatty(stream) -> bool:
+    try:
+        return bool(stream is not None and stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or closed
+        return False
+
+
+def _quiet(*_args, **_kwargs) -> None:
+    return None
+
+
+def _bar(columns):
+    """A transient rich Progress bound to this terminal's stderr now (a later capture of sys.stderr, as a
+    serial sweep case does, does not take the bar with it)."""
+    from rich.console import Console
+    from rich.progress import Progress
+
+    return Progress(*columns, console=Console(file=sys.stderr), transient=True, refresh_per_second=8)
 
 
 @contextlib.contextmanager
-def progress(enabled: bool, description: str, total: float | None = None) -> Iterator[Callable[[float], None]]:
-    """A rich progress bar on stderr (or nothing); yields ``advance(n)``."""
+def progress(enabled: bool, description: str, total: float | None = None, *,
+             count: bool = False) -> Iterator[Callable[[float], None]]:
+    """A rich progress bar on stderr (or nothing); yields ``advance(n)``. ``total`` None: a spinner
+    with the elapsed time; ``count``: done / total and the time remaining."""
     if not enabled:
-        yield lambda n=1: None
+        yield _quiet
         return
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (BarColumn, MofNCompleteColumn, SpinnerColumn, TaskProgressColumn, TextColumn,
+                               TimeElapsedColumn, TimeRemainingColumn)
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-                  console=Console(stderr=True), transient=True) as bar:
+    cols = [SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+            MofNCompleteColumn() if count else TaskProgressColumn(), TimeElapsedColumn()]
+    if count:
+        cols.append(TimeRemainingColumn())
+    with _bar(cols) as bar:
         task = bar.add_task(description, total=total)
         yield lambda n=1: bar.advance(task, n)
+
+
+@contextlib.contextmanager
+def stages(enabled: bool, title: str) -> Iterator[Callable[..., None]]:
+    """One rich bar on stderr for work in named stages (or nothing); yields ``tell(stage, done=None,
+    total=None)``: a new stage renames the bar ("TITLE: STAGE") and restarts it; ``total`` None is a
+    spinner with the stage's elapsed time (a solver that gives no fraction), else a bar of
+    ``done / total``."""
+    if not enabled:
+        yield _quiet
+        return
+    from rich.progress import BarColumn, SpinnerColumn, TaskProgressColumn, TextColumn, TimeElapsedColumn
+
+    with _bar([SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
+               TimeElapsedColumn()]) as bar:
+        now = [None, bar.add_task(title, total=None)]  # the stage, its task
+
+        def tell(stage: str, done: float | None = None, total: float | None = None) -> None:
+            if stage != now[0]:  # a new task: rich keeps a task's total once it has one
+                bar.remove_task(now[1])
+                now[0], now[1] = stage, bar.add_task(f"{title}: {stage}", total=total, completed=done or 0)
+            else:
+                bar.update(now[1], total=total, completed=done or 0)
+
+        yield tell
+
+
+@contextlib.contextmanager
+def busy(as_json: bool, title: str, stage: str) -> Iterator[Callable[..., None]]:
+    """:func:`stages` for a person at a terminal (:func:`show_progress`), begun at ``stage``."""
+    with stages(show_progress(as_json), title) as tell:
+        tell(stage)
+        yield tell
 
 
 def table(rows: list[tuple[str, Any]], title: str | None = None) -> None:

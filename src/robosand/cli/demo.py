@@ -25,14 +25,22 @@ def demo(out, seed, quick, profile_dir, config_path, as_json):
     Example:
       robosand demo --out out/demo && chromium out/demo/report.html
     """
-    from ..report.demo import run_demo
+    from ..report.demo import available_sections, run_demo
+
+    from .common import stages
 
     cfg = load_cfg(config_path)
+    total = len(available_sections()) + (profile_dir is None)  # the sections, after commissioning the twin
+    done = [0]
     say = show_progress(as_json)
+    with stages(say, "demo") as tell:  # one bar: the sections done of all
+        tell("commissioning the twin" if profile_dir is None else "sections", 0, total)
 
-    def on_section(title, secs):
-        if say:
-            click.echo(f"  {title}: {secs:.1f} s", err=True)
+        def on_section(title, secs):
+            done[0] += 1
+            if say:
+                click.echo(f"  {title}: {secs:.1f} s", err=True)
+            tell("sections", done[0], total)
 
-    res = run_demo(cfg, out, seed=seed, quick=quick, on_section=on_section, profile=profile_dir)
+        res = run_demo(cfg, out, seed=seed, quick=quick, on_section=on_section, profile=profile_dir)
     emit(res, as_json, lambda r: click.echo(r["report"]))

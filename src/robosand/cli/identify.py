@@ -9,6 +9,7 @@ import click
 from . import lazy_group
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
 from .common import output_dir  # output folders and files: --overwrite
+from .common import busy  # a spinner on a terminal while it fits
 
 
 @lazy_group("identify", "System identification: plant, rpm model, normalization, pad (ch. 5, 6.3, 8.1).")
@@ -57,8 +58,9 @@ def plant(sweep, na, nb, nk, method, select, save, as_json, out):
     if out is not None:
         out = output_dir(out)
     try:
-        r = identify_plant(t, d, f, dt, na=na, nb=nb, nk=nk, method=method,
-                           select=None if select == "none" else select)
+        with busy(as_json, "identify plant", f"fitting {method.upper()}"):
+            r = identify_plant(t, d, f, dt, na=na, nb=nb, nk=nk, method=method,
+                               select=None if select == "none" else select)
     except (ValueError, ArithmeticError) as exc:
         raise _value_error(sweep, exc) from None
     res = r.to_json()
@@ -113,9 +115,10 @@ def rpm(log, tau, window, save, config_path, as_json, out):
     if out is not None:
         out = output_dir(out)
     try:
-        fit = fit_rpm(t, f, r, tau=cfg.controller.rpm_force_tau if tau is None else tau,
-                      window=cfg.controller.rpm_median_window if window is None else window,
-                      pinned=cfg.trials.rpm_pinned)
+        with busy(as_json, "identify rpm", "fitting"):
+            fit = fit_rpm(t, f, r, tau=cfg.controller.rpm_force_tau if tau is None else tau,
+                          window=cfg.controller.rpm_median_window if window is None else window,
+                          pinned=cfg.trials.rpm_pinned)
     except ValueError as exc:
         raise _value_error(log, exc) from None
     res = fit.to_json()
@@ -158,7 +161,8 @@ def normalization(data, save, as_json, out):
     if out is not None:
         out = output_dir(out)
     try:
-        fit = fit_normalization(f, ax, ay)
+        with busy(as_json, "identify normalization", "fitting"):
+            fit = fit_normalization(f, ax, ay)
     except ValueError as exc:
         raise _value_error(data, exc) from None
     res = fit.to_json()
@@ -208,7 +212,8 @@ def pad(sweep, surface_spec, save, config_path, as_json):
     cols = read_columns(sweep, ("approach_m", "force_n"), min_rows=2)
     if save is not None:
         check_save_target(save)
-    res = fit_pad_sweep(cols["approach_m"], cols["force_n"], cfg.sander.pad_radius, surface, str(sweep))
+    with busy(as_json, "identify pad", "fitting"):
+        res = fit_pad_sweep(cols["approach_m"], cols["force_n"], cfg.sander.pad_radius, surface, str(sweep))
     if save is not None:
         save_profile(save, "pad", pad_document(res))
     emit(res, as_json, lambda x: table([

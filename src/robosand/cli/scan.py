@@ -9,6 +9,7 @@ import click
 from . import lazy_group
 from .common import Quantity, config_option, emit, json_option, load_cfg, table
 from .common import output_file, overwrite_option  # output files: --overwrite
+from .common import busy, show_progress  # progress on a terminal
 
 
 @lazy_group("scan", "LIDAR scans: simulate and process point clouds (2.2.1).")
@@ -67,8 +68,9 @@ def simulate(panel, out, lines, beams, noise, bump, fmt, ascii_, seed, config_pa
     spec = LidarSpec.from_config(cfg)
     if noise is not None:
         spec.range_noise = noise
-    s = simulate_scan(p, lines=lines or cfg.scan.lines, beams=beams or cfg.scan.beams, spec=spec, seed=seed,
-                      names={"lines": "--lines", "beams": "--beams", "range_noise": "--noise"})
+    with busy(as_json, "scan simulate", f"scanning {panel}"):
+        s = simulate_scan(p, lines=lines or cfg.scan.lines, beams=beams or cfg.scan.beams, spec=spec, seed=seed,
+                          names={"lines": "--lines", "beams": "--beams", "range_noise": "--noise"})
     cloud = s.to_cloud()
     write_cloud(out, cloud, binary=not ascii_, fmt=fmt)
     res = {"panel": panel, "out": str(out), "format": fmt, "lines": s.shape[0], "beams": s.shape[1], "rays": int(s.label.size),
@@ -117,7 +119,10 @@ def process(src, out, threshold, window, knn, config_path, as_json):
 
         raise InputError(f"--out: {out}: use a .ply, .pcd or .npy file name")
     params = ProcessParams.from_config(cfg, threshold=threshold, window=window, knn=knn)
-    res = process_file(src, out, params)
+    from .common import stages
+
+    with stages(show_progress(as_json), "scan process") as tell:
+        res = process_file(src, out, params, progress=tell)
     d = res.to_json()
     d["out"] = str(out)
 

@@ -99,24 +99,30 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
         r_.extra["law"] = "contact" if contact else ("flat" if m == "constant-mrr" else "constant-force")
         return _on_surface(r_, cfg, surface, k, not simple)
 
-    r = run(mode)
-    if out is not None:
-        from ..report import save_figure
-        from ..report.figures import fig_centerlines, fig_removal_heatmap
+    from .common import show_progress, stages
 
-        other = "constant-force" if mode == "constant-mrr" else "constant-mrr"
-        r2 = run(other)
-        both = {mode: r, other: r2}
-        for res in both.values():
-            res.extra["R"] = cfg.sander.pad_radius
-        small = amplitude is not None and amplitude < cfg.stroke.amplitude
-        names = {"constant-force": "fig_7_4" if small else "fig_7_1", "constant-mrr": "fig_7_5" if small else "fig_7_2"}
-        for m_, res in both.items():
-            save_figure(fig_removal_heatmap(res, m_.replace("-", " ")), out, names[m_])
-        # the centre lines of another stroke than the thesis's own are another figure: named by its amplitude
-        a = cfg.stroke.amplitude if amplitude is None else amplitude
-        line_name = "fig_7_3" if a == cfg.stroke.amplitude else f"fig_7_3_amplitude_{a * 1e3:g}mm"
-        save_figure(fig_centerlines({k.replace("-", " "): v for k, v in both.items()}), out, line_name)
+    with stages(show_progress(as_json), "simulate stroke") as tell:  # the mode named; a solve, no fraction
+        tell(mode)
+        r = run(mode)
+        if out is not None:
+            from ..report import save_figure
+            from ..report.figures import fig_centerlines, fig_removal_heatmap
+
+            other = "constant-force" if mode == "constant-mrr" else "constant-mrr"
+            tell(other)
+            r2 = run(other)
+            tell("figures")
+            both = {mode: r, other: r2}
+            for res in both.values():
+                res.extra["R"] = cfg.sander.pad_radius
+            small = amplitude is not None and amplitude < cfg.stroke.amplitude
+            names = {"constant-force": "fig_7_4" if small else "fig_7_1", "constant-mrr": "fig_7_5" if small else "fig_7_2"}
+            for m_, res in both.items():
+                save_figure(fig_removal_heatmap(res, m_.replace("-", " ")), out, names[m_])
+            # the centre lines of another stroke than the thesis's own are another figure: named by its amplitude
+            a = cfg.stroke.amplitude if amplitude is None else amplitude
+            line_name = "fig_7_3" if a == cfg.stroke.amplitude else f"fig_7_3_amplitude_{a * 1e3:g}mm"
+            save_figure(fig_centerlines({k.replace("-", " "): v for k, v in both.items()}), out, line_name)
     res = r.to_json()
     res["profile"] = know.source
     res["surface"] = surface_spec if surface is None or surface_spec == "flat" else _describe(surface_spec, surface)

@@ -123,12 +123,17 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
         click.echo("\n".join(estimate_text(estimate)), err=True)
     if out is not None:
         out = output_dir(out)
-    if surface is None:
-        res = simulate_twin_target(cfg, sc, chosen, know, ideal=ideal, max_force=max_force, names=OPTIONS)
-    else:
-        from ..app.contoured import contoured_target
+    from .common import show_progress, stages
 
-        res, _ = contoured_target(cfg, sc, chosen, know, surface, k, ideal=ideal, max_force=max_force, names=OPTIONS)
+    with stages(show_progress(as_json), "simulate target") as tell:  # one bar, the mode named
+        if surface is None:
+            res = simulate_twin_target(cfg, sc, chosen, know, ideal=ideal, max_force=max_force, names=OPTIONS,
+                                       progress=tell)
+        else:
+            from ..app.contoured import contoured_target
+
+            res, _ = contoured_target(cfg, sc, chosen, know, surface, k, ideal=ideal, max_force=max_force,
+                                      names=OPTIONS, progress=tell)
     if surface is None:  # the flat pad touches with its whole disk whenever it presses
         from ..depthmap.scenarios import mean_contact_area
 

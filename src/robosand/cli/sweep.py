@@ -2,28 +2,11 @@
 
 from __future__ import annotations
 
-import contextlib
-import sys
 from pathlib import Path
 
 import click
 
-from .common import Quantity, emit, json_option, table
-
-
-@contextlib.contextmanager
-def _progress(enabled: bool, total: int):
-    """A rich progress bar bound to this terminal's stderr (a serial case captures sys.stderr meanwhile)."""
-    if not enabled:
-        yield lambda n=1: None
-        return
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  console=Console(file=sys.stderr), transient=True) as bar:
-        task = bar.add_task("sweep", total=total)
-        yield lambda n=1: bar.advance(task, n)
+from .common import Quantity, emit, json_option, progress, show_progress, table
 
 
 class _SweepGroup(click.Group):
@@ -71,8 +54,8 @@ def run(spec_path, out, scheduler, workers, save_maps, as_json):
     if scheduler not in ("local", "serial") and "://" not in scheduler:
         raise InputError(f"--scheduler: expected local, serial or an address tcp://HOST:PORT, got {scheduler!r}")
     spec = load_spec(spec_path, root=root)
-    bar = (not as_json) and sys.stdout.isatty() and sys.stderr.isatty()
-    with _progress(bar, len(spec.cases()) if bar else 0) as advance:
+    bar = show_progress(as_json)
+    with progress(bar, "sweep", len(spec.cases()) if bar else 0, count=True) as advance:
         seen = [0]
 
         def on_progress(done, total):
@@ -114,31 +97,35 @@ def report(folder, out, threshold, as_json):
     from ..report import Section, mpl
     from ..report.html import render
 
-    rows = read_results(folder)
-    groups = by_mode(rows, folder)
-    summary = summarize(groups, threshold)
-    out = ensure_out_dir(out)
-    plt = mpl()
-    sec = Section("Distributions by force law", "sweep",
-                  f"{len(rows)} cases from {folder}; {sum(1 for r in rows if r.get('status') != 'ok')} failed.")
-    for k, label in METRICS.items():
-        fig, ax = plt.subplots(figsize=(7, 3.6))
-        edges = _edges([v * 1e6 for d in groups.values() for v in d.get(k, [])])
-        for m, d in groups.items():
-            if d.get(k):
-                ax.hist([v * 1e6 for v in d[k]], bins=edges, alpha=0.55, label=f"{m} ({len(d[k])})")
-        if k == "oversand_max_m":
-            ax.axvline(threshold * 1e6, color="k", ls="--", lw=1, label=f"threshold {threshold * 1e6:.3g} um")
-        ax.set_xlabel(f"{label} (um)")
-        ax.set_ylabel("cases")
-        ax.legend(fontsize=8)
-        sec.figure(fig, f"sweep_{k}", out, f"{label} over the study's cases, by force law.")
-    sec.table(["mode", "cases", "RMS median (um)", "RMS p95 (um)", "residual p95 (um)", "over-sand p95 (um)",
-               f"P(over-sand > {threshold * 1e6:.3g} um)"],
-              [[m, s["cases"], s["rms_error_m"]["median"] * 1e6, s["rms_error_m"]["p95"] * 1e6,
-                s["residual_max_m"]["p95"] * 1e6, s["oversand_max_m"]["p95"] * 1e6, s["p_oversand_above_threshold"]]
-               for m, s in summary.items()])
-    page = atomic_write_text(out / "sweep_report.html", render([sec], "robosand sweep report", str(folder)))
+    from .common import busy
+
+    with busy(as_json, "sweep report", f"reading {folder}") as tell:
+        rows = read_results(folder)
+        tell("figures")
+        groups = by_mode(rows, folder)
+        summary = summarize(groups, threshold)
+        out = ensure_out_dir(out)
+        plt = mpl()
+        sec = Section("Distributions by force law", "sweep",
+                      f"{len(rows)} cases from {folder}; {sum(1 for r in rows if r.get('status') != 'ok')} failed.")
+        for k, label in METRICS.items():
+            fig, ax = plt.subplots(figsize=(7, 3.6))
+            edges = _edges([v * 1e6 for d in groups.values() for v in d.get(k, [])])
+            for m, d in groups.items():
+                if d.get(k):
+                    ax.hist([v * 1e6 for v in d[k]], bins=edges, alpha=0.55, label=f"{m} ({len(d[k])})")
+            if k == "oversand_max_m":
+                ax.axvline(threshold * 1e6, color="k", ls="--", lw=1, label=f"threshold {threshold * 1e6:.3g} um")
+            ax.set_xlabel(f"{label} (um)")
+            ax.set_ylabel("cases")
+            ax.legend(fontsize=8)
+            sec.figure(fig, f"sweep_{k}", out, f"{label} over the study's cases, by force law.")
+        sec.table(["mode", "cases", "RMS median (um)", "RMS p95 (um)", "residual p95 (um)", "over-sand p95 (um)",
+                   f"P(over-sand > {threshold * 1e6:.3g} um)"],
+                  [[m, s["cases"], s["rms_error_m"]["median"] * 1e6, s["rms_error_m"]["p95"] * 1e6,
+                    s["residual_max_m"]["p95"] * 1e6, s["oversand_max_m"]["p95"] * 1e6, s["p_oversand_above_threshold"]]
+                   for m, s in summary.items()])
+        page = atomic_write_text(out / "sweep_report.html", render([sec], "robosand sweep report", str(folder)))
     res = {"folder": str(folder), "cases": len(rows), "threshold_m": threshold, "modes": summary, "html": str(page)}
 
     def human(d):

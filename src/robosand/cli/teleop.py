@@ -10,6 +10,8 @@ from ..control.laws import MODES
 from .common import Quantity, config_option, emit, franka_cell_options, json_option, load_cfg, out_option, table
 from .common import FiniteRange  # float options: finite only
 from .common import output_dir, output_file  # output folders and files: --overwrite
+from .common import show_progress  # the live panel on a terminal
+from .live import LivePanel, live_panel, record_removal  # the live panel on a terminal
 
 
 @click.command(name="teleop")
@@ -145,13 +147,21 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
             view = LiveView(viz_host, viz_port, max_clients=viz_max_clients)
             if not as_json:
                 click.echo(f"live view: {view.url} (Foxglove: open connection)", err=True)
-        common = dict(mode=mode, input_spec=input_spec, rate=rate, logger=_tee(logger, view), seed=seed, panel=panel,
+        snap = None
+        if show_progress(as_json):  # the live panel (real time) or a bar (--fast) reads the loop's snapshot
+            from ..runtime.topics import Snapshot
+
+            snap = Snapshot(_tee(logger, view))
+        common = dict(mode=mode, input_spec=input_spec, rate=rate, logger=snap or _tee(logger, view), seed=seed,
+                      panel=panel,
                       target_depth=target_depth, bump=bump, stroke_periods=periods, trigger=trigger,
                       rate_feedforward=False if thesis_controller else None, know=know)
         if backend == "franka":
             from ..app.franka import run_on_arm
 
-            run, summary = run_on_arm(cfg, robot_ip, ft=ft_spec, panel_at=arm_at, duration=duration, **common)
+            with live_panel(snap is not None, snap and LivePanel(snap, duration)) as finish:
+                run, summary = run_on_arm(cfg, robot_ip, ft=ft_spec, panel_at=arm_at, duration=duration, **common)
+                finish()
         else:
             run = build_twin_run(cfg, faults=faults, **common)
             estimate = _job_estimate(run, cfg, know)
@@ -159,7 +169,11 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
                 click.echo("\n".join(_estimate_text(estimate)), err=True)
             if duration is None:
                 duration = run.script.t_end + 1.0 if input_spec.startswith("script:") else 20.0
-            summary = run.loop.run(duration, realtime=not fast)
+            panel = snap and LivePanel(snap, duration, realtime=not fast,
+                                       removal=lambda: record_removal(run.loop, cfg, know.k_p))
+            with live_panel(snap is not None, panel) as finish:
+                summary = run.loop.run(duration, realtime=not fast)
+                finish()
     finally:
         if logger is not None:
             logger.close()

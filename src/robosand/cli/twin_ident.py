@@ -9,6 +9,7 @@ import click
 from .common import Quantity, config_option, emit, json_option, load_cfg, table
 from .common import FiniteRange  # float options: finite only
 from .common import overwrite_option  # OUT: --overwrite
+from .common import busy  # a spinner on a terminal while it generates
 
 
 def _csv(header: tuple[str, ...], cols) -> str:
@@ -73,7 +74,8 @@ def sweep(out, seed, duration, rate, noise, f0, f1, scale, config_path, as_json)
     T = cfg.identification.sweep_duration if duration is None else duration
     if T * fs < 50:
         raise InputError(f"--duration: {T:g} s at {fs:g} Hz gives fewer than 50 samples")
-    s = sweep_data(cfg, _rng(seed), duration=duration, rate=rate, noise=noise, f0=f0, f1=f1, scale=scale)
+    with busy(as_json, "twin sweep", "generating"):
+        s = sweep_data(cfg, _rng(seed), duration=duration, rate=rate, noise=noise, f0=f0, f1=f1, scale=scale)
     path = _write(out, _csv(("t_s", "d_m", "force_n"), (s.t, s.d, s.force)))
     res = {"file": str(path), "rows": int(s.t.size), "rate_hz": fs, "duration_s": float(s.t[-1]),
            "f0_hz": fa, "f1_hz": fb, "seed": seed, "true_dc_gain_n_per_m": SeaPlant(cfg, scale).dcgain}
@@ -106,7 +108,8 @@ def rpm_log(out, seed, duration, rate, noise, config_path, as_json):
     fs = cfg.controller.rpm_log_rate if rate is None else rate
     if T * fs < 10:
         raise InputError(f"--duration: {T:g} s at {fs:g} Hz gives fewer than 10 samples")
-    d = rpm_log_data(cfg, _rng(seed), duration=duration, rate=rate, noise=noise)
+    with busy(as_json, "twin rpm-log", "generating"):
+        d = rpm_log_data(cfg, _rng(seed), duration=duration, rate=rate, noise=noise)
     path = _write(out, _csv(("t_s", "force_n", "rpm"), (d.t, d.force, d.rpm)))
     from ..twin.truth import truth_table
 

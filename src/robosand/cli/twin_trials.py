@@ -40,9 +40,13 @@ def trials(out, k_p, sigma, seed, duration, config_path, as_json):
     cfg = load_cfg(config_path)
     if out.exists():
         output_dir(out, "OUT")  # a folder already holding files is refused without --overwrite
-    tw = generate_trials(cfg, k_p=k_p, sigma=sigma, seed=seed, duration=duration,  # validates before writing
-                         names={"k_p": "--k-p", "sigma": "--sigma", "duration": "--duration"})
-    files = write_trials(tw, out)
+    from .common import busy
+
+    with busy(as_json, "twin trials", "generating") as tell:
+        tw = generate_trials(cfg, k_p=k_p, sigma=sigma, seed=seed, duration=duration,  # validates before writing
+                             names={"k_p": "--k-p", "sigma": "--sigma", "duration": "--duration"})
+        tell(f"writing {out}")
+        files = write_trials(tw, out)
     n_val = sum(s.role == "validate" for s in tw.specs)
     res = {"out": str(out), "n_trials": len(tw.specs), "n_train": len(tw.specs) - n_val, "n_validate": n_val,
            "validation_trials": [s.name for s in tw.specs if s.role == "validate"],

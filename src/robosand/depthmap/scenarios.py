@@ -351,7 +351,7 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
              exact: bool = True, law_kw: dict | None = None, names=None, know=None,
              model_loop: ForceLoop | None = None, k_p_removal: float | None = None, surface=None,
              pad_stiffness: float | None = None, removal_surface=None,
-             removal_pad_stiffness: float | None = None) -> TargetResult:
+             removal_pad_stiffness: float | None = None, progress=None) -> TargetResult:
     """Run one force law on a scenario through the tick loop (or solve the optimum).
 
     The laws plan with the stack's knowledge ``know`` (default the thesis's values) and the map-aware
@@ -368,7 +368,8 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     The map-aware law gets the scenario's coverage forecast (``sc.forecast``, from its plan, never
     its path; ``None`` gives the footprint choice); ``law_kw`` passes further
     :class:`~.law.MapAwareLaw` parameters; ``names`` maps a parameter (``mode``, ``max_force``) to what
-    errors call it (:func:`robosand.errors.option_name`).
+    errors call it (:func:`robosand.errors.option_name`). ``progress(done, total)``, if given, hears
+    the ticks done of ``total`` (about 200 times a run), or ``(0, None)`` before an optimum's solve.
     """
     if mode not in MODES:
         raise InputError(f"{option_name(names, 'mode')}: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -400,6 +401,8 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     dts = np.diff(p.t)
     dt0 = float(np.median(dts))
     if mode in ("optimum", "optimum-loop"):
+        if progress is not None:
+            progress(0, None)  # a solve: no fraction to tell
         if mode == "optimum":
             f, info = optimum_forces(sc.grid, sc.target.depth, sc.swept, p.t, p.xy, sd.orbit_speed, k_p, R, E, fmax,
                                      tc.segment, exact=exact, **contact)
@@ -412,6 +415,8 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
         om = np.full(n, sd.orbit_speed)
         d = final_map(f, om)
         return TargetResult(mode, True, d, f, f.copy(), om, metrics(d, f), time.perf_counter() - t0, info)
+    if progress is not None:
+        progress(0, n - 1)  # the law plans first
     loop = loop if loop is not None else make_loop(cfg, ideal, dt0, know)
     if model_loop is None and not ideal:
         model_loop = make_loop(cfg, False, dt0, know)
@@ -430,7 +435,10 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     f_now, w_now = 0.0, float(sd.orbit_speed)
     tick = np.zeros(n - 1)
     clock = time.perf_counter
+    every = max(1, (n - 1) // 200) if progress is not None else n
     for i in range(n - 1):
+        if i % every == 0 and progress is not None:
+            progress(i, n - 1)
         a = clock()
         s = LawInput(t_[i], dl[i], xy[i][0], xy[i][1], vx[i], vy[i], sp[i], 1.0, f_now, w_now, True)
         fr = law.command(s)
@@ -439,6 +447,8 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
         tick[i] = clock() - a
         f_ref[i], f_act[i], om[i] = fr, f_now, w_now
     f_ref[-1], f_act[-1], om[-1] = f_ref[-2], f_act[-2], om[-2]
+    if progress is not None:
+        progress(n - 1, n - 1)
     d = final_map(f_act, om)
     info["tick_mean_s"] = float(tick.mean())
     info["tick_p99_s"] = float(np.quantile(tick, 0.99))
@@ -468,10 +478,13 @@ def mean_contact_area(surface, k: float, t, xy, force, R: float, samples: int = 
 def run_modes(cfg: Config, sc: TargetScenario, modes=None, **kw) -> dict[str, TargetResult]:
     """Every mode on one scenario (default: all, without optimum-loop on the ideal loop, where it is the
     optimum); adds ``rms_over_optimum`` to each when the optimum is among them, and
-    ``rms_over_loop_optimum`` when optimum-loop is."""
+    ``rms_over_loop_optimum`` when optimum-loop is. ``progress(mode, done, total)``, if given, hears
+    each mode's :func:`run_mode` progress."""
     if modes is None:
         modes = IDEAL_MODES if kw.get("ideal", True) and kw.get("loop") is None else MODES
-    out = {m: run_mode(cfg, sc, m, **kw) for m in modes}
+    tell = kw.pop("progress", None)
+    out = {m: run_mode(cfg, sc, m, progress=None if tell is None else (lambda d, n, m=m: tell(m, d, n)), **kw)
+           for m in modes}
     for ref_mode, key in (("optimum", "rms_over_optimum"), ("optimum-loop", "rms_over_loop_optimum")):
         if ref_mode in out:
             ref = out[ref_mode].metrics["rms_error_m"]

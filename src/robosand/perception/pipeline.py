@@ -60,15 +60,17 @@ class ProcessResult:
                 "elapsed_s": float(sum(self.timings.values()))}
 
 
-def process_cloud(cloud: Cloud, params: ProcessParams | None = None, source: str | None = None) -> ProcessResult:
+def process_cloud(cloud: Cloud, params: ProcessParams | None = None, source: str | None = None,
+                  progress=None) -> ProcessResult:
     """Drop the table and estimate the normals of what remains (thesis 2.2.1).
 
     Points whose normal cannot be fitted (fewer than ``min_points`` valid neighbours, or a
     degenerate neighbourhood such as all points on a line) are dropped from the output.
     An empty cloud gives an empty result (no table found). An unorganized cloud with more than
     ``params.max_unorganized`` points above the table is an InputError (naming ``source``) before
-    the normals: they would take minutes.
+    the normals: they would take minutes. ``progress(stage)``, if given, hears each stage's name.
     """
+    say = progress or (lambda _stage: None)
     p = params or ProcessParams()
     if p.threshold <= 0 or not np.isfinite(p.threshold):
         raise InputError(f"--threshold: must be positive, got {p.threshold}")
@@ -86,11 +88,13 @@ def process_cloud(cloud: Cloud, params: ProcessParams | None = None, source: str
     if not finite.all():  # a Cloud built in code may hold NaN/Inf points: they are dropouts
         cloud = cloud.subset(finite)
     pts = cloud.points
+    say("table plane")
     plane = fit_table_plane(pts, threshold=p.threshold, max_iterations=p.ransac_iterations, max_time=p.ransac_time,
                             min_fraction=p.min_table_fraction, seed=p.seed)
     keep = remove_table(pts, plane, p.threshold)
     t["table_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
+    say("normals")
     if cloud.organized:
         kidx = np.flatnonzero(keep)
         li, be = np.take(cloud.line, kidx), np.take(cloud.beam, kidx)
@@ -129,18 +133,23 @@ def process_cloud(cloud: Cloud, params: ProcessParams | None = None, source: str
     return ProcessResult(out, plane, n_in, kept, method, t)
 
 
-def process_file(src: str | Path, dst: str | Path, params: ProcessParams | None = None) -> ProcessResult:
-    """Read ``src``, process it, write ``dst`` (PLY with x y z nx ny nz [line beam], or .pcd/.npy)."""
+def process_file(src: str | Path, dst: str | Path, params: ProcessParams | None = None,
+                 progress=None) -> ProcessResult:
+    """Read ``src``, process it, write ``dst`` (PLY with x y z nx ny nz [line beam], or .pcd/.npy);
+    ``progress(stage)``, if given, hears each stage's name."""
+    say = progress or (lambda _stage: None)
     t0 = time.perf_counter()
+    say("reading")
     cloud = read_cloud(src)
     t_read = time.perf_counter() - t0
-    res = process_cloud(cloud, params, source=str(src))
+    res = process_cloud(cloud, params, source=str(src), progress=progress)
     if len(res.cloud) == 0:  # an empty part is no result: never replace a good file with it
         from ..errors import InputError
 
         raise InputError(f"{src}: no point of {res.points_in} is left after dropping the table (is --threshold "
                          f"in the unit meant?); nothing written to {dst}")
     t0 = time.perf_counter()
+    say("writing")
     write_cloud(dst, res.cloud)
     res.timings = {"read_s": t_read, **res.timings, "write_s": time.perf_counter() - t0}
     return res

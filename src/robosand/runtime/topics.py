@@ -318,3 +318,78 @@ class Tee(TopicSink):
     def close(self) -> None:
         for s in self.sinks:
             s.close()
+
+
+class Snapshot(TopicSink):
+    """The loop's latest state for a live panel, read from another thread.
+
+    Each tick the loop's ``log_force``, ``log_rpm``, ``log_pose`` and ``log_safety`` calls copy a few
+    floats here (one tuple each, no encoding); every call is passed on to ``inner`` (the run log, the
+    live view, a :class:`Tee`, or None). A reader takes ``force`` (t, reference N, measured N),
+    ``rpm``, ``position`` (t, x, y of the pad centre, m), ``state`` and ``faults`` (every fault kind
+    the supervisor reported so far, in order) as they are: each is replaced whole, never mutated.
+    """
+
+    def __init__(self, inner: TopicSink | None = None):
+        nan = float("nan")
+        self.inner = inner
+        self.force = (nan, nan, nan)
+        self.rpm = nan
+        self.position = (nan, nan, nan)
+        self.state = "idle"
+        self.faults: tuple[str, ...] = ()
+
+    def log_force(self, t, reference_n, measured_n, push_depth_m=0.0):
+        self.force = (t, reference_n, measured_n)
+        if self.inner is not None:
+            self.inner.log_force(t, reference_n, measured_n, push_depth_m)
+
+    def log_rpm(self, t, rpm):
+        self.rpm = rpm
+        if self.inner is not None:
+            self.inner.log_rpm(t, rpm)
+
+    def log_pose(self, t, position, quaternion=(0.0, 0.0, 0.0, 1.0)):
+        self.position = (t, position[0], position[1])
+        if self.inner is not None:
+            self.inner.log_pose(t, position, quaternion)
+
+    def log_safety(self, t, state, faults=()):
+        self.state = state
+        if faults:
+            new = tuple(k for k in faults if k not in self.faults)
+            if new:
+                self.faults = self.faults + new
+        if self.inner is not None:
+            self.inner.log_safety(t, state, faults)
+
+    def log_joints(self, t, names, q):
+        if self.inner is not None:
+            self.inner.log_joints(t, names, q)
+
+    def log_input(self, t, inp):
+        if self.inner is not None:
+            self.inner.log_input(t, inp)
+
+    def log_depth(self, t, grid, depth):
+        if self.inner is not None:
+            self.inner.log_depth(t, grid, depth)
+
+    def log_scan(self, t, points, normals=None):
+        if self.inner is not None:
+            self.inner.log_scan(t, points, normals)
+
+    def log(self, topic, t, msg):
+        if self.inner is not None:
+            self.inner.log(topic, t, msg)
+
+    def _wants(self, topic):
+        return self.inner is not None and self.inner._wants(topic)
+
+    def _emit(self, topic, t_ns, payload):
+        if self.inner is not None:
+            self.inner._emit(topic, t_ns, payload)
+
+    def close(self) -> None:
+        if self.inner is not None:
+            self.inner.close()
