@@ -115,8 +115,12 @@ def test_teleop_in_real_time_shows_the_live_panel_and_its_last_removal_is_the_su
     panel_um = _number(r"removed\s+([\d.]+) um \(max\)", final)
     summary_um = _number(r"removed \(max\)\s+([\d.]+) um predicted", final)
     assert panel_um == summary_um and float(panel_um) > 0.1  # it sanded (~1 um), and both say so alike
-    # the faults the supervisor saw, on the panel and in the summary
-    assert re.search(r"faults\s+[^\n]*ft-spike", final) and "fault ft-spike" in final
+    # the faults seen: the panel lists the kinds the summary says were detected (the injected spike, if
+    # it found the pad sanding, and any stall a loaded machine made), no more, no fewer
+    panel_faults = set(_number(r"faults\s+([^\n]*?)\s*\u2502", final).split(", "))
+    detected = {m.group(1) for m in re.finditer(r"fault ([a-z-]+)\S*\s+detected", final)}
+    assert panel_faults == (detected or {"none"}), (detected, panel_faults)
+    assert re.search(r"fault ft-spike@4\.4:0\.05\s+\S", final)  # the injected one, with its outcome
     assert re.search(r"elapsed\s+5\.\d / 5\.0 s", final)  # the loop ran to the end (and retracted past it)
     # the summary says how the loop kept time with the panel on: the 100 Hz period is 10 ms
     assert float(_number(r"tick compute p99\s+([\d.]+) ms", final)) < 10.0

@@ -47,10 +47,11 @@ class LivePanel:
         self._next_removal = 0.0
         self._last_pos = None  # (t, x, y) of the last refresh
         self.speed = math.nan
+        self.faults: tuple[str, ...] = ()  # seen after the run (the summary's), beside the snapshot's
 
     def warm(self) -> None:
-        """Import what drawing and the removal need, before the loop starts (the import lock and the
-        interpreter held by an import on the refresh thread stalled the loop 1-2 ticks' worth)."""
+        """Import what drawing and the removal need and draw a first frame, before the loop starts: an
+        import on the refresh thread would hold the interpreter while the loop runs."""
         import io
 
         import scipy.spatial  # noqa: F401  (the removal's track metrics)
@@ -61,11 +62,15 @@ class LivePanel:
         Console(file=io.StringIO(), width=80).print(self)
         self._next_removal = 0.0
 
-    def finish(self) -> None:
-        """The run is over: the last frame shows the removal of every tick (what the summary says)."""
+    def finish(self, summary: dict | None = None) -> None:
+        """The run is over: the last frame shows the removal of every tick (what the summary says) and,
+        from the loop's ``summary``, every fault it saw (the watchdog's too)."""
         if self.removal_fn is not None and self.realtime:
             self.removal = self.removal_fn()
         self._update_speed()
+        for f in (summary or {}).get("faults", ()):
+            if f.get("t_s") is not None and f.get("kind") and f["kind"] not in self.faults:
+                self.faults = self.faults + (f["kind"],)
         self.final = True
 
     def _update_removal(self) -> None:
@@ -100,7 +105,8 @@ class LivePanel:
         if not self.final:
             self._update_speed()
             self._update_removal()
-        faults = ", ".join(s.faults) if s.faults else "none"
+        seen = s.faults + tuple(k for k in self.faults if k not in s.faults)
+        faults = ", ".join(seen) if seen else "none"
         elapsed = 0.0 if not math.isfinite(t) else t
         rows = [("state", s.state),
                 ("force", f"reference {_num(f_ref, '.2f')} N, measured {_num(f_meas, '.2f')} N"),
@@ -143,9 +149,9 @@ def _num(x, fmt: str) -> str:
 @contextlib.contextmanager
 def live_panel(enabled: bool, panel: LivePanel | None) -> Iterator[Callable[[], None]]:
     """Draw ``panel`` on stderr while the block runs (refreshed at :data:`REFRESH_HZ` by rich's
-    thread); yields ``finish()``, which draws its last frame (kept on screen). Off: nothing."""
+    thread); yields ``finish(summary=None)``, which draws its last frame (kept on screen). Off: nothing."""
     if not enabled or panel is None:
-        yield lambda: None
+        yield lambda summary=None: None
         return
     from rich.console import Console
     from rich.live import Live
@@ -153,8 +159,8 @@ def live_panel(enabled: bool, panel: LivePanel | None) -> Iterator[Callable[[], 
     panel.warm()  # imports and a first frame now: an import in the refresh thread would hold up the loop
     live = Live(panel, console=Console(file=sys.stderr), refresh_per_second=REFRESH_HZ, transient=not panel.realtime)
 
-    def finish() -> None:
-        panel.finish()
+    def finish(summary: dict | None = None) -> None:
+        panel.finish(summary)
         live.refresh()
 
     with live:

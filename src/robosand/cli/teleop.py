@@ -161,7 +161,7 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
 
             with live_panel(snap is not None, snap and LivePanel(snap, duration)) as finish:
                 run, summary = run_on_arm(cfg, robot_ip, ft=ft_spec, panel_at=arm_at, duration=duration, **common)
-                finish()
+                finish(summary)
         else:
             run = build_twin_run(cfg, faults=faults, **common)
             estimate = _job_estimate(run, cfg, know)
@@ -173,7 +173,7 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
                                        removal=lambda: record_removal(run.loop, cfg, know.k_p))
             with live_panel(snap is not None, panel) as finish:
                 summary = run.loop.run(duration, realtime=not fast)
-                finish()
+                finish(summary)
     finally:
         if logger is not None:
             logger.close()
