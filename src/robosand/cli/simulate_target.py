@@ -108,8 +108,11 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     elif scenario == "scan":
         if scan_path is None:
             raise InputError("--scenario scan: give the part's scan, --scan FILE")
-        sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx,
-                           names=OPTIONS)
+        from .common import busy
+
+        with busy(as_json, "simulate target", f"the part from {scan_path}"):  # the scan's surface and target
+            sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx,
+                               names=OPTIONS)
     else:
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
                            passes=passes, dx=dx, names=OPTIONS)

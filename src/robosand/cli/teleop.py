@@ -10,7 +10,7 @@ from ..control.laws import MODES
 from .common import Quantity, config_option, emit, franka_cell_options, json_option, load_cfg, out_option, table
 from .common import FiniteRange  # float options: finite only
 from .common import output_dir, output_file  # output folders and files: --overwrite
-from .common import show_progress  # the live panel on a terminal
+from .common import busy, show_progress  # progress and the live panel on a terminal
 from .live import LivePanel, live_panel, record_removal  # the live panel on a terminal
 
 
@@ -163,7 +163,8 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
                 run, summary = run_on_arm(cfg, robot_ip, ft=ft_spec, panel_at=arm_at, duration=duration, **common)
                 finish(summary)
         else:
-            run = build_twin_run(cfg, faults=faults, **common)
+            with busy(as_json, "teleop", "the twin's part, its scan and the laws"):
+                run = build_twin_run(cfg, faults=faults, **common)
             estimate = _job_estimate(run, cfg, know)
             if estimate is not None and not as_json:  # before the run: what the target holds and needs
                 click.echo("\n".join(_estimate_text(estimate)), err=True)
