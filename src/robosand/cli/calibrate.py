@@ -54,13 +54,13 @@ def calibrate(directory, density, save, config_path, as_json, out):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             trials = load_trials(directory)
+        for w in caught:
+            click.echo(f"robosand: warning: {w.message}", err=True)
         tell("fitting k_p")
-    for w in caught:
-        click.echo(f"robosand: warning: {w.message}", err=True)
-    cal = KpCalibration(density=density, rpm_median_window=cfg.trials.rpm_median_window,
-                        pinned_rpm=cfg.trials.rpm_pinned, eccentricity=cfg.sander.eccentricity,
-                        names={"density": "--density", "rpm_median_window": "trials.rpm_median_window",
-                               "eccentricity": "sander.eccentricity"}).fit(trials)
+        cal = KpCalibration(density=density, rpm_median_window=cfg.trials.rpm_median_window,
+                            pinned_rpm=cfg.trials.rpm_pinned, eccentricity=cfg.sander.eccentricity,
+                            names={"density": "--density", "rpm_median_window": "trials.rpm_median_window",
+                                   "eccentricity": "sander.eccentricity"}).fit(trials)
     res = cal.to_json()
     if save is not None:
         from ..profile import calibration_document, save as save_profile
