@@ -48,15 +48,19 @@ def calibrate(directory, density, save, config_path, as_json, out):
         from ..profile import check_save_target
 
         check_save_target(save)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        trials = load_trials(directory)
-    for w in caught:
-        click.echo(f"robosand: warning: {w.message}", err=True)
-    cal = KpCalibration(density=density, rpm_median_window=cfg.trials.rpm_median_window,
-                        pinned_rpm=cfg.trials.rpm_pinned, eccentricity=cfg.sander.eccentricity,
-                        names={"density": "--density", "rpm_median_window": "trials.rpm_median_window",
-                               "eccentricity": "sander.eccentricity"}).fit(trials)
+    from .common import busy
+
+    with busy(as_json, "calibrate", f"reading {directory}") as tell:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            trials = load_trials(directory)
+        for w in caught:
+            click.echo(f"robosand: warning: {w.message}", err=True)
+        tell("fitting k_p")
+        cal = KpCalibration(density=density, rpm_median_window=cfg.trials.rpm_median_window,
+                            pinned_rpm=cfg.trials.rpm_pinned, eccentricity=cfg.sander.eccentricity,
+                            names={"density": "--density", "rpm_median_window": "trials.rpm_median_window",
+                                   "eccentricity": "sander.eccentricity"}).fit(trials)
     res = cal.to_json()
     if save is not None:
         from ..profile import calibration_document, save as save_profile

@@ -108,8 +108,11 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     elif scenario == "scan":
         if scan_path is None:
             raise InputError("--scenario scan: give the part's scan, --scan FILE")
-        sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx,
-                           names=OPTIONS)
+        from .common import busy
+
+        with busy(as_json, "simulate target", f"the part from {scan_path}"):  # the scan's surface and target
+            sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx,
+                               names=OPTIONS)
     else:
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
                            passes=passes, dx=dx, names=OPTIONS)
@@ -123,12 +126,17 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
         click.echo("\n".join(estimate_text(estimate)), err=True)
     if out is not None:
         out = output_dir(out)
-    if surface is None:
-        res = simulate_twin_target(cfg, sc, chosen, know, ideal=ideal, max_force=max_force, names=OPTIONS)
-    else:
-        from ..app.contoured import contoured_target
+    from .common import show_progress, stages
 
-        res, _ = contoured_target(cfg, sc, chosen, know, surface, k, ideal=ideal, max_force=max_force, names=OPTIONS)
+    with stages(show_progress(as_json), "simulate target") as tell:  # one bar, the mode named
+        if surface is None:
+            res = simulate_twin_target(cfg, sc, chosen, know, ideal=ideal, max_force=max_force, names=OPTIONS,
+                                       progress=tell)
+        else:
+            from ..app.contoured import contoured_target
+
+            res, _ = contoured_target(cfg, sc, chosen, know, surface, k, ideal=ideal, max_force=max_force,
+                                      names=OPTIONS, progress=tell)
     if surface is None:  # the flat pad touches with its whole disk whenever it presses
         from ..depthmap.scenarios import mean_contact_area
 
