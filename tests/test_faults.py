@@ -196,6 +196,25 @@ def test_outcomes_each_fault_reported():
     assert out[1]["detected_after_ms"] == 0.0 and out[-1]["injected"] is False
 
 
+@pytest.mark.parametrize("late_us", [1.0, 20.0, 150.0])
+def test_a_fault_the_clock_fired_just_after_its_tick_is_that_ticks_detection(late_us):
+    """In real time a device reads the clock a little after its tick's time: a fault that fired
+    ``late_us`` after the tick is detected at that tick's time, one entry, never also an uninjected one."""
+    rng = np.random.default_rng(int(late_us))
+    t = np.cumsum(rng.uniform(1.9e-3, 2.1e-3, 2000))  # real-time ticks at about 500 Hz
+    state = np.where(t < 0.5, "idle", "sanding").astype(object)
+    k = 1234
+    f = float(t[k]) + late_us * 1e-6
+    fired = [(F.FaultSpec("ft-spike", f - 1e-7, 0.0), f)]
+    det = [{"kind": "ft-spike", "t_s": float(t[k]), "action": "stop"}]
+    out = F.outcomes(fired, det, t, state, float(t[-1]))
+    assert [(o["kind"], o["outcome"], o["injected"]) for o in out] == [("ft-spike", F.DETECTED, True)]
+    # a detection on the tick before it fired is not its own
+    det = [{"kind": "ft-spike", "t_s": float(t[k - 1]), "action": "stop"}]
+    out = F.outcomes(fired, det, t, state, float(t[-1]))
+    assert [o["injected"] for o in out] == [True, False] and out[0]["outcome"] == F.UNDETECTED
+
+
 def test_stuck_and_nan_together_show_the_latching_fault():
     # two F/T faults at once: the sensor shows the latching one (ft-stuck holds the last good sample)
     inj = F.FaultInjector.parse(["ft-nan@1", "ft-stuck@1"])

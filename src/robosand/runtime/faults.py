@@ -312,17 +312,21 @@ def outcomes(fired, detections, t, state, end_t: float) -> list[dict]:
             rows[i] = row
             continue
         end = min(spec.start + spec.duration, end_t)
+        # the tick it fired on: in real time a device reads the clock a little after the tick's time,
+        # so a fault can fire (f) microseconds after the time of the tick that detects it
+        k = int(np.searchsorted(t, f + EPS, side="right")) - 1
+        f_tick = float(t[k]) if 0 <= k < t.size else f
         hit = next((j for j, d in enumerate(detections)
-                    if j not in used and d["kind"] == spec.kind and d["t_s"] >= f - EPS), None)
+                    if j not in used and d["kind"] == spec.kind and d["t_s"] >= f_tick - EPS), None)
         if hit is not None:
             used.add(hit)
             d = detections[hit]
             row.update(outcome=DETECTED, t_s=d["t_s"], detected_after_ms=1e3 * max(d["t_s"] - f, 0.0),
                        action=d["action"])
         else:
-            span = (t >= f - EPS) & (t <= max(end, f) + EPS)
+            span = (t >= f_tick - EPS) & (t <= max(end, f) + EPS)
             near = sorted((d for d in detections if d["kind"] != spec.kind and f - 1.0 <= d["t_s"] <= max(end, f) + EPS),
-                          key=lambda d: (d["t_s"] < f - EPS, abs(d["t_s"] - f)))
+                          key=lambda d: (d["t_s"] < f_tick - EPS, abs(d["t_s"] - f)))
             others = [d["kind"] for d in near]  # the first seen at or after it fired, else the latest before
             if not np.isin(state[span], list(_ACTIVE_STATES)).any():
                 row["outcome"] = IDLE if not others else f"masked by {others[0]}"
