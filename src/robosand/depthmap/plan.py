@@ -78,6 +78,30 @@ class _Conv:
         return out[h:h + self.shape[0], h:h + self.shape[1]]
 
 
+def cell_footprint(surface, centre, force, R: float, dx: float, k: float, fine: float = 2e-3) -> np.ndarray:
+    """The contact footprint (:func:`~robosand.removal.contact_footprint`) on cells of ``dx``, each cell the
+    mean of the pressure over it: solved on a lattice ``m`` times finer (``m`` odd, ``dx / m <= fine``) and
+    summed ``m x m`` into the cells, so that a contact patch no wider than a cell or two (a curved part at a
+    low force) keeps its force balance and its spread into the neighbouring cells. Same shape and
+    normalization as :func:`~robosand.removal.pad_kernel` on ``dx``; ``force`` may be an array."""
+    from ..removal import contact_footprint
+
+    m = int(math.ceil(dx / fine))
+    m += 1 - m % 2
+    if m <= 1:
+        return contact_footprint(surface, centre, force, R, dx, k)
+    Kf = contact_footprint(surface, centre, np.atleast_1d(np.asarray(force, dtype=float)), R, dx / m, k)
+    n = pad_kernel(R, dx).shape[0]
+    hf, big = Kf.shape[-1] // 2, n * m
+    if Kf.shape[-1] > big:
+        raise ValueError(f"cell_footprint: fine kernel {Kf.shape[-1]} wider than {n} cells of {m}")
+    pad = np.zeros(Kf.shape[:1] + (big, big))
+    o = big // 2 - hf
+    pad[:, o:o + Kf.shape[-1], o:o + Kf.shape[-1]] = Kf
+    out = pad.reshape(-1, n, m, n, m).sum(axis=(2, 4)) / (m * m)  # mean relative pressure per cell
+    return out[0] if np.ndim(force) == 0 else out
+
+
 class ForceField:
     """The force field ``g`` (N per coarse cell) for the rest of the job (see the module docstring).
 
@@ -239,6 +263,14 @@ class ForceField:
             self._layer = bi
         return self._layer
 
+    def planned(self, vx: float, vy: float, cos_min: float = math.cos(math.radians(30.0))) -> bool:
+        """Whether the motion ``(vx, vy)`` is one the forecast planned for: any motion when a layer takes any
+        direction; otherwise within 30 degrees of a layer's direction (at rest: yes)."""
+        v = math.hypot(vx, vy)
+        if v <= 1e-6 or any(d is None for d in self.directions):
+            return True
+        return max(d[0] * vx + d[1] * vy for d in self.directions) >= cos_min * v
+
     def spend(self, x: float, y: float, dt: float, vx: float = 0.0, vy: float = 0.0) -> None:
         """The pad centre spent ``dt`` at ``(x, y)`` moving at ``(vx, vy)``."""
         self._upast[self._group_of[self.layer_for(vx, vy)]].add(x, y, dt)
@@ -391,23 +423,39 @@ class FieldChoice:
     """
 
     def __init__(self, target, forecast, *, R: float, max_force: float, tau: float = 0.0, tolerance: float = 0.0,
-                 plan_cell: float | None = None, plan_iterations: int = 300, tick_iterations: int = 1,
+                 plan_cell: float | None = None, plan_iterations: int = 300, tick_iterations: int | None = None,
                  smooth: float = 5e-3, used_radius: float | None = None, response=None, plan_speed=None,
                  slew_weight: float = 0.3, surface=None, pad_stiffness: float | None = None,
-                 plan_force: float | None = None):
+                 plan_force: float | None = None, fine_footprint: bool = True, off_plan_zero: bool | None = None,
+                 contact_slew_factor: float = 10.0):
         g = target.grid
         self.surface = surface
+        curved = surface is not None
+        self.fine_footprint = bool(fine_footprint)
+        # on a curved part the plan is followed as planned (no per-tick re-solve) and sands nothing on a motion
+        # it did not plan for (docs/target.md, "Curved parts")
+        self.off_plan_zero = curved if off_plan_zero is None else bool(off_plan_zero)
         self.pad_stiffness = None if pad_stiffness is None else float(pad_stiffness)
         self.plan_force = None if plan_force is None else float(plan_force)
         self.forecast = as_forecast(forecast)
         if self.forecast.time.shape[1:] != g.shape:
             raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.time.shape[1:]}")
         self.R, self.max_force, self.tau, self.tolerance = float(R), float(max_force), float(tau), float(tolerance)
-        self.plan_cell = self.R / 4 if plan_cell is None else float(plan_cell)
+        self.target = target
+        if curved:
+            T = np.asarray(target.depth, dtype=float)
+            gx, gy = np.meshgrid(g.x, g.y)
+            wsum = float(np.nansum(T))
+            self._centre = ((float(np.nansum(gx * T) / wsum), float(np.nansum(gy * T) / wsum)) if wsum > 0 else
+                            (float(gx.mean()), float(gy.mean())))
+        self.plan_cell = (float(plan_cell) if plan_cell is not None else
+                          self._contact_cell() if curved else self.R / 4)
         if not self.plan_cell > 0:
             raise ValueError(f"plan_cell must be positive, got {plan_cell!r}")
-        self.plan_iterations, self.tick_iterations = int(plan_iterations), int(tick_iterations)
-        self.smooth, self.slew_weight = float(smooth), float(slew_weight)
+        ti = (0 if curved else 1) if tick_iterations is None else tick_iterations
+        self.plan_iterations, self.tick_iterations = int(plan_iterations), int(ti)
+        self.smooth = float(smooth)
+        self.slew_weight = float(slew_weight) * (float(contact_slew_factor) if curved else 1.0)
         self.used_radius = self.plan_cell if used_radius is None else float(used_radius)
         self.response = response if response is not None and response.limited else None
         if plan_speed is not None:
@@ -417,7 +465,17 @@ class FieldChoice:
         if self.response is not None and not (plan_speed is not None and np.all(plan_speed > 0)):
             raise ValueError("a slew-limited loop needs plan_speed > 0")
         self.plan_speed = plan_speed
-        self.target = target
+
+    def _contact_cell(self) -> float:
+        """The plan cell on a curved part: ``R / 4`` scaled by the contact patch's size at a quarter of the force
+        bound, ``sqrt(A / (pi R^2))`` (the pad's disk in full contact: ``R / 4`` as on a flat part), at least
+        ``R / 8``: the plan resolves what the narrower patch removes."""
+        from ..contact.mrr import contact_area
+
+        a = float(contact_area(self.surface, np.array([self._centre]), np.array([0.25 * self.max_force]),
+                               self.pad_stiffness, self.R)[0])
+        share = min(max(a / (math.pi * self.R ** 2), 0.25), 1.0)
+        return self.R / 4 * math.sqrt(share)
 
     def reset(self, estimate) -> None:
         """A fresh field over the whole forecast (planned at the next :meth:`choose` or :meth:`plan`)."""
@@ -443,11 +501,6 @@ class FieldChoice:
             self.field = ForceField(cg, fc, **self._field_args[2])
             self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
         else:
-            T = np.asarray(self.target.depth, dtype=float)
-            gx, gy = np.meshgrid(self.target.grid.x, self.target.grid.y)
-            wsum = float(T.sum())
-            self._centre = ((float((gx * T).sum() / wsum), float((gy * T).sum() / wsum)) if wsum > 0 else
-                            (float(gx.mean()), float(gy.mean())))
             self._linearize(0.5 * self.max_force if self.plan_force is None else self.plan_force)
             self._coarse = RemovalMap(cg, self.R, surface=self.surface, pad_stiffness=self.pad_stiffness)
         self.allowance = None
@@ -463,27 +516,27 @@ class FieldChoice:
         self.linearized_at = f
         if self.plan_force is None:  # a footprint per force node: each cell's own force picks its footprint
             nodes = self.max_force * 2.0 ** -np.arange(5, -1, -1)
-            Ks = contact_footprint(self.surface, self._centre, nodes, self.R, cg.dx, self.pad_stiffness)
+            Ks = self._footprint(nodes, cg.dx)
             self.field = ForceField(cg, fc, kernel=Ks[-1], kernels=list(zip(nodes, Ks)), **kw)
         else:
-            K = contact_footprint(self.surface, self._centre, f, self.R, cg.dx, self.pad_stiffness)
-            self.field = ForceField(cg, fc, kernel=K, **kw)
+            self.field = ForceField(cg, fc, kernel=self._footprint(f, cg.dx), **kw)
         self._guard_K = self._guard_kernel(f)
+
+    def _footprint(self, force, dx: float):
+        """The contact footprint(s) at ``force`` on cells of ``dx`` (cell means when ``fine_footprint``)."""
+        from ..removal import contact_footprint
+
+        if self.fine_footprint:
+            return cell_footprint(self.surface, self._centre, force, self.R, dx, self.pad_stiffness)
+        return contact_footprint(self.surface, self._centre, force, self.R, dx, self.pad_stiffness)
 
     def _guard_kernel(self, force: float):
         """The guard's footprint on the target's grid at ``force`` (N): the contact footprint at the nearest
         of the geometric force nodes ``max_force 1.1^-j`` (cached); None on a flat part."""
         if self.surface is None:
             return None
-        from ..removal import contact_footprint
-
-        j = int(round(math.log(self.max_force / max(float(force), 1e-3 * self.max_force)) / math.log(1.1)))
-        cache = self.__dict__.setdefault("_guard_cache", {})
-        K = cache.get(j)
-        if K is None:
-            K = cache[j] = contact_footprint(self.surface, self._centre, self.max_force * 1.1 ** (-j), self.R,
-                                             self.target.grid.dx, self.pad_stiffness)
-        return K
+        return self._guard_node(int(round(math.log(self.max_force / max(float(force), 1e-3 * self.max_force))
+                                          / math.log(1.1))))
 
     def _mean_planned_force(self) -> float:
         """The field's time-weighted mean over the cells where it sands (N)."""
@@ -501,13 +554,17 @@ class FieldChoice:
         if self.surface is not None and self.plan_force is None:  # the guard's force: the plan's own mean
             self.linearized_at = self._mean_planned_force()
             self._guard_K = self._guard_kernel(self.linearized_at)
-        over = np.maximum(F.predicted(rho) - self._Tc, 0.0)
+        over = np.maximum(self._coarse.depth + F.predicted(rho) - self._Tc, 0.0)
         over = maximum_filter(over, size=3, mode="nearest")  # the plan's cells are coarse: spread by one
         k = self._k
         T = estimate.target
         big = np.repeat(np.repeat(over, k, axis=0), k, axis=1)
         self.allowance = big[:T.shape[0], :T.shape[1]]
-        self._ceiling = T + self.allowance  # the guard's bound on the depth
+        # the guard's bound on the depth. With a contact footprint the room of each cell is divided by the relative
+        # pressure there, and so must its tolerance be (a cell at the contact's rim, barely pressed, may already be
+        # over the ceiling by a fraction of the tolerance without holding the whole pad back): it is in the ceiling
+        self._ceiling = T + self.allowance + (self.tolerance if self.surface is not None else 0.0)
+        self._tol = 0.0 if self.surface is not None else self.tolerance
         self._planned = True
 
     def _room(self, estimate, x: float, y: float, step: int = 1, weight=None) -> float | None:
@@ -523,26 +580,38 @@ class FieldChoice:
         self._v = (s.vx, s.vy)  # the tick's motion, for spend()
         if not self._planned:
             self.plan(estimate, rho)
-        else:
+        elif self.tick_iterations:
             self.field.iterate(self._Tc - self._coarse.depth, rho, self.tick_iterations, momentum=False)
         x, y, vx, vy = s.x, s.y, s.vx, s.vy
         f = self.field.at(x + vx * self.tau, y + vy * self.tau, vx, vy)  # lag compensation: where the force lands
+        if self.off_plan_zero and not self.field.planned(vx, vy):
+            f = 0.0
         a, b = memory_gains(rho, s.force, self.tau, s.dt)
         if self.surface is None:
             room = self._room(estimate, x, y)
             if room is None:  # off the map
                 return f
-            f = min(f, memory_bound(room, self.tolerance, a, b))
+            f = min(f, memory_bound(room, self._tol, a, b))
         else:  # the guard's footprint: at the plan's mean force (see _linearize)
             room = self._room(estimate, x, y)
             if room is None:
                 return f
-            f = min(f, memory_bound(room, self.tolerance, a, b))
+            f = min(f, memory_bound(room, self._tol, a, b))
         if self.response is not None:
             stride = max(1, int(round(self.R / 16.0 / estimate.grid.dx)))
             f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
-                                   x, y, vx, vy, a, s.dt, self.tolerance, self.max_force, self.plan_cell / 2.0))
+                                   x, y, vx, vy, a, s.dt, self._tol, self.max_force, self.plan_cell / 2.0))
         return f
+
+    def _guard_node(self, j: int):
+        """The contact footprint at the guard's force node ``max_force 1.1^-j`` on the target's grid (cached)."""
+        from ..removal import contact_footprint
+
+        cache = self.__dict__.setdefault("_guard_cache", {})
+        K = cache.get(j)
+        if K is None:
+            K = cache[j] = self._footprint(self.max_force * 1.1 ** (-j), self.target.grid.dx)
+        return K
 
     def spend(self, s, w: float, force: float | None = None) -> None:
         """Book the tick just done: its removal ``w`` (at the delivered ``force``, for a contact footprint)
