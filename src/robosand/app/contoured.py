@@ -5,7 +5,8 @@ Used by ``robosand simulate stroke --surface`` and the report's "Contoured panel
 
 from __future__ import annotations
 
-__all__ = ["realize_surface", "contact_stroke", "twin_k_p", "target_surfaces", "contoured_target"]
+__all__ = ["realize_surface", "contact_stroke", "twin_k_p", "target_surfaces", "contoured_target", "scan_height_field",
+           "operator_mrr"]
 
 
 def twin_k_p(cfg) -> float:
@@ -102,3 +103,33 @@ def contoured_target(cfg, sc, modes, know, surface, pad_stiffness: float, *, ide
     res = simulate_twin_target(cfg, sc, modes, know, ideal=ideal, surface=known, pad_stiffness=pad_stiffness,
                                removal_surface=true_surface, removal_pad_stiffness=k_twin, **kw)
     return res, k_twin
+
+
+def scan_height_field(surface_map, smooth: float = 0.016):
+    """The scan's surface map (:class:`robosand.perception.SurfaceMap`) as the height field the contact model
+    reads: its heights on the part (NaN off it), smoothed by a normalized Gaussian of ``smooth`` (m; the
+    LIDAR's noise is 0.5 mm, the pad's gaps on the panels a millimetre or two: a Gaussian keeps a quadratic
+    surface's curvature and averages the noise over some hundred points)."""
+    import numpy as np
+    from scipy.ndimage import gaussian_filter
+
+    from ..contact import HeightField
+
+    on = np.asarray(surface_map.on, dtype=bool)
+    z = np.where(on, surface_map.z, 0.0)
+    s = smooth / surface_map.cell
+    w = gaussian_filter(on.astype(float), s, mode="constant")
+    zs = gaussian_filter(z, s, mode="constant") / np.where(w > 0, w, 1.0)
+    return HeightField(surface_map.x0, surface_map.y0, surface_map.cell, np.where(on, zs, np.nan), name="scan")
+
+
+def operator_mrr(cfg, know, surface_map):
+    """The constant-MRR law's contact-aware depth per pass for the operator's loop on a curved part: C.1
+    tabulated over the scan's surface (:class:`robosand.contact.mrr.SurfaceMrrLaw`) with the stack's pad
+    modulus (the profile's ``pad.json``, else ``sander.pad_stiffness``) and rpm model."""
+    from ..contact.mrr import SurfaceMrrLaw
+
+    sd = cfg.sander
+    k = know.pad_stiffness if getattr(know, "pad_stiffness", None) else sd.pad_stiffness
+    return SurfaceMrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, k, scan_height_field(surface_map),
+                         surface_map.bounds, cfg.safety.max_force)

@@ -120,6 +120,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..profile import knowledge
     from ..control import MrrLaw
     from ..control.laws import ConstantForceLaw, ConstantMrrLaw
+    from .contoured import operator_mrr
     from ..kinematics import NormalizationFit, Robot
     from ..perception import SurfaceMap
     from ..perception.pipeline import ProcessParams, process_cloud
@@ -204,7 +205,8 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                                      ny_["intercept_rad"])
     # the force laws by mode name (the operator's buttons switch between them)
     laws = {"constant-force": ConstantForceLaw(tc.trigger_force),
-            "constant-mrr": ConstantMrrLaw(mrr_law, tc.trigger_depth)}
+            "constant-mrr": ConstantMrrLaw(mrr_law if (panel or tc.panel) == "flat" else operator_mrr(cfg, know, surface),
+                                           tc.trigger_depth)}
     if map_law is not None:
         laws["map-aware"] = map_law
     injector = FaultInjector.parse(faults)

@@ -31,7 +31,7 @@ from ..model import mean_velocity, mean_velocity_simple
 from .pad import paraboloid_approach, pressure, solve_approach
 from .surface import Curvature
 
-__all__ = ["centreline_integral", "line_integral", "centreline_depth", "ContactMrrLaw", "PathContactMrrLaw", "disk_points",
+__all__ = ["centreline_integral", "line_integral", "centreline_depth", "ContactMrrLaw", "PathContactMrrLaw", "SurfaceMrrLaw", "disk_points",
            "contact_area"]
 
 
@@ -225,3 +225,90 @@ class PathContactMrrLaw:
             f = np.interp(target, law._I, law._F)  # I(F) increases with F
             out[m] = np.where(target > law._I[-1], self.f_max, np.minimum(f, self.f_max))
         return out
+
+
+class SurfaceMrrLaw:
+    """Constant MRR anywhere on a surface the stack knows, along any heading (the operator's loop).
+
+    :class:`PathContactMrrLaw` serves a path known beforehand; an operator goes where he likes. This law
+    tabulates C.1 before the run on stations ``spacing`` apart over ``bounds`` (xmin, xmax, ymin, ymax) and
+    on ``headings`` directions of motion in [0, pi) (the integral along a line through the centre does not
+    see the sign of the motion): at each station the approach is solved once for all the table's forces
+    (:func:`~robosand.contact.pad.solve_approach` on the pad's disk), and the pressure integrated along each
+    heading's line. A tick reads the nearest station and interpolates linearly between the two headings
+    around its motion. ``at(depth, v_l, x, y, vx, vy)`` is the force (N) of :class:`ContactMrrLaw` there
+    (its rpm fixed point); ``__call__(depth, v_l)`` the flat part's (:class:`ContactMrrLaw` without a
+    surface), as where the pad is off the stations.
+    """
+
+    def __init__(self, rpm_model, k_p: float, R: float, E: float, k: float, surface, bounds,
+                 f_max: float = math.inf, *, spacing: float | None = None, headings: int = 8, n_table: int = 64,
+                 n_disk: int = 48, ns: int = 241, f_table_max: float | None = None):
+        if not (k > 0 and math.isfinite(k)):
+            raise InputError(f"pad_stiffness: must be positive, got {k!r}")
+        self.rpm_model = rpm_model
+        self.k_p, self.R, self.E, self.k, self.f_max = float(k_p), float(R), float(E), float(k), float(f_max)
+        self.surface = surface
+        self.flat = ContactMrrLaw(rpm_model, k_p, R, E, k, None, f_max, f_table_max=f_table_max)
+        step = self.R / 2 if spacing is None else float(spacing)
+        x0, x1, y0, y1 = (float(b) for b in bounds)
+        self.xs = np.arange(x0, x1 + 0.5 * step, step)
+        self.ys = np.arange(y0, y1 + 0.5 * step, step)
+        self.step = step
+        self.nh = int(headings)
+        top = f_table_max if f_table_max is not None else (f_max if math.isfinite(f_max) else 500.0)
+        self._F = np.concatenate([[0.0], np.geomspace(top * 1e-4, top, n_table - 1)])
+        offs, A = disk_points(self.R, n_disk)
+        s = np.linspace(-self.R, self.R, ns)
+        th = math.pi * np.arange(self.nh) / self.nh
+        lines = np.concatenate([np.column_stack([s * math.cos(t), s * math.sin(t)]) for t in th])
+        X, Y = np.meshgrid(self.xs, self.ys)
+        centres = np.column_stack([X.ravel(), Y.ravel()])
+        om = np.asarray(rpm_model.omega(self._F), dtype=float)
+        self._G = np.zeros((centres.shape[0], self.nh, self._F.size))
+        self._ok = np.zeros(centres.shape[0], dtype=bool)
+        for i, c in enumerate(centres):
+            if isinstance(surface, Curvature):
+                gap, gl = surface.gap(c[None], offs)[0], surface.gap(c[None], lines)[0]
+            else:  # the backing plane is fitted to the disk alone: the lines' points carry no weight
+                both = surface.gap(c[None], np.vstack([offs, lines]), area=np.concatenate([A, np.zeros(len(lines))]))[0]
+                gap, gl = both[:A.size], both[A.size:]
+            if not np.isfinite(gap).any():
+                continue
+            d = solve_approach(np.broadcast_to(gap, self._F.shape + gap.shape), A, self._F, self.k)
+            p = pressure(np.broadcast_to(gl, self._F.shape + gl.shape), d, self.k).reshape(self._F.size, self.nh, ns)
+            I = np.trapezoid(p, s, axis=-1) if hasattr(np, "trapezoid") else np.trapz(p, s, axis=-1)
+            self._G[i] = self.k_p * self.E * om[None, :] * I.T  # = h_c v_l at F (C.1, Eq. 3.17's speed)
+            self._ok[i] = True
+        # past the sander's stall the product falls: keep each table's rising part
+        self._top = np.argmax(self._G, axis=-1)
+
+    def __call__(self, depth: float, v_l: float) -> float:
+        """The flat part's constant-MRR force (N) (no position known)."""
+        return self.flat(depth, v_l)
+
+    def omega(self, force):
+        return self.rpm_model.omega(force)
+
+    def _invert(self, st: int, h: int, target: float) -> float:
+        G, top = self._G[st, h], int(self._top[st, h])
+        if target > G[top]:
+            return self.f_max
+        return float(min(np.interp(target, G[:top + 1], self._F[:top + 1]), self.f_max))
+
+    def at(self, depth: float, v_l: float, x: float, y: float, vx: float, vy: float) -> float:
+        """Constant-MRR force (N) for ``depth`` (m per pass on a flat part) at speed ``v_l`` (m/s), the pad at
+        ``(x, y)`` moving along ``(vx, vy)``: the centreline depth a flat part gets, ``(4 / pi) depth``."""
+        target = (4.0 / math.pi) * float(depth) * abs(float(v_l))
+        if target <= 0.0:
+            return 0.0
+        i = int(round((x - self.xs[0]) / self.step))
+        j = int(round((y - self.ys[0]) / self.step))
+        if not (0 <= i < self.xs.size and 0 <= j < self.ys.size) or not self._ok[j * self.xs.size + i]:
+            return self.flat(depth, v_l)
+        st = j * self.xs.size + i
+        u = (math.atan2(vy, vx) % math.pi) / math.pi * self.nh if vx * vx + vy * vy > 0 else 0.0
+        h0 = int(math.floor(u)) % self.nh
+        w = u - math.floor(u)
+        f0 = self._invert(st, h0, target)
+        return f0 if w == 0.0 else (1.0 - w) * f0 + w * self._invert(st, (h0 + 1) % self.nh, target)

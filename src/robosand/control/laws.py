@@ -143,14 +143,21 @@ class ConstantForceLaw(_Memoryless):
 
 class ConstantMrrLaw(_Memoryless):
     """Constant MRR: the force of Eq. 3.19 x pad area for ``trigger x full_depth`` per pass at ``v_l``,
-    at the orbit speed the rpm model gives at that force (:class:`~robosand.control.mrr.MrrLaw`)."""
+    at the orbit speed the rpm model gives at that force (:class:`~robosand.control.mrr.MrrLaw`).
+
+    An ``mrr`` that knows the part's shape (``at(depth, v_l, x, y, vx, vy)``, as
+    :class:`~robosand.contact.mrr.SurfaceMrrLaw`) is asked where the pad is and where it moves: the
+    contact-aware depth per pass (C.1) on a curved part."""
 
     name = "constant-mrr"
 
     def __init__(self, mrr, full_depth: float, *, max_force: float = math.inf, force_rate: float = math.inf):
         super().__init__(max_force, force_rate)
         self.mrr = mrr
+        self._at = getattr(mrr, "at", None)
         self.full_depth = float(full_depth)
 
     def command(self, s: LawInput) -> float:
+        if self._at is not None:
+            return self._finish(self._at(s.trigger * self.full_depth, s.v_l, s.x, s.y, s.vx, s.vy), s.dt)
         return self._finish(self.mrr(s.trigger * self.full_depth, s.v_l), s.dt)
