@@ -45,9 +45,12 @@ so ``Phi`` is not linear in ``g``. It is linearized around the planned force its
 force nodes ``f_max 2^-j`` (j = 0..5), each cell's force split linearly between the two nodes
 around it (hat weights, as :func:`~robosand.removal.removal_map` splits a sample), the weights taken
 at the current field at every gradient step (a Gauss-Newton step: their derivative is left out).
-With ``plan_force`` given, one footprint at that force instead. The guard reads the footprint at the
-plan's time-weighted mean force. The per-tick re-solve against the measured removal (stamped with
-the true footprint of each tick's force) corrects what the linearization misses.
+With ``plan_force`` given, one footprint at that force instead. Each footprint is the cell mean of the
+pressure (:func:`cell_footprint`), the plan cell matched to the contact patch, and the guard reads the
+footprint at the plan's time-weighted mean force with each cell's tolerance divided by the pressure
+there, like its room. On a curved part the plan is followed as planned (no per-tick re-solve) and a
+motion the forecast has no layer for (the raster's move between coverages) sands nothing: measured
+better than re-solving against the estimate (docs/target.md, "Curved parts").
 """
 
 from __future__ import annotations
