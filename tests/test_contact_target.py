@@ -54,9 +54,10 @@ def curved_run(request, odd_cfg):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="target not met yet: measured on the odd twin's loop, 4 mm: sidewall 0.681 um against "
-                          "the optimum's 0.198 um (3.43x), moose nose 1.511 against 0.147 um (10.3x); "
-                          "docs/target.md, 'Curved parts'", strict=False)
+@pytest.mark.xfail(reason="target not met yet: measured on the odd twin's loop, 4 mm: sidewall 0.488 um against "
+                          "the optimum's 0.225 um (2.17x; the loop's optimum 0.230 um), moose nose "
+                          "0.698 against 0.141 um (4.97x; the loop's optimum 0.188 um, 3.71x); docs/target.md, "
+                          "'Curved parts'", strict=False)
 def test_map_aware_on_curved_panels_within_twice_the_optimum(curved_run):
     """The bump on the sidewall (a cylinder) and on the moose nose (doubly curved), the twin's closed loop:
     the final map's RMS error against the target within 2x of the optimum's (docs/target.md's metric)."""
@@ -67,6 +68,46 @@ def test_map_aware_on_curved_panels_within_twice_the_optimum(curved_run):
     # both sanded on the twin's curved article: the pad touched less than its flat disk
     for r in (ma, op):
         assert 0.0 < r["contact_area_m2"] < math.pi * 0.0635 ** 2
+
+
+def _bowl():  # the moose nose upside down: concave both ways (the pad presses at its rim)
+    return dataclasses.replace(get_panel("moose-nose"), name="bowl", param=-0.06)
+
+
+# (part, seed): convex both ways (three bumps), concave both ways, convex one way (bowl seed 1 and sidewall seed 2,
+# measured 1.22x and 1.19x, are left out for the suite's time)
+_ODD_LANES = pytest.mark.xfail(
+    reason="measured 0.613 um against the optimum's 0.193 um (3.17x): the bump's sigma of 45.0 mm makes the raster "
+           "9 lanes (not 10), one of them over the peak, where the forecast's even lane density is furthest from "
+           "the narrow footprint's removal (the plan's prediction 0.46 um off its own forces' map; 0.27 um at "
+           "10 lanes); with the per-tick re-solve 0.771 um", strict=True)
+IDEAL_CASES = [pytest.param("moose-nose", 0, marks=_ODD_LANES, id="moose-nose-seed0"),
+               pytest.param("moose-nose", 1, id="moose-nose-seed1"), pytest.param("moose-nose", 2, id="moose-nose-seed2"),
+               pytest.param("bowl", 0, id="bowl-seed0"), pytest.param("sidewall", 1, id="sidewall-seed1")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, seed", IDEAL_CASES)
+def test_map_aware_on_curved_panels_ideal_loop_within_twice_the_optimum(name, seed):
+    """The force as commanded (the ideal loop) on the default twin, which sands with its own pad (1.2e6 Pa/m)
+    while the stack plans with sander.pad_stiffness (1.41e6 Pa/m) on the part's nominal surface: a bump of
+    45-55 um, up to 5 mm off the raster's centre, on a doubly convex, a doubly concave and a singly curved part.
+    The final map's RMS error within 2x of the optimum's computed with the twin's own contact physics."""
+    from robosand.app.contoured import contoured_target
+    from robosand.config import Config
+    from robosand.profile import knowledge
+
+    cfg = Config().replace("target", segment=0.1)
+    assert cfg.twin.sander.pad_stiffness != cfg.sander.pad_stiffness  # the stack's pad is not the twin's
+    panel = _bowl() if name == "bowl" else get_panel(name)
+    rng = np.random.default_rng(seed)
+    sigma = CASES[name][1] if name in CASES else 46e-3
+    sc = bump_scenario(cfg, height=rng.uniform(45e-6, 55e-6), sigma=sigma * rng.uniform(0.97, 1.0),
+                       at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX)
+    res, _ = contoured_target(cfg, sc, ("map-aware", "optimum"), knowledge(None, cfg), panel,
+                              cfg.sander.pad_stiffness, ideal=True)
+    ma, op = res["map-aware"].metrics, res["optimum"].metrics
+    assert ma["rms_error_m"] <= 2.0 * op["rms_error_m"], (name, seed, ma["rms_error_m"], op["rms_error_m"])
 
 
 def test_tangent_linearization_is_exact_in_full_contact_and_not_in_partial():
