@@ -650,11 +650,12 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell):
     s = json.loads(out)
     stalls = [f for f in s["faults"] if f["kind"] == "loop-stall" and not f["injected"]]
     if stalls:
-        # the machine held the loop thread past its watchdog (nothing injected one): the supervisor
-        # retracted, as it must, and the stroke ended off the part early (seen once in ~6 runs with
-        # the simulator and the arm's control process on the same two cores)
+        # the machine did not hold the loop's rate (nothing injected a stall): the watchdog or more than
+        # safety.max_overruns late ticks in a row, and the supervisor retracted, as it must, ending the
+        # stroke off the part (at 1 kHz in 5 of 17 runs with other builds on the two cores beside the
+        # simulator and the arm's control process; docs/franka.md)
         assert s["final_state"] != "sanding" and s["final_force_n"] < 2.0, s
-        pytest.xfail(f"the loop stalled on this machine at {stalls[0].get('t_s')} s (watchdog retract)")
+        pytest.xfail(f"the loop stalled on this machine at {stalls[0].get('t_s')} s (a loop-stall retract)")
     assert "aborting the motion" not in sim.text() and "violation" not in sim.text().lower(), sim.text()[-3000:]
     assert s["arm"]["fault"] is None
     # the stream's first three differences within the fractions of the FR3's limits the stream keeps to
