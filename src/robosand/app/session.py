@@ -57,6 +57,25 @@ class PartFrameRobot:
         return p - self.origin, R
 
 
+class RealTimeLaw:
+    """The map-aware law on the loop's clock (a :class:`robosand.ports.Clocked`): a run in real time moves
+    the law's re-plan off the tick, into a worker process (:mod:`robosand.depthmap.replan`), for the run; a
+    run in simulated time keeps it on its fixed schedule of ticks (deterministic)."""
+
+    def __init__(self, law, omega: float | None = None):
+        self.law, self.omega = law, omega
+
+    def use_clock(self, clock) -> None:
+        from ..runtime.pacing import Pacer
+
+        if clock is None:
+            self.law.stop_realtime()
+            return
+        pacer = getattr(clock, "__self__", None)  # the loop hands its Pacer's clock
+        if isinstance(pacer, Pacer) and pacer.realtime:
+            self.law.start_realtime(self.omega)
+
+
 @dataclass
 class TwinRun:
     """One wired twin run: the loop and what a caller reads after it (``script`` the input device as opened,
@@ -215,7 +234,9 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                         manipulator=backend, force_sensor=dev.force_sensor, sander=dev.sander, laws=laws,
                         omega=mrr_law.omega, normalization=normalization, world=backend,
                         injector=injector,
-                        clocked=(backend, *dev.clocked), devices=(device, backend), logger=logger,
+                        clocked=(backend, *dev.clocked,
+                                 *((RealTimeLaw(map_law, float(mrr_law.omega(0.0))),) if map_law is not None else ())),
+                        devices=(device, backend), logger=logger,
                         start_xy=(x0, y0), names={"mode": "--mode"})
     if logger is not None:
         logger.log_scan(0.0, pts, nrm)
@@ -233,7 +254,7 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     The target is a uniform depth over the part, or the part's Bondo bump above a robust fit
     of the nominal surface (from a metrology scan of the part: the gantry LIDAR's 0.5 mm noise
     cannot resolve a 50 um repair). A scripted raster's plan gives the law its coverage
-    forecast (never the path itself).
+    forecast (never the path itself). The field is planned here, before the loop runs.
     """
     from ..depthmap import MapAwareLaw, target_from_heights, uniform_target
     from ..depthmap.forceloop import ClosedForceLoop, measure_response
@@ -256,8 +277,14 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     fmax = cfg.safety.max_force
     resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=rate_feedforward), fmax, dt)
     speed = plan["speed"] if plan else None
-    return MapAwareLaw.from_config(cfg, target, forecast=forecast, response=resp, plan_speed=speed, max_force=fmax,
-                                   k_p=None if know is None else know.k_p)
+    law = MapAwareLaw.from_config(cfg, target, forecast=forecast, response=resp, plan_speed=speed, max_force=fmax,
+                                  k_p=None if know is None else know.k_p)
+    # planned now, at the orbit speed of the pad hovering (what the first tick sees), not on the loop's first
+    # tick: 0.1-0.5 s there would make a real-time run's first ticks late
+    from ..profile import knowledge
+
+    law.plan(float((know if know is not None else knowledge(None, cfg)).rpm.omega(0.0)))
+    return law
 
 
 def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> dict:

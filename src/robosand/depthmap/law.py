@@ -16,6 +16,12 @@ is three parts:
 * the force and rate limits (:class:`~robosand.control.laws.RateLimiter`; with a loop that slews,
   no faster than its measured rise and fall rates at the reference's level).
 
+The tick's schedule: the field choice's re-plan (one gradient step of the field against the measured
+removal) runs every ``replan_period`` of loop time (10 ms), on the tick in simulated time (deterministic)
+and, while a real-time run holds the law (:meth:`MapAwareLaw.start_realtime`), in a worker process whose
+field the tick swaps in whole (:mod:`.replan`); the tick then only stamps, looks the field up and applies the
+guard and the limits.
+
 On a curved part (``surface`` and ``pad_stiffness``, :mod:`robosand.contact`) the estimate stamps
 each tick's contact footprint (the pad's pressure on the local shape at the delivered force) and the
 field choice plans and guards with the footprint at its planned force: in partial contact the removal
@@ -35,7 +41,9 @@ from ..model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
 from ..removal import RemovalMap, tick_depth
 from .maps import TargetMap
 
-__all__ = ["MapAwareLaw", "RemovalEstimate", "make_choice"]
+__all__ = ["MapAwareLaw", "RemovalEstimate", "make_choice", "REPLAN_PERIOD"]
+
+REPLAN_PERIOD = 0.01  # s: the field's re-plan every 10 ms of loop time (every tick at 100 Hz)
 
 
 class RemovalEstimate:
@@ -126,13 +134,23 @@ class MapAwareLaw:
         ``spend(s, w, force)``); otherwise :func:`make_choice` with ``choice_kw`` (``forecast``, ``tolerance``,
         ``share``, ``horizon``, ``visit``, ``plan_cell``, ``plan_iterations``, ``tick_iterations``,
         ``smooth``, ``used_radius``, ``plan_speed``, ``slew_weight``).
+    replan_period : float
+        Loop time (s) between the field choice's re-plans (module docstring): every
+        ``round(replan_period / dt)`` ticks, at least every tick.
     """
 
     name = "map-aware"
 
     def __init__(self, target: TargetMap, *, k_p: float, R: float, E: float, max_force: float,
                  force_rate: float = math.inf, response=None, tau: float | None = None, exact: bool = True,
-                 choice=None, surface=None, pad_stiffness: float | None = None, **choice_kw):
+                 choice=None, surface=None, pad_stiffness: float | None = None,
+                 replan_period: float = REPLAN_PERIOD, **choice_kw):
+        if not (replan_period > 0 and math.isfinite(replan_period)):
+            raise ValueError(f"replan_period must be positive and finite, got {replan_period!r}")
+        self.replan_period = float(replan_period)
+        self.replan = None  # the worker (ProcessReplan) while a real-time run holds the law; None: on the tick
+        self.replan_stats = None  # what the last real-time run's worker did (ProcessReplan.stats)
+        self._blas = None
         self.target = target
         self.max_force = float(max_force)
         self.response = response if response is not None and response.limited else None
@@ -164,9 +182,46 @@ class MapAwareLaw:
 
     def reset(self) -> None:
         """Forget the removal so far (a fresh part); the field is planned again at the next tick."""
+        if self.replan is not None:  # a new field: the worker's is gone (back on the tick)
+            self.stop_realtime()
         self.estimate.reset()
         self.choice.reset(self.estimate)
         self.limiter.reset()
+        self._ticks = 0  # commands since the first (the re-plan's schedule)
+        self._scheduled = getattr(self.choice, "replan_on_tick", None) is not None
+        if self._scheduled:  # a field choice: the law runs its re-plan on the schedule
+            self.choice.replan_on_tick = False
+
+    def start_realtime(self, omega: float | None = None) -> None:
+        """A run in real time holds the law: BLAS on one thread and the field's re-plan in a worker process
+        (:mod:`.replan`) until :meth:`stop_realtime`. An unplanned field is planned first at orbit speed
+        ``omega`` (rad/s; :meth:`plan`, before the loop starts is better: 0.1-0.5 s); without ``omega`` it stays
+        on the tick."""
+        from .replan import ProcessReplan, blas_single_thread
+
+        if self._blas is None:
+            self._blas = blas_single_thread().__enter__()
+        if self.replan is not None or not self._scheduled:
+            return
+        if not self.choice.planned:
+            if omega is None:
+                return
+            self.plan(omega)
+        self.replan = ProcessReplan(self.choice)
+        self.replan.start()
+
+    def stop_realtime(self) -> dict | None:
+        """Back to the tick's schedule; returns the worker's statistics (also kept as :attr:`replan_stats`),
+        if it ran."""
+        stats = None
+        if self.replan is not None:
+            self.replan.close()
+            stats = self.replan_stats = self.replan.stats()
+            self.replan = None
+        if self._blas is not None:
+            self._blas.__exit__(None, None, None)
+            self._blas = None
+        return stats
 
     @property
     def depth(self) -> np.ndarray:
@@ -186,7 +241,25 @@ class MapAwareLaw:
     def command(self, s: LawInput) -> float:
         """The force reference (N) for the tick that ``s`` begins."""
         f_prev = self.limiter.prev
-        f = self.choice.choose(s, self.estimate, self.estimate.rho(s.omega, s.v_l), f_prev)
+        rho = self.estimate.rho(s.omega, s.v_l)
+        ch = self.choice
+        if not self._scheduled:
+            f = ch.choose(s, self.estimate, rho, f_prev)
+        else:
+            # the schedule: a re-plan on every `every`-th command after the first (which plans when the field
+            # is not planned yet): on the tick, or posted to the worker, whose newest field is swapped in first
+            w = self.replan
+            k = self._ticks
+            self._ticks = k + 1
+            if w is None:
+                if k and ch.planned and (k - 1) % self._every(s.dt) == 0:
+                    ch.field.iterate(ch.remaining(), rho, ch.tick_iterations, momentum=False)
+            else:
+                if k and (k - 1) % self._every(s.dt) == 0:
+                    w.check()
+                    w.post(rho)
+                w.take()
+            f = ch.choose(s, self.estimate, rho, f_prev)
         f = min(max(f, 0.0), self.max_force)
         if self.response is not None:  # no faster than the loop can follow from where it is
             return self.limiter(f, s.dt, float(self.response.rise_rate(f_prev)) * s.dt,
@@ -199,6 +272,10 @@ class MapAwareLaw:
         w = self.estimate.add(s, force, omega)
         self.choice.spend(s, w, force)
         return w
+
+    def _every(self, dt: float) -> int:
+        """Ticks between two re-plans at the tick ``dt`` (s)."""
+        return max(1, int(round(self.replan_period / dt))) if dt > 0 else 1
 
     def follow_from(self, force: float) -> None:
         """The loop's force is ``force`` now: the next reference moves from there at the loop's rates

@@ -362,10 +362,21 @@ class ForceField:
                 out[lay] = np.moveaxis(o, -1, ax + 1)
         return out
 
+    def spent(self):
+        """The time spent so far, as :meth:`spend` accumulates it: ``(buffers, totals)`` (the buffers are the
+        field's own: copy them to keep them), for a re-plan that iterates elsewhere (:mod:`.replan`)."""
+        return [u._buf for u in self._upast], [u.total_weight for u in self._upast]
+
+    def load_spent(self, buffers, totals) -> None:
+        """Set the time spent so far from a :meth:`spent` of the same field (copied in)."""
+        for u, b, w in zip(self._upast, buffers, totals):
+            u._buf[...] = b
+            u.total_weight = float(w)
+
     def at(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> float:
         """The field at a point (bilinear; 0 off the grid), in the layer of the motion ``(vx, vy)``."""
         g = self.grid
-        gl = self.g[self.layer_for(vx, vy)]
+        gl = self.g[self.layer_for(vx, vy)]  # ``g`` read once: a field swapped in meanwhile is seen whole or not
         fx, fy = (x - g.x0) / g.dx, (y - g.y0) / g.dx
         ix, iy = math.floor(fx), math.floor(fy)
         ax, ay = fx - ix, fy - iy
@@ -510,6 +521,19 @@ class FieldChoice:
         self._ceiling = T + self.allowance  # the guard's bound on the depth
         self._planned = True
 
+    # the tick's re-plan (tick_iterations steps in choose()); MapAwareLaw schedules it instead (every few
+    # ticks, or off the tick in a worker process: .replan) and clears this
+    replan_on_tick = True
+
+    @property
+    def planned(self) -> bool:
+        """Whether the field was planned for the job (:meth:`plan`)."""
+        return self._planned
+
+    def remaining(self) -> np.ndarray:
+        """The remaining ``T - D`` on the plan's grid (m, a new array): what a re-plan iterates against."""
+        return self._Tc - self._coarse.depth
+
     def _room(self, estimate, x: float, y: float, step: int = 1, weight=None) -> float | None:
         from .guard import least_room
 
@@ -523,8 +547,8 @@ class FieldChoice:
         self._v = (s.vx, s.vy)  # the tick's motion, for spend()
         if not self._planned:
             self.plan(estimate, rho)
-        else:
-            self.field.iterate(self._Tc - self._coarse.depth, rho, self.tick_iterations, momentum=False)
+        elif self.replan_on_tick:
+            self.field.iterate(self.remaining(), rho, self.tick_iterations, momentum=False)
         x, y, vx, vy = s.x, s.y, s.vx, s.vy
         f = self.field.at(x + vx * self.tau, y + vy * self.tau, vx, vy)  # lag compensation: where the force lands
         a, b = memory_gains(rho, s.force, self.tau, s.dt)

@@ -1,0 +1,242 @@
+r"""The map-aware law's re-plan off the tick: the force field iterated in a worker process, swapped in whole.
+
+The field choice (:class:`~.plan.FieldChoice`) re-solves its force field against the measured removal,
+``tick_iterations`` projected-gradient steps (one), on a fixed schedule: every ``replan_period`` of loop
+time (10 ms: every tick at 100 Hz, every tenth at 1 kHz; :class:`~.law.MapAwareLaw`). A step costs about
+1 ms on the bump raster's four-layer field (4 x 37 x 47 plan cells), as much as a whole tick may take.
+Where the step runs:
+
+* **on the tick** (simulated time: ``simulate target``, ``teleop --fast``, the fault matrix): inside
+  ``command()`` on the schedule's ticks, so a run is a function of its inputs (deterministic);
+* **in a worker process** (:class:`ProcessReplan`, while a loop runs in real time): forked from the loop's
+  process when the run starts, so it holds the planned field as the loop does. On the schedule's ticks the
+  tick only copies what a step reads into shared memory, the remaining on the plan's grid and the time
+  spent so far (some 10,000 numbers, tens of microseconds), and wakes the worker; the worker iterates its
+  field (from the one it published last) and publishes the result into a second shared block. The tick
+  takes a published field into a new array of its own and rebinds ``field.g`` to it: a lookup reads
+  ``field.g`` once, so it sees the old field or the new one, never a mix.
+
+Each shared block has a lock (a POSIX semaphore) that the tick only ever *tries*: when the worker holds it
+(writing a field, or reading the last snapshot) the tick keeps its field, or its snapshot, for this tick and
+tries again on the next one, so the tick never waits for the worker. A copy under the lock cannot be torn.
+The worker runs at a lower priority (``nice`` +5): on a loaded machine the loop's process gets the core first.
+A thread was tried first: on this 2-core machine shared with other work, a worker thread preempted while
+holding the interpreter's lock stalled the loop (tick compute p99 31 ms, 171 overruns in 15 s at 100 Hz,
+load average 6-8, against 6.8 ms and 3 overruns with the re-plan on the tick in the same conditions).
+
+numpy's OpenBLAS would run the law's small matrix and vector products on a pool of threads: on this
+machine under load a 13,000-cell dot product of the footprint choice then took 15 ms (median; 0.6 ms on one
+thread). While a real-time run holds the law, BLAS runs on one thread (``threadpoolctl``), in the loop's
+process and the worker's.
+"""
+
+from __future__ import annotations
+
+import mmap
+import os
+import time
+
+import numpy as np
+
+__all__ = ["ProcessReplan", "SharedField", "blas_single_thread"]
+
+
+class blas_single_thread:
+    """While held, the BLAS libraries numpy and scipy loaded run on one thread (``threadpoolctl``)."""
+
+    def __enter__(self):
+        from threadpoolctl import threadpool_limits
+
+        self._limits = threadpool_limits(limits=1, user_api="blas")
+        return self
+
+    def __exit__(self, *exc):
+        self._limits.restore_original_limits()
+        return False
+
+
+class SharedField:
+    """Arrays of fixed shapes in one block of shared memory (an anonymous mapping a fork inherits), a lock
+    and a sequence number: :meth:`write` under the lock (blocking: the worker's side), :meth:`read` only if
+    the lock is free (the tick's side: never waits)."""
+
+    def __init__(self, shapes, ctx):
+        self.shapes = [tuple(s) for s in shapes]
+        sizes = [int(np.prod(s)) for s in self.shapes]
+        self._mm = mmap.mmap(-1, 8 * (sum(sizes) + 2))
+        flat = np.frombuffer(self._mm, dtype=np.float64)
+        self._meta = flat[:2]  # [sequence number, a scalar]
+        self.arrays, at = [], 2
+        for s, n in zip(self.shapes, sizes):
+            self.arrays.append(flat[at:at + n].reshape(s))
+            at += n
+        self.lock = ctx.Lock()
+
+    @property
+    def seq(self) -> int:
+        """The sequence number of the last write (a hint read without the lock)."""
+        return int(self._meta[0])
+
+    def write(self, arrays, scalar: float = 0.0, block: bool = True) -> bool:
+        """Copy ``arrays`` (and ``scalar``) in and advance the sequence number; False if ``block`` is False and
+        the lock was taken."""
+        if not self.lock.acquire(block):
+            return False
+        try:
+            for dst, src in zip(self.arrays, arrays):
+                np.copyto(dst, src)
+            self._meta[1] = scalar
+            self._meta[0] += 1.0
+        finally:
+            self.lock.release()
+        return True
+
+    def read(self, after: int, block: bool = False):
+        """``(seq, copies, scalar)`` of a write newer than ``after``; None if there is none or (``block`` False)
+        the lock was taken."""
+        if int(self._meta[0]) <= after or not self.lock.acquire(block):
+            return None
+        try:
+            seq = int(self._meta[0])
+            if seq <= after:
+                return None
+            return seq, [a.copy() for a in self.arrays], float(self._meta[1])
+        finally:
+            self.lock.release()
+
+    def close(self) -> None:
+        self.arrays, self._meta = [], None
+        try:
+            self._mm.close()
+        except BufferError:  # a caller still holds a view; the mapping goes with the last one
+            pass
+
+
+class ProcessReplan:
+    """The field choice's re-plan in a worker process (module docstring).
+
+    ``choice``: a planned :class:`~.plan.FieldChoice`. :meth:`start` forks the worker, :meth:`stop` ends it;
+    the tick calls :meth:`post` (on the schedule's ticks) and :meth:`take` (every tick: swaps in a published
+    field, if there is a new one). ``stats()``: snapshots posted, taken by the worker and skipped, fields
+    swapped in, the worker's time per step and the age of a field when swapped in.
+    """
+
+    def __init__(self, choice, *, nice: int = 5):
+        if not choice.planned:
+            raise ValueError("the field must be planned before its re-plan moves off the tick")
+        import multiprocessing as mp
+
+        self.choice, self.nice = choice, int(nice)
+        self._ctx = mp.get_context("fork")
+        f = choice.field
+        bufs, totals = f.spent()
+        self._in = SharedField([choice.remaining().shape, (len(totals),)] + [b.shape for b in bufs], self._ctx)
+        self._out = SharedField([f.g.shape, (3,)], self._ctx)  # the field; [snapshot's seq, step s, posted at]
+        self._proc = None
+        self._wfd = None
+        self._seen = 0
+        self.posted = self.skipped = self.swapped = 0
+        self.step_s: list[float] = []
+        self.lag_s: list[float] = []
+        self.used_s: list[float] = []
+
+    def start(self) -> None:
+        """Fork the worker (it holds the choice's field as it is now)."""
+        if self._proc is not None:
+            return
+        rfd, wfd = os.pipe()
+        os.set_blocking(wfd, False)
+        self._proc = self._ctx.Process(target=_serve, args=(self.choice.field, self._in, self._out, rfd, wfd,
+                                                            self.choice.tick_iterations, self.nice),
+                                       name="robosand-replan", daemon=True)
+        self._proc.start()
+        os.close(rfd)
+        self._wfd = wfd
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """End the worker (it finishes the step it is on) and release the shared memory."""
+        if self._proc is None:
+            return
+        try:
+            os.close(self._wfd)  # the worker reads the end of the pipe and exits
+        except OSError:
+            pass
+        self._proc.join(timeout)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout)
+        self._proc = None
+
+    def check(self) -> None:
+        """Raise if the worker has died (a re-plan that stopped must not leave a stale field unseen)."""
+        if self._proc is not None and self._proc.exitcode is not None:
+            code = self._proc.exitcode
+            self._proc = None
+            raise RuntimeError(f"map-aware re-plan: the worker process ended (exit code {code})")
+
+    def post(self, rho: float) -> bool:
+        """The tick's part of a re-plan: the snapshot into shared memory (unless the worker is reading the last
+        one: then on the next schedule tick) and the worker woken. Returns whether it was posted."""
+        ch = self.choice
+        bufs, totals = ch.field.spent()
+        ok = self._in.write([ch.remaining(), totals, *bufs], float(rho), block=False)
+        if not ok:
+            self.skipped += 1
+            return False
+        self.posted += 1
+        try:
+            os.write(self._wfd, b".")
+        except BlockingIOError:  # the pipe is full of wake-ups the worker has not read: it is awake
+            pass
+        return True
+
+    def take(self) -> bool:
+        """Swap in the field the worker published last, if it is newer than the one in use (never waits)."""
+        got = self._out.read(self._seen)
+        if got is None:
+            return False
+        self._seen, (g, info), _ = got
+        self.choice.field.g = g  # the swap: one reference assignment (g is the tick's own copy)
+        self.swapped += 1
+        self.step_s.append(float(info[1]))
+        self.lag_s.append(time.perf_counter() - float(info[2]))
+        return True
+
+    def stats(self) -> dict:
+        """What the worker did (module docstring); times in ms."""
+        def q(a, p):
+            a = np.asarray(a, dtype=float) * 1e3
+            return float(np.percentile(a, p)) if a.size else None
+
+        return {"posted": int(self.posted), "skipped": int(self.skipped), "swapped": int(self.swapped),
+                "step_p50_ms": q(self.step_s, 50), "step_p99_ms": q(self.step_s, 99),
+                "age_p50_ms": q(self.lag_s, 50), "age_p99_ms": q(self.lag_s, 99)}
+
+    def close(self) -> None:
+        self.stop()
+        self._in.close()
+        self._out.close()
+
+
+def _serve(field, inbox: SharedField, outbox: SharedField, rfd: int, wfd: int, n: int, nice: int) -> None:
+    """The worker: wait for a snapshot, iterate the field on it, publish; until the pipe closes."""
+    os.close(wfd)
+    if nice:
+        try:
+            os.nice(nice)
+        except OSError:
+            pass
+    with blas_single_thread():
+        seen = 0
+        while True:
+            if not os.read(rfd, 4096):
+                return  # the loop closed the pipe: the run is over
+            got = inbox.read(seen, block=True)
+            if got is None:
+                continue
+            seen, (r, totals, *past), rho = got
+            t0 = time.perf_counter()
+            field.load_spent(past, totals)
+            field.iterate(r, rho, n, momentum=False)
+            t1 = time.perf_counter()
+            outbox.write([field.g, np.array([seen, t1 - t0, t0])])
