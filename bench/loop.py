@@ -8,9 +8,20 @@ physics and the log are timed apart. Each real-time configuration runs ``--repea
 before and after each run is printed, since the loop shares the cores with whatever else runs.
 
     python bench/loop.py [--repeats 3] [--duration 10] [--busy-wait] [--fifo]
+                         [--map-aware-rates 100,500,1000] [--map-aware-duration 20] [--compare-seeds 3]
 
 ``--fifo`` runs the real-time loops under SCHED_FIFO 40 (as ``teleop --backend franka`` does,
 where the kernel permits it): what a loaded machine's other processes then take from the loop.
+
+Then the map-aware law in real time (target: tick compute p99 <= 1 ms at 100 Hz, no overruns in a
+20 s run) on its three targets, as ``teleop --mode map-aware`` builds them: the stroke over a uniform
+4 um target (``--target 4um --periods 2``: the footprint choice), the 50 um bump under the scripted
+raster on the flat part (the planned field), and the same bump on the scanned sidewall part (its target
+from the part's heights above a robust fit of its curved nominal surface). Per scenario and rate: tick
+compute p50 / p99, overruns, period jitter p99, the re-plan worker's time per step and the age of the
+field the tick swapped in (median of ``--repeats``), and the load average. ``--compare-seeds N`` also
+runs the whole bump raster (78.5 s) in real time and in simulated time on N seeds and prints the RMS
+error to the target of each (the re-plan's cadence in real time is the worker's, not the tick's).
 """
 
 from __future__ import annotations
@@ -52,6 +63,74 @@ def one(rate, realtime, duration, log=False, busy=False, fifo=False):
     return s, wall
 
 
+# the map-aware law's targets as `teleop --mode map-aware` builds them (build_twin_run's arguments)
+MAP_AWARE = {
+    "stroke, uniform 4 um": dict(target_depth=4e-6, stroke_periods=2),
+    "bump raster, flat part": dict(input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0)),
+    "bump raster, scanned sidewall": dict(input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0),
+                                          panel="sidewall"),
+}
+
+
+def map_aware_run(scenario: str, rate: float, duration: float, realtime: bool = True, seed: int = 0,
+                  fifo: bool = False):
+    """One map-aware run: (summary, the worker's stats or None, the run)."""
+    from robosand.app.franka import LOOP_PRIORITY, loop_priority
+
+    run = build_twin_run(Config(), mode="map-aware", rate=rate, seed=seed, **MAP_AWARE[scenario])
+    with loop_priority(LOOP_PRIORITY if (fifo and realtime) else None):
+        s = run.loop.run(duration, realtime=realtime)
+    comp = run.loop.record.arrays()["compute_s"]
+    s["tick_compute_p50_ms"] = float(np.median(comp) * 1e3) if comp.size else 0.0
+    return s, run.map_law.replan_stats, run
+
+
+def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) -> None:
+    rows = []
+    for scenario in MAP_AWARE:
+        for rate in rates:
+            p50, p99, over, jit, step, age, loads = [], [], [], [], [], [], []
+            for _ in range(repeats):
+                l0 = os.getloadavg()[0]
+                s, st, _ = map_aware_run(scenario, rate, duration, fifo=fifo)
+                loads.append((l0, os.getloadavg()[0]))
+                p50.append(s["tick_compute_p50_ms"])
+                p99.append(s["tick_compute_p99_ms"])
+                over.append(s["overruns"])
+                jit.append(s["period_jitter_p99_ms"])
+                if st is not None and st["step_p50_ms"] is not None:
+                    step.append(st["step_p50_ms"])
+                    age.append(st["age_p50_ms"])
+            load = f"{min(min(x) for x in loads):.1f}-{max(max(x) for x in loads):.1f}"
+            rows.append((scenario, f"{rate:g} Hz", _med(p50), _med(p99), f"{int(np.median(over))} ({min(over)}-{max(over)})",
+                         _med(jit), _med(step) if step else "- (on the tick)", _med(age) if age else "-", load))
+    print_table(f"The map-aware law in real time ({duration:g} s runs{'; the loop under SCHED_FIFO 40' if fifo else ''}; "
+                f"median (range) of {repeats}; the re-plan in a worker process)", rows,
+                ("scenario", "rate", "tick compute p50 (ms)", "tick compute p99 (ms)", "overruns", "period jitter p99 (ms)",
+                 "re-plan step p50 (ms)", "field age p50 (ms)", "load avg (1 min)"))
+
+
+def compare_seeds(seeds: int, rate: float = 100.0) -> None:
+    """The whole bump raster in real time and in simulated time: RMS error to the target per seed."""
+    from robosand.app.session import run_target_metrics
+
+    scenario = "bump raster, flat part"
+    rows = []
+    for seed in range(seeds):
+        out = []
+        for realtime in (False, True):
+            run = build_twin_run(Config(), mode="map-aware", rate=rate, seed=seed, **MAP_AWARE[scenario])
+            s = run.loop.run(run.script.t_end + 1.0, realtime=realtime)
+            m = run_target_metrics(run, Config())
+            out.append((m["rms_error_m"] * 1e6, s))
+        (sim, _), (rt, srt) = out
+        rows.append((str(seed), f"{sim:.4f}", f"{rt:.4f}", f"{100 * (rt - sim) / sim:+.1f} %",
+                     f"{srt['tick_compute_p99_ms']:.3f}", str(srt["overruns"])))
+    print_table(f"Bump raster, map-aware at {rate:g} Hz: RMS error to the target (um), simulated time (re-plan every "
+                "tick) vs real time (re-plan in the worker)", rows,
+                ("seed", "simulated", "real time", "difference", "real-time tick p99 (ms)", "overruns"))
+
+
 def _med(values) -> str:
     v = np.asarray(values, dtype=float)
     return f"{np.median(v):.3f} ({v.min():.3f}-{v.max():.3f})" if v.size > 1 else f"{v[0]:.3f}"
@@ -63,7 +142,22 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--busy-wait", action="store_true", help="also the busy-wait configurations")
     ap.add_argument("--fifo", action="store_true", help="real-time loops under SCHED_FIFO 40")
+    ap.add_argument("--map-aware-rates", default="100", help="rates of the map-aware table (Hz, comma-separated; "
+                    "'' to skip it)")
+    ap.add_argument("--map-aware-duration", type=float, default=20.0)
+    ap.add_argument("--map-aware-only", action="store_true", help="only the map-aware table (and --compare-seeds)")
+    ap.add_argument("--compare-seeds", type=int, default=0, help="the whole bump raster on N seeds, real vs simulated time")
     a = ap.parse_args(argv)
+    if not a.map_aware_only:
+        constant_mrr(a)
+    rates = [float(r) for r in a.map_aware_rates.split(",") if r.strip()]
+    if rates:
+        map_aware_table(rates, a.repeats, a.map_aware_duration, a.fifo)
+    if a.compare_seeds:
+        compare_seeds(a.compare_seeds)
+
+
+def constant_mrr(a):
     rows = []
     for rate in (100.0, 500.0, 1000.0):
         s, wall = one(rate, False, a.duration)

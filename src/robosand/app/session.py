@@ -57,10 +57,11 @@ class PartFrameRobot:
         return p - self.origin, R
 
 
-class RealTimeLaw:
-    """The map-aware law on the loop's clock (a :class:`robosand.ports.Clocked`): a run in real time moves
-    the law's re-plan off the tick, into a worker process (:mod:`robosand.depthmap.replan`), for the run; a
-    run in simulated time keeps it on its fixed schedule of ticks (deterministic)."""
+class LawOnTheClock:
+    """The map-aware law on the loop's clock (a :class:`robosand.ports.Clocked`): for a run, BLAS on one
+    thread and, in real time, the law's re-plan off the tick in a worker process
+    (:mod:`robosand.depthmap.replan`); a run in simulated time keeps the re-plan on its fixed schedule of
+    ticks (deterministic). ``omega``: the orbit speed to plan at if the field is not planned yet."""
 
     def __init__(self, law, omega: float | None = None):
         self.law, self.omega = law, omega
@@ -69,11 +70,10 @@ class RealTimeLaw:
         from ..runtime.pacing import Pacer
 
         if clock is None:
-            self.law.stop_realtime()
+            self.law.end_run()
             return
         pacer = getattr(clock, "__self__", None)  # the loop hands its Pacer's clock
-        if isinstance(pacer, Pacer) and pacer.realtime:
-            self.law.start_realtime(self.omega)
+        self.law.start_run(isinstance(pacer, Pacer) and pacer.realtime, self.omega)
 
 
 @dataclass
@@ -235,7 +235,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                         omega=mrr_law.omega, normalization=normalization, world=backend,
                         injector=injector,
                         clocked=(backend, *dev.clocked,
-                                 *((RealTimeLaw(map_law, float(mrr_law.omega(0.0))),) if map_law is not None else ())),
+                                 *((LawOnTheClock(map_law, float(mrr_law.omega(0.0))),) if map_law is not None else ())),
                         devices=(device, backend), logger=logger,
                         start_xy=(x0, y0), names={"mode": "--mode"})
     if logger is not None:
@@ -284,6 +284,9 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     from ..profile import knowledge
 
     law.plan(float((know if know is not None else knowledge(None, cfg)).rpm.omega(0.0)))
+    from ..depthmap.replan import blas_controller
+
+    blas_controller()  # the BLAS libraries found now, not when the run starts (40-150 ms)
     return law
 
 

@@ -18,7 +18,7 @@ is three parts:
 
 The tick's schedule: the field choice's re-plan (one gradient step of the field against the measured
 removal) runs every ``replan_period`` of loop time (10 ms), on the tick in simulated time (deterministic)
-and, while a real-time run holds the law (:meth:`MapAwareLaw.start_realtime`), in a worker process whose
+and, while a real-time run holds the law (:meth:`MapAwareLaw.start_run`), in a worker process whose
 field the tick swaps in whole (:mod:`.replan`); the tick then only stamps, looks the field up and applies the
 guard and the limits.
 
@@ -183,25 +183,26 @@ class MapAwareLaw:
     def reset(self) -> None:
         """Forget the removal so far (a fresh part); the field is planned again at the next tick."""
         if self.replan is not None:  # a new field: the worker's is gone (back on the tick)
-            self.stop_realtime()
+            self.end_run()
         self.estimate.reset()
         self.choice.reset(self.estimate)
         self.limiter.reset()
         self._ticks = 0  # commands since the first (the re-plan's schedule)
+        self._post = None  # real time: the rho of a snapshot due to the worker
         self._scheduled = getattr(self.choice, "replan_on_tick", None) is not None
         if self._scheduled:  # a field choice: the law runs its re-plan on the schedule
             self.choice.replan_on_tick = False
 
-    def start_realtime(self, omega: float | None = None) -> None:
-        """A run in real time holds the law: BLAS on one thread and the field's re-plan in a worker process
-        (:mod:`.replan`) until :meth:`stop_realtime`. An unplanned field is planned first at orbit speed
-        ``omega`` (rad/s; :meth:`plan`, before the loop starts is better: 0.1-0.5 s); without ``omega`` it stays
-        on the tick."""
+    def start_run(self, realtime: bool = False, omega: float | None = None) -> None:
+        """A loop's run holds the law until :meth:`end_run`: BLAS on one thread (:mod:`.replan`; results change by
+        round-off only, 1e-13 N in the reference) and, in real time, the field's re-plan in a worker process.
+        An unplanned field is planned first then, at orbit speed ``omega`` (rad/s; :meth:`plan` before the loop
+        starts is better: 0.1-0.5 s); without ``omega`` it stays on the tick."""
         from .replan import ProcessReplan, blas_single_thread
 
         if self._blas is None:
             self._blas = blas_single_thread().__enter__()
-        if self.replan is not None or not self._scheduled:
+        if not realtime or self.replan is not None or not self._scheduled:
             return
         if not self.choice.planned:
             if omega is None:
@@ -210,10 +211,11 @@ class MapAwareLaw:
         self.replan = ProcessReplan(self.choice)
         self.replan.start()
 
-    def stop_realtime(self) -> dict | None:
-        """Back to the tick's schedule; returns the worker's statistics (also kept as :attr:`replan_stats`),
-        if it ran."""
+    def end_run(self) -> dict | None:
+        """The run is over: the re-plan back on the tick, BLAS as it was; returns the worker's statistics (also
+        kept as :attr:`replan_stats`), if it ran."""
         stats = None
+        self._post = None
         if self.replan is not None:
             self.replan.close()
             stats = self.replan_stats = self.replan.stats()
@@ -255,9 +257,12 @@ class MapAwareLaw:
                 if k and ch.planned and (k - 1) % self._every(s.dt) == 0:
                     ch.field.iterate(ch.remaining(), rho, ch.tick_iterations, momentum=False)
             else:
+                if self._post is not None:  # a snapshot due last tick that no record() took (not pressing)
+                    self._post_now()
                 if k and (k - 1) % self._every(s.dt) == 0:
                     w.check()
-                    w.post(rho)
+                    self._post = rho  # posted by record(), after this tick's stamp: the worker wakes
+                    # once the tick's compute is done, not in the middle of it
                 w.take()
             f = ch.choose(s, self.estimate, rho, f_prev)
         f = min(max(f, 0.0), self.max_force)
@@ -271,7 +276,13 @@ class MapAwareLaw:
         returns its depth (m)."""
         w = self.estimate.add(s, force, omega)
         self.choice.spend(s, w, force)
+        if self._post is not None:
+            self._post_now()
         return w
+
+    def _post_now(self) -> None:
+        self.replan.post(self._post)
+        self._post = None
 
     def _every(self, dt: float) -> int:
         """Ticks between two re-plans at the tick ``dt`` (s)."""

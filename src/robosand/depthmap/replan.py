@@ -19,7 +19,8 @@ Where the step runs:
 Each shared block has a lock (a POSIX semaphore) that the tick only ever *tries*: when the worker holds it
 (writing a field, or reading the last snapshot) the tick keeps its field, or its snapshot, for this tick and
 tries again on the next one, so the tick never waits for the worker. A copy under the lock cannot be torn.
-The worker runs at a lower priority (``nice`` +5): on a loaded machine the loop's process gets the core first.
+The worker runs at a lower priority (``nice`` +5, and never under the loop's real-time policy, which a fork
+would inherit): on a loaded machine the loop's process gets the core first.
 A thread was tried first: on this 2-core machine shared with other work, a worker thread preempted while
 holding the interpreter's lock stalled the loop (tick compute p99 31 ms, 171 overruns in 15 s at 100 Hz,
 load average 6-8, against 6.8 ms and 3 overruns with the re-plan on the tick in the same conditions).
@@ -38,16 +39,28 @@ import time
 
 import numpy as np
 
-__all__ = ["ProcessReplan", "SharedField", "blas_single_thread"]
+__all__ = ["ProcessReplan", "SharedField", "blas_controller", "blas_single_thread"]
+
+
+_CONTROLLER = None
+
+
+def blas_controller():
+    """The ``threadpoolctl`` controller of the BLAS libraries loaded now (found once: 40-150 ms, so before a
+    run starts, :func:`robosand.app.session.build_twin_run`; a limit through it then costs 10 us)."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER
 
 
 class blas_single_thread:
     """While held, the BLAS libraries numpy and scipy loaded run on one thread (``threadpoolctl``)."""
 
     def __enter__(self):
-        from threadpoolctl import threadpool_limits
-
-        self._limits = threadpool_limits(limits=1, user_api="blas")
+        self._limits = blas_controller().limit(limits=1, user_api="blas")
         return self
 
     def __exit__(self, *exc):
@@ -221,6 +234,11 @@ class ProcessReplan:
 def _serve(field, inbox: SharedField, outbox: SharedField, rfd: int, wfd: int, n: int, nice: int) -> None:
     """The worker: wait for a snapshot, iterate the field on it, publish; until the pipe closes."""
     os.close(wfd)
+    try:  # never the loop's real-time policy (a fork inherits SCHED_FIFO): the worker yields to the loop
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
     if nice:
         try:
             os.nice(nice)
