@@ -201,6 +201,8 @@ class ProcessReplan:
             os.write(self._wfd, b".")
         except BlockingIOError:  # the pipe is full of wake-ups the worker has not read: it is awake
             pass
+        except OSError:  # the worker is gone: check() says so on the next schedule tick
+            pass
         return True
 
     def take(self) -> bool:
