@@ -103,15 +103,17 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
                     age.append(st["age_p50_ms"])
             load = f"{min(min(x) for x in loads):.1f}-{max(max(x) for x in loads):.1f}"
             rows.append((scenario, f"{rate:g} Hz", _med(p50), _med(p99), f"{int(np.median(over))} ({min(over)}-{max(over)})",
-                         _med(jit), _med(step) if step else "- (on the tick)", _med(age) if age else "-", load))
+                         _med(jit), _med(step) if step else "- (no field)", _med(age) if age else "-", load))
     print_table(f"The map-aware law in real time ({duration:g} s runs{'; the loop under SCHED_FIFO 40' if fifo else ''}; "
                 f"median (range) of {repeats}; the re-plan in a worker process)", rows,
                 ("scenario", "rate", "tick compute p50 (ms)", "tick compute p99 (ms)", "overruns", "period jitter p99 (ms)",
                  "re-plan step p50 (ms)", "field age p50 (ms)", "load avg (1 min)"))
 
 
-def compare_seeds(seeds: int, rate: float = 100.0) -> None:
-    """The whole bump raster in real time and in simulated time: RMS error to the target per seed."""
+def compare_seeds(seeds: int, rate: float = 100.0, fifo: bool = False) -> None:
+    """The whole bump raster in real time and in simulated time: RMS error to the target per seed (a real-time
+    run that overran past the supervisor's limit retracts and never sands: its reason is printed)."""
+    from robosand.app.franka import LOOP_PRIORITY, loop_priority
     from robosand.app.session import run_target_metrics
 
     scenario = "bump raster, flat part"
@@ -120,11 +122,12 @@ def compare_seeds(seeds: int, rate: float = 100.0) -> None:
         out = []
         for realtime in (False, True):
             run = build_twin_run(Config(), mode="map-aware", rate=rate, seed=seed, **MAP_AWARE[scenario])
-            s = run.loop.run(run.script.t_end + 1.0, realtime=realtime)
+            with loop_priority(LOOP_PRIORITY if (fifo and realtime) else None):
+                s = run.loop.run(run.script.t_end + 1.0, realtime=realtime)
             m = run_target_metrics(run, Config())
-            out.append((m["rms_error_m"] * 1e6, s))
-        (sim, _), (rt, srt) = out
-        rows.append((str(seed), f"{sim:.4f}", f"{rt:.4f}", f"{100 * (rt - sim) / sim:+.1f} %",
+            out.append((m["rms_error_m"] * 1e6 if "rms_error_m" in m else float("nan"), s, m.get("reason")))
+        (sim, _, _), (rt, srt, why) = out
+        rows.append((str(seed), f"{sim:.4f}", f"{rt:.4f}" if why is None else why, f"{100 * (rt - sim) / sim:+.1f} %",
                      f"{srt['tick_compute_p99_ms']:.3f}", str(srt["overruns"])))
     print_table(f"Bump raster, map-aware at {rate:g} Hz: RMS error to the target (um), simulated time (re-plan every "
                 "tick) vs real time (re-plan in the worker)", rows,
@@ -154,7 +157,7 @@ def main(argv=None):
     if rates:
         map_aware_table(rates, a.repeats, a.map_aware_duration, a.fifo)
     if a.compare_seeds:
-        compare_seeds(a.compare_seeds)
+        compare_seeds(a.compare_seeds, fifo=a.fifo)
 
 
 def constant_mrr(a):
