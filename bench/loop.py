@@ -110,7 +110,7 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
                  "re-plan step p50 (ms)", "field age p50 (ms)", "load avg (1 min)"))
 
 
-def compare_seeds(seeds: int, rate: float = 100.0, fifo: bool = False) -> None:
+def compare_seeds(seeds: int, rate: float = 100.0, fifo: bool = False, first: int = 0) -> None:
     """The whole bump raster in real time and in simulated time: RMS error to the target per seed (a real-time
     run that overran past the supervisor's limit retracts and never sands: its reason is printed)."""
     from robosand.app.franka import LOOP_PRIORITY, loop_priority
@@ -118,7 +118,7 @@ def compare_seeds(seeds: int, rate: float = 100.0, fifo: bool = False) -> None:
 
     scenario = "bump raster, flat part"
     rows = []
-    for seed in range(seeds):
+    for seed in range(first, first + seeds):
         out = []
         for realtime in (False, True):
             run = build_twin_run(Config(), mode="map-aware", rate=rate, seed=seed, **MAP_AWARE[scenario])
@@ -150,6 +150,7 @@ def main(argv=None):
     ap.add_argument("--map-aware-duration", type=float, default=20.0)
     ap.add_argument("--map-aware-only", action="store_true", help="only the map-aware table (and --compare-seeds)")
     ap.add_argument("--compare-seeds", type=int, default=0, help="the whole bump raster on N seeds, real vs simulated time")
+    ap.add_argument("--first-seed", type=int, default=0)
     a = ap.parse_args(argv)
     if not a.map_aware_only:
         constant_mrr(a)
@@ -157,7 +158,7 @@ def main(argv=None):
     if rates:
         map_aware_table(rates, a.repeats, a.map_aware_duration, a.fifo)
     if a.compare_seeds:
-        compare_seeds(a.compare_seeds, fifo=a.fifo)
+        compare_seeds(a.compare_seeds, fifo=a.fifo, first=a.first_seed)
 
 
 def constant_mrr(a):
