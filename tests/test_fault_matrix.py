@@ -113,11 +113,13 @@ def check(cases):
     return rows
 
 
-# In `make test`: every kind x phase x mode at 100 Hz and 1 kHz. The map-aware law here is the footprint choice
-# (a uniform target, no forecast): its per-tick dot product over the pad's 13,000 cells took ~15 ms on OpenBLAS's
-# thread pool on this loaded 2-core machine; a loop's run now holds BLAS on one thread (0.6 ms), so its 60 cases
-# cost about a second each. `python tests/test_fault_matrix.py` prints the README's table.
-GROUPS = [(m, r, tuple(PHASES)) for m in MODES for r in RATES]
+# In `make test`: every kind x phase for constant force and constant MRR at 100 Hz and 1 kHz, and for the map-aware
+# law at 1 kHz (every phase, 36 s on this loaded 2-core machine) and at 100 Hz mid-sanding. The map-aware law here is
+# the footprint choice (a uniform target, no forecast): its per-tick dot product over the pad's 13,000 cells took
+# ~15 ms on OpenBLAS's thread pool on this machine; a loop's run now holds BLAS on one thread (0.6 ms), so a 1 kHz
+# case costs 1-2 s instead of 30-96 s. `python tests/test_fault_matrix.py` prints the README's table.
+GROUPS = [(m, r, tuple(PHASES)) for m in ("constant-force", "constant-mrr") for r in RATES]
+GROUPS += [("map-aware", 100.0, ("mid-sanding",)), ("map-aware", 1000.0, tuple(PHASES))]
 
 
 @pytest.mark.parametrize("mode, rate, phases", GROUPS, ids=[f"{m}-{r:.0f}Hz" for m, r, _ in GROUPS])

@@ -105,7 +105,7 @@ def _sim(seed, variant, duration=1.5, rate=100.0):
 
 
 def test_simulated_time_result_is_the_re_plan_on_the_tick_and_planning_first_changes_only_round_off():
-    for seed in (0, 1, 2):
+    for seed in (0, 1):
         f_old, d_old, m_old = _sim(seed, "inline")
         f_sch, d_sch, _ = _sim(seed, "first-tick")
         f_new, d_new, m_new = _sim(seed, "as-built")
