@@ -15,6 +15,8 @@ or over-sands (docs/target.md); with a forecast the law follows a planned field 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["footprint_force", "FootprintChoice"]
@@ -35,16 +37,19 @@ def footprint_force(X: np.ndarray, Y: np.ndarray, remaining: np.ndarray, vx: flo
         ux, uy = vx / v_l, vy / v_l
     else:
         ux, uy = 1.0, 0.0
-    s = X[None, :] * ux + Y[:, None] * uy          # along the motion
-    qq = -X[None, :] * uy + Y[:, None] * ux        # across it
-    a2 = R * R - qq * qq
-    under = (s * s + qq * qq) <= R * R
-    a = np.sqrt(np.maximum(a2, 0.0))
+    X = np.asarray(X, dtype=float)
+    Y = np.asarray(Y, dtype=float)
+    # the cells under the pad, once: s^2 + q^2 (along and across the motion) is the distance squared, so the
+    # chord's half length a = sqrt(R^2 - q^2) = sqrt(R^2 - d^2 + s^2) needs no q
+    d2 = (Y * Y)[:, None] + (X * X)[None, :]
+    under = d2 <= R * R
+    s = ((Y * uy)[:, None] + (X * ux)[None, :])[under]  # along the motion
+    a = np.sqrt(np.maximum(R * R - d2[under] + s * s, 0.0))
     if v_l > 1e-9:
-        tc = np.minimum((s + a) / v_l, horizon)[under]  # Eq. 3.12 from now, capped
-        tfull = np.minimum(2.0 * a / v_l, horizon)[under]  # Eq. 3.13: a whole crossing
+        tc = np.minimum((s + a) / v_l, horizon)  # Eq. 3.12 from now, capped
+        tfull = np.minimum(2.0 * a / v_l, horizon)  # Eq. 3.13: a whole crossing
     else:
-        tc = np.full(int(under.sum()), horizon)
+        tc = np.full(s.size, horizon)
         tfull = tc
     phi = tau * (1.0 - np.exp(-tc / tau)) if tau > 0 else 0.0
     A = rho * (tc - phi)
@@ -59,7 +64,10 @@ def footprint_force(X: np.ndarray, Y: np.ndarray, remaining: np.ndarray, vx: flo
     AA = float(np.dot(Af, Af))
     f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
     pos = A > 0
-    if np.any(pos):
+    if pos.all():  # the usual case: no copies
+        cap = float(np.min((r + tolerance - B) / A)) if A.size else math.inf
+        f = min(f, cap)
+    elif np.any(pos):
         cap = float(np.min((r[pos] + tolerance - (B[pos] if np.ndim(B) else B)) / A[pos]))
         f = min(f, cap)
     return f
