@@ -576,7 +576,9 @@ def test_control_process_reports_a_killed_simulator(new_sim):
 
 
 # ---- the operator loop on the arm: `teleop --backend franka` ---------------------------------------
-STROKE_RATE_HZ = 1000  # the FCI's own rate; see docs/franka.md, "The loop's rate on the arm"
+STROKE_RATE_HZ = 500  # the killed-run test's loop rate
+#: the stroke at the FCI's own rate and at half of it; see docs/franka.md, "The loop's rate on the arm"
+STROKE_RATES_HZ = (1000, 500)
 
 
 @pytest.fixture(scope="module")
@@ -629,7 +631,8 @@ def test_commission_on_the_arm_identifies_the_plant_it_runs_on(arm_cell, tmp_pat
         assert not (tmp_path / "x").exists()
 
 
-def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell):
+@pytest.mark.parametrize("rate", STROKE_RATES_HZ)
+def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell, rate):
     """A 10 s constant-MRR stroke through the CLI against the simulator (motion limits and
     communication constraints enforced) on the profile commissioned on the arm: no reflex, every
     tick run, the run log complete and equal to the loop's own record, the part sanded, force
@@ -640,7 +643,7 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell):
     sim = new_sim()
     log = tmp_path / "arm.mcap"
     code, out, err, _ = _cli("teleop", "--backend", "franka", "--robot-ip", "127.0.0.1", "--ft", "twin",
-                             "--rate", STROKE_RATE_HZ, "--duration", "10s", "--log", log, "--profile", arm_cell[1],
+                             "--rate", rate, "--duration", "10s", "--log", log, "--profile", arm_cell[1],
                              "--json", timeout=120)
     if code == 1 and "reflex on robot" in err:
         # measured since the loop retracts at the end of every run and lifts on faults through joint space:
@@ -652,8 +655,8 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell):
     if stalls:
         # the machine did not hold the loop's rate (nothing injected a stall): the watchdog or more than
         # safety.max_overruns late ticks in a row, and the supervisor retracted, as it must, ending the
-        # stroke off the part (at 1 kHz in 5 of 17 runs with other builds on the two cores beside the
-        # simulator and the arm's control process; docs/franka.md)
+        # stroke off the part (at 1 kHz in 15 of 35 runs on the two cores beside the simulator and the
+        # arm's control process; docs/franka.md)
         assert s["final_state"] != "sanding" and s["final_force_n"] < 2.0, s
         pytest.xfail(f"the loop stalled on this machine at {stalls[0].get('t_s')} s (a loop-stall retract)")
     assert "aborting the motion" not in sim.text() and "violation" not in sim.text().lower(), sim.text()[-3000:]
@@ -669,7 +672,7 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell):
     # the duration's ticks, then the end-of-run retract until the part is unloaded (at most the supervisor's
     # retract bound and a margin of 0.1 s, as the loop allows), ending off the part
     sc = Config().safety
-    assert 10 * STROKE_RATE_HZ <= s["ticks"] <= 10 * STROKE_RATE_HZ + math.ceil((sc.retract_time + 0.1) * STROKE_RATE_HZ)
+    assert 10 * rate <= s["ticks"] <= 10 * rate + math.ceil((sc.retract_time + 0.1) * rate)
     assert s["final_state"] != "sanding" and s["final_force_n"] < 2.0
     # the robot's cycles over the run: about 1 per ms, at most 2 % missed
     assert s["arm"]["missed_cycles"] <= 0.02 * s["arm"]["cycles"], s["arm"]
