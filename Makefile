@@ -33,7 +33,8 @@ franka-sim: $(FRANKA_SIM_STAMP)
 # The arm's tests run alone after the rest: the FCI wants its 1 kHz cycle answered on time, as on the
 # real-time machine a real arm needs (docs/franka.md), not beside a second test worker on 2 cores.
 test: $(STAMP) $(FRANKA_SIM_STAMP)
-	$(PY) -m pytest -n 2 --dist loadfile --ignore=tests/test_franka.py
+	$(PY) -m pytest -n 2 --dist loadfile --ignore=tests/test_franka.py --ignore=tests/test_mapaware_realtime.py
+	$(PY) -m pytest tests/test_mapaware_realtime.py
 	ROBOSAND_FRANKA_SIM=$(abspath $(FRANKA_SIM_VENV)) $(PY) -m pytest tests/test_franka.py
 
 demo: $(STAMP)
