@@ -505,13 +505,15 @@ class RemovalMap:
                         self._footprints.clear()
                     K = contact_footprint(self.surface, (x, y), Fn, self.R, self.grid.dx, self.pad_stiffness)
                     self._footprints[(row, j)] = K
-                self._stamp(x, y, w * c, K)
+                self.stamp(x, y, w * c, K)
             self.total_weight += w
             return
-        self._stamp(x, y, w, self.kernel)
+        self.stamp(x, y, w, self.kernel)
         self.total_weight += w
 
-    def _stamp(self, x: float, y: float, w: float, K: np.ndarray) -> None:
+    def stamp(self, x: float, y: float, w: float, K: np.ndarray) -> None:
+        """Add ``w`` times the footprint ``K`` (odd square, centred) under the pad at ``(x, y)``, bilinearly split
+        over the four neighbouring cells; the weight is not booked (:meth:`add` books it)."""
         g = self.grid
         fx = (x - g.x0) / g.dx + self._pad
         fy = (y - g.y0) / g.dx + self._pad

@@ -202,8 +202,8 @@ class MapAwareLaw:
 
         if self._blas is None:
             self._blas = blas_single_thread().__enter__()
-        if not realtime or self.replan is not None or not self._scheduled:
-            return
+        if not realtime or self.replan is not None or not self._scheduled or not self.choice.tick_iterations:
+            return  # (a field re-planned with no steps, on curved parts: nothing for a worker to do)
         if not self.choice.planned:
             if omega is None:
                 return
@@ -254,7 +254,7 @@ class MapAwareLaw:
             k = self._ticks
             self._ticks = k + 1
             if w is None:
-                if k and ch.planned and (k - 1) % self._every(s.dt) == 0:
+                if k and ch.tick_iterations and ch.planned and (k - 1) % self._every(s.dt) == 0:
                     ch.field.iterate(ch.remaining(), rho, ch.tick_iterations, momentum=False)
             else:
                 if self._post is not None:  # a snapshot due last tick that no record() took (not pressing)

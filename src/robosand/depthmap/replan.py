@@ -151,7 +151,6 @@ class ProcessReplan:
         self.posted = self.skipped = self.swapped = 0
         self.step_s: list[float] = []
         self.lag_s: list[float] = []
-        self.used_s: list[float] = []
 
     def start(self) -> None:
         """Fork the worker (it holds the choice's field as it is now)."""

@@ -22,7 +22,8 @@ import numpy as np
 from ..config import Config
 from ..removal import Grid, tick_depth
 from ..ports import Wrench
-from .tilt import backing_slope
+from .pad import pad_modulus
+from .tilt import PadDeflection, TiltedRemovalMap, backing_slope
 
 
 class _Noise:
@@ -86,9 +87,6 @@ class TwinBackend:
         xmin, xmax, ymin, ymax = panel.bounds
         R = cfg.sander.pad_radius
         self.grid = Grid.covering(xmin - R, xmax + R, ymin - R, ymax + R, grid_dx)
-        from .pad import pad_modulus
-        from .tilt import PadDeflection, TiltedRemovalMap
-
         # the arm's deflection tilts the pad (6.3); the removal feels it through the pad's contact (8.1)
         self.deflection = PadDeflection(cfg)
         self.removal = TiltedRemovalMap(self.grid, R, pad_modulus(cfg))

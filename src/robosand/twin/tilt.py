@@ -178,14 +178,14 @@ class TiltedRemovalMap(RemovalMap):
             return
         tf = self.tilted
         if abs(gx) + abs(gy) <= self._g_min * force:
-            self._stamp(x, y, w, self.kernel)
+            self.stamp(x, y, w, self.kernel)
         elif tf.full_contact(gx, gy, force):
-            self._stamp(x, y, w, self.kernel)
+            self.stamp(x, y, w, self.kernel)
             c = w * tf.k / force
             if gx:
-                self._stamp(x, y, c * gx, tf.moment_x)
+                self.stamp(x, y, c * gx, tf.moment_x)
             if gy:
-                self._stamp(x, y, c * gy, tf.moment_y)
+                self.stamp(x, y, c * gy, tf.moment_y)
         else:
-            self._stamp(x, y, w, tf.partial(gx, gy, force))
+            self.stamp(x, y, w, tf.partial(gx, gy, force))
         self.total_weight += w
