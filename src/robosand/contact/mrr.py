@@ -73,16 +73,25 @@ def line_integral(surface, centre, F, k: float, R: float, heading: float = 0.0, 
     (rad from x) integrated by the trapezoidal rule on ``ns`` points. Vectorized over ``F``."""
     F = np.atleast_1d(np.maximum(np.asarray(F, dtype=float), 0.0))
     offs, A = disk_points(R, n)
+    return _line_integrals(surface, centre, F, k, offs, A, np.linspace(-R, R, ns), (heading,), off=False)[..., 0]
+
+
+def _line_integrals(surface, centre, F: np.ndarray, k: float, offs, A, s, headings, off: bool = True):
+    """C.1's ``I(F)`` at one pad position along each of ``headings`` (rad from x), shape ``F.shape + (H,)``:
+    the approach from the disk's points ``offs`` (areas ``A``), then the pressure along each line through the
+    centre at the stations ``s`` (m), integrated by the trapezoidal rule. With ``off``: None where the pad is
+    off the part (no finite gap under it)."""
     c = np.asarray(centre, dtype=float).reshape(1, 2)
-    s = np.linspace(-R, R, ns)
-    line = np.column_stack([s * math.cos(heading), s * math.sin(heading)])
+    lines = np.concatenate([np.column_stack([s * math.cos(t), s * math.sin(t)]) for t in headings])
     if isinstance(surface, Curvature):
-        gap, gl = surface.gap(c, offs)[0], surface.gap(c, line)[0]
-    else:  # the backing plane is fitted to the disk alone: the line's points carry no weight
-        both = surface.gap(c, np.vstack([offs, line]), area=np.concatenate([A, np.zeros(ns)]))[0]
+        gap, gl = surface.gap(c, offs)[0], surface.gap(c, lines)[0]
+    else:  # the backing plane is fitted to the disk alone: the lines' points carry no weight
+        both = surface.gap(c, np.vstack([offs, lines]), area=np.concatenate([A, np.zeros(len(lines))]))[0]
         gap, gl = both[:A.size], both[A.size:]
+    if off and not np.isfinite(gap).any():
+        return None
     d = solve_approach(np.broadcast_to(gap, F.shape + gap.shape), A, F, k)
-    p = pressure(np.broadcast_to(gl, F.shape + gl.shape), d, k)
+    p = pressure(np.broadcast_to(gl, F.shape + gl.shape), d, k).reshape(F.shape + (len(headings), s.size))
     return np.trapezoid(p, s, axis=-1) if hasattr(np, "trapezoid") else np.trapz(p, s, axis=-1)
 
 
@@ -261,23 +270,15 @@ class SurfaceMrrLaw:
         offs, A = disk_points(self.R, n_disk)
         s = np.linspace(-self.R, self.R, ns)
         th = math.pi * np.arange(self.nh) / self.nh
-        lines = np.concatenate([np.column_stack([s * math.cos(t), s * math.sin(t)]) for t in th])
         X, Y = np.meshgrid(self.xs, self.ys)
         centres = np.column_stack([X.ravel(), Y.ravel()])
         om = np.asarray(rpm_model.omega(self._F), dtype=float)
         self._G = np.zeros((centres.shape[0], self.nh, self._F.size))
         self._ok = np.zeros(centres.shape[0], dtype=bool)
         for i, c in enumerate(centres):
-            if isinstance(surface, Curvature):
-                gap, gl = surface.gap(c[None], offs)[0], surface.gap(c[None], lines)[0]
-            else:  # the backing plane is fitted to the disk alone: the lines' points carry no weight
-                both = surface.gap(c[None], np.vstack([offs, lines]), area=np.concatenate([A, np.zeros(len(lines))]))[0]
-                gap, gl = both[:A.size], both[A.size:]
-            if not np.isfinite(gap).any():
+            I = _line_integrals(surface, c, self._F, self.k, offs, A, s, th)
+            if I is None:
                 continue
-            d = solve_approach(np.broadcast_to(gap, self._F.shape + gap.shape), A, self._F, self.k)
-            p = pressure(np.broadcast_to(gl, self._F.shape + gl.shape), d, self.k).reshape(self._F.size, self.nh, ns)
-            I = np.trapezoid(p, s, axis=-1) if hasattr(np, "trapezoid") else np.trapz(p, s, axis=-1)
             self._G[i] = self.k_p * self.E * om[None, :] * I.T  # = h_c v_l at F (C.1, Eq. 3.17's speed)
             self._ok[i] = True
         # past the sander's stall the product falls: keep each table's rising part
