@@ -343,11 +343,13 @@ def test_driver_streams_at_1khz_names_a_reflex_and_the_simulators_own_pose(new_s
     st = arm.read()
     np.testing.assert_allclose(st.O_T_EE, dh_fk(st.q, flange=0.0), atol=1e-5)
     arm.start()
-    t0, c0 = time.monotonic(), arm.cycles
+    r0, c0 = arm.read().time_s, arm.cycles
     arm.move_to(HOME_Q, timeout=20)
     time.sleep(1.0)
-    rate = (arm.cycles - c0) / (time.monotonic() - t0)
-    assert 900 < rate < 1100, rate  # one command per 1 ms robot cycle
+    # one command per 1 ms robot cycle, counted on the robot's own clock (a simulator that runs slower than
+    # the wall clock on a loaded machine serves fewer cycles a second, each still answered)
+    rate = (arm.cycles - c0) / (arm.read().time_s - r0)
+    assert 900 < rate < 1100, rate
     assert arm.missed_cycles < 0.02 * arm.cycles, (arm.missed_cycles, arm.cycles)
     arm.stop()
     assert arm.fault is None and arm.read().robot_mode == "Idle"
@@ -561,7 +563,7 @@ def test_control_process_reports_a_killed_simulator(new_sim):
 
     sim = new_sim()
     arm = FrankaArmProcess("127.0.0.1").start()
-    arm.command(HOME_Q)
+    arm.command(arm.joints())  # streaming, holding where it is
     time.sleep(0.3)
     assert arm.running and arm.cycles > 100, (arm.fault, arm.cycles)
     sim.kill()
