@@ -78,13 +78,18 @@ class ArmState:
     errors: tuple
 
 
-def _state(st) -> ArmState:
+def _state(st, errors: bool = True) -> ArmState:
+    """``st`` as an :class:`ArmState`. ``errors=False`` (the control loop, every robot cycle) leaves the
+    error flags out: naming them walks the ``Errors`` object's 40-odd attributes (0.14 ms a call on the 2-core
+    test VM under load, at the control process's real-time priority, every millisecond), and during a motion they are empty: a
+    reflex ends the motion with an exception, named from ``last_motion_errors``."""
     return ArmState(time_s=float(st.time.to_sec()), q=np.array(st.q, dtype=float), dq=np.array(st.dq, dtype=float),
                     q_d=np.array(st.q_d, dtype=float),
                     O_T_EE=np.array(st.O_T_EE, dtype=float).reshape(4, 4).T,  # libfranka: column-major
                     tau_ext=np.array(st.tau_ext_hat_filtered, dtype=float),
                     wrench_ext=np.array(st.O_F_ext_hat_K, dtype=float),
-                    robot_mode=str(st.robot_mode.name), errors=tuple(error_names(st.current_errors)))
+                    robot_mode=str(st.robot_mode.name),
+                    errors=tuple(error_names(st.current_errors)) if errors else ())
 
 
 class FrankaArm:
@@ -127,10 +132,16 @@ class FrankaArm:
             raise DeviceError(f"franka: pylibfranka is not installed ({exc}); pip install 'robosand[franka]'") from None
         self._pf = pf
         probe(self.host, self.connect_timeout)
+        # libfranka's Robot() puts the *calling* thread under SCHED_FIFO 99 wherever the kernel permits it,
+        # kIgnore or not, and whatever that thread starts later inherits it; only the control thread runs
+        # real-time here (at realtime_priority), so the caller gets its own scheduling back
+        policy = _scheduling()
         try:
             self.robot = pf.Robot(self.host, pf.RealtimeConfig.kIgnore)
         except Exception as exc:  # libfranka: NetworkException, IncompatibleVersionException, ...
             raise DeviceError(f"franka: robot {self.host}: {_message(exc)}") from None
+        finally:
+            _restore_scheduling(policy)
         return self
 
     def read(self) -> ArmState:
@@ -215,7 +226,7 @@ class FrankaArm:
                 st, dur = ctl.readOnce()
                 steps = max(1, int(round(dur.to_sec() / CYCLE_S)))
                 self.missed_cycles += steps - 1
-                self._latest = _state(st)
+                self._latest = _state(st, errors=False)
                 if self._on_cycle is not None:
                     self._on_cycle(self)
         except Exception as exc:  # a reflex, a lost connection: stop commanding, name it
@@ -306,6 +317,23 @@ class FrankaArm:
 
 def home_pose() -> np.ndarray:
     return np.array(HOME_Q, dtype=float)
+
+
+def _scheduling():
+    """The calling thread's scheduling policy and priority (None where the platform has none)."""
+    if not hasattr(os, "sched_getscheduler"):
+        return None
+    return os.sched_getscheduler(0), os.sched_getparam(0)
+
+
+def _restore_scheduling(policy) -> None:
+    if policy is None:
+        return
+    try:
+        if (os.sched_getscheduler(0), os.sched_getparam(0)) != policy:
+            os.sched_setscheduler(0, policy[0], policy[1])
+    except OSError:
+        pass
 
 
 def _realtime(priority: int) -> bool:

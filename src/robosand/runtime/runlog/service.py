@@ -31,6 +31,17 @@ def _term(signum, frame):
     raise _Stop
 
 
+def _normal_priority() -> None:
+    """Never run under a real-time policy a parent passed on (a process inherits SCHED_FIFO; libfranka puts
+    the thread that connects under SCHED_FIFO 99): the writer compresses a chunk every ``CHUNK_SECONDS``,
+    and under a real-time policy it would hold off the loop and the arm's command stream while it does."""
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+
+
 def main(argv: list[str]) -> int:
     from mcap.writer import CompressionType, Writer
 
@@ -41,6 +52,7 @@ def main(argv: list[str]) -> int:
     chunk_seconds = float(chunk_seconds)
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _normal_priority()
     signal.signal(signal.SIGTERM, _term)
     signal.signal(signal.SIGHUP, _term)
 
