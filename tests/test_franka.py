@@ -258,6 +258,31 @@ def test_fr3_kinematics_match_the_dh_table():
     np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-12)
 
 
+def test_log_writer_never_runs_under_a_real_time_policy_it_inherits(tmp_path):
+    """The run log's writer process, started from a thread under SCHED_FIFO (as the loop's process may be:
+    libfranka raises the thread that connects to 99), runs under SCHED_OTHER: its chunk compression must
+    not hold off the loop or the arm's command stream."""
+    from robosand.runtime.runlog import RunLogger
+
+    old = (os.sched_getscheduler(0), os.sched_getparam(0))
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    except (PermissionError, OSError):
+        pytest.skip("SCHED_FIFO is not permitted here")
+    try:
+        logger = RunLogger(tmp_path / "rt.mcap")
+    finally:
+        os.sched_setscheduler(0, old[0], old[1])
+    try:
+        assert os.sched_getscheduler(logger._proc.pid) == os.SCHED_OTHER
+        logger.log_force(0.0, 1.0, 1.0)
+    finally:
+        logger.close()
+    from robosand.runtime.runlog.reader import read_run
+
+    assert read_run(tmp_path / "rt.mcap").force.t.size == 1
+
+
 def _full_backlog_listener():
     """A listener on 127.0.0.1:1337 whose accept queue is full: new SYNs go unanswered, as on a
     host that does not answer at all."""
@@ -339,7 +364,11 @@ def test_driver_streams_at_1khz_names_a_reflex_and_the_simulators_own_pose(new_s
     from robosand.devices.franka.model import HOME_Q
 
     new_sim()
+    before = (os.sched_getscheduler(0), os.sched_getparam(0))
     arm = FrankaArm("127.0.0.1").connect()
+    # libfranka's Robot() puts the thread that connects under SCHED_FIFO 99 where the kernel permits it (then
+    # everything this process starts inherits it); the driver gives the caller its own scheduling back
+    assert (os.sched_getscheduler(0), os.sched_getparam(0)) == before
     st = arm.read()
     np.testing.assert_allclose(st.O_T_EE, dh_fk(st.q, flange=0.0), atol=1e-5)
     arm.start()
