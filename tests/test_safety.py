@@ -195,16 +195,36 @@ def test_engage_release_retracts_without_fault():
     assert rec[-1][1].state is State.IDLE and sup.faults == []
 
 
-def test_loop_overrun_count():
-    sup = SafetySupervisor(CFG.safety)
-    n = CFG.safety.max_overruns
-    faults = []
-    for k in range(n + 2):
-        d = sup.update(Observation(t=k * 1e-3, force=0.0, overrun=1e-4))  # late, but far below a stall
-        faults += [f.kind for f in d.faults]
-        if k < n:
-            assert not d.faults
-    assert faults == ["loop-stall"]
+@pytest.mark.parametrize("rate", [100.0, 500.0, 1000.0])
+def test_loop_overrun_rule_is_in_time(rate):
+    """More than max_overruns late ticks in a row that together fell more than stall_time behind are a
+    loop stall, at any rate. Each tick here is late by just more than the loop counts as late (a quarter
+    period, at least 0.5 ms: OperatorLoop.sense); the tick the stall is found on is computed here."""
+    sc = CFG.safety
+    dt = 1.0 / rate
+    late = 1.01 * max(0.25 * dt, 5e-4)
+    k_stall = max(sc.max_overruns + 1, math.floor(sc.stall_time / late) + 1)
+    if rate == 100.0:
+        assert k_stall == sc.max_overruns + 1  # at 100 Hz the time is the count: 6 late ticks are > 15 ms
+    else:
+        assert k_stall * late > sc.stall_time >= (k_stall - 1) * late and k_stall > sc.max_overruns + 1
+    sup = SafetySupervisor(sc)
+    found = []
+    for k in range(1, k_stall + 5):
+        d = sup.update(Observation(t=k * dt, force=0.0, overrun=late))
+        found += [k for f in d.faults if f.kind == "loop-stall"]
+    assert found == [k_stall]
+    # a tick on time in between starts the count and the time again
+    sup = SafetySupervisor(sc)
+    found = []
+    for k in range(1, 2 * k_stall - 1):  # k_stall - 2 late ticks, one on time, k_stall - 1 late
+        d = sup.update(Observation(t=k * dt, force=0.0, overrun=0.0 if k == k_stall - 1 else late))
+        found += [k for f in d.faults if f.kind == "loop-stall"]
+    assert found == []
+    # one tick late by more than stall_time is a stall at once, whatever came before
+    sup = SafetySupervisor(sc)
+    d = sup.update(Observation(t=dt, force=0.0, overrun=1.01 * sc.stall_time))
+    assert [f.kind for f in d.faults] == ["loop-stall"]
 
 
 _floats = st.floats(allow_nan=True, allow_infinity=True, width=64)

@@ -130,7 +130,8 @@ class SafetyConfig:
                               "illustrative: rpm bad for this long is a fault (single spikes are filtered, 4.3, 5.2)")
     stall_time: float = q(0.015, "time", "illustrative: no tick for this long is a loop stall (the watchdog then "
                           "lifts the pad, so a stall is acted on within 20 ms)")
-    max_overruns: int = q(5, "count", "illustrative: more consecutive late ticks than this is a loop stall")
+    max_overruns: int = q(5, "count", "illustrative: more consecutive late ticks than this, together more than "
+                          "stall_time behind, is a loop stall (at 100 Hz any 6 late ticks are)")
     retract_time: float = q(0.3, "time", "illustrative: longest time a retract may take to unload the part (measured force below "
                         "contact_force) before the supervisor stops with the fault unload")
 

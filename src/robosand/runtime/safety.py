@@ -45,7 +45,12 @@ Checks (limits in config section ``safety``, :class:`robosand.config.SafetyConfi
   (isolated spikes are normal, thesis 5.2, and are not faults);
 - ``input-disconnect``; ``estop``; ``ik-fail`` and ``workspace`` (APPROACH/SANDING);
 - ``loop-stall``: one tick late by more than ``stall_time``, or more than ``max_overruns``
-  consecutive late ticks.
+  consecutive late ticks that together fell more than ``stall_time`` behind. The rule is in time, so
+  it means the same at every rate: at 100 Hz a tick counts as late only past 2.5 ms (a quarter
+  period), so any 6 late ticks in a row are more than 15 ms behind (the count alone, as before);
+  at 1 kHz 6 late ticks can be 3 ms, a slow patch in which the loop still ticks and commands
+  (the arm's command stream holds the last target meanwhile, and the watchdog lifts the pad after
+  ``stall_time`` without a tick).
 """
 
 from __future__ import annotations
@@ -173,6 +178,7 @@ class SafetySupervisor:
         self._ref_lo = self._ref_hi = 0.0
         self._rpm_bad_t0: float | None = None
         self._overruns = 0
+        self._behind = 0.0  # s: how far the consecutive late ticks have together fallen behind
         self._engage_prev = True  # an engage held across a reset is not a new press
         self._retract_t0 = 0.0
 
@@ -261,14 +267,17 @@ class SafetySupervisor:
         ov = obs.overrun
         if ov > 0.0:
             self._overruns += 1
+            self._behind += ov
         else:
             self._overruns = 0
+            self._behind = 0.0
         if not ov <= self._stall:  # also NaN
             found = found or []
             found.append(("loop-stall", f"tick late by {ov * 1e3:.1f} ms"))
-        elif self._overruns > self._max_overruns:
+        elif self._overruns > self._max_overruns and self._behind > self._stall:
             found = found or []
-            found.append(("loop-stall", f"{self._overruns} consecutive late ticks"))
+            found.append(("loop-stall", f"{self._overruns} consecutive late ticks, {self._behind * 1e3:.1f} ms "
+                                        f"behind"))
 
         # --- the part unloaded? (a load that should not be there) -----------------------------
         # unloaded: a fresh, finite measurement within +-contact_force (a large pull is no unload either)
