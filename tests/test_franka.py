@@ -684,10 +684,11 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell, rate
     s = json.loads(out)
     stalls = [f for f in s["faults"] if f["kind"] == "loop-stall" and not f["injected"]]
     if stalls:
-        # the machine did not hold the loop's rate (nothing injected a stall): the watchdog or more than
-        # safety.max_overruns late ticks in a row, and the supervisor retracted, as it must, ending the
-        # stroke off the part (at 1 kHz in 15 of 35 runs on the two cores beside the simulator and the
-        # arm's control process; docs/franka.md)
+        # the machine did not hold the loop's rate (nothing injected a stall): the watchdog, or more than
+        # safety.max_overruns late ticks in a row together more than safety.stall_time behind, and the
+        # supervisor retracted, as it must, ending the stroke off the part (the loop thread preempted on the
+        # two cores it shares with the simulator, the arm's control process and other work; docs/franka.md,
+        # "What holds the loop in a slow patch")
         assert s["final_state"] != "sanding" and s["final_force_n"] < 2.0, s
         pytest.xfail(f"the loop stalled on this machine at {stalls[0].get('t_s')} s (a loop-stall retract)")
     assert "aborting the motion" not in sim.text() and "violation" not in sim.text().lower(), sim.text()[-3000:]
