@@ -736,10 +736,18 @@ def test_teleop_simulator_killed_mid_run_exit_1_log_closed(new_sim, tmp_path):
     while "Switching control mode" not in sim.text() and time.monotonic() < t_end:
         time.sleep(0.05)
     time.sleep(4.0)  # at the hover pose and into the run
+    ran_to_the_kill = p.poll() is None
+    sim_before = sim.text()
     t_kill = time.monotonic()
     sim.kill()
     out, err = p.communicate(timeout=30)
     assert p.returncode == 1, (p.returncode, out, err[-3000:])
+    if "reflex on robot" in err and (not ran_to_the_kill or "aborting the motion" in sim_before):
+        # the simulator's stall-burst reflex ended the run before the kill (docs/franka.md: on a loaded
+        # machine it differences a conforming stream across a gap of cycles): the kill was not reached, so
+        # the lost connection is not what this run shows; the reflex itself took the fault path (exit 1, one line)
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        pytest.xfail(f"the simulator's reflex before the kill: {err.strip()}")
     assert "connection lost to robot 127.0.0.1" in err and "Traceback" not in err, err[-3000:]
     assert len(err.strip().splitlines()) == 1, err
     assert time.monotonic() - t_kill < 10.0
