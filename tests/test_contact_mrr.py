@@ -59,11 +59,13 @@ def test_centreline_depth_closed_form_partial_contact():
     assert float(h) == pytest.approx(KP * E * 600.0 * I / 0.1, rel=1e-12)
 
 
-@pytest.mark.xfail(reason="concave along the motion the pad presses at its leading and trailing rim, R ahead of and "
-                          "behind its centre, where the sine stroke's speed (and so the memoryless law's force) is "
-                          "not the centre's: measured interior CoV 2.8 % on (-1, -1) and on (-1, 1), 1.0 % on "
-                          "(-0.3, -0.3) (depth within 2.4 % of the flat part's; the flat-model law misses by "
-                          "-21.8 % and +48.9 %)", strict=True)
+@pytest.mark.xfail(reason="concave along the motion the pad presses at its leading and trailing rim: measured "
+                          "interior CoV 2.8 % on (-1, -1) and on (-1, 1), 1.0 % on (-0.3, -0.3) (depth within 2.4 % "
+                          "of the flat part's; the flat-model law misses by -21.8 % and +48.9 %). Most of it is the "
+                          "interior's end |x| = A - R, where the rim sits while the centre dwells at the reversal at "
+                          "2.6-10 N (an annulus of contact below 18 N): 16 % deep there; without the last 5 / 20 mm "
+                          "1.94 / 0.90 %. The law with the speed's variation along the pad's line integral (second "
+                          "order) gave 2.21 / 2.13 / 1.31 %: not kept (docs/contact.md)", strict=True)
 @pytest.mark.parametrize("kx,ky", [(-1.0, -1.0), (-1.0, 1.0)])
 def test_contact_law_concave_along_the_motion(flat, kx, ky):
     s = Curvature(kx, ky)
@@ -115,3 +117,126 @@ def test_operator_loop_constant_mrr_on_the_sidewall_reads_the_scan():
         assert law.at(5e-6, 0.1, cx, cy, vx, vy) == pytest.approx(ref(5e-6, 0.1), rel=0.04)
     flat_law = MrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, f_max=cfg.safety.max_force)
     assert law(5e-6, 0.1) == pytest.approx(flat_law(5e-6, 0.1), rel=2e-3)  # off the stations: the flat part's
+
+
+# ---- the products' wiring: simulate target's constant MRR and teleop's map-aware law on a curved part -------------
+
+
+
+@pytest.mark.parametrize("kx,ky", [(8.0, 8.0), (-0.5, -0.5)])
+def test_simulate_target_constant_mrr_inverts_the_contact_depth_per_pass(kx, ky):
+    """``simulate target --surface curvature:KX,KY --mode constant-mrr``: each tick's force gives the centreline
+    depth per pass (C.1, Eq. 3.17's speed at the rpm model's orbit speed) of the flat part at the planned depth,
+    ``(4/pi) h``, from the closed forms written here where they hold: partial contact on the convex part
+    (``I = (4/3) k a d``, ``d = sqrt(F sqrt(kx ky) / (pi k))``, ``a = sqrt(2 d / kx)``, the ellipse inside the
+    pad), full contact on the concave one (``I = 2F/(pi R) + k R^3 ((kx + ky)/4 - kx/3)`` while
+    ``d = F / (k pi R^2) + R^2 (kx + ky) / 8 >= 0``; below, the pad touches only at its rim). The flat model's
+    force (Eq. 3.19) misses it by the measured amounts below."""
+    from robosand.config import Config
+    from robosand.control.mrr import MrrLaw
+    from robosand.depthmap.scenarios import run_mode, stroke_scenario
+    from robosand.profile import knowledge
+
+    cfg = Config()
+    know, sd = knowledge(None, cfg), cfg.sander
+    sc = stroke_scenario(cfg, dx=4e-3, periods=2)
+    r = run_mode(cfg, sc, "constant-mrr", ideal=True, surface=Curvature(kx, ky), pad_stiffness=K, know=know)
+    h = r.info["depth_per_pass_m"]
+
+    def I(F):  # C.1's integral and where its closed form holds
+        F = np.asarray(F, dtype=float)
+        if kx > 0:
+            d = np.sqrt(F * math.sqrt(kx * ky) / (math.pi * K))
+            return 4 / 3 * K * np.sqrt(2 * d / kx) * d, np.sqrt(2 * d / min(kx, ky)) <= R
+        d = F / (K * math.pi * R ** 2) + R ** 2 * (kx + ky) / 8
+        return 2 * F / (math.pi * R) + K * R ** 3 * ((kx + ky) / 4 - kx / 3), d >= 0.0
+
+    v = np.hypot(*sc.path.velocity.T)
+    f = r.force_ref[:-1]
+    step = np.abs(np.diff(r.force_ref, prepend=0.0))[:-1]
+    own = (step < 0.999 * cfg.target.force_rate * np.diff(sc.path.t)) & (f < cfg.target.max_force) & (v > 0.02)
+    Ic, holds = I(f)
+    own &= holds
+    assert own.sum() > 0.5 * f.size, own.sum()  # most of the stroke
+    hc = know.k_p * sd.eccentricity * know.rpm.omega(f[own]) * Ic[own] / v[own]
+    assert np.abs(hc / (4 / math.pi * h) - 1).max() < 0.01
+    # the flat model's force at the same depth per pass and speed
+    ff = MrrLaw(know.rpm, know.k_p, R, sd.eccentricity).force(h, v[own])
+    If, holds = I(ff)
+    miss = (know.k_p * sd.eccentricity * know.rpm.omega(ff) * If / v[own] / (4 / math.pi * h) - 1)[holds]
+    assert holds.sum() > 0.5 * own.sum()
+    # measured: +101 ... +246 % (convex: the narrow ellipse; the most at the lowest forces), -33 ... -12 % (concave)
+    lo, hi = {8.0: (0.9, 2.6), -0.5: (-0.4, -0.1)}[kx]
+    assert lo < miss.min() and miss.max() < hi, (miss.min(), miss.max())
+
+
+def test_simulate_target_constant_mrr_on_a_panel_reads_its_surface_along_the_motion():
+    """``simulate target --surface panel:moose-nose --mode constant-mrr``: the raster's lanes along x and its second
+    coverage's along y; the moose nose's top is the elliptic paraboloid of curvatures ``H / a^2``, ``H / b^2`` (crown
+    H over half-extents a, b) everywhere. The law's force at each tick gives C.1's centreline depth along the
+    tick's motion on that paraboloid (the contact model on the analytic curvature, not the sampled surface the
+    law planned on) within 2 %; the flat model's force misses it by the measured amount."""
+    from robosand.app.contoured import realize_surface
+    from robosand.config import Config
+    from robosand.contact.mrr import line_integral
+    from robosand.control.mrr import MrrLaw
+    from robosand.depthmap.scenarios import bump_scenario, run_mode
+    from robosand.profile import knowledge
+    from robosand.twin.panels import get_panel
+
+    cfg = Config()
+    know, sd = knowledge(None, cfg), cfg.sander
+    panel = get_panel("moose-nose")
+    sc = bump_scenario(cfg, sigma=46e-3, dx=8e-3)
+    r = run_mode(cfg, sc, "constant-mrr", ideal=True, surface=realize_surface(panel, sc.grid), pad_stiffness=K,
+                 know=know)
+    h = r.info["depth_per_pass_m"]
+    shape = Curvature(panel.param / panel.half_length ** 2, panel.param / panel.half_width ** 2)
+    vel = sc.path.velocity
+    v = np.hypot(*vel.T)
+    f = r.force_ref[:-1]
+    step = np.abs(np.diff(r.force_ref, prepend=0.0))[:-1]
+    own = (step < 0.999 * cfg.target.force_rate * np.diff(sc.path.t)) & (f > 0.5) & (v > 0.1)
+    along = {"x": own & (np.abs(vel[:, 1]) < 1e-3), "y": own & (np.abs(vel[:, 0]) < 1e-3)}
+    misses = []
+    for axis, m in along.items():
+        idx = np.flatnonzero(m)[::40]
+        assert idx.size > 10, axis
+        for i in idx:
+            th = math.atan2(vel[i, 1], vel[i, 0])
+            I = line_integral(shape, (0.0, 0.0), [f[i]], K, R, th)[0]
+            hc = know.k_p * sd.eccentricity * float(know.rpm.omega(f[i])) * I / v[i]
+            assert hc == pytest.approx(4 / math.pi * h, rel=0.02), (axis, i)
+            ff = MrrLaw(know.rpm, know.k_p, R, sd.eccentricity).force(h, v[i])
+            I_ff = line_integral(shape, (0.0, 0.0), [ff], K, R, th)[0]
+            misses.append(know.k_p * sd.eccentricity * float(know.rpm.omega(ff)) * I_ff / v[i] / (4 / math.pi * h) - 1)
+    # measured: the law within -0.05 ... +0.9 % (8 mm cells); the flat model's force +12 ... +42 %
+    assert 0.05 < min(misses) and max(misses) < 0.6, (min(misses), max(misses))
+
+
+def test_teleop_map_aware_on_a_panel_stamps_the_contact_footprint():
+    """``teleop --panel sidewall --mode map-aware``: the law's removal estimate stamps the pad's contact pressure on
+    the scan's surface. At 25 N on the sidewall (a cylinder of 1.5 m: ky = 1/1.5 across x) the pad is in full
+    contact and the pressure at its centre is ``F / (pi R^2) + k R^2 (kx + ky) / 8`` (W.1, W.2), 24 % above the
+    flat pad's uniform ``F / (pi R^2)``: the estimate's deepest cell after one tick there, over Eq. 3.9's
+    uniform depth, is that ratio."""
+    from robosand.app.session import build_twin_run
+    from robosand.config import Config
+    from robosand.control.laws import LawInput
+    from robosand.model import mean_velocity
+
+    cfg = Config().replace("teleop", scan_lines=100, scan_beams=100)
+    run = build_twin_run(cfg, mode="map-aware", panel="sidewall", target_depth=4e-6)
+    est = run.map_law.estimate
+    b = run.surface.bounds
+    x, y = 0.5 * (b[0] + b[1]) + 0.0123, 0.5 * (b[2] + b[3]) - 0.0071
+    F, omega, v_l, dt = 25.0, 600.0, 0.1, 0.01
+    kx, ky, k = 0.0, 1 / 1.5, cfg.sander.pad_stiffness
+    d = F / (k * math.pi * R ** 2) + R ** 2 * (kx + ky) / 8
+    assert d >= R ** 2 * max(kx, ky) / 2  # full contact
+    ratio = k * d / (F / (math.pi * R ** 2))
+    assert ratio == pytest.approx(1.24, abs=0.01)
+    before = est.depth.copy()
+    est.add(LawInput(0.0, dt, x, y, v_l, 0.0, v_l, 1.0, F, omega, True), F, omega)
+    uniform = run.knowledge.k_p * mean_velocity(omega, v_l, cfg.sander.eccentricity) * F / (math.pi * R ** 2) * dt
+    assert (est.depth - before).max() / uniform == pytest.approx(ratio, rel=0.02)

@@ -15,6 +15,9 @@ from robosand.depthmap.replan import ProcessReplan, SharedField, blas_single_thr
 
 FLAT_BUMP = dict(input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0))
 SIDEWALL_BUMP = dict(input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0), panel="sidewall")
+# a field re-planned every tick (a curved part's is followed as planned): a uniform depth under the raster on the
+# flat panel, pressed from 0.4 s
+FLAT_RASTER = dict(input_spec="script:raster", target_depth=4e-6)
 STROKE = dict(target_depth=4e-6, stroke_periods=2)
 
 
@@ -50,8 +53,8 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
     assert s["realtime"] and s["ticks"] >= int(round(duration * 100))  # (and the retract off the part)
     p99 = float(np.percentile(comp, 99))
     st = law.replan_stats
-    if name == "stroke":  # the footprint choice: no field, nothing to re-plan
-        assert st is None
+    if name == "stroke" or "panel" in kw:  # the footprint choice: no field, nothing to re-plan; a curved part's
+        assert st is None  # field is followed as planned (no step to re-plan: no worker)
     else:
         # the worker re-planned: about one field swapped in per 10 ms of the run once the pad engaged (0.3 s),
         # each at most a few periods old when the tick took it
@@ -91,7 +94,7 @@ class _Inline:
 
 def _sim(seed, variant, duration=1.5, rate=100.0):
     with blas_single_thread():  # the builds' robust fits: 2x quicker on this loaded machine (round-off only)
-        run = build_twin_run(_cfg(), mode="map-aware", rate=rate, seed=seed, **SIDEWALL_BUMP)
+        run = build_twin_run(_cfg(), mode="map-aware", rate=rate, seed=seed, **FLAT_RASTER)
         law = run.map_law
         if variant in ("inline", "first-tick"):
             if variant == "inline":
@@ -125,7 +128,7 @@ def test_the_schedule_thins_the_re_plan_with_the_rate():
     # every 10 ms of loop time: 1 kHz re-plans on every tenth command (a step per tick there cost the fault
     # matrix minutes); the field's iterations counted against the law's commands over a 1 s run at each rate
     for rate, every in ((100.0, 1), (1000.0, 10)):
-        run = build_twin_run(_cfg(), mode="map-aware", rate=rate, **SIDEWALL_BUMP)
+        run = build_twin_run(_cfg(), mode="map-aware", rate=rate, **FLAT_RASTER)
         law, field = run.map_law, run.map_law.choice.field
         n = {"iterate": 0, "command": 0}
 
@@ -235,7 +238,7 @@ def test_the_tick_never_takes_a_half_written_field():
 
 
 def test_a_worker_that_dies_stops_the_run_instead_of_leaving_a_stale_field():
-    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **SIDEWALL_BUMP)
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **FLAT_RASTER)
     law = run.map_law
     law.start_run(realtime=True)
     try:

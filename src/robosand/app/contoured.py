@@ -6,7 +6,7 @@ Used by ``robosand simulate stroke --surface`` and the report's "Contoured panel
 from __future__ import annotations
 
 __all__ = ["realize_surface", "contact_stroke", "twin_k_p", "target_surfaces", "contoured_target", "scan_height_field",
-           "operator_mrr"]
+           "operator_contact", "operator_mrr"]
 
 
 def twin_k_p(cfg) -> float:
@@ -123,13 +123,21 @@ def scan_height_field(surface_map, smooth: float = 0.016):
     return HeightField(surface_map.x0, surface_map.y0, surface_map.cell, np.where(on, zs, np.nan), name="scan")
 
 
+def operator_contact(cfg, know, surface_map):
+    """What the operator's loop knows of the contact on a curved part: ``(the scan's height field
+    (:func:`scan_height_field`), the stack's pad modulus)``, the modulus the profile's ``pad.json``, else
+    ``sander.pad_stiffness``."""
+    k = know.pad_stiffness if getattr(know, "pad_stiffness", None) else cfg.sander.pad_stiffness
+    return scan_height_field(surface_map), float(k)
+
+
 def operator_mrr(cfg, know, surface_map):
     """The constant-MRR law's contact-aware depth per pass for the operator's loop on a curved part: C.1
     tabulated over the scan's surface (:class:`robosand.contact.mrr.SurfaceMrrLaw`) with the stack's pad
-    modulus (the profile's ``pad.json``, else ``sander.pad_stiffness``) and rpm model."""
+    modulus and rpm model (:func:`operator_contact`)."""
     from ..contact.mrr import SurfaceMrrLaw
 
     sd = cfg.sander
-    k = know.pad_stiffness if getattr(know, "pad_stiffness", None) else sd.pad_stiffness
-    return SurfaceMrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, k, scan_height_field(surface_map),
-                         surface_map.bounds, cfg.safety.max_force)
+    hf, k = operator_contact(cfg, know, surface_map)
+    return SurfaceMrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, k, hf, surface_map.bounds,
+                         cfg.safety.max_force)

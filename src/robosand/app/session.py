@@ -139,7 +139,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..profile import knowledge
     from ..control import MrrLaw
     from ..control.laws import ConstantForceLaw, ConstantMrrLaw
-    from .contoured import operator_mrr
+    from .contoured import operator_contact, operator_mrr
     from ..kinematics import NormalizationFit, Robot
     from ..perception import SurfaceMap
     from ..perception.pipeline import ProcessParams, process_cloud
@@ -213,8 +213,10 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
         backend.step()
     map_law = None
     if mode == "map-aware":
+        # on a curved panel the law plans and stamps the pad's contact footprints on the scan's surface (thesis 8.1)
+        contact = None if (panel or tc.panel) == "flat" else operator_contact(cfg, know, surface)
         map_law = _map_law(cfg, backend, part, target_depth, device.plan if isinstance(device, PathScript) else None,
-                           dt, rff, know)
+                           dt, rff, know, contact)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
                             approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
@@ -247,7 +249,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
 
 
 def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.01, rate_feedforward: bool = True,
-             know=None):
+             know=None, contact=None):
     """The map-aware law (beyond the thesis) on the twin's removal grid.
 
     What the force loop can follow (lag, rise and fall rates) is measured on a model of it:
@@ -258,6 +260,7 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     of the nominal surface (from a metrology scan of the part: the gantry LIDAR's 0.5 mm noise
     cannot resolve a 50 um repair). A scripted raster's plan gives the law its coverage
     forecast (never the path itself). The field is planned here, before the loop runs.
+    ``contact``: ``(surface, pad modulus)`` the law's contact footprints use on a curved part.
     """
     from ..depthmap import MapAwareLaw, target_from_heights, uniform_target
     from ..depthmap.forceloop import ClosedForceLoop, measure_response
@@ -281,7 +284,8 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=rate_feedforward), fmax, dt)
     speed = plan["speed"] if plan else None
     law = MapAwareLaw.from_config(cfg, target, forecast=forecast, response=resp, plan_speed=speed, max_force=fmax,
-                                  k_p=None if know is None else know.k_p)
+                                  k_p=None if know is None else know.k_p,
+                                  **({} if contact is None else {"surface": contact[0], "pad_stiffness": contact[1]}))
     # planned now, at the orbit speed of the pad hovering (what the first tick sees), not on the loop's first
     # tick: 0.1-0.5 s there would make a real-time run's first ticks late
     from ..profile import knowledge

@@ -261,8 +261,10 @@ class SurfaceMrrLaw:
         self.flat = ContactMrrLaw(rpm_model, k_p, R, E, k, None, f_max, f_table_max=f_table_max)
         step = self.R / 2 if spacing is None else float(spacing)
         x0, x1, y0, y1 = (float(b) for b in bounds)
-        self.xs = np.arange(x0, x1 + 0.5 * step, step)
-        self.ys = np.arange(y0, y1 + 0.5 * step, step)
+        # one shape everywhere (a Curvature): one station, read wherever the pad is
+        self.uniform = isinstance(surface, Curvature)
+        self.xs = np.array([0.5 * (x0 + x1)]) if self.uniform else np.arange(x0, x1 + 0.5 * step, step)
+        self.ys = np.array([0.5 * (y0 + y1)]) if self.uniform else np.arange(y0, y1 + 0.5 * step, step)
         self.step = step
         self.nh = int(headings)
         top = f_table_max if f_table_max is not None else (f_max if math.isfinite(f_max) else 500.0)
@@ -303,8 +305,8 @@ class SurfaceMrrLaw:
         target = (4.0 / math.pi) * float(depth) * abs(float(v_l))
         if target <= 0.0:
             return 0.0
-        i = int(round((x - self.xs[0]) / self.step))
-        j = int(round((y - self.ys[0]) / self.step))
+        i, j = (0, 0) if self.uniform else (int(round((x - self.xs[0]) / self.step)),
+                                             int(round((y - self.ys[0]) / self.step)))
         if not (0 <= i < self.xs.size and 0 <= j < self.ys.size) or not self._ok[j * self.xs.size + i]:
             return self.flat(depth, v_l)
         st = j * self.xs.size + i
@@ -313,3 +315,9 @@ class SurfaceMrrLaw:
         w = u - math.floor(u)
         f0 = self._invert(st, h0, target)
         return f0 if w == 0.0 else (1.0 - w) * f0 + w * self._invert(st, (h0 + 1) % self.nh, target)
+
+    def force_at(self, depth, v_l, x, y, vx, vy) -> np.ndarray:
+        """:meth:`at` over arrays (a path known beforehand: ``simulate target``'s constant MRR)."""
+        b = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (depth, v_l, x, y, vx, vy)))
+        out = np.fromiter((self.at(*row) for row in zip(*(a.ravel().tolist() for a in b))), float, b[0].size)
+        return out.reshape(b[0].shape)

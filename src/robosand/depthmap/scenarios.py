@@ -285,22 +285,33 @@ def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool, k_p: flo
     sd = cfg.sander
     p = sc.path
 
-    def unit_map(setting):
+    def unit_map(setting, flat: bool = False):
         if mode == "constant-force":
             f = setting
+        elif hasattr(mrr, "force_at"):  # on a curved part: C.1 inverted where the pad is and along its motion
+            vel = np.vstack([p.velocity, np.zeros((1, 2))])
+            f = (mrr.flat.force(setting, np.hypot(*vel.T)) if flat else
+                 mrr.force_at(setting, np.hypot(*vel.T), p.xy[:, 0], p.xy[:, 1], vel[:, 0], vel[:, 1]))
         else:  # the MRR law's forces along the path (Eq. 3.19 x area at the rpm model's orbit speed)
             f = mrr.force(setting, np.append(np.hypot(*p.velocity.T), 0.0))
-        if surface is None:
+        if surface is None or flat:
             return removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity,
                                exact=exact)
         return removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, k_p, sd.pad_radius, sd.eccentricity, exact=exact,
                            surface=surface, pad_stiffness=pad_stiffness)
 
     def fixed_point(x: float, tol: float) -> float:
-        # scale the setting until the map's maximum is the target's peak
+        # scale the setting until the map's maximum is the target's peak; on a curved part the reach is taken as
+        # a power of the setting, its exponent from the last two maps (a secant in logs: partial contact's is
+        # about 3/4; 1 where the last two reached alike, as where the force bound holds the peak)
+        prev, alpha = None, 1.0
         for _ in range(8):
             k = _peak_scale(sc, unit_map(x))
-            x *= k
+            if surface is not None and prev is not None and k > 0 and x != prev[0]:
+                a = -math.log(k / prev[1]) / math.log(x / prev[0])  # d log(reach) / d log(setting)
+                alpha = a if 0.25 <= a <= 4.0 else 1.0
+            prev = (x, k)
+            x *= k if k == 0.0 else k ** (1.0 / alpha)
             if abs(k - 1.0) < tol or k == 0.0:
                 break
         return x
@@ -310,8 +321,10 @@ def _plan(cfg: Config, sc: TargetScenario, mode: str, mrr, exact: bool, k_p: flo
     if mode == "constant-force":  # in partial contact it is not: the same fixed point as the MRR law's
         return fixed_point(_peak_scale(sc, unit_map(1.0)), 1e-6)
     # the MRR law's force is c / (a + b f) (5.2): nearly linear in the depth; a few fixed-point steps
-    # of the scaling reach the target's maximum over its peak (to 1e-9)
-    return fixed_point(1e-6, 1e-9)
+    # of the scaling reach the target's maximum over its peak (to 1e-9); on a curved part from the flat pad's
+    # setting (its maps are quick)
+    x0 = 1e-6 if surface is None else 1e-6 * _peak_scale(sc, unit_map(1e-6, flat=True))
+    return fixed_point(x0, 1e-9)
 
 
 def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max_force: float, dt: float,
@@ -340,7 +353,15 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
     if mode == "constant-force":
         setting = _plan(cfg, sc, mode, None, exact, know.k_p, surface, pad_stiffness)
         return ConstantForceLaw(setting, max_force=max_force, force_rate=tc.force_rate), {"force_n": setting}
-    mrr = MrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, f_max=max_force)
+    if surface is None:
+        mrr = MrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, f_max=max_force)
+    else:  # the contact-aware depth per pass (C.1) over the stack's surface, where the path runs
+        from ..contact.mrr import SurfaceMrrLaw
+
+        xy = sc.path.xy
+        mrr = SurfaceMrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, pad_stiffness, surface,
+                            tuple(float(v) for v in (xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max())),
+                            max_force)
     setting = _plan(cfg, sc, mode, mrr, exact, know.k_p, surface, pad_stiffness)
     return (ConstantMrrLaw(mrr, setting, max_force=max_force, force_rate=tc.force_rate),
             {"depth_per_pass_m": setting})
