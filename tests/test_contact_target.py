@@ -54,9 +54,9 @@ def curved_run(request, odd_cfg):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="target not met yet: measured on the odd twin's loop, 4 mm: sidewall 0.488 um against "
-                          "the optimum's 0.225 um (2.17x; the loop's optimum 0.230 um), moose nose "
-                          "0.698 against 0.141 um (4.97x; the loop's optimum 0.188 um, 3.71x); docs/target.md, "
+@pytest.mark.xfail(reason="target not met yet: measured on the odd twin's loop, 4 mm: sidewall 0.458 um against "
+                          "the optimum's 0.225 um (2.04x; the loop's optimum 0.230 um, 1.99x), moose nose "
+                          "0.679 against 0.141 um (4.82x; the loop's optimum 0.188 um, 3.61x); docs/target.md, "
                           "'Curved parts'", strict=False)
 def test_map_aware_on_curved_panels_within_twice_the_optimum(curved_run):
     """The bump on the sidewall (a cylinder) and on the moose nose (doubly curved), the twin's closed loop:
@@ -74,14 +74,10 @@ def _bowl():  # the moose nose upside down: concave both ways (the pad presses a
     return dataclasses.replace(get_panel("moose-nose"), name="bowl", param=-0.06)
 
 
-# (part, seed): convex both ways (three bumps), concave both ways, convex one way (bowl seed 1 and sidewall seed 2,
-# measured 1.22x and 1.19x, are left out for the suite's time)
-_ODD_LANES = pytest.mark.xfail(
-    reason="measured 0.613 um against the optimum's 0.193 um (3.17x): the bump's sigma of 45.0 mm makes the raster "
-           "9 lanes (not 10), one of them over the peak, where the forecast's even lane density is furthest from "
-           "the narrow footprint's removal (the plan's prediction 0.46 um off its own forces' map; 0.27 um at "
-           "10 lanes); with the per-tick re-solve 0.771 um", strict=True)
-IDEAL_CASES = [pytest.param("moose-nose", 0, marks=_ODD_LANES, id="moose-nose-seed0"),
+# (part, seed): convex both ways (three bumps; seed 0's sigma of 45.0 mm makes the raster 9 lanes, one over the peak:
+# 3.17x with the forecast's time spread evenly between the lanes, 1.84x with it on the lanes), concave both ways,
+# convex one way (bowl seed 1 and sidewall seed 2 are left out for the suite's time)
+IDEAL_CASES = [pytest.param("moose-nose", 0, id="moose-nose-seed0"),
                pytest.param("moose-nose", 1, id="moose-nose-seed1"), pytest.param("moose-nose", 2, id="moose-nose-seed2"),
                pytest.param("bowl", 0, id="bowl-seed0"), pytest.param("sidewall", 1, id="sidewall-seed1")]
 
@@ -182,3 +178,36 @@ def test_concave_part_runs_without_nan():
     d0 = removal_map(sc.grid, p.t, p.xy, f, sd.orbit_speed, cfg.material.k_p, sd.pad_radius, sd.eccentricity)
     assert np.all(np.isfinite(d))
     assert d.sum() == pytest.approx(d0.sum(), rel=1e-9)
+
+
+@pytest.mark.parametrize("lanes", [9, 10])
+def test_lane_forecast_puts_the_plans_time_on_its_lanes(lanes):
+    """The forecast a curved part plans with (``raster_forecast(lanes=True)``): on any grid, fine or a plan's coarse
+    cells, each lane of the raster's first coverage holds ``2 half / speed`` seconds (its length at the plan's
+    speed), centred on the lane that ``raster_path`` runs (the time's centroid across the lanes, to round-off),
+    split by its direction; the even forecast holds ``(2 half)^2 / (lane speed)`` over the square."""
+    from robosand.depthmap.forecast import raster_forecast
+    from robosand.depthmap.paths import raster_path
+    from robosand.removal import Grid
+
+    lane, speed, centre = 0.03, 0.15, (0.0123, -0.0071)
+    half = 0.5 * lane * (lanes - 1) + 0.004  # the number of lanes raster_path runs
+    path = raster_path(centre, half, lane, speed, 2.0, 100.0, 1)
+    assert path.info["lanes"] == lanes
+    v = path.velocity
+    ys = np.unique(np.round(path.xy[:-1][(np.abs(v[:, 1]) < 1e-9) & (np.abs(v[:, 0]) > 0)][:, 1], 9))
+    assert ys.size == lanes
+    for dx in (4e-3, 12e-3):
+        g = Grid.covering(centre[0] - half - 0.07, centre[0] + half + 0.07, centre[1] - half - 0.07,
+                          centre[1] + half + 0.07, dx)
+        fc = raster_forecast(g, centre, half, lane, speed, 1, by_direction=True, lanes=True)
+        assert fc.lanes["lane"] == lane and fc.time[2:].sum() == 0.0  # one coverage: lanes along x only
+        rows = fc.time.sum(axis=(0, 2))
+        for y in ys:  # each lane's two rows
+            near = np.abs(g.y - y) < dx
+            assert rows[near].sum() == pytest.approx(2 * half / speed, rel=1e-9)
+            assert (rows[near] * g.y[near]).sum() / rows[near].sum() == pytest.approx(y, abs=1e-12)
+        # the lanes alternate: the first toward +x
+        assert fc.time[0].sum() == pytest.approx(((lanes + 1) // 2) * 2 * half / speed, rel=1e-9)
+        even = raster_forecast(g, centre, half, lane, speed, 1)
+        assert even.sum() == pytest.approx((2 * half) ** 2 / (lane * speed), rel=1e-9)

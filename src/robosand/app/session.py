@@ -279,7 +279,7 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     forecast = None
     if plan:
         forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"],
-                                   by_direction=True)
+                                   by_direction=True, lanes=contact is not None)  # a curved part: on the lanes
     fmax = cfg.safety.max_force
     resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=rate_feedforward), fmax, dt)
     speed = plan["speed"] if plan else None

@@ -21,7 +21,7 @@ import numpy as np
 from ..removal import Grid
 from ..scenarios import stroke_period
 
-__all__ = ["Forecast", "as_forecast", "raster_forecast", "stroke_forecast", "stroke_speed", "coarse_of",
+__all__ = ["Forecast", "as_forecast", "raster_forecast", "raster_lanes", "stroke_forecast", "stroke_speed", "coarse_of",
            "block_mean", "AXES"]
 
 AXES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))  # +x, -x, +y, -y
@@ -39,6 +39,7 @@ class Forecast:
 
     time: np.ndarray  # (L, ny, nx)
     directions: tuple
+    lanes: dict | None = None  # a raster plan whose time lies on its lanes (raster_forecast's arguments)
 
     def __post_init__(self):
         if self.time.ndim != 3 or self.time.shape[0] != len(self.directions):
@@ -78,8 +79,27 @@ def block_mean(a: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndarray:
     return np.nanmean(p.reshape(ny, k, nx, k), axis=(1, 3))
 
 
+def raster_lanes(half: float, lane: float) -> np.ndarray:
+    """The lanes' offsets from a raster's centre (m): ``floor(2 half / lane) + 1`` lanes ``lane`` apart,
+    symmetric about the centre (:func:`~.paths.raster_path` runs them)."""
+    n = int(math.floor(2 * half / lane + 1e-9)) + 1
+    return (np.arange(n) - 0.5 * (n - 1)) * lane
+
+
+def _on_lines(coord: np.ndarray, x0: float, d: float, lines: np.ndarray) -> np.ndarray:
+    """Weights (len(lines), len(coord)) that put each line at ``x0 + f d`` on its two nearest rows (linear)."""
+    w = np.zeros((lines.size, coord.size))
+    f = (lines - x0) / d
+    j = np.floor(f).astype(int)
+    a = f - j
+    for jj, ww in ((j, 1.0 - a), (j + 1, a)):
+        ok = (jj >= 0) & (jj < coord.size)
+        w[np.flatnonzero(ok), jj[ok]] += ww[ok]
+    return w
+
+
 def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, coverages: int, *,
-                    by_direction: bool = False):
+                    by_direction: bool = False, lanes: bool = False):
     """Pad-centre time per cell (s) of a raster plan: ``coverages / (lane speed)`` per m^2 over the square.
 
     A raster of lanes ``lane`` apart at ``speed`` spends ``1 / (lane speed)`` seconds per
@@ -87,6 +107,11 @@ def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, 
     not in the forecast: the law corrects for them from the measured map). With
     ``by_direction`` a :class:`Forecast` over +x, -x, +y, -y: coverages alternate
     between lanes along x (the first) and along y, each lane direction half the time.
+    With ``lanes`` the time lies on the plan's lanes (:func:`raster_lanes`; ``1 / speed`` per metre of
+    lane, shared linearly between the two rows nearest each, so that its centroid is on the lane; the first
+    lane of a coverage toward +x or +y and the next back) instead of spread evenly between them, and the
+    :class:`Forecast` keeps the plan (``lanes``), so that a coarser grid lays the lanes on its own cells the
+    same way (:class:`~.plan.FieldChoice`): a curved part's contact (docs/target.md "Curved parts").
     """
     cx, cy = float(center[0]), float(center[1])
     d = grid.dx
@@ -96,6 +121,21 @@ def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, 
 
     ox = overlap(grid.x, cx - half, cx + half)
     oy = overlap(grid.y, cy - half, cy + half)
+    if lanes:
+        offs = raster_lanes(half, lane)
+        wy = _on_lines(grid.y, grid.y0, d, cy + offs)  # lanes along x, on their rows
+        wx = _on_lines(grid.x, grid.x0, d, cx + offs)  # lanes along y, on their columns
+        layers = np.zeros((4,) + grid.shape)
+        for c in range(coverages):
+            if c % 2 == 0:  # along x: even lanes toward +x, odd back
+                layers[0] += wy[0::2].sum(0)[:, None] * ox[None, :] / speed
+                layers[1] += wy[1::2].sum(0)[:, None] * ox[None, :] / speed
+            else:
+                layers[2] += oy[:, None] * wx[0::2].sum(0)[None, :] / speed
+                layers[3] += oy[:, None] * wx[1::2].sum(0)[None, :] / speed
+        plan = {"center": (cx, cy), "half": float(half), "lane": float(lane), "speed": float(speed),
+                "coverages": int(coverages)}
+        return Forecast(layers, AXES, plan) if by_direction else layers.sum(0)
     per = oy[:, None] * ox[None, :] / (lane * speed)  # one coverage
     if not by_direction:
         return coverages * per

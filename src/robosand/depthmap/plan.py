@@ -496,8 +496,13 @@ class FieldChoice:
         from .forecast import Forecast, block_mean, coarse_of
 
         cg, k = coarse_of(self.target.grid, self.plan_cell)
-        fc = Forecast(np.stack([np.nan_to_num(block_mean(t, k, cg.shape)) * (k * k)  # time per plan cell (s)
-                                for t in self.forecast.time]), self.forecast.directions)
+        if self.forecast.lanes is not None:  # a raster's lanes laid on the plan's cells, each at its centroid
+            from .forecast import raster_forecast
+
+            fc = raster_forecast(cg, by_direction=True, lanes=True, **self.forecast.lanes)
+        else:
+            fc = Forecast(np.stack([np.nan_to_num(block_mean(t, k, cg.shape)) * (k * k)  # time per plan cell (s)
+                                    for t in self.forecast.time]), self.forecast.directions)
         self._k = k
         self._Tc = np.nan_to_num(block_mean(np.asarray(self.target.depth, dtype=float), k, cg.shape))
         fall = rise = None

@@ -346,7 +346,12 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
     know = knowledge(None, cfg) if know is None else know
     if mode == "map-aware":
         resp = measure_response(loop if model_loop is None else model_loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
-        law = MapAwareLaw.from_config(cfg, sc.target, forecast=sc.forecast, response=resp, plan_speed=sc.plan_speed,
+        forecast = sc.forecast
+        if surface is not None and sc.path.kind == "raster" and forecast is not None:  # a curved part's narrow
+            i = sc.path.info  # contact: the plan's time on its lanes (docs/target.md, "Curved parts")
+            forecast = raster_forecast(sc.grid, i["center"], i["half"], i["lane"], i["speed"], i["coverages"],
+                                       by_direction=True, lanes=True)
+        law = MapAwareLaw.from_config(cfg, sc.target, forecast=forecast, response=resp, plan_speed=sc.plan_speed,
                                       max_force=max_force, tolerance=tolerance, share=share, exact=exact,
                                       k_p=know.k_p, surface=surface, pad_stiffness=pad_stiffness, **(law_kw or {}))
         return law, {"tau_s": resp.lag, "slew_limited": resp.limited}
