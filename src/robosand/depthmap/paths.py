@@ -94,8 +94,10 @@ def raster_path(center, half: float, lane: float, speed: float, accel: float, ra
     if not (isinstance(coverages, int) and coverages >= 1):
         raise InputError(f"{option_name(names, 'coverages')}: expected a whole number >= 1, got {coverages!r}")
     cx, cy = float(center[0]), float(center[1])
-    n = int(math.floor(2 * half / lane + 1e-9)) + 1
-    offs = (np.arange(n) - 0.5 * (n - 1)) * lane  # lanes symmetric about the centre
+    from .forecast import raster_lanes
+
+    offs = raster_lanes(half, lane)  # lanes symmetric about the centre
+    n = offs.size
     pts = []
     for c in range(coverages):
         for i, o in enumerate(offs):
