@@ -86,14 +86,21 @@ def rotation_quaternion(R) -> list[float]:
     return [float(c) for c in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
 
 
-def tilt_axis(axis, angle_x: float, angle_y: float) -> np.ndarray:
+def tilt_axis(axis, angle_x: float, angle_y: float, *, inverse: bool = False) -> np.ndarray:
     """Rotate a direction by ``angle_x`` about world x, then by ``angle_y`` about world y.
 
-    ``R_y(angle_y) @ R_x(angle_x) @ axis``: the normalization offsets of thesis 6.3.
+    ``R_y(angle_y) @ R_x(angle_x) @ axis``: the normalization offsets of thesis 6.3. With ``inverse``
+    the inverse rotation, ``R_x(-angle_x) @ R_y(-angle_y) @ axis`` (the deflection the offsets undo).
     """
     ax, ay, az = float(axis[0]), float(axis[1]), float(axis[2])
     cx, sx = math.cos(angle_x), math.sin(angle_x)
     cy, sy = math.cos(angle_y), math.sin(angle_y)
+    if inverse:
+        # R_y(-angle_y): (x cy - z sy, y, x sy + z cy)
+        x1 = ax * cy - az * sy
+        z1 = ax * sy + az * cy
+        # R_x(-angle_x): (x, y cx + z sx, -y sx + z cx)
+        return np.array([x1, ay * cx + z1 * sx, -ay * sx + z1 * cx])
     # R_x: (x, y cx - z sx, y sx + z cx)
     y1 = ay * cx - az * sx
     z1 = ay * sx + az * cx

@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from ..config import Config
+from ..kinematics import tilt_axis
 from ..removal import RemovalMap, contact_footprint
 
 __all__ = ["PadDeflection", "TiltPlane", "TiltedFootprints", "TiltedRemovalMap", "backing_slope"]
@@ -53,15 +54,11 @@ class PadDeflection:
         """The angle offsets (rad) that square the pad at normal force ``force`` (N)."""
         return self.slope_x * force + self.intercept_x, self.slope_y * force + self.intercept_y
 
-    def axis(self, commanded, force: float) -> tuple[float, float, float]:
+    def axis(self, commanded, force: float) -> np.ndarray:
         """The pad's real axis under ``force`` (N) when the joints point it along ``commanded``:
-        ``R_x(-a_x) R_y(-a_y) commanded``, the inverse of the offsets' rotation (6.3)."""
-        ax, ay = self.offsets(force)
-        x, y, z = float(commanded[0]), float(commanded[1]), float(commanded[2])
-        cy, sy = math.cos(ay), math.sin(ay)
-        x1, z1 = x * cy - z * sy, x * sy + z * cy  # R_y(-a_y)
-        cx, sx = math.cos(ax), math.sin(ax)
-        return x1, y * cx + z1 * sx, -y * sx + z1 * cx  # R_x(-a_x)
+        ``R_x(-a_x) R_y(-a_y) commanded``, the inverse of the offsets' rotation (6.3,
+        :func:`robosand.kinematics.tilt_axis`)."""
+        return tilt_axis(commanded, *self.offsets(force), inverse=True)
 
 
 def backing_slope(axis, normal) -> tuple[float, float]:
