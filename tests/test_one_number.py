@@ -82,7 +82,7 @@ def _excluded(log, injected):
     return bad, seconds
 
 
-def _run(tmp_path, run_cli, mode, rate, faults, seed, odd):
+def _run(tmp_path, run_cli, mode, rate, faults, seed, odd, rigid=False):
     log = tmp_path / "run.mcap"
     args = ["teleop", "--fast", "--mode", mode, "--rate", str(rate), "--seed", str(seed), "--log", log, "--json"]
     if mode == "map-aware":
@@ -92,6 +92,10 @@ def _run(tmp_path, run_cli, mode, rate, faults, seed, odd):
     if odd:  # only [twin.*] differs: the stack's configuration (k_p, R, E, rpm cleaning) stays the default
         toml = tmp_path / "odd.toml"
         toml.write_text(odd_toml())
+        args += ["--config", toml]
+    elif rigid:  # the default twin with a rigid arm: its pad stays square, as the prediction's does
+        toml = tmp_path / "rigid.toml"
+        toml.write_text("[twin.normalization]\ntilts = false\n")
         args += ["--config", toml]
     code, out, err = run_cli(*args)
     assert code == 0, err
@@ -144,8 +148,12 @@ def test_teleop_and_analyze_report_one_number(tmp_path, run_cli, mode, rate, fau
 
 def test_a_spike_is_excluded_not_booked(tmp_path, run_cli):
     """The case that made two numbers: with an injected ft-spike the spiked force (beyond the abort force)
-    is not booked as removal; the prediction stays with the twin's depth."""
-    tele, ana, log = _run(tmp_path, run_cli, "constant-mrr", 100, ("ft-spike@6:0.2",), 9, False)
+    is not booked as removal; the prediction stays with the twin's depth. The prediction is a square pad's
+    (Eqs. 3.1, 3.8 through the removal map), so the twin's arm is rigid here on purpose: on the thesis's
+    values (no profile, no normalization offsets) the tilting arm sands off square and its deepest cell is
+    not a square pad's (tests/test_twin_tilt.py); the volumes, which the tilt leaves alone (W.2), are checked
+    on the tilting twin above."""
+    tele, ana, log = _run(tmp_path, run_cli, "constant-mrr", 100, ("ft-spike@6:0.2",), 9, False, rigid=True)
     assert np.nanmax(log["meas"]) > Config().safety.abort_force
     assert ana["removal"]["max_depth_m"] == pytest.approx(tele["twin_removal"]["max_depth_m"], rel=0.03)
     assert ana["excluded"]["spans"][0]["faults"] == ["ft-spike"]

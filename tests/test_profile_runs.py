@@ -18,6 +18,13 @@ from odd_twin import K_P as K_P_TWIN, RPM_DROP, odd_toml
 
 K_P_THESIS, THESIS_RPM, FREE_RPM = 1.362e-9, 5946.0, 6100.0
 ODD_TOML = odd_toml(delay_s=0.010)
+# The same twin with a rigid arm, on purpose, for the stroke runs below: they compare the profile's run with
+# the thesis's values', whose normalization offsets are zero, so on the tilting arm the defaults' pad would sand
+# up to 2.3 degrees off square and its groove would move and deepen (tests/test_twin_tilt.py measures that and
+# the profile's offsets cancelling it). Rigid, the two runs differ by the calibration alone (k_p, rpm line,
+# plant), the numbers these tests check. The force is the tilting arm's tick for tick (the tilt moves the
+# removal, not the force: tests/test_twin_tilt.py), so the force-tracking numbers are the tilting cell's too.
+RIGID_TOML = ODD_TOML + "\n[twin.normalization]\ntilts = false\n"
 
 
 def run(*args):
@@ -33,6 +40,7 @@ def run(*args):
 def cell(tmp_path_factory):
     d = tmp_path_factory.mktemp("odd")
     (d / "odd.toml").write_text(ODD_TOML)
+    (d / "rigid.toml").write_text(RIGID_TOML)
     code, out, err = run("commission", "--backend", "twin", "--config", str(d / "odd.toml"), "--out", str(d / "cell"),
                          "--seed", "3", "--json")
     assert code == 0, err
@@ -53,12 +61,13 @@ def test_identification_through_the_delay_keeps_the_dc_gain(cell):
 
 @pytest.fixture(scope="module")
 def stroke_runs(cell):
-    """teleop on the constant-MRR stroke, on the profile and on the thesis's defaults, over three seeds."""
+    """teleop on the constant-MRR stroke, on the profile and on the thesis's defaults, over three seeds (the
+    arm rigid: see RIGID_TOML)."""
     runs = {}
     for seed in (0, 1, 2):
         for which in ("profile", "defaults"):
             extra = ("--profile", str(cell / "cell")) if which == "profile" else ()
-            code, out, err = run("teleop", "--config", str(cell / "odd.toml"), "--input", "script:stroke", "--fast",
+            code, out, err = run("teleop", "--config", str(cell / "rigid.toml"), "--input", "script:stroke", "--fast",
                                  "--mode", "constant-mrr", "--seed", str(seed), "--json", *extra)
             assert code == 0, err
             runs[which, seed] = json.loads(out)

@@ -174,8 +174,22 @@ def test_kill_9_during_a_run_leaves_a_readable_log(tmp_path):
     assert not run.truncated and not log.exists()
 
 
-def test_map_aware_mode_runs_and_stops_at_the_target():
-    run, s = run_twin("map-aware", target_depth=4e-6, stroke_periods=2)
+@pytest.fixture(scope="module")
+def commissioned(tmp_path_factory):
+    """The default twin commissioned (seed 0): the map-aware runs plan on the cell's profile, as a user runs
+    them. Its arm tilts the pad by its deflection (6.3), which only the profile's normalization offsets cancel:
+    on the thesis's values (no offsets) the pad sands up to 2.3 degrees off square and the law's estimate,
+    a square pad's, misplaces the removal."""
+    from robosand.app.commission import commission_twin
+    from robosand.profile import load_profile
+
+    out = tmp_path_factory.mktemp("cell") / "cell"
+    commission_twin(Config(), out, seed=0)
+    return out, load_profile(out)
+
+
+def test_map_aware_mode_runs_and_stops_at_the_target(commissioned):
+    run, s = run_twin("map-aware", target_depth=4e-6, stroke_periods=2, know=commissioned[1])
     d = run.backend.removal.depth
     assert s["sanding_s"] > 1.0
     # it hovers where the target is reached: over-sand within the law's tolerance plus the 2 um the
@@ -186,11 +200,11 @@ def test_map_aware_mode_runs_and_stops_at_the_target():
     assert s["force_tracking_rmse_n"] <= 1.0
 
 
-def test_cli_map_aware_reports_the_target_and_the_optimum_on_its_path(run_cli):
+def test_cli_map_aware_reports_the_target_and_the_optimum_on_its_path(run_cli, commissioned):
     import json
 
     code, out, err = run_cli("teleop", "--mode", "map-aware", "--target", "4um", "--periods", "1", "--fast",
-                             "--optimum", "--json")
+                             "--optimum", "--json", "--profile", commissioned[0])
     assert code == 0, err
     m = json.loads(out)["target"]
     assert {"rms_error_m", "residual_max_m", "oversand_max_m", "max_force_n", "optimum_rms_error_m"} <= set(m)
@@ -199,7 +213,7 @@ def test_cli_map_aware_reports_the_target_and_the_optimum_on_its_path(run_cli):
     assert 0.5 * 4e-6 <= m["residual_max_m"] <= 4e-6 + 1e-12
 
 
-def test_map_aware_raster_on_a_bump_in_the_live_loop(tmp_path):
+def test_map_aware_raster_on_a_bump_in_the_live_loop(commissioned):
     """Beyond the thesis: the live loop sands a 50 um Bondo bump toward its target (targets: <= 1/10 of
     constant force's RMS error over the swept region, constant force is ~30 um here, offline; and <= 2x
     the non-causal optimum on the path the run took)."""
@@ -207,15 +221,14 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop(tmp_path):
 
     from robosand.app.session import run_target_metrics
 
-    cfg = Config()
     # on the commissioned cell's profile (on the thesis's defaults, 5946 rpm whatever the force and K_I = 15,
-    # the same run measures 2.24x the optimum)
-    from robosand.app.commission import commission_twin
-    from robosand.profile import load_profile
-
-    commission_twin(cfg, tmp_path / "cell", seed=0)
-    run, s = run_twin("map-aware", input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0),
-                      know=load_profile(tmp_path / "cell"))
+    # the same run on a rigid arm measures 2.24x the optimum). The arm is rigid here on purpose: the optimum,
+    # the yardstick, plans with a square pad, and the loop commands the profile's offsets at the reference
+    # force (6.3: "at any desired force"), so where the true force lags it the tilting arm's pad stands off
+    # square by slope x lag and the ratio measures that too (2.06x on the tilting default twin, seed 0)
+    cfg = Config().replace("twin.normalization", tilts=False)
+    run, s = run_twin("map-aware", input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0), know=commissioned[1],
+                      cfg=cfg)
     m = run_target_metrics(run, cfg, optimum=True)
     T = run.map_law.target.depth
     d = run.backend.removal.depth

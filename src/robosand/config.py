@@ -282,10 +282,10 @@ class TwinNormalizationConfig:
     intercept_x: float = q(2.0e-3, "angle", "illustrative: angle offset about x at zero force", positive=False)
     intercept_y: float = q(-1.0e-3, "angle", "illustrative: angle offset about y at zero force", positive=False)
     scatter: float = q(1.0e-3, "angle", "illustrative: scatter of the manual normalization (1 sigma)")
-    tilts: bool = q(False, None, "6.3, 8.1: true: the arm's deflection tilts the pad by the inverse of these "
-                    "offsets under load (the commanded offsets cancel it). Off by default: the thesis's values (no "
-                    "profile) carry no offsets, so a run without a profile would sand with the pad up to 2.3 "
-                    "degrees off square at 35 N and the removal maps of such runs would change")
+    tilts: bool = q(True, None, "6.3, 8.1: the arm's deflection tilts the pad by the inverse of these offsets "
+                    "under load (the commanded offsets cancel it; false: a rigid arm). The thesis's values (no "
+                    "profile) carry no offsets, so a run without a profile sands with the pad up to 2.3 degrees "
+                    "off square at 35 N: commission the cell and run with --profile")
 
 
 @dataclass(frozen=True)

@@ -165,6 +165,11 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
         else:
             with busy(as_json, "teleop", "the twin's part, its scan and the laws"):
                 run = build_twin_run(cfg, faults=faults, **common)
+            if not any(v for a in know.normalization.values() for v in a.values()):  # the thesis's values (6.3)
+                click.echo("robosand: notice: the normalization offsets are zero ("
+                           + ("no --profile" if know.source is None else str(know.source)) + "): an arm that deflects "
+                           "under load sands with the pad off square; commission the cell (robosand commission "
+                           "--out DIR) and run with --profile DIR", err=True)
             estimate = _job_estimate(run, cfg, know)
             if estimate is not None and not as_json:  # before the run: what the target holds and needs
                 click.echo("\n".join(_estimate_text(estimate)), err=True)
