@@ -1,8 +1,9 @@
 """Benchmark: the map-aware law under the twin's closed force loop on bumps other than the default.
 
-``robosand simulate target --scenario bump`` (4 mm cells, the raster's 2 coverages of 30 mm lanes at
-0.15 m/s) for each bump, with the optimum (no force-rate limit) and the loop optimum (under the twin
-loop's slew limits) on the same cells: RMS error (um) and the law's ratio to each. The table of
+``robosand simulate target --scenario bump`` (4 mm cells, 30 mm lanes at 0.15 m/s; the raster's 2
+coverages, or as many as the job estimate says the bump needs at the force bound) for each bump, with
+the optimum (no force-rate limit) and the loop optimum (under the twin loop's slew limits) on the same
+cells: RMS error (um) and the law's ratio to each, and the coverages needed and made. The table of
 docs/target.md ("Bumps").
 """
 
@@ -32,8 +33,10 @@ def run_bump(height, sigma, x, y, grid="4mm", extra=()):
     cmd = [sys.executable, "-m", "robosand.cli", "simulate", "target", "--scenario", "bump", "--bump-height", height,
            "--bump-sigma", sigma, f"--bump-at={x},{y}", "--mode", "map-aware", "--mode", "optimum",
            "--mode", "optimum-loop", "--grid", grid, "--json", *extra]
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-    return {m: r["metrics"] for m, r in json.loads(out)["modes"].items()}
+    out = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+    m = {k: r["metrics"] for k, r in out["modes"].items()}
+    m["coverages"] = (out["job_estimate"]["coverages_needed"], out["info"]["coverages"])
+    return m
 
 
 def main():
@@ -41,13 +44,15 @@ def main():
     for name, h, s, x, y in BUMPS:
         m = run_bump(h, s, x, y)
         law, opt, lopt = (m[k]["rms_error_m"] * 1e6 for k in ("map-aware", "optimum", "optimum-loop"))
-        rows.append((name, h, s, f"{x},{y}", f"{law:.3f}", f"{opt:.3f}", f"{lopt:.3f}", f"{law / opt:.2f}",
-                     f"{law / lopt:.2f}", f"{lopt / opt:.2f}"))
-        print(json.dumps({"bump": name, "map_aware_um": law, "optimum_um": opt, "optimum_loop_um": lopt}),
-              file=sys.stderr)
+        need, made = m["coverages"]
+        left = m["map-aware"]["residual_max_m"] * 1e6
+        rows.append((name, h, s, f"{x},{y}", f"{need:.2f} / {made}", f"{law:.3f}", f"{opt:.3f}", f"{lopt:.3f}",
+                     f"{law / opt:.2f}", f"{law / lopt:.2f}", f"{lopt / opt:.2f}", f"{left:.2f}"))
+        print(json.dumps({"bump": name, "coverages_needed": need, "coverages": made, "map_aware_um": law,
+                          "optimum_um": opt, "optimum_loop_um": lopt, "left_um": left}), file=sys.stderr)
     print_table("map-aware under the twin's loop, 4 mm cells", rows,
-                ("bump", "height", "sigma", "at", "law RMS um", "optimum um", "loop opt um", "law/opt",
-                 "law/loop opt", "loop opt/opt"))
+                ("bump", "height", "sigma", "at", "coverages needed / made", "law RMS um", "optimum um",
+                 "loop opt um", "law/opt", "law/loop opt", "loop opt/opt", "law left um"))
 
 
 if __name__ == "__main__":

@@ -17,7 +17,10 @@ import pytest
 # narrow, off centre (the 30 um / 45 mm bump at (-40, 25) mm), sharper; measured law / optimum / loop
 # optimum (um): 0.211 / 0.176 / 0.198 (loop optimum 1.12x: the 2x of the optimum applies), 0.844 / 0.356 /
 # 0.620 and 4.158 / 2.381 / 3.275 (1.74x, 1.38x: 2x of the loop optimum). docs/target.md, "Bumps", has
-# more, and the 70 um bump the law misses
+# more, and the 70 um / 60 mm bump the law misses: on the 3 coverages the job estimate plans for it (2.19
+# needed) 0.737 / 0.316 / 0.404 um, 1.83x the loop optimum but 2.33x the optimum with the loop optimum at
+# 1.28x, so the rule asks 2x of the optimum (on 2 coverages it was 8.57x / 4.97x); not run here: 40 s of
+# CPU, 100 s on the shared machine, for one bump
 BUMPS = [("15um", "45mm", "0,0"), ("30um", "45mm", "-40mm,25mm"), ("50um", "35mm", "0,0")]
 
 

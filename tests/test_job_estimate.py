@@ -226,8 +226,34 @@ def test_cli_json_has_the_object(run_cli, cfg, tmp_path):
     assert e["depth_per_coverage_m"] == pytest.approx(per, rel=1e-9)
     assert e["coverages_needed"] == pytest.approx(e["peak_depth_m"] / per, rel=1e-9)
     assert e["peak_depth_m"] == pytest.approx(200e-6, rel=0.02)
-    assert e["reachable"] is (e["peak_depth_m"] / per <= 2) and e["coverages_planned"] == 2
+    # no --passes: the raster makes the whole coverages the target needs (200 um over 44.5 um a coverage: 5)
+    need = e["peak_depth_m"] / per
+    assert e["coverages_planned"] == max(2, math.ceil(need)) == 5 and e["reachable"] is True
+    assert json.loads(out)["info"]["coverages"] == 5
     assert e["volume_m3"] == pytest.approx(2 * math.pi * 0.03 ** 2 * 200e-6, rel=0.02)
+    # --passes 2 named: the run makes 2, and the estimate says up front what they leave
+    code, out, err = run_cli("simulate", "target", "--scenario", "bump", "--bump-sigma", "30mm", "--grid", "4mm",
+                             "--ideal", "--mode", "constant-force", "--bump-height", "200um", "--config", toml,
+                             "--passes", "2")
+    assert code == 0
+    left = (e["peak_depth_m"] - 2 * per) * 1e6
+    assert f"the target needs about 5 coverages; this run makes 2: expect {left:.3g} um left" in err
+
+
+@pytest.mark.parametrize("know", [thesis_defaults(Config()), ODD], ids=["thesis", "odd-profile"])
+@pytest.mark.parametrize("H", [20e-6, 75e-6, 150e-6])
+def test_the_raster_makes_the_coverages_the_target_needs(cfg, know, H):
+    """Without named coverages a bump's raster makes ``target.coverages`` (2) or the whole coverages the
+    target's peak needs at the force bound, Preston's k_p F E omega / (lane v) a coverage, whichever is more;
+    named ones are kept."""
+    tc = cfg.target
+    sc = bump_scenario(cfg, height=H, sigma=0.03, dx=4e-3, know=know)
+    per = know.k_p * tc.max_force * cfg.sander.eccentricity * _omega(know.rpm, tc.max_force) / (tc.lane * tc.raster_speed)
+    want = max(2, math.ceil(float(sc.target.depth.max()) / per))
+    assert sc.info["coverages"] == want and sc.path.info["coverages"] == want
+    assert _estimate(cfg, sc, know, tc.max_force)["reachable"] is True
+    assert bump_scenario(cfg, height=H, sigma=0.03, dx=4e-3, know=know, passes=2).info["coverages"] == 2
+    assert bump_scenario(cfg, height=H, sigma=0.03, dx=4e-3).info["coverages"] == 2  # no knowledge: the setting
 
 
 def test_teleop_map_aware_says_it_up_front(run_cli, cfg):
@@ -246,3 +272,16 @@ def test_teleop_map_aware_says_it_up_front(run_cli, cfg):
     assert "job estimate: " in err and "ticks" in out
     code, out, err = run_cli("teleop", "--mode", "constant-mrr", "--fast", "--duration", "2s", "--json")
     assert code == 0 and "job_estimate" not in json.loads(out)
+
+
+def test_teleop_raster_makes_the_coverages_the_target_needs(cfg):
+    """teleop's scripted raster over a bump: the same rule, at the supervisor's force bound, from the law's own
+    target (the twin part's bump over its fitted nominal surface): a 70 um bump at sigma 30 mm needs 3."""
+    from robosand.app.session import build_twin_run
+
+    know = thesis_defaults(cfg)
+    run = build_twin_run(cfg, mode="map-aware", input_spec="script:raster", bump=(70e-6, 0.03, 0.0, 0.0))
+    f, tc = cfg.safety.max_force, cfg.target
+    per = know.k_p * f * cfg.sander.eccentricity * _omega(know.rpm, f) / (tc.lane * tc.raster_speed)
+    want = max(2, math.ceil(float(np.nanmax(run.map_law.target.depth)) / per))
+    assert want == 3 and run.script.plan["coverages"] == want

@@ -190,17 +190,22 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
             sc.depth / tc.trigger_depth if mode == "constant-mrr" else 1.0)
     if not 0.0 <= trigger <= 1.0:
         raise InputError(f"trigger: {trigger:g} is outside [0, 1] (check teleop.trigger_force / trigger_depth)")
+    target = _map_target(backend, part, target_depth) if mode == "map-aware" else None  # the raster's coverages
+
     def raster():
         # an operator's raster (beyond the thesis: the bump scenario) over 3 sigma around the bump
         from ..depthmap.paths import raster_path
+        from ..depthmap.scenarios import raster_coverages
 
         tg = cfg.target
         center = (bump[2], bump[3]) if bump is not None else (x0, y0)
         half = 3.0 * (bump[1] if bump is not None else tg.bump_sigma)
-        path = raster_path(center, half, tg.lane, tg.raster_speed, tc.max_acceleration, rate, tg.coverages)
+        n = tg.coverages if target is None else raster_coverages(cfg, target, half, tg.lane, tg.raster_speed, know=know,
+                                                                 max_force=cfg.safety.max_force, accel=tc.max_acceleration)
+        path = raster_path(center, half, tg.lane, tg.raster_speed, tc.max_acceleration, rate, n)
         return PathScript(path, cfg.motion.max_speed, trigger=1.0,
                           plan={"center": center, "half": half, "lane": tg.lane, "speed": tg.raster_speed,
-                                "coverages": tg.coverages})
+                                "coverages": n})
 
     device = open_input(input_spec, raster=raster, cfg=cfg, amplitude=sc.amplitude, peak_speed=sc.peak_speed,
                         max_speed=cfg.motion.max_speed, trigger=trigger, periods=stroke_periods)
@@ -214,7 +219,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     map_law = None
     if mode == "map-aware":
         map_law = _map_law(cfg, backend, part, target_depth, device.plan if isinstance(device, PathScript) else None,
-                           dt, rff, know)
+                           dt, rff, know, target=target)
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
                             approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
@@ -246,8 +251,22 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     return TwinRun(loop, backend, surface, part, pts, nrm, design, script=device, map_law=map_law, knowledge=know)
 
 
+def _map_target(backend, part, target_depth):
+    """The map-aware law's target on the twin's removal grid: a uniform depth over the part, or its bump."""
+    from ..depthmap import target_from_heights, uniform_target
+
+    g = backend.grid
+    X, Y = np.meshgrid(g.x, g.y)
+    inside = part.contains(X, Y)
+    if target_depth is not None:
+        return uniform_target(g, target_depth, inside)
+    if part.bumps:
+        return target_from_heights(g, np.where(inside, part.height(X, Y), np.nan))
+    raise InputError("--mode map-aware: give --target DEPTH or a bump (--bump-height ...)")
+
+
 def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.01, rate_feedforward: bool = True,
-             know=None):
+             know=None, target=None):
     """The map-aware law (beyond the thesis) on the twin's removal grid.
 
     What the force loop can follow (lag, rise and fall rates) is measured on a model of it:
@@ -259,20 +278,12 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     cannot resolve a 50 um repair). A scripted raster's plan gives the law its coverage
     forecast (never the path itself). The field is planned here, before the loop runs.
     """
-    from ..depthmap import MapAwareLaw, target_from_heights, uniform_target
+    from ..depthmap import MapAwareLaw
     from ..depthmap.forceloop import ClosedForceLoop, measure_response
     from ..depthmap.forecast import raster_forecast
 
     g = backend.grid
-    X, Y = np.meshgrid(g.x, g.y)
-    inside = part.contains(X, Y)
-    if target_depth is not None:
-        target = uniform_target(g, target_depth, inside)
-    elif part.bumps:
-        h = np.where(inside, part.height(X, Y), np.nan)
-        target = target_from_heights(g, h)
-    else:
-        raise InputError("--mode map-aware: give --target DEPTH or a bump (--bump-height ...)")
+    target = _map_target(backend, part, target_depth) if target is None else target
     forecast = None
     if plan:
         forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"],

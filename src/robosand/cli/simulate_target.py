@@ -44,7 +44,7 @@ def _xy(value: str) -> tuple[float, float]:
               help="scan: the part's scan before sanding (PLY, PCD or NPY points in metres, z up).")
 @click.option("--nominal", "nominal_path", type=click.Path(dir_okay=False), default=None,
               help="scan: the nominal contour (a CAD surface as points); default a robust fit to the scan.")
-@click.option("--passes", type=click.IntRange(min=1), default=None, help="bump, scan: raster coverages (default 2).")
+@click.option("--passes", type=click.IntRange(min=1), default=None, help="bump, scan: raster coverages (default 2, or as many as the job estimate says the target needs).")
 @click.option("--lane", type=Quantity("length", positive=True), default=None,
               help="bump, scan: lane spacing (default 30mm).")
 @click.option("--speed", type=Quantity("speed", positive=True), default=None,
@@ -112,10 +112,10 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
 
         with busy(as_json, "simulate target", f"the part from {scan_path}"):  # the scan's surface and target
             sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx,
-                               names=OPTIONS)
+                               names=OPTIONS, know=know, max_force=max_force)
     else:
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
-                           passes=passes, dx=dx, names=OPTIONS)
+                           passes=passes, dx=dx, names=OPTIONS, know=know, max_force=max_force)
     chosen = ((IDEAL_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
     from ..depthmap.estimate import estimate_text, job_estimate, scenario_plan
 

@@ -45,7 +45,7 @@ from .paths import Path, raster_path, stroke_target_path
 from .forecast import raster_forecast, stroke_forecast, stroke_speed
 
 __all__ = ["MODES", "IDEAL_MODES", "make_law", "TargetScenario", "TargetResult", "stroke_scenario", "bump_scenario",
-           "scan_scenario", "run_mode", "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics",
+           "scan_scenario", "raster_coverages", "run_mode", "run_modes", "target_metrics", "make_loop", "swept_cells", "path_metrics",
            "mean_contact_area"]
 
 MODES = LAW_MODES + ("optimum", "optimum-loop")  # the force laws, then the two yardsticks
@@ -150,12 +150,14 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
 def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | None = None, at=(0.0, 0.0),
                   lane: float | None = None, speed: float | None = None, passes: int | None = None,
                   dx: float | None = None, rate: float | None = None, half: float | None = None,
-                  order: int | None = None, names=None) -> TargetScenario:
+                  order: int | None = None, names=None, know=None, max_force: float | None = None) -> TargetScenario:
     """A flat panel with a Gaussian Bondo bump, swept by an operator's raster.
 
     The raster covers the square of half-size ``half`` (default 3 sigma) around the
     bump; the target is the bump, recovered from the bumped heights by
-    :func:`target_from_heights` with a robustly fitted nominal surface.
+    :func:`target_from_heights` with a robustly fitted nominal surface. It makes ``passes``
+    coverages; without them ``target.coverages``, or with the stack's knowledge ``know`` as many
+    as the target needs (:func:`raster_coverages`).
     """
     tc = cfg.target
     H = tc.bump_height if height is None else height
@@ -176,6 +178,8 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     X, Y = np.meshgrid(grid.x, grid.y)
     heights = H * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * s * s))  # flat panel at z = 0 plus the bump
     target = target_from_heights(grid, heights, order=tc.fit_order if order is None else order)
+    if passes is None and know is not None:
+        path = _with_coverages(cfg, path, target, know, max_force, rate, names)
     return TargetScenario("bump", grid, path, target, swept_cells(grid, path.t, path.xy, cfg), heights,
                           info={"bump_height_m": H, "bump_sigma_m": s, "bump_at_m": [cx, cy],
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
@@ -186,7 +190,8 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
 
 def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None, speed: float | None = None,
                   passes: int | None = None, dx: float | None = None, rate: float | None = None,
-                  order: int | None = None, smooth: float | None = None, names=None) -> TargetScenario:
+                  order: int | None = None, smooth: float | None = None, names=None, know=None,
+                  max_force: float | None = None) -> TargetScenario:
     """A scanned part (a point cloud file: PLY, PCD or NPY in the part's frame, z up), swept by a raster.
 
     The scan's heights on the grid (:func:`heights_on_grid`: the mean z per cell) less the
@@ -194,7 +199,7 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
     without it a robust fit of ``order`` to the scan) is the target. The raster covers the
     square around the target's support, the cells where it is at least 2 % of its maximum
     (seen at the plan's scale, smoothed over R/4, so no speck of the scanner's noise widens
-    it): for a Gaussian bump about 2.8 sigma.
+    it): for a Gaussian bump about 2.8 sigma; its coverages as :func:`bump_scenario`'s.
     Metrics count only swept cells the scan covers.
     """
     from scipy.ndimage import gaussian_filter
@@ -240,6 +245,8 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
     m = half + R + 0.01
     grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
     heights, target = target_on(grid)
+    if passes is None and know is not None:
+        path = _with_coverages(cfg, path, target, know, max_force, rate, names)
     swept = swept_cells(grid, path.t, path.xy, cfg) & np.isfinite(heights)
     return TargetScenario("scan", grid, path, target, swept, heights,
                           info={"scan": str(scan), "nominal": None if nominal is None else str(nominal),
@@ -249,6 +256,34 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
                                 "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
                                                    path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
+
+
+def raster_coverages(cfg: Config, target: TargetMap, half: float, lane: float, speed: float, *, know,
+                     max_force: float | None = None, accel: float | None = None) -> int:
+    """The coverages an operator's raster makes when none are named: ``target.coverages``, or as many whole
+    coverages as the job estimate (:func:`.estimate.job_estimate`: the target's peak over what one coverage
+    removes at the force bound ``max_force``, default ``target.max_force``, and the planned ``speed``, from
+    the stack's knowledge ``know``) says ``target`` needs, whichever is more. A sander the rpm model stalls at
+    the bound removes nothing whatever the coverages: then ``target.coverages`` (the estimate says so)."""
+    from .estimate import _whole, job_estimate, raster_plan
+
+    tc, R = cfg.target, cfg.sander.pad_radius
+    plan = raster_plan(half, lane, speed, cfg.motion.max_acceleration if accel is None else accel, R)
+    e = job_estimate(target, plan, k_p=know.k_p, rpm=know.rpm, R=R, E=cfg.sander.eccentricity,
+                     max_force=tc.max_force if max_force is None else max_force)
+    need = _whole(e["coverages_needed"])
+    return max(int(tc.coverages), int(need)) if math.isfinite(need) else int(tc.coverages)
+
+
+def _with_coverages(cfg: Config, path: Path, target: TargetMap, know, max_force, rate, names) -> Path:
+    """``path``, the raster of ``target.coverages``, again with :func:`raster_coverages` coverages."""
+    i = path.info
+    n = raster_coverages(cfg, target, i["half"], i["lane"], i["speed"], know=know, max_force=max_force)
+    if n == i["coverages"]:
+        return path
+    return raster_path(tuple(i["center"]), i["half"], i["lane"], i["speed"], cfg.motion.max_acceleration,
+                       cfg.target.rate if rate is None else rate, n,
+                       names={"coverages": option_name(names, "passes"), **(names or {})})
 
 
 def target_metrics(depth: np.ndarray, target: np.ndarray, swept: np.ndarray, force) -> dict:
