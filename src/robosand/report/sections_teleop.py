@@ -20,7 +20,8 @@ def section_teleop(ctx) -> Section:
                 "force, rpm and removal.")
     rows = []
     for mode, fig in (("constant-force", "7.6"), ("constant-mrr", "7.7")):
-        run = build_twin_run(cfg, mode=mode, rate=cfg.teleop.rate, seed=ctx.seed)
+        # on the demo's profile (its normalization offsets square the twin's tilting pad), else the thesis's values
+        run = build_twin_run(cfg, mode=mode, rate=cfg.teleop.rate, seed=ctx.seed, know=ctx.cache.get("knowledge"))
         summ = run.loop.run(run.script.t_end + 0.5, realtime=False)
         s.figure(fig_run_heatmap(run, f"{mode.replace('-', ' ')}: depth removed by the twin"),
                  f"fig_7_{fig[-1]}_twin", ctx.fig_dir,
