@@ -165,7 +165,7 @@ def test_only_the_twin_reads_the_twin_config():
     reads = re.compile(r"\b(cfg|config)\.twin\b")
     legacy = re.compile(r"\bcfg\.(plant|twin_sander|twin_trials)\b|RpmModel\.from_config|SeaPlant|truth_table")
     outside = [str(p.relative_to(SRC)) for p, text in _sources()
-               if "twin" not in p.relative_to(SRC).parts[:1] and p.name != "config.py" and reads.search(text)]
+               if p.relative_to(SRC).parts[0] not in ("twin", "config") and reads.search(text)]
     assert outside == []
     for rel in ("profile.py", "app/commission.py", "report/commission.py", "cli/commission.py", "cli/profile_cmd.py"):
         text = (SRC / rel).read_text()

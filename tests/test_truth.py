@@ -55,7 +55,7 @@ def truth_reads(path: Path) -> list[str]:
 def test_nothing_outside_the_twin_reads_the_truth():
     bad = []
     for path in sorted(SRC.rglob("*.py")):
-        if _unit(path) == "twin" or path.name == "config.py":  # the twin; config defines the sections
+        if _unit(path) in ("twin", "config"):  # the twin; config defines the sections
             continue
         bad += truth_reads(path)
     assert bad == [], "\n".join(bad)
