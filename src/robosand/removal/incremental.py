@@ -1,0 +1,115 @@
+"""The incremental removal map of a running loop: one footprint stamped per tick."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
+from .flat import pad_kernel
+from .footprints import DEFAULT_PAD_STIFFNESS, _force_nodes, contact_footprint
+from .grid import Grid
+
+
+class RemovalMap:
+    """A removal map that accumulates footprints as a loop sands (one stamp per tick).
+
+    ``add(x, y, w)`` adds depth ``w`` (m) under the pad centred at ``(x, y)``,
+    bilinearly split over the four neighbouring cells exactly as
+    :func:`removal_map` deposits it, so an accumulated map equals the batch map
+    of the same samples (up to round-off). The cost per call is a few
+    ``(2h+1)^2`` window additions (about 16,000 cells for a 5 in pad on 1 mm).
+    """
+
+    def __init__(self, grid: Grid, R: float, *, surface=None, pad_stiffness: float = DEFAULT_PAD_STIFFNESS,
+                 force_step: float = 0.1):
+        self.grid = grid
+        self.R = float(R)
+        self.surface = surface
+        if surface is not None and not (pad_stiffness > 0 and math.isfinite(pad_stiffness)):
+            raise InputError(f"--pad-stiffness: must be positive, got {pad_stiffness!r}")
+        self.pad_stiffness, self.force_step = float(pad_stiffness), float(force_step)
+        self._footprints: dict = {}
+        self.kernel = pad_kernel(self.R, float(grid.dx))
+        self.h = self.kernel.shape[0] // 2
+        p = self.h + 1
+        self._pad = p
+        self._buf = np.zeros((grid.ny + 2 * p, grid.nx + 2 * p))
+        self.total_weight = 0.0
+
+    @property
+    def depth(self) -> np.ndarray:
+        """The accumulated depth map, shape ``(ny, nx)`` (a view: do not modify)."""
+        p = self._pad
+        return self._buf[p:p + self.grid.ny, p:p + self.grid.nx]
+
+    def add(self, x: float, y: float, w: float, force: float | None = None) -> None:
+        """Add depth ``w`` under the pad centred at ``(x, y)``; off-grid parts are dropped.
+
+        With a surface, ``force`` (N) selects the contact footprint: the pad's relative pressure
+        at the two force nodes ``(1 + force_step)^-j`` N around it, split linearly, one footprint
+        solved per node and shape (cached)."""
+        if not w:
+            return
+        if self.surface is not None:
+            if force is None or not force > 0:
+                return
+            (j1, F1, c1), (j2, F2, c2) = _force_nodes(np.array([float(force)]), 1.0, self.force_step, 1e-6)
+            row = self.surface.key_rows(np.array([[x, y]]), self.R)[0].tobytes()
+            for j, Fn, c in ((int(j1[0]), float(F1[0]), float(c1[0])), (int(j2[0]), float(F2[0]), float(c2[0]))):
+                if c == 0.0:
+                    continue
+                K = self._footprints.get((row, j))
+                if K is None:
+                    if len(self._footprints) > 4096:
+                        self._footprints.clear()
+                    K = contact_footprint(self.surface, (x, y), Fn, self.R, self.grid.dx, self.pad_stiffness)
+                    self._footprints[(row, j)] = K
+                self.stamp(x, y, w * c, K)
+            self.total_weight += w
+            return
+        self.stamp(x, y, w, self.kernel)
+        self.total_weight += w
+
+    def stamp(self, x: float, y: float, w: float, K: np.ndarray) -> None:
+        """Add ``w`` times the footprint ``K`` (odd square, centred) under the pad at ``(x, y)``, bilinearly split
+        over the four neighbouring cells; the weight is not booked (:meth:`add` books it)."""
+        g = self.grid
+        fx = (x - g.x0) / g.dx + self._pad
+        fy = (y - g.y0) / g.dx + self._pad
+        ix, iy = math.floor(fx), math.floor(fy)
+        ax, ay = fx - ix, fy - iy
+        n = K.shape[0]
+        H, W = self._buf.shape
+        for ddx, ddy, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)),
+                             (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
+            if ww == 0.0:
+                continue
+            cx, cy = ix + ddx - self.h, iy + ddy - self.h  # window corner in the buffer
+            x0, y0 = max(cx, 0), max(cy, 0)
+            x1, y1 = min(cx + n, W), min(cy + n, H)
+            if x0 >= x1 or y0 >= y1:
+                continue
+            self._buf[y0:y1, x0:x1] += (w * ww) * K[y0 - cy:y1 - cy, x0 - cx:x1 - cx]
+
+    def window(self, x: float, y: float) -> tuple[slice, slice]:
+        """Slices of :attr:`depth` that the pad centred at ``(x, y)`` can touch."""
+        g = self.grid
+        i = int(round((x - g.x0) / g.dx))
+        j = int(round((y - g.y0) / g.dx))
+        h = self.h + 1
+        return (slice(max(j - h, 0), max(min(j + h + 1, g.ny), 0)),
+                slice(max(i - h, 0), max(min(i + h + 1, g.nx), 0)))
+
+
+def tick_depth(force: float, omega_m: float, v_l: float, dt: float, k_p: float, R: float, E: float, *,
+               exact: bool = True) -> float:
+    """Depth (m) removed under the pad over one tick held at ``force`` (N), orbit speed ``omega_m``
+    (rad/s) and path speed ``v_l`` (m/s): one sample of :func:`sample_weights` on plain floats,
+    ``k_p (f / pi R^2) v dt`` (Eqs. 3.1, 3.9; ``v`` from Eq. 3.8, or Eq. 3.17 when not ``exact``)."""
+    if not force > 0.0:  # a pad pulled off the surface removes nothing
+        return 0.0
+    v = mean_velocity(omega_m, v_l, E) if exact else mean_velocity_simple(omega_m, E)
+    return float(removal_rate(k_p, force / float(pad_area(R)), v)) * dt
