@@ -5,6 +5,13 @@ loop's memory: the depth this tick's reference still adds there, with a first-or
 ``tau_f df/dt = f_ref - f`` from the actual force ``f0``, is affine in the reference. Ahead of
 the pad, with a loop that slews, it checks that the loop's fastest fall still meets the bound
 at every position the pad reaches while the force could still be falling.
+
+The room is a minimum over the cells under the pad, looked up at the pad and at every position of
+the look-ahead each tick. :class:`RoomBound` keeps a lower bound of the room per block of cells, up
+to date stamp by stamp (the depth only grows, so the room only shrinks where a stamp fell): a
+position whose bound already shows that its room cannot hold the reference below what the tick has
+chosen is not looked up (:func:`brake_bound`'s ``lower_at`` and ``cap``). The guard's result is the
+same to the bit; only the work changes.
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ import math
 
 import numpy as np
 
-__all__ = ["least_room", "memory_gains", "memory_bound", "brake_bound"]
+__all__ = ["least_room", "memory_gains", "memory_bound", "brake_bound", "RoomBound"]
 
 
 def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.ndarray, window, x: float, y: float,
@@ -27,25 +34,86 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
     bound holds where the pressure peaks (None: the flat pad, uniform under the disk).
     """
     sy, sx = window
+    if weight is None:  # the flat pad: a masked minimum, no copies of the cells under it
+        rs, cs = slice(sy.start, sy.stop, step), slice(sx.start, sx.stop, step)
+        X = gx[cs] - x
+        Y = gy[rs] - y
+        if X.size == 0 or Y.size == 0:
+            return None
+        under = np.add.outer(Y * Y, X * X) <= R * R
+        least = float(np.min(ceiling[rs, cs] - depth[rs, cs], where=under, initial=math.inf))
+        return None if least == math.inf and not under.any() else least
     X = gx[sx][::step] - x
     Y = gy[sy][::step] - y
     if X.size == 0 or Y.size == 0:
         return None
     room = ceiling[sy, sx][::step, ::step] - depth[sy, sx][::step, ::step]
-    if weight is None:
-        under = (X[None, :] ** 2 + Y[:, None] ** 2) <= R * R
-        room = room[under]
-    else:
-        n, hk = weight.shape[0], weight.shape[0] // 2
-        dx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
-        ix = np.rint(X / dx).astype(np.int64) + hk
-        iy = np.rint(Y / dx).astype(np.int64) + hk
-        okx, oky = (ix >= 0) & (ix < n), (iy >= 0) & (iy < n)
-        W = np.zeros(room.shape)
-        W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
-        under = W > 1e-6 * float(weight.max())
-        room = room[under] / W[under]
+    # a contact footprint
+    n, hk = weight.shape[0], weight.shape[0] // 2
+    dx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
+    ix = np.rint(X / dx).astype(np.int64) + hk
+    iy = np.rint(Y / dx).astype(np.int64) + hk
+    okx, oky = (ix >= 0) & (ix < n), (iy >= 0) & (iy < n)
+    W = np.zeros(room.shape)
+    W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
+    under = W > 1e-6 * float(weight.max())
+    room = room[under] / W[under]
     return float(room.min()) if room.size else None
+
+
+class RoomBound:
+    """A lower bound of the room ``ceiling - depth`` over any window of ``span x span`` cells (module docstring).
+
+    ``blocks``: the least room of each ``block x block`` cells (NaN where a cell is NaN: a bound over it is
+    NaN, unknown); ``least[p, q]``: the least of the ``m x m`` blocks from block ``(p, q)``, ``m`` the most
+    blocks a window can touch, so ``least[r0 // block, c0 // block]`` bounds the window whose first cell is
+    ``(r0, c0)``. :meth:`update` after a stamp over the ``(rows, cols)`` slices of the map.
+    """
+
+    def __init__(self, ceiling: np.ndarray, depth: np.ndarray, block: int, span: int):
+        self.ceiling, self.depth, self.block = ceiling, depth, max(int(block), 1)
+        ny, nx = ceiling.shape
+        b = self.block
+        self.m = m = (int(span) - 1) // b + 2
+        # the blocks with m - 1 blocks of +inf after the last ones (the sliding minimum's edge)
+        self._blocks = np.full((-(-ny // b) + m - 1, -(-nx // b) + m - 1), np.inf)
+        self.blocks = self._blocks[:-(-ny // b), :-(-nx // b)]
+        self.least = np.empty(self.blocks.shape)
+        self.update(slice(0, ny), slice(0, nx))
+
+    def update(self, rows: slice, cols: slice) -> None:
+        """The blocks over the cells ``rows x cols``, and the bounds they enter, again (the depth grew there)."""
+        b, m = self.block, self.m
+        ny, nx = self.ceiling.shape
+        r0, r1 = max(rows.start, 0), min(rows.stop, ny)
+        c0, c1 = max(cols.start, 0), min(cols.stop, nx)
+        if r0 >= r1 or c0 >= c1:
+            return
+        by0, by1, bx0, bx1 = r0 // b, -(-r1 // b), c0 // b, -(-c1 // b)
+        R0, R1, C0, C1 = by0 * b, min(by1 * b, ny), bx0 * b, min(bx1 * b, nx)
+        room = self.ceiling[R0:R1, C0:C1] - self.depth[R0:R1, C0:C1]
+        if room.shape != ((by1 - by0) * b, (bx1 - bx0) * b):  # the map's last partial blocks: pad with +inf
+            full = np.full(((by1 - by0) * b, (bx1 - bx0) * b), np.inf)
+            full[:room.shape[0], :room.shape[1]] = room
+            room = full
+        room = room.reshape(by1 - by0, b, -1).min(axis=1)  # down each block's rows, then along them
+        self.blocks[by0:by1, bx0:bx1] = room.reshape(by1 - by0, bx1 - bx0, b).min(axis=2)
+        # the sliding minimum over m x m blocks, where those blocks enter it (m - 1 shifted minima per axis)
+        p0, q0 = max(by0 - m + 1, 0), max(bx0 - m + 1, 0)
+        sub = self._blocks[p0:by1 + m - 1, q0:bx1 + m - 1]
+        n = by1 - p0
+        acc = sub[:n].copy()
+        for k in range(1, m):
+            np.minimum(acc, sub[k:k + n], out=acc)
+        n = bx1 - q0
+        out = acc[:, :n].copy()
+        for k in range(1, m):
+            np.minimum(out, acc[:, k:k + n], out=out)
+        self.least[p0:by1, q0:bx1] = out
+
+    def lower(self, r0, c0):
+        """Lower bounds of the room over the windows whose first cells are ``(r0, c0)`` (inside the map)."""
+        return self.least[r0 // self.block, c0 // self.block]
 
 
 def memory_gains(rho: float, force: float, tau: float, dt: float) -> tuple[float, float]:
@@ -65,13 +133,19 @@ def memory_bound(room: float, tolerance: float, a: float, b: float) -> float:
 
 
 def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float, vy: float, a: float, dt: float,
-                tolerance: float, max_force: float, spacing: float) -> float:
+                tolerance: float, max_force: float, spacing: float, *, lower_at=None, cap: float = math.inf) -> float:
     """The largest force now from which the loop's fastest fall still meets the guard ahead.
 
     ``room_at(x, y)``: the guard's room at a pad position (None off the map). The bound
     ``g_j = (room_j + tolerance) / a`` at the positions ``p + u t_j`` the pad reaches while the force
     could still be falling from ``f_prev`` (every ``spacing / |u|`` s, at least a tick), and the force
     ``F`` now must satisfy ``fall(F, t_j) <= g_j``: ``F <= fall_level(fall_time(g_j) - t_j)``.
+
+    ``lower_at(xs, ys)``: lower bounds of the room at many positions (NaN: none known; a finite bound
+    promises a room that is not None there), e.g. :meth:`RoomBound.lower`. A position whose bound alone
+    gives ``g_j >= max_force`` needs no look-up (its term is the same); one whose bound's term is above
+    ``cap`` cannot bring the result below ``cap`` and is not looked up: the result is exact where it is
+    below ``cap`` and at least ``cap`` otherwise (``min(cap, brake_bound(...))`` is unchanged).
     """
     speed = math.hypot(vx, vy)
     horizon = float(response.fall_time(0.0) - response.fall_time(f_prev))
@@ -79,13 +153,26 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
         return math.inf
     step_t = max(dt, spacing / speed)
     tj = np.arange(1, int(horizon / step_t) + 2) * step_t
+    look = range(tj.size)
+    known_least = math.inf  # the least term of the positions whose bound settles them (module docstring)
+    if lower_at is not None:
+        lb = np.asarray(lower_at(x + vx * tj, y + vy * tj), dtype=float)
+        gl = np.maximum((lb + tolerance) / a, 0.0)  # NaN where no bound is known
+        term = response.fall_level(response.fall_time(np.minimum(gl, max_force)) - tj)
+        # settled: g_j >= max_force whatever the room (the term is the one the room gives), or a term above cap
+        # by more than the interpolation's round-off (the room's is too: the term grows with g)
+        settled = (gl >= max_force) | (term > cap + 1e-9 * max(abs(cap), 1.0))
+        if settled.any():
+            known_least = float(np.min(term[settled]))
+            look = np.flatnonzero(~settled)
     bounds = np.full(tj.size, math.inf)
-    for i, t in enumerate(tj):
+    for i in look:
+        t = tj[i]
         room = room_at(x + vx * t, y + vy * t)
         if room is not None:
             bounds[i] = max((room + tolerance) / a, 0.0)
     ok = np.isfinite(bounds)
     if not ok.any():
-        return math.inf
+        return known_least
     gb = np.minimum(bounds[ok], max_force)
-    return float(np.min(response.fall_level(response.fall_time(gb) - tj[ok])))
+    return min(float(np.min(response.fall_level(response.fall_time(gb) - tj[ok]))), known_least)

@@ -69,6 +69,33 @@ class RemovalEstimate:
             self.map = RemovalMap(self.grid, self.R)
         else:
             self.map = RemovalMap(self.grid, self.R, surface=self.surface, pad_stiffness=self.pad_stiffness)
+        self._bound = None  # (ceiling, RoomBound): the guard's room bound, kept with the map
+
+    def room_lower(self, ceiling: np.ndarray, x, y, step: int = 1):
+        """A lower bound of the guard's room ``ceiling - depth`` under the pad centred at ``(x, y)`` (floats, or
+        arrays: then an array), read every ``step``-th cell (:func:`~.guard.least_room` with the flat pad); NaN
+        where none is promised (a window the map's edge cuts, a NaN cell, a pad too small for the step). The
+        bound is per block of cells (:class:`~.guard.RoomBound`), built at the first call with a ``ceiling`` and
+        kept up to date by every :meth:`add` (after the tick's command: the next tick reads it)."""
+        from .guard import RoomBound
+
+        g, h = self.grid, self.map.h + 1
+        bd = self._bound
+        if bd is None or bd[0] is not ceiling:
+            bd = self._bound = (ceiling, RoomBound(ceiling, self.depth, max(4, h // 4), 2 * h + 1))
+        if self.R < step * g.dx:
+            return np.full(np.shape(x), np.nan) if np.ndim(x) else math.nan
+        if not np.ndim(x):  # the windows of RemovalMap.window, whole ones only
+            i, j = int(round((x - g.x0) / g.dx)), int(round((y - g.y0) / g.dx))
+            if i - h < 0 or i + h + 1 > g.nx or j - h < 0 or j + h + 1 > g.ny:
+                return math.nan
+            return float(bd[1].lower(j - h, i - h))
+        i = np.rint((np.asarray(x, dtype=float) - g.x0) / g.dx)  # round half to even, as round()
+        j = np.rint((np.asarray(y, dtype=float) - g.y0) / g.dx)
+        inside = (i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny)
+        out = np.full(i.shape, np.nan)
+        out[inside] = bd[1].lower(j[inside].astype(np.int64) - h, i[inside].astype(np.int64) - h)
+        return out
 
     @property
     def depth(self) -> np.ndarray:
@@ -89,6 +116,8 @@ class RemovalEstimate:
             self.map.add(s.x, s.y, w)
         else:  # the contact footprint at the delivered force
             self.map.add(s.x, s.y, w, force)
+        if self._bound is not None and w:
+            self._bound[1].update(*self.map.window(s.x, s.y))
         return w
 
 

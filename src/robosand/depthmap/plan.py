@@ -615,10 +615,12 @@ class FieldChoice:
             f = 0.0
         a, b = memory_gains(rho, s.force, self.tau, s.dt)
         if self.surface is None:
-            room = self._room(estimate, x, y)
-            if room is None:  # off the map
-                return f
-            f = min(f, memory_bound(room, self._tol, a, b))
+            lb = estimate.room_lower(self._ceiling, x, y)  # (a bound that cannot bind: no look-up, same f)
+            if not (math.isfinite(lb) and memory_bound(lb, self._tol, a, b) >= f):
+                room = self._room(estimate, x, y)
+                if room is None:  # off the map
+                    return f
+                f = min(f, memory_bound(room, self._tol, a, b))
         else:  # the guard's footprint: at the plan's mean force (see _linearize)
             room = self._room(estimate, x, y)
             if room is None:
@@ -626,8 +628,10 @@ class FieldChoice:
             f = min(f, memory_bound(room, self._tol, a, b))
         if self.response is not None:
             stride = max(1, int(round(self.R / 16.0 / estimate.grid.dx)))
+            lower = (lambda px, py: estimate.room_lower(self._ceiling, px, py, stride)) if self.surface is None else None
             f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
-                                   x, y, vx, vy, a, s.dt, self._tol, self.max_force, self.plan_cell / 2.0))
+                                   x, y, vx, vy, a, s.dt, self._tol, self.max_force, self.plan_cell / 2.0,
+                                   lower_at=lower, cap=f))
         return f
 
     def _guard_node(self, j: int):
