@@ -251,3 +251,147 @@ def test_a_worker_that_dies_stops_the_run_instead_of_leaving_a_stale_field():
         assert s is None or np.isfinite(s)
     finally:
         law.end_run()
+
+
+# ---- the guard's room bound: the same references, less looked up ---------------------------------------------
+
+def _brute_room(ceiling, depth, grid, x, y, R, step, h):
+    """The guard's room as its definition says, over the whole grid: the least ``ceiling - depth`` over the cells
+    of the window ``round((x - x0) / dx) +- h`` (every ``step``-th from its first) within ``R`` of the pad."""
+    i, j = int(round((x - grid.x0) / grid.dx)), int(round((y - grid.y0) / grid.dx))
+    c0, r0 = max(i - h, 0), max(j - h, 0)
+    cols = np.arange(c0, min(i + h + 1, grid.nx), step)
+    rows = np.arange(r0, min(j + h + 1, grid.ny), step)
+    if cols.size == 0 or rows.size == 0:
+        return None
+    X, Y = grid.x[cols] - x, grid.y[rows] - y
+    under = (X[None, :] ** 2 + Y[:, None] ** 2) <= R * R
+    room = (ceiling - depth)[np.ix_(rows, cols)][under]
+    return float(room.min()) if room.size else None
+
+
+def test_the_room_bound_is_a_lower_bound_and_the_pruned_guard_gives_the_same_force():
+    from robosand.depthmap import guard
+
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **SIDEWALL_BUMP)
+    run.loop.run(4.0, realtime=False)  # 3.4 s of sanding: the room is small under the pad's lanes
+    law = run.map_law
+    est, ch = law.estimate, law.choice
+    g, h = est.grid, est.map.h + 1
+    rng = np.random.default_rng(7)
+    xs = rng.uniform(g.x0, g.x0 + g.dx * g.nx, 400)
+    ys = rng.uniform(g.y0, g.y0 + g.dx * g.ny, 400)
+    exact = [_brute_room(ch._ceiling, est.depth, g, x, y, ch.R, 1, h) for x, y in zip(xs, ys)]
+    lower = est.room_lower(ch._ceiling, xs, ys)
+    known = np.isfinite(lower)
+    assert 50 < known.sum() < 400  # whole windows have a bound, windows the map's edge cuts none
+    for e, lb, x, y in zip(exact, lower, xs, ys):
+        assert (e is None) == (ch._room(est, x, y) is None)
+        if e is not None:
+            assert ch._room(est, x, y) == e  # the masked minimum is the definition's
+        if np.isfinite(lb):
+            assert e is not None and lb <= e
+    # the look-ahead: with the bound, the same min(cap, bound) at states along the run, and fewer rooms looked up
+    resp, rec = ch.response, run.loop.record.arrays()
+    calls = {"all": 0, "pruned": 0}
+    for k in np.flatnonzero(rec["state"] == "sanding")[::7]:
+        x, y = float(rec["x"][k]), float(rec["y"][k])
+        vx, vy, f_prev, cap = 0.15, 0.0, float(rec["f_ref"][k]), float(rec["f_ref"][k])
+        a, _ = guard.memory_gains(est.rho(600.0, 0.15), f_prev, ch.tau, 0.01)
+        stride = max(1, int(round(ch.R / 16.0 / g.dx)))
+
+        def room_at(px, py, key):
+            calls[key] += 1
+            return _brute_room(ch._ceiling, est.depth, g, px, py, ch.R, stride, h)
+
+        full = guard.brake_bound(lambda px, py: room_at(px, py, "all"), resp, f_prev, x, y, vx, vy, a, 0.01, ch._tol,
+                                 ch.max_force, ch.plan_cell / 2.0)
+        pruned = guard.brake_bound(lambda px, py: room_at(px, py, "pruned"), resp, f_prev, x, y, vx, vy, a, 0.01,
+                                   ch._tol, ch.max_force, ch.plan_cell / 2.0,
+                                   lower_at=lambda px, py: est.room_lower(ch._ceiling, px, py, stride), cap=cap)
+        assert min(cap, full) == min(cap, pruned), (k, full, pruned, cap)
+    assert calls["all"] > 100 and calls["pruned"] < calls["all"], calls
+
+
+def test_the_room_bound_off_changes_no_reference_of_a_run():
+    # the same runs with the bound switched off (no bound known anywhere: every room looked up) and on: the
+    # references and the removal to the bit, on the sidewall bump raster (it sands from 0.6 s), two seeds
+    for kw in (SIDEWALL_BUMP,):
+        for seed in (1, 2):
+            out = []
+            for off in (True, False):
+                with blas_single_thread():
+                    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, seed=seed, **kw)
+                    est = run.map_law.estimate
+                    if off:
+                        est.room_lower = lambda ceiling, x, y, step=1: np.full(np.shape(x), np.nan) if np.ndim(x) \
+                            else float("nan")
+                    run.loop.run(2.0, realtime=False)
+                out.append((run.loop.record.arrays()["f_ref"], run.backend.removal.depth.copy()))
+            (f_off, d_off), (f_on, d_on) = out
+            assert np.max(f_off) > 10.0  # the runs sanded
+            assert np.array_equal(f_off, f_on) and np.array_equal(d_off, d_on), seed
+
+
+# ---- the loop's clock says real time; devices set up before it starts -----------------------------------------
+
+def test_the_loop_clock_says_real_time_and_the_law_forks_its_worker_only_then():
+    from robosand.app.session import LawOnTheClock
+    from robosand.runtime.pacing import Pacer
+
+    assert Pacer(100.0, realtime=True).now.realtime and not Pacer(100.0, realtime=False).now.realtime
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **FLAT_BUMP)
+    law, on_clock = run.map_law, LawOnTheClock(run.map_law)
+    on_clock.use_clock(Pacer(100.0, realtime=False).now)
+    assert law.replan is None  # simulated time: the re-plan stays on the tick
+    on_clock.use_clock(None)
+    on_clock.use_clock(lambda: 0.0)  # a plain clock says nothing: simulated
+    assert law.replan is None
+    on_clock.use_clock(None)
+    on_clock.use_clock(Pacer(100.0, realtime=True).now)
+    try:
+        assert law.replan is not None and law.replan._proc.is_alive()
+    finally:
+        on_clock.use_clock(None)
+    assert law.replan is None
+
+
+class _SlowSetUp:
+    """A clocked device whose set-up takes 100 ms (as a worker's fork of a big process can take tens)."""
+
+    def __init__(self):
+        self.clock = None
+
+    def use_clock(self, clock):
+        if clock is not None:
+            time.sleep(0.1)
+        self.clock = clock
+
+
+def test_a_device_set_up_on_the_clock_delays_no_tick():
+    # the loop hands its clock before the clock starts: the first periods are the loop's, not the set-up's (when
+    # the set-up ran after the start, the first tick was 100 ms late: an overrun and a loop stall seen at once)
+    run = build_twin_run(_cfg(), rate=100.0)
+    run.loop.clocked = tuple(run.loop.clocked) + (_SlowSetUp(),)
+    with loop_priority(LOOP_PRIORITY):
+        run.loop.run(0.1, realtime=True)
+    period = run.loop.record.arrays()["period_s"]
+    assert period.size >= 10 and float(np.max(period[1:5])) < 0.06, period[:5]
+
+
+def test_the_arm_run_keeps_the_map_aware_law_on_the_loop_clock():
+    # teleop --backend franka replaces the loop's devices; the map-aware law's clock stays, so in real time its
+    # re-plan runs in the worker there too (built against an arm process not started: nothing is connected)
+    from robosand.app.franka import build_franka_run
+    from robosand.app.session import LawOnTheClock
+    from robosand.devices.franka.process import FrankaArmProcess
+    from robosand.runtime.pacing import Pacer
+
+    run, _ = build_franka_run(_cfg(), FrankaArmProcess("127.0.0.1"), mode="map-aware", rate=100.0, **FLAT_BUMP)
+    clocks = [d for d in run.loop.clocked if isinstance(d, LawOnTheClock)]
+    assert len(clocks) == 1 and clocks[0].law is run.map_law
+    clocks[0].use_clock(Pacer(100.0, realtime=True).now)
+    try:
+        assert run.map_law.replan is not None
+    finally:
+        clocks[0].use_clock(None)

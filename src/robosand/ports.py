@@ -17,7 +17,8 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-#: The loop's clock: seconds since the run started (monotonic in real time, simulated on the twin).
+#: The loop's clock: seconds since the run started (monotonic in real time, simulated on the twin). The loop's own
+#: clock (:class:`robosand.runtime.pacing.LoopClock`) also says which: its ``realtime`` attribute.
 Clock = Callable[[], float]
 
 
@@ -152,7 +153,9 @@ class Clocked(Protocol):
     """A device that stamps its samples (or times its faults) on the loop's clock."""
 
     def use_clock(self, clock: Clock | None) -> None:
-        """From now on read the time from ``clock`` (``None``: the device's own time)."""
+        """From now on read the time from ``clock`` (``None``: the device's own time; the run is over). The loop
+        hands its clock before the clock starts, so a device may set up there (``clock.realtime``: a real-time run)
+        without making the first tick late."""
         ...
 
 

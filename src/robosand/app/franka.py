@@ -286,10 +286,18 @@ def build_franka_run(cfg, arm, *, panel_at=DEFAULT_PANEL_AT, mode: str = "consta
     # the loop's devices as they are now (OperatorLoop: manipulator, force_sensor, sander, world; clocked
     # devices stamp on the loop's clock; devices are closed once at the run's end)
     loop.robot, loop.manipulator, loop.force_sensor, loop.sander, loop.world = robot, arm, sensor, backend, world
-    loop.clocked = tuple(d for d in (backend, force_sensor) if d is not None and hasattr(d, "use_clock"))
+    loop.clocked = tuple(d for d in (backend, force_sensor) if d is not None and hasattr(d, "use_clock")) + _law_clocks(loop)
     loop.devices = tuple(d for d in (twin.script, sensor if sensor is not backend else None, arm) if d is not None)
     return TwinRun(loop, backend, twin.surface, twin.panel, twin.scan_points, twin.scan_normals, twin.design,
                    script=twin.script, map_law=twin.map_law), q
+
+
+def _law_clocks(loop) -> tuple:
+    """The laws on the loop's clock (:class:`~robosand.app.session.LawOnTheClock`: the map-aware law's re-plan in a
+    worker process in real time), kept when the arm's devices replace the twin's."""
+    from .session import LawOnTheClock
+
+    return tuple(d for d in loop.clocked if isinstance(d, LawOnTheClock))
 
 
 #: SCHED_FIFO priority of the operator loop's thread on the arm (below the arm's control process, 80):
@@ -357,7 +365,7 @@ def run_on_arm(cfg, host: str, *, ft: str = "twin", panel_at=DEFAULT_PANEL_AT, d
         if sensor is not None:
             loop = run.loop
             loop.force_sensor = sensor
-            loop.clocked = (run.backend, sensor)
+            loop.clocked = (run.backend, sensor) + _law_clocks(loop)
             loop.devices = tuple(d for d in (run.script, sensor, arm) if d is not None)
         arm.start()
         arm.move_to(q_hover, timeout=move_timeout, tol=2e-3)

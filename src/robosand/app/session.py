@@ -67,13 +67,11 @@ class LawOnTheClock:
         self.law, self.omega = law, omega
 
     def use_clock(self, clock) -> None:
-        from ..runtime.pacing import Pacer
-
         if clock is None:
             self.law.end_run()
             return
-        pacer = getattr(clock, "__self__", None)  # the loop hands its Pacer's clock
-        self.law.start_run(isinstance(pacer, Pacer) and pacer.realtime, self.omega)
+        # the loop's clock says whether the run is real time (runtime.pacing.LoopClock); a plain callable is not
+        self.law.start_run(bool(getattr(clock, "realtime", False)), self.omega)
 
 
 @dataclass

@@ -71,18 +71,27 @@ class RemovalEstimate:
             self.map = RemovalMap(self.grid, self.R, surface=self.surface, pad_stiffness=self.pad_stiffness)
         self._bound = None  # (ceiling, RoomBound): the guard's room bound, kept with the map
 
+    def room_bound(self, ceiling: np.ndarray):
+        """The :class:`~.guard.RoomBound` of ``ceiling - depth`` (built once per ``ceiling``, about 3 ms on a 1 mm map:
+        a field choice builds it when it plans, before the loop runs)."""
+        from .guard import RoomBound
+
+        if self._bound is None or self._bound[0] is not ceiling:
+            h = self.map.h + 1
+            self._bound = (ceiling, RoomBound(ceiling, self.depth, max(4, h // 4), 2 * h + 1))
+        return self._bound[1]
+
     def room_lower(self, ceiling: np.ndarray, x, y, step: int = 1):
         """A lower bound of the guard's room ``ceiling - depth`` under the pad centred at ``(x, y)`` (floats, or
         arrays: then an array), read every ``step``-th cell (:func:`~.guard.least_room` with the flat pad); NaN
         where none is promised (a window the map's edge cuts, a NaN cell, a pad too small for the step). The
         bound is per block of cells (:class:`~.guard.RoomBound`), built at the first call with a ``ceiling`` and
         kept up to date by every :meth:`add` (after the tick's command: the next tick reads it)."""
-        from .guard import RoomBound
-
         g, h = self.grid, self.map.h + 1
         bd = self._bound
         if bd is None or bd[0] is not ceiling:
-            bd = self._bound = (ceiling, RoomBound(ceiling, self.depth, max(4, h // 4), 2 * h + 1))
+            self.room_bound(ceiling)
+            bd = self._bound
         if self.R < step * g.dx:
             return np.full(np.shape(x), np.nan) if np.ndim(x) else math.nan
         if not np.ndim(x):  # the windows of RemovalMap.window, whole ones only

@@ -579,6 +579,8 @@ class FieldChoice:
         # over the ceiling by a fraction of the tolerance without holding the whole pad back): it is in the ceiling
         self._ceiling = T + self.allowance + (self.tolerance if self.surface is not None else 0.0)
         self._tol = 0.0 if self.surface is not None else self.tolerance
+        if self.surface is None:
+            estimate.room_bound(self._ceiling)  # the guard's room bound, built now and not on the first tick
         self._planned = True
 
     # the tick's re-plan (tick_iterations steps in choose()); MapAwareLaw schedules it instead (every few

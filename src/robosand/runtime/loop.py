@@ -181,9 +181,9 @@ class OperatorLoop:
                 # stopped the loop 16.6 ms in a 10 s run at 500 Hz here, 31 ms under load (a loop stall)
                 gc.collect()
                 gc.freeze()
-            pacer.start()
-            for dev in self.clocked:
+            for dev in self.clocked:  # before the clock starts: a device's set-up (a worker's fork) delays no tick
                 dev.use_clock(pacer.now)
+            pacer.start()
             if realtime:
                 # the watchdog thread must get the GIL soon even while this thread computes or spins
                 sys.setswitchinterval(5e-4)

@@ -12,8 +12,29 @@ from __future__ import annotations
 import time
 
 
+class LoopClock:
+    """The loop's clock as the devices get it (:data:`robosand.ports.Clock`, :class:`robosand.ports.Clocked`): a call
+    gives the seconds since the run started; ``realtime`` says whether they are the wall clock's (True) or the
+    simulated ticks' (False), so a device can tell a real-time run from the clock it was handed."""
+
+    __slots__ = ("_pacer",)
+
+    def __init__(self, pacer: "Pacer"):
+        self._pacer = pacer
+
+    def __call__(self) -> float:
+        return self._pacer.time()
+
+    @property
+    def realtime(self) -> bool:
+        return self._pacer.realtime
+
+
 class Pacer:
-    """Ticks at ``rate`` Hz. ``realtime=False`` runs on simulated time (no sleeping)."""
+    """Ticks at ``rate`` Hz. ``realtime=False`` runs on simulated time (no sleeping).
+
+    ``now``: the loop's clock (:class:`LoopClock`; ``pacer.now()`` is the loop time, ``pacer.now.realtime`` the flag).
+    """
 
     def __init__(self, rate: float, realtime: bool = True, spin_s: float = 5e-4):
         if not rate > 0:
@@ -28,6 +49,7 @@ class Pacer:
         self._t0 = None
         self._deadline = None
         self._last = None
+        self.now = LoopClock(self)
 
     def start(self) -> float:
         self.ticks = 0
@@ -38,8 +60,8 @@ class Pacer:
             self._last = self._t0
         return 0.0
 
-    def now(self) -> float:
-        """Seconds since start: wall clock in real time, ticks x period on simulated time."""
+    def time(self) -> float:
+        """Seconds since start: wall clock in real time, ticks x period on simulated time (``now()`` alike)."""
         if self.realtime:
             return time.perf_counter() - self._t0
         return self.ticks * self.period + self.stall_s
@@ -48,7 +70,7 @@ class Pacer:
         """Wait for the next tick; returns (loop time, the period actually elapsed)."""
         self.ticks += 1
         if not self.realtime:
-            return self.now(), self.period
+            return self.time(), self.period
         self._deadline += self.period
         now = time.perf_counter()
         if now > self._deadline + self.period:
