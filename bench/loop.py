@@ -18,8 +18,9 @@ Then the map-aware law in real time (target: tick compute p99 <= 1 ms at 100 Hz,
 4 um target (``--target 4um --periods 2``: the footprint choice), the 50 um bump under the scripted
 raster on the flat part (the planned field), and the same bump on the scanned sidewall part (its target
 from the part's heights above a robust fit of its curved nominal surface). Per scenario and rate: tick
-compute p50 / p99, overruns, period jitter p99, the re-plan worker's time per step and the age of the
-field the tick swapped in (median of ``--repeats``), and the load average. ``--compare-seeds N`` also
+compute p50 / p99 in wall time and in the loop thread's CPU time, overruns, period jitter p99, the re-plan
+worker's time per step and the age of the field the tick swapped in (median of ``--repeats``), and the load
+average; a run whose sanding ended early prints why (the supervisor's fault, the late tick's period). ``--compare-seeds N`` also
 runs the whole bump raster (78.5 s) in real time and in simulated time on N seeds and prints the RMS
 error to the target of each (the re-plan's cadence in real time is the worker's, not the tick's).
 """
@@ -72,16 +73,59 @@ MAP_AWARE = {
 }
 
 
+def _thread_cpu(loop) -> list:
+    """The loop thread's CPU time over each tick's compute (the first stage's start to the last's end, as the loop's
+    own ``compute_s`` spans it in wall time): what the tick costs, whatever else holds the cores meanwhile."""
+    cpu, t0 = [], [0]
+    sense, actuate = loop.sense, loop.actuate
+
+    def timed_sense(st):
+        t0[0] = time.thread_time_ns()
+        sense(st)
+
+    def timed_actuate(st):
+        actuate(st)
+        cpu.append(time.thread_time_ns() - t0[0])
+
+    loop.sense, loop.actuate = timed_sense, timed_actuate
+    return cpu
+
+
+def what_ended_sanding(run) -> str:
+    """Why the pad stopped sanding before the run's end: the supervisor's first fault while pressing (its detail, the
+    late tick's period and compute) and the watchdog's lifts; '-' if it sanded to the end."""
+    rec = run.loop.record.arrays()
+    st = rec["state"]
+    on = np.isin(st, ("approach", "sanding"))
+    if not on.any():
+        return "never pressed"
+    sup = [f for f in run.loop.supervisor.faults if rec["t"][np.flatnonzero(on)[0]] <= f.t]
+    wd = len(run.loop.watchdog.fired_at) if run.loop.watchdog is not None else 0
+    if not sup:
+        return f"- (watchdog lifts: {wd})"
+    f = sup[0]
+    k = int(np.searchsorted(rec["t"], f.t))
+    k = min(k, len(st) - 1)
+    return (f"{f.kind} at {f.t:.2f} s: {f.detail} (period {rec['period_s'][k] * 1e3:.1f} ms, compute "
+            f"{rec['compute_s'][k] * 1e3:.2f} ms; watchdog lifts: {wd})")
+
+
 def map_aware_run(scenario: str, rate: float, duration: float, realtime: bool = True, seed: int = 0,
                   fifo: bool = False):
-    """One map-aware run: (summary, the worker's stats or None, the run)."""
+    """One map-aware run: (summary, the worker's stats or None, the run); the summary also has the tick compute's
+    p50 (wall) and its thread-CPU p50 / p99 and what ended the sanding early, if anything."""
     from robosand.app.franka import LOOP_PRIORITY, loop_priority
 
     run = build_twin_run(Config(), mode="map-aware", rate=rate, seed=seed, **MAP_AWARE[scenario])
+    cpu = _thread_cpu(run.loop)
     with loop_priority(LOOP_PRIORITY if (fifo and realtime) else None):
         s = run.loop.run(duration, realtime=realtime)
     comp = run.loop.record.arrays()["compute_s"]
     s["tick_compute_p50_ms"] = float(np.median(comp) * 1e3) if comp.size else 0.0
+    c = np.asarray(cpu, dtype=float) / 1e6
+    s["tick_cpu_p50_ms"] = float(np.median(c)) if c.size else 0.0
+    s["tick_cpu_p99_ms"] = float(np.percentile(c, 99)) if c.size else 0.0
+    s["sanding_ended_by"] = what_ended_sanding(run)
     return s, run.map_law.replan_stats, run
 
 
@@ -89,24 +133,30 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
     rows = []
     for scenario in MAP_AWARE:
         for rate in rates:
-            p50, p99, over, jit, step, age, loads = [], [], [], [], [], [], []
+            p50, p99, cpu50, cpu99, over, jit, step, age, loads = [], [], [], [], [], [], [], [], []
             for _ in range(repeats):
                 l0 = os.getloadavg()[0]
                 s, st, _ = map_aware_run(scenario, rate, duration, fifo=fifo)
                 loads.append((l0, os.getloadavg()[0]))
+                if s["sanding_ended_by"] and not s["sanding_ended_by"].startswith("-"):
+                    print(f"  {scenario}, {rate:g} Hz: sanding ended by {s['sanding_ended_by']}", file=sys.stderr)
                 p50.append(s["tick_compute_p50_ms"])
                 p99.append(s["tick_compute_p99_ms"])
+                cpu50.append(s["tick_cpu_p50_ms"])
+                cpu99.append(s["tick_cpu_p99_ms"])
                 over.append(s["overruns"])
                 jit.append(s["period_jitter_p99_ms"])
                 if st is not None and st["step_p50_ms"] is not None:
                     step.append(st["step_p50_ms"])
                     age.append(st["age_p50_ms"])
             load = f"{min(min(x) for x in loads):.1f}-{max(max(x) for x in loads):.1f}"
-            rows.append((scenario, f"{rate:g} Hz", _med(p50), _med(p99), f"{int(np.median(over))} ({min(over)}-{max(over)})",
+            rows.append((scenario, f"{rate:g} Hz", _med(p50), _med(p99), _med(cpu50), _med(cpu99),
+                         f"{int(np.median(over))} ({min(over)}-{max(over)})",
                          _med(jit), _med(step) if step else "- (no field)", _med(age) if age else "-", load))
     print_table(f"The map-aware law in real time ({duration:g} s runs{'; the loop under SCHED_FIFO 40' if fifo else ''}; "
                 f"median (range) of {repeats}; the re-plan in a worker process)", rows,
-                ("scenario", "rate", "tick compute p50 (ms)", "tick compute p99 (ms)", "overruns", "period jitter p99 (ms)",
+                ("scenario", "rate", "tick compute p50 (ms)", "tick compute p99 (ms)", "thread CPU p50 (ms)",
+                 "thread CPU p99 (ms)", "overruns", "period jitter p99 (ms)",
                  "re-plan step p50 (ms)", "field age p50 (ms)", "load avg (1 min)"))
 
 

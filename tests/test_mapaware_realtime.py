@@ -39,7 +39,8 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
     # where the kernel permits it, as `teleop --backend franka` runs it: the other test worker's processes then
     # cannot take the core mid-tick (at normal priority on this shared 2-core VM at load 5-8, preemption alone
     # made p99 2-7 ms and 1-4 overruns, with or without the map-aware law). Measured under SCHED_FIFO at load
-    # ~7: p99 0.66 ms (flat bump), 0.92 ms (stroke), 1.14 ms (sidewall); on a quieter machine about half.
+    # 5.4-5.5 with the guard's room bound: p99 0.89 ms (flat bump; one overrun in one of two runs: a period the
+    # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall).
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
     load0 = os.getloadavg()[0]
     with loop_priority(LOOP_PRIORITY):
@@ -60,8 +61,8 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert st["age_p50_ms"] < 30.0, st
         assert law.replan is None  # the run's end took the worker down
     if p99 > 1e-3 or s["overruns"]:
-        # the target is not met on this machine (measured 1.0-1.6 ms at load 1.1-1.9, 0.9-1.2 ms under SCHED_FIFO
-        # at load 2.5-7; 0-2 overruns with another test worker running): the numbers, not a pass
+        # the target is not met on this machine every time (bench/loop.py --fifo, 20 s, load 4.4-6.5: p99 0.78-0.87 ms
+        # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a pass
         pytest.xfail(f"{name}: tick compute p99 {p99 * 1e3:.3f} ms (target 1 ms), {s['overruns']} overruns (target 0) "
                      f"at load average {load:.1f} on {os.cpu_count()} cores")
 
