@@ -45,9 +45,10 @@ def footprint_force(X: np.ndarray, Y: np.ndarray, remaining: np.ndarray, vx: flo
     under = d2 <= R * R
     s = ((Y * uy)[:, None] + (X * ux)[None, :])[under]  # along the motion
     a = np.sqrt(np.maximum(R * R - d2[under] + s * s, 0.0))
+    crossing = visit == "crossing"
     if v_l > 1e-9:
         tc = np.minimum((s + a) / v_l, horizon)  # Eq. 3.12 from now, capped
-        tfull = np.minimum(2.0 * a / v_l, horizon)  # Eq. 3.13: a whole crossing
+        tfull = np.minimum(2.0 * a / v_l, horizon) if crossing else None  # Eq. 3.13: a whole crossing
     else:
         tc = np.full(s.size, horizon)
         tfull = tc
@@ -55,7 +56,7 @@ def footprint_force(X: np.ndarray, Y: np.ndarray, remaining: np.ndarray, vx: flo
     A = rho * (tc - phi)
     B = rho * max(force, 0.0) * phi
     r = np.asarray(remaining, dtype=float)[under]
-    if visit == "crossing":
+    if crossing:
         Af = rho * tfull  # aim: remove share * r over a whole crossing at this force
         aim = share * np.maximum(r, 0.0)
     else:
