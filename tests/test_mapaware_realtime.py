@@ -277,8 +277,11 @@ def _brute_room(ceiling, depth, grid, x, y, R, step, h):
 def test_the_room_bound_is_a_lower_bound_and_the_pruned_guard_gives_the_same_force():
     from robosand.depthmap import guard
 
-    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **SIDEWALL_BUMP)
-    run.loop.run(4.0, realtime=False)  # 3.4 s of sanding: the room is small under the pad's lanes
+    # the flat part's bump raster: there the pad's own room is the disk's masked minimum, which _brute_room
+    # writes out (on a curved part the room is weighted by the contact footprint, and only the look-ahead
+    # below, the same on every surface, uses the bound)
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **FLAT_BUMP)
+    run.loop.run(12.0, realtime=False)  # pressing from 2.8 s (520 ticks): the room is small under the lanes
     law = run.map_law
     est, ch = law.estimate, law.choice
     g, h = est.grid, est.map.h + 1
@@ -298,7 +301,11 @@ def test_the_room_bound_is_a_lower_bound_and_the_pruned_guard_gives_the_same_for
     # the look-ahead: with the bound, the same min(cap, bound) at states along the run, and fewer rooms looked up
     resp, rec = ch.response, run.loop.record.arrays()
     calls = {"all": 0, "pruned": 0}
-    for k in np.flatnonzero(rec["state"] == "sanding")[::7]:
+    # pressing: the law's small forces at the bump's rim keep the supervisor approaching, and the part is
+    # sanded all the same (run_target_metrics)
+    pressing = np.isin(rec["state"], ("approach", "sanding")) & (rec["f_ref"] > 0)
+    assert pressing.sum() > 200
+    for k in np.flatnonzero(pressing)[::7]:
         x, y = float(rec["x"][k]), float(rec["y"][k])
         vx, vy, f_prev, cap = 0.15, 0.0, float(rec["f_ref"][k]), float(rec["f_ref"][k])
         a, _ = guard.memory_gains(est.rho(600.0, 0.15), f_prev, ch.tau, 0.01)
