@@ -403,6 +403,15 @@ def test_the_arm_run_keeps_the_map_aware_law_on_the_loop_clock():
     assert len(clocks) == 1 and clocks[0].law is run.map_law
     clocks[0].use_clock(Pacer(100.0, realtime=True).now)
     try:
-        assert run.map_law.replan is not None
+        # a forked worker (another process), and a snapshot posted from the arm's run comes back as a new field
+        rp = run.map_law.replan
+        assert rp._proc.is_alive() and rp._proc.pid != os.getpid()
+        g0 = run.map_law.choice.field.g.copy()
+        assert rp.post(600.0)
+        t_end = time.monotonic() + 10.0
+        while not rp.take() and time.monotonic() < t_end:
+            time.sleep(0.01)
+        assert rp.swapped == 1 and 0.0 < rp.step_s[0] < 1.0, rp.stats()
+        assert np.any(run.map_law.choice.field.g != g0)  # a gradient step on a field planned for no removal yet
     finally:
         clocks[0].use_clock(None)
