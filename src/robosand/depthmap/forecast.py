@@ -111,7 +111,7 @@ def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, 
     lane, shared linearly between the two rows nearest each, so that its centroid is on the lane; the first
     lane of a coverage toward +x or +y and the next back) instead of spread evenly between them, and the
     :class:`Forecast` keeps the plan (``lanes``), so that a coarser grid lays the lanes on its own cells the
-    same way (:class:`~.plan.FieldChoice`): a curved part's contact (docs/target.md "Curved parts").
+    same way (:class:`~.choice.FieldChoice`): a curved part's contact (docs/target.md "Curved parts").
     """
     cx, cy = float(center[0]), float(center[1])
     d = grid.dx

@@ -10,7 +10,7 @@ is three parts:
   delivered force, orbit speed and position of every tick (Eqs. 3.1, 3.9), and the depth rate
   per newton ``rho`` the choice plans with;
 * a choice behind one ``choose(s, estimate, rho, f_prev) -> f`` interface: with a coverage
-  forecast of the operator's plan, the planned force field (:class:`~.plan.FieldChoice`, held
+  forecast of the operator's plan, the planned force field (:class:`~.choice.FieldChoice`, held
   by the over-sand guard of :mod:`.guard`); without one, the pad's footprint alone
   (:class:`~.footprint.FootprintChoice`);
 * the force and rate limits (:class:`~robosand.control.laws.RateLimiter`; with a loop that slews,
@@ -25,7 +25,7 @@ guard and the limits.
 On a curved part (``surface`` and ``pad_stiffness``, :mod:`robosand.contact`) the estimate stamps
 each tick's contact footprint (the pad's pressure on the local shape at the delivered force) and the
 field choice plans and guards with the footprint at its planned force: in partial contact the removal
-is not linear in the force, and the plan is linearized around that force (:class:`~.plan.FieldChoice`).
+is not linear in the force, and the plan is linearized around that force (:class:`~.choice.FieldChoice`).
 
 How each choice works and what it was measured to do: docs/target.md.
 """
@@ -88,22 +88,19 @@ class RemovalEstimate:
         bound is per block of cells (:class:`~.guard.RoomBound`), built at the first call with a ``ceiling`` and
         kept up to date by every :meth:`add` (after the tick's command: the next tick reads it)."""
         g, h = self.grid, self.map.h + 1
-        bd = self._bound
-        if bd is None or bd[0] is not ceiling:
-            self.room_bound(ceiling)
-            bd = self._bound
+        bound = self.room_bound(ceiling)
         if self.R < step * g.dx:
             return np.full(np.shape(x), np.nan) if np.ndim(x) else math.nan
         if not np.ndim(x):  # the windows of RemovalMap.window, whole ones only
             i, j = int(round((x - g.x0) / g.dx)), int(round((y - g.y0) / g.dx))
             if i - h < 0 or i + h + 1 > g.nx or j - h < 0 or j + h + 1 > g.ny:
                 return math.nan
-            return float(bd[1].lower(j - h, i - h))
+            return float(bound.lower(j - h, i - h))
         i = np.rint((np.asarray(x, dtype=float) - g.x0) / g.dx)  # round half to even, as round()
         j = np.rint((np.asarray(y, dtype=float) - g.y0) / g.dx)
         inside = (i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny)
         out = np.full(i.shape, np.nan)
-        out[inside] = bd[1].lower(j[inside].astype(np.int64) - h, i[inside].astype(np.int64) - h)
+        out[inside] = bound.lower(j[inside].astype(np.int64) - h, i[inside].astype(np.int64) - h)
         return out
 
     @property
@@ -132,7 +129,7 @@ class RemovalEstimate:
 
 def make_choice(target: TargetMap, *, R: float, max_force: float, tau: float = 0.0, tolerance: float = 0.0,
                 forecast=None, share: float = 1.0, horizon: float = 0.5, visit: str = "rest", **field_kw):
-    """The field choice over ``forecast`` (``field_kw``: :class:`~.plan.FieldChoice`'s plan parameters,
+    """The field choice over ``forecast`` (``field_kw``: :class:`~.choice.FieldChoice`'s plan parameters,
     ``response`` and ``plan_speed`` among them), or without a forecast the footprint choice (``share``,
     ``horizon``, ``visit``; the field's parameters have nothing to act on there)."""
     if not share > 0:
@@ -141,7 +138,7 @@ def make_choice(target: TargetMap, *, R: float, max_force: float, tau: float = 0
         from .footprint import FootprintChoice
 
         return FootprintChoice(R=R, tau=tau, horizon=horizon, share=share, tolerance=tolerance, visit=visit)
-    from .plan import FieldChoice
+    from .choice import FieldChoice
 
     return FieldChoice(target, forecast, R=R, max_force=max_force, tau=tau, tolerance=tolerance, **field_kw)
 

@@ -1,6 +1,6 @@
 r"""The map-aware law's re-plan off the tick: the force field iterated in a worker process, swapped in whole.
 
-The field choice (:class:`~.plan.FieldChoice`) re-solves its force field against the measured removal,
+The field choice (:class:`~.choice.FieldChoice`) re-solves its force field against the measured removal,
 ``tick_iterations`` projected-gradient steps (one), on a fixed schedule: every ``replan_period`` of loop
 time (10 ms: every tick at 100 Hz, every tenth at 1 kHz; :class:`~.law.MapAwareLaw`). A step costs about
 1 ms on the bump raster's four-layer field (4 x 37 x 47 plan cells), as much as a whole tick may take.
@@ -128,7 +128,7 @@ class SharedField:
 class ProcessReplan:
     """The field choice's re-plan in a worker process (module docstring).
 
-    ``choice``: a planned :class:`~.plan.FieldChoice`. :meth:`start` forks the worker, :meth:`stop` ends it;
+    ``choice``: a planned :class:`~.choice.FieldChoice`. :meth:`start` forks the worker, :meth:`stop` ends it;
     the tick calls :meth:`post` (on the schedule's ticks) and :meth:`take` (every tick: swaps in a published
     field, if there is a new one). ``stats()``: snapshots posted, taken by the worker and skipped, fields
     swapped in, the worker's time per step and the age of a field when swapped in.
