@@ -139,7 +139,13 @@ def test_cli_json_keys_and_log(run_cli, tmp_path):
     from robosand.runtime.runlog import read_run
 
     run = read_run(log)
-    assert run.force.t.size == d["ticks"] and len(run.depth) >= 5 and run.scan is not None
+    assert run.force.t.size == d["ticks"] and len(run.depth) >= 5
+    # the logged scan is the flat panel's (2.2.1, table removed): its points on one plane within the LIDAR's range
+    # noise, its normals within 2 degrees of the plane's
+    cfg = Config()
+    z, nz = run.scan.points[:, 2], run.scan.normals[:, 2]
+    assert z.size > 10_000 and np.std(z) < 2 * cfg.scan.range_noise
+    assert np.mean(nz > np.cos(np.radians(2))) > 0.99
 
 
 def test_bad_fault_spec_writes_nothing(run_cli, tmp_path):
