@@ -10,7 +10,7 @@ from robosand.scenarios import stroke_path
 
 def simulate_stroke(cfg, mode, **kw):
     """The stroke on the twin: the stack's thesis knowledge plans, the twin's closed loop sands."""
-    from robosand.app.session import simulate_twin_stroke
+    from robosand.app.offline import simulate_twin_stroke
     from robosand.profile import thesis_defaults
 
     return simulate_twin_stroke(cfg, mode, thesis_defaults(cfg), **kw)

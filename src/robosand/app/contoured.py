@@ -97,7 +97,7 @@ def contoured_target(cfg, sc, modes, know, surface, pad_stiffness: float, *, ide
     """``simulate target`` on a curved part: the laws and the optimums with contact footprints (the stack's
     ``surface`` and ``pad_stiffness``; the optimums, which know the truth, the twin's), the twin's removal
     with its own surface and pad (:func:`target_surfaces`)."""
-    from .session import simulate_twin_target
+    from .offline import simulate_twin_target
 
     known, true_surface, k_twin = target_surfaces(cfg, surface, sc)
     res = simulate_twin_target(cfg, sc, modes, know, ideal=ideal, surface=known, pad_stiffness=pad_stiffness,

@@ -326,37 +326,3 @@ def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> d
     f = np.nan_to_num(rec["f_true"][span].astype(float))
     return path_metrics(cfg, run.backend.grid, run.map_law.target.depth, run.backend.removal.depth,
                         rec["t"][span], xy, f, optimum=optimum, max_force=cfg.safety.max_force)
-
-
-def simulate_twin_stroke(cfg: Config, mode: str, know, *, ideal: bool = False, **kw):
-    """The thesis's stroke on the twin: the laws plan with the stack's knowledge ``know``; the part is
-    sanded with the twin's k_p, through the twin's closed loop (the stack's controller on the twin's
-    plant and sander) or, with ``ideal``, with the force as commanded."""
-    from ..twin.cell import twin_cell
-
-    cell = twin_cell(cfg)
-    if ideal:
-        from ..scenarios import simulate_stroke
-
-        return simulate_stroke(cfg, mode, ideal=True, k_p_plan=know.k_p, k_p_removal=cell.k_p, **kw)
-    from ..closedloop import simulate_stroke
-
-    return simulate_stroke(cfg, mode, know=know, cell=cell, **kw)
-
-
-def simulate_twin_target(cfg: Config, sc, modes, know, *, ideal: bool = False, **kw):
-    """The target scenarios on the twin: the laws plan with the stack's knowledge ``know`` (the map-aware
-    law measures the stack's model of its loop); the run steps the twin's closed loop (the stack's
-    controller on the twin's plant and sander; ``ideal``: the force as commanded) and the twin's k_p
-    removes."""
-    from ..closedloop import knowledge_design
-    from ..depthmap.forceloop import ClosedForceLoop
-    from ..depthmap.scenarios import run_modes
-    from ..twin.cell import twin_cell
-
-    cell = twin_cell(cfg)
-    loop = None
-    if not ideal:
-        dt0 = float(np.median(np.diff(sc.path.t)))
-        loop = ClosedForceLoop(cfg, knowledge_design(know, cfg), cell, dt0)
-    return run_modes(cfg, sc, modes, ideal=ideal, loop=loop, know=know, k_p_removal=cell.k_p, **kw)

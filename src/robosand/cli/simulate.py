@@ -69,7 +69,7 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
     from ..errors import InputError
     from ..io import ensure_out_dir
 
-    from ..app.session import simulate_twin_stroke
+    from ..app.offline import simulate_twin_stroke
     from ..profile import knowledge
 
     cfg = load_cfg(config_path)

@@ -85,7 +85,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     from ..errors import InputError
     from ..depthmap.scenarios import IDEAL_MODES, bump_scenario, scan_scenario, stroke_scenario
 
-    from ..app.session import simulate_twin_target
+    from ..app.offline import simulate_twin_target
     from ..profile import knowledge
 
     from .simulate import _describe, _parse_surface

@@ -36,7 +36,7 @@ def section_model(ctx) -> Section:
 def stroke_section(ctx, *, ideal: bool, amplitude: float | None = None, figs=("7.1", "7.2", "7.3"),
                    title: str, anchor: str, intro: str) -> Section:
     """Both modes of the stroke on one configuration: two heatmaps, the centrelines, a metrics table."""
-    from ..app.session import simulate_twin_stroke
+    from ..app.offline import simulate_twin_stroke
     from ..profile import knowledge
 
     cfg = ctx.cfg
