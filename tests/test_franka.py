@@ -585,6 +585,60 @@ def test_twin_contact_at_the_arms_measured_pose_through_the_control_process(new_
     assert "aborting the motion" not in sim.text()
 
 
+def test_stream_holds_through_simulator_stalls_with_the_force_loops_noise(new_sim):
+    """The simulator stopped (SIGSTOP) for 2-8 ms four times a second while the arm holds the pad 2 mm into a
+    part with the push depth the force loop commands from a noisy F/T: K_P (2.9 mm/N on the arm's profile)
+    times the F/T noise (0.05 N rms), a new sample every millisecond. After a stall the simulator differences
+    the stream across the gap (``a (n/2 + 1)`` and ``n a / (2 dt)`` for a stream at acceleration ``a``), so a
+    stream whose acceleration the noise drives to its bound (3 rad/s^2, as it was) ends in a discontinuity
+    reflex within seconds (measured: 4 of 4 holds within 6 s); the stream's low-pass keeps it far below."""
+    from robosand.app.franka import FrankaPartRobot
+    from robosand.config import Config
+    from robosand.devices.franka.model import HOME_Q
+    from robosand.devices.franka.process import FrankaArmProcess
+
+    kin = FrankaPartRobot().robot  # the cell's IK (its posture term toward home holds the free 7th joint)
+    p0, R0 = kin.fk(np.array(HOME_Q))
+    normal = R0[:, 2]  # the pad's z, back at the arm: the part's normal
+    sigma_d = 2.9e-3 * Config().twin.plant.ft_noise
+    rng = np.random.default_rng(7)
+    targets, q = [], np.array(HOME_Q)
+    for d in 0.002 + sigma_d * rng.standard_normal(1000):
+        pos, axis = kin.pose_for_contact(p0 - 0.002 * normal, normal, float(d))
+        res = kin.ik(pos, axis, q)
+        assert res.ok
+        targets.append(res.q)
+        q = res.q
+    targets = np.array(targets)
+    # the noise in joint space: tenths of a milliradian on the joints that push (independent of the stream)
+    assert 1e-4 < np.max(np.std(targets, axis=0)) < 1e-3
+    sim = new_sim()
+    arm = FrankaArmProcess("127.0.0.1").start()
+    stalls = 0
+    try:
+        arm.move_to(targets.mean(axis=0), timeout=20, tol=2e-3)
+        t0 = time.monotonic()
+        next_stall = t0 + 0.25
+        while time.monotonic() - t0 < 10.0 and arm.running:
+            arm.command(targets[int((time.monotonic() - t0) * 1000) % len(targets)])
+            now = time.monotonic()
+            if now > next_stall:
+                os.kill(sim.proc.pid, signal.SIGSTOP)
+                time.sleep(1e-3 * int(rng.integers(2, 9)))
+                os.kill(sim.proc.pid, signal.SIGCONT)
+                stalls += 1
+                next_stall = now + 0.25 * rng.uniform(0.5, 1.5)
+            time.sleep(5e-4)
+    finally:
+        arm.stop()
+    if arm.fault is not None and "communication_constraints_violation" in arm.fault:
+        # 20 robot cycles in a row unanswered: the control process itself was held off (the machine's load)
+        pytest.xfail(f"the control process missed 20 cycles in a row on this machine: {arm.fault}")
+    assert arm.fault is None, (arm.fault, stalls, sim.text()[-2000:])
+    assert "aborting the motion" not in sim.text()
+    assert stalls >= 30
+
+
 def test_control_process_reports_a_killed_simulator(new_sim):
     from robosand.devices import DeviceError
     from robosand.devices.franka.model import HOME_Q

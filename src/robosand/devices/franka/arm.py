@@ -120,6 +120,7 @@ class FrankaArm:
         self.fault: str | None = None
         self.cycles = 0
         self.missed_cycles = 0  # robot cycles beyond one per readOnce (the robot extrapolated)
+        self.cycles_at_bound = 0  # commands with a joint at the stream's acceleration bound
         self.max_command_step = np.zeros(3)  # max |dq|, |ddq|, |dddq| of the commanded stream
         self.model = None
         self._on_cycle = None  # called by the control thread after each robot state (see .process)
@@ -216,6 +217,8 @@ class FrankaArm:
                     peak = np.maximum(peak, [np.max(np.abs(filt.v)), np.max(np.abs(filt.a)),
                                              np.max(np.abs(filt.a - prev_a)) / CYCLE_S])
                     prev_a = filt.a.copy()
+                    if np.any(np.abs(filt.a) >= 0.999 * filt.a_max):
+                        self.cycles_at_bound += 1
                 cmd = pf.JointPositions(filt.q.tolist())
                 if done:
                     cmd.motion_finished = True

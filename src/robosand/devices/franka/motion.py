@@ -6,12 +6,28 @@ millisecond whose first three differences stay within the joint limits, or the r
 with a ``joint_motion_generator_*_discontinuity`` / ``*_limits_violation`` reflex. The filter
 is a per-joint tracking law, evaluated once per robot cycle ``dt``:
 
+* the target first passes a critically damped second-order low-pass at ``prefilter`` rad/s
+  (:data:`PREFILTER_RAD_S`; ``p'' = w^2 (target - p) - 2 w p'``), so that target noise of a
+  tick's size moves the stream with a small, continuous acceleration (below);
 * the velocity wanted is ``v* = sign(e) min(v_max, k_p |e|, sqrt(2 a_b |e|))`` for the error
-  ``e = target - q`` (the square root is the braking curve at ``a_b = 0.8 a_max``, so a large
+  ``e = p - q`` (the square root is the braking curve at ``a_b = 0.8 a_max``, so a large
   step stops on the target instead of overshooting it);
 * the acceleration wanted is ``k_v (v* - v)`` (``k_v = 4 k_p``: the linear region is
   critically damped), clamped to ``a_max`` and moved by at most ``j_max dt`` from the last one;
 * then ``v += a dt`` and ``q += v dt``.
+
+**Why the low-pass.** In the force loop the PI's proportional path passes the F/T noise into the
+push depth every tick (0.05 N rms at K_P = 2.9 mm/N on the arm's profile: 0.15 mm, 0.5-1 mrad on
+joints 2 and 6). The tracker alone (a double pole at ``k_v / 2`` = 80 rad/s) answers a
+white target noise ``s`` with an acceleration of about ``(80 rad/s)^2 s``: the stream sat at its
+acceleration bound half of the sanding time. A server that stalls for ``n`` cycles and then
+differences the stream across the gap (franka-sim does, below) sees a second difference of about
+``a (n/2 + 1)`` and a third of about ``n a / (2 dt)`` for a stream at acceleration ``a``: at the
+bound (3 rad/s^2) a 4-cycle stall already breaks the FR3's 5,000 rad/s^3. With the low-pass at
+40 rad/s the stream's acceleration over the stroke is 0.55 rad/s^2 (median) instead of 2.1, and
+above 2 rad/s^2 5 % of the time instead of 50 % (the press-in, the force law's large swings of the
+push depth, the retract). The low-pass is part of the path that ``commission --backend franka``
+identifies, so the design knows its lag (2 / w = 50 ms).
 
 Point-to-point moves (:data:`MOVE_ACCELERATION_FRACTION`: home, the hover pose) run at a tenth
 of the FR3's acceleration (1 rad/s^2) because of what a server may do with an answer that arrives
@@ -20,10 +36,12 @@ real one and differences the next across the whole ``n``-cycle gap, which makes 
 stream's third difference about ``n a / (2 dt)`` and its second ``(n + 1) a / 2``. At 1 rad/s^2
 both stay within the FR3's limits for gaps up to 10 cycles; at 3 rad/s^2 a 6-cycle stall of the
 server aborted ``arm home`` and the hover move with a discontinuity reflex. Streaming (the
-operator loop's targets) keeps the full fraction: its accelerations are small anyway.
+operator loop's targets) keeps the full fraction: the force law needs it at the press-in and the
+retract.
 
 After cycles the client missed (the robot extrapolated them at constant acceleration), the
-stream first :meth:`~JointTargetFilter.coast` runs through them the same way.
+stream first :meth:`~JointTargetFilter.coast` runs through them the same way (the low-pass
+advances through them too).
 
 By construction the commanded positions' differences are ``v``, ``a`` and ``(a - a_prev)/dt``,
 so the stream's velocity, acceleration and jerk are within the limits on every cycle. The
@@ -41,14 +59,20 @@ from .model import FR3, FR3Limits
 #: Acceleration fraction of point-to-point moves (``move_to``); see the module docstring.
 MOVE_ACCELERATION_FRACTION = 0.1
 
+#: Corner of the stream's target low-pass (rad/s, critically damped second order); see the module docstring.
+PREFILTER_RAD_S = 40.0
+
 
 class JointTargetFilter:
     """Per-joint jerk-limited tracking of a joint target (see the module docstring)."""
 
     def __init__(self, q0, *, limits: FR3Limits = FR3, velocity_fraction: float = 0.3,
                  acceleration_fraction: float = 0.3, jerk_fraction: float = 0.2,
-                 bandwidth: float = 40.0, position_margin: float = 0.05):
+                 bandwidth: float = 40.0, position_margin: float = 0.05, prefilter: float = PREFILTER_RAD_S):
         self.q = np.array(q0, dtype=float)
+        self.prefilter = float(prefilter)
+        self._p = self.q.copy()
+        self._pv = np.zeros_like(self.q)
         self.v = np.zeros_like(self.q)
         self.a = np.zeros_like(self.q)
         self.v_max = velocity_fraction * np.asarray(limits.dq_max, dtype=float)
@@ -72,16 +96,32 @@ class JointTargetFilter:
     def clip_target(self, target) -> np.ndarray:
         return np.clip(np.asarray(target, dtype=float), self.q_lo, self.q_hi)
 
+    def _smooth(self, target, dt: float) -> np.ndarray:
+        """One cycle of the target's low-pass (semi-implicit Euler); the clipped target itself without one."""
+        target = self.clip_target(target)
+        w = self.prefilter
+        if not w:
+            return target
+        acc = w * w * (target - self._p) - 2.0 * w * self._pv
+        self._pv = self._pv + acc * dt
+        self._p = self._p + self._pv * dt
+        return self._p
+
     def step(self, target, dt: float) -> np.ndarray:
         """Advance one cycle of ``dt`` seconds toward ``target``; returns the new commanded q."""
-        e = self.clip_target(target) - self.q
+        e = self._smooth(target, dt) - self.q
         mag = np.minimum(np.minimum(self.v_max, self.kp * np.abs(e)), np.sqrt(2.0 * self._a_brake * np.abs(e)))
         v_star = np.sign(e) * mag
         a_star = np.clip(self.kv * (v_star - self.v), -self.a_max, self.a_max)
         dj = self.j_max * dt
-        self.a = np.clip(a_star, self.a - dj, self.a + dj)
-        self.v = self.v + self.a * dt
-        self.q = self.q + self.v * dt
+        a = np.clip(a_star, self.a - dj, self.a + dj)
+        q = self.q + (self.v + a * dt) * dt
+        # the state is the stream's own backward differences, as the robot takes them (in floating point):
+        # a coast through missed cycles then extrapolates exactly what the robot does, with no rounding
+        # between the two that a long gap would amplify by 1 / dt^2
+        v = (q - self.q) / dt
+        self.a = (v - self.v) / dt
+        self.v, self.q = v, q
         return self.q
 
     def coast(self, dt: float) -> np.ndarray:
@@ -100,6 +140,7 @@ class JointTargetFilter:
         """The command for a robot state ``cycles`` robot cycles after the last one answered:
         coast through the ``cycles - 1`` the robot extrapolated, then one :meth:`step`."""
         for _ in range(int(cycles) - 1):
+            self._smooth(target, dt)
             self.coast(dt)
         return self.step(target, dt)
 

@@ -32,7 +32,8 @@ _POSE = slice(36, 52)
 _SSEQ = 52                                      # state sequence (odd while writing)
 _WRENCH = slice(53, 59)                         # O_F_ext_hat_K: the estimated external wrench, base frame
 _AFRAC = 59                                     # acceleration fraction of a move_to (0: the filter's own)
-_N = 60
+_ATBOUND = 60                                   # commands with a joint at the stream's acceleration bound
+_N = 61
 
 
 def _child(host, options, shared, stop, conn):
@@ -67,6 +68,7 @@ def _child(host, options, shared, stop, conn):
         buf[_POSE] = st.O_T_EE.reshape(-1)
         buf[_WRENCH] = st.wrench_ext
         buf[_TIME], buf[_CYCLES], buf[_MISSED] = st.time_s, a.cycles, a.missed_cycles
+        buf[_ATBOUND] = a.cycles_at_bound
         buf[_SSEQ] += 1
         if stop.is_set():
             a._stop.set()
@@ -166,6 +168,10 @@ class FrankaArmProcess:
     def missed_cycles(self) -> int:
         return int(self._buf[_MISSED])
 
+    @property
+    def cycles_at_bound(self) -> int:
+        return int(self._buf[_ATBOUND])
+
     def _write_target(self, q) -> None:
         # one writer at a time (the loop's thread, or its watchdog's while the loop stalls): the sequence
         # lock the control process reads under only holds with a single writer
@@ -220,7 +226,7 @@ class FrankaArmProcess:
             self._buf[_AFRAC] = 0.0
 
     def stop(self, timeout: float = 5.0) -> None:
-        if self._proc is None:
+        if self._proc is None or self._proc.pid is None:  # never started (or its start failed)
             return
         self._stop.set()
         self._proc.join(timeout)
