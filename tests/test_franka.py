@@ -591,7 +591,7 @@ def test_stream_holds_through_simulator_stalls_with_the_force_loops_noise(new_si
     times the F/T noise (0.05 N rms), a new sample every millisecond. After a stall the simulator differences
     the stream across the gap (``a (n/2 + 1)`` and ``n a / (2 dt)`` for a stream at acceleration ``a``), so a
     stream whose acceleration the noise drives to its bound (3 rad/s^2, as it was) ends in a discontinuity
-    reflex within seconds (measured: 4 of 4 holds within 6 s); the stream's low-pass keeps it far below."""
+    reflex within seconds (measured: 6 of 6 holds, within 0.3-6 s); the stream's low-pass keeps it far below."""
     from robosand.app.franka import FrankaPartRobot
     from robosand.config import Config
     from robosand.devices.franka.model import HOME_Q
@@ -741,8 +741,8 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell, rate
         # the machine did not hold the loop's rate (nothing injected a stall): the watchdog, or more than
         # safety.max_overruns late ticks in a row together more than safety.stall_time behind, and the
         # supervisor retracted, as it must, ending the stroke off the part (the loop thread preempted on the
-        # two cores it shares with the simulator, the arm's control process and other work; docs/franka.md,
-        # "What holds the loop in a slow patch")
+        # two cores it shares with the simulator, the arm's control process and other work; at the press-in the
+        # virtual part's footprint solves, about 1 ms a tick; docs/franka.md, "What holds the loop in a slow patch")
         assert s["final_state"] != "sanding" and s["final_force_n"] < 2.0, s
         pytest.xfail(f"the loop stalled on this machine at {stalls[0].get('t_s')} s (a loop-stall retract)")
     assert "aborting the motion" not in sim.text() and "violation" not in sim.text().lower(), sim.text()[-3000:]
@@ -772,7 +772,7 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell, rate
     assert run.force.t.size == s["ticks"]
     assert float(np.max(run.force.measured_n)) == pytest.approx(s["max_force_n"], rel=1e-6)
     assert s["profile"] == str(arm_cell[1])
-    assert s["force_tracking_rmse_n"] <= 2.0, s  # the target (measured 1.55-1.58 N; docs/franka.md)
+    assert s["force_tracking_rmse_n"] <= 2.0, s  # the target (measured 1.73-1.80 N at 1 kHz; docs/franka.md)
 
 
 def test_teleop_simulator_killed_mid_run_exit_1_log_closed(new_sim, tmp_path):

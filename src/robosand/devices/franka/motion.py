@@ -24,10 +24,11 @@ acceleration bound half of the sanding time. A server that stalls for ``n`` cycl
 differences the stream across the gap (franka-sim does, below) sees a second difference of about
 ``a (n/2 + 1)`` and a third of about ``n a / (2 dt)`` for a stream at acceleration ``a``: at the
 bound (3 rad/s^2) a 4-cycle stall already breaks the FR3's 5,000 rad/s^3. With the low-pass at
-40 rad/s the stream's acceleration over the stroke is 0.55 rad/s^2 (median) instead of 2.1, and
-above 2 rad/s^2 5 % of the time instead of 50 % (the press-in, the force law's large swings of the
-push depth, the retract). The low-pass is part of the path that ``commission --backend franka``
-identifies, so the design knows its lag (2 / w = 50 ms).
+60 rad/s the stream's acceleration over the stroke is 0.78 rad/s^2 (median) instead of 2.1, and
+above 2 rad/s^2 11 % of the time instead of 50 % (the press-in, the force law's large swings of
+the push depth, the retract). The low-pass is part of the path that ``commission --backend franka``
+identifies, so the design knows its lag (2 / w = 33 ms; at 40 rad/s the design on that plant
+tracked the stroke's force 0.45 N worse).
 
 Point-to-point moves (:data:`MOVE_ACCELERATION_FRACTION`: home, the hover pose) run at a tenth
 of the FR3's acceleration (1 rad/s^2) because of what a server may do with an answer that arrives
@@ -60,7 +61,7 @@ from .model import FR3, FR3Limits
 MOVE_ACCELERATION_FRACTION = 0.1
 
 #: Corner of the stream's target low-pass (rad/s, critically damped second order); see the module docstring.
-PREFILTER_RAD_S = 40.0
+PREFILTER_RAD_S = 60.0
 
 
 class JointTargetFilter:
