@@ -591,7 +591,7 @@ def test_stream_holds_through_simulator_stalls_with_the_force_loops_noise(new_si
     times the F/T noise (0.05 N rms), a new sample every millisecond. After a stall the simulator differences
     the stream across the gap (``a (n/2 + 1)`` and ``n a / (2 dt)`` for a stream at acceleration ``a``), so a
     stream whose acceleration the noise drives to its bound (3 rad/s^2, as it was) ends in a discontinuity
-    reflex within seconds (measured: 6 of 6 holds, within 0.3-6 s); the stream's low-pass keeps it far below."""
+    reflex within seconds (measured: 9 of 9 holds, within 0.3-8 s); the stream's low-pass keeps it far below."""
     from robosand.app.franka import FrankaPartRobot
     from robosand.config import Config
     from robosand.devices.franka.model import HOME_Q
