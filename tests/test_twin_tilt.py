@@ -120,10 +120,40 @@ def test_tilted_footprint_in_partial_contact_lifts_the_rim():
             lo = d
     p = PAD_K * np.maximum(d - g[0] * X, 0.0) * A
     ref = p / p.sum() * math.pi * R * R / (dx * dx)
-    # cached on k g / F to 1 % of the full-contact limit: the rim's pressure within that
+    # exact in the slope's magnitude, on a direction node here: the rim's pressure within round-off
     assert np.max(np.abs(K - ref)) <= 0.02 * ref.max()
     assert K[:, X[0] > R / 3].sum() == 0.0  # the side the backing lifts from carries nothing
     assert tf.centroid(*g, F)[0] < -R / 3  # the pressure sits on the side the axis leans to
+
+
+def test_partial_contact_footprints_match_a_bisection_in_every_direction():
+    """In partial contact the footprint is W.1/W.2 on the tilted plane's gap at any slope: over 60 random
+    slopes (1.05-300x the full-contact limit, any direction, 0.3-30 N) within 1 % of the peak of an
+    independent bisection on the pad's cells (the direction nodes are half a degree apart), volume exact."""
+    from robosand.removal import pad_kernel
+    from robosand.twin.tilt import TiltedFootprints
+
+    dx = 2e-3
+    tf = TiltedFootprints(R, dx, PAD_K)
+    A = pad_kernel(R, dx) * dx * dx
+    h = A.shape[0] // 2
+    X, Y = np.meshgrid((np.arange(A.shape[0]) - h) * dx, (np.arange(A.shape[0]) - h) * dx)
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        F = rng.uniform(0.3, 30.0)
+        m = rng.uniform(1.05, 300.0) * F / (math.pi * R ** 2) / (PAD_K * R)
+        a = rng.uniform(-math.pi, math.pi)
+        gx, gy = m * math.cos(a), m * math.sin(a)
+        K = tf.footprint(gx, gy, F)
+        gap = gx * X + gy * Y
+        lo, hi = gap.min(), gap.max() + F / (PAD_K * A.sum())
+        for _ in range(200):
+            d = 0.5 * (lo + hi)
+            lo, hi = (lo, d) if (PAD_K * np.maximum(d - gap, 0.0) * A).sum() > F else (d, hi)
+        p = np.maximum(d - gap, 0.0) * A
+        ref = p / p.sum() * math.pi * R * R / (dx * dx)
+        assert K.sum() * dx * dx == pytest.approx(math.pi * R * R, rel=1e-9)
+        assert np.max(np.abs(K - ref)) <= 0.01 * ref.max(), (F, m, a)
 
 
 def _stroke(cfg, know, seed):

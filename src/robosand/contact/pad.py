@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["flat_approach", "paraboloid_approach", "solve_approach", "pressure", "tilted_contact",
+__all__ = ["flat_approach", "paraboloid_approach", "solve_approach", "SortedGap", "pressure", "tilted_contact",
            "torque_pressure", "contact_radius_partial", "paraboloid_force", "fit_pad_stiffness", "fit_pad_sweep"]
 
 
@@ -119,21 +119,36 @@ def solve_approach(gap, area, F, k: float, max_iter: int = 60) -> np.ndarray:
     return np.where(has & (F > 0), d, np.where(np.isfinite(gmin), gmin, 0.0))
 
 
+class SortedGap:
+    """W.2 on one row of gaps, solved exactly for any force: ``F(d) = k sum_{g_i < d} A_i (d - g_i)`` is
+    piecewise linear between the sorted gaps, so the segment that holds a force is found by bisection on
+    the forces at the breakpoints and ``d = (F / k + sum A g) / sum A`` over the points in contact. The
+    sort is done once; each :meth:`approach` costs a bisection."""
+
+    def __init__(self, gap: np.ndarray, area: np.ndarray, k: float):
+        gap, area = np.asarray(gap, dtype=float), np.asarray(area, dtype=float)
+        sup = np.isfinite(gap) & (area > 0)
+        self.k = float(k)
+        self.empty = not np.any(sup)
+        order = np.argsort(gap[sup], kind="stable")
+        self.gs, As = gap[sup][order], area[sup][order]
+        self.S = np.cumsum(As)
+        self.G = np.cumsum(As * self.gs)
+        self.Fb = self.k * (self.gs * self.S - self.G)  # the force when the approach reaches each gap (nondecreasing)
+
+    def approach(self, F) -> np.ndarray:
+        """The approach ``d`` (m) at force ``F`` (N, scalar or array); the smallest gap where ``F <= 0``."""
+        F = np.asarray(F, dtype=float)
+        if self.empty:
+            return np.zeros(F.shape)
+        j = np.clip(np.searchsorted(self.Fb, F, side="right") - 1, 0, self.gs.size - 1)
+        d = (F / self.k + self.G[j]) / self.S[j]
+        return np.where(F > 0, d, self.gs[0])
+
+
 def _solve_sorted(gap: np.ndarray, area: np.ndarray, F: np.ndarray, k: float) -> np.ndarray:
-    """W.2 for one gap row and many forces, exactly: ``F(d) = k sum_{g_i < d} A_i (d - g_i)`` is piecewise
-    linear between the sorted gaps, so the segment that holds each force is found by bisection on
-    the forces at the breakpoints and ``d = (F / k + sum A g) / sum A`` over the points in contact."""
-    sup = np.isfinite(gap) & (area > 0)
-    if not np.any(sup):
-        return np.zeros(F.shape)
-    order = np.argsort(gap[sup], kind="stable")
-    gs, As = gap[sup][order], area[sup][order]
-    S = np.cumsum(As)
-    G = np.cumsum(As * gs)
-    Fb = k * (gs * S - G)  # the force when the approach reaches each gap (nondecreasing)
-    j = np.clip(np.searchsorted(Fb, F, side="right") - 1, 0, gs.size - 1)
-    d = (F / k + G[j]) / S[j]
-    return np.where(F > 0, d, gs[0])
+    """W.2 for one gap row and many forces, exactly (:class:`SortedGap`)."""
+    return SortedGap(gap, area, k).approach(F)
 
 
 def pressure(gap, d, k: float) -> np.ndarray:

@@ -21,19 +21,24 @@ the rim lifts (partial contact).
 :func:`robosand.removal.contact_footprint`: in full contact the footprint is affine in
 ``k g / F`` (W.1 with a linear gap), so it is the flat footprint plus two moment footprints, both
 solved once by the contact model at a small tilt (three stamps a tick, no solve); in partial
-contact each footprint is solved by the contact model, cached on ``k g / F`` to 1 % of the
-full-contact limit.
+contact each footprint is the contact model's W.1 and W.2 on the tilted plane's gap, exact in the
+slope's magnitude (one sort of the gap per direction, kept; a bisection per tick) and linear between
+direction nodes half a degree apart.
 """
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import numpy as np
 
 from ..config import Config
 from ..kinematics import tilt_axis
-from ..removal import RemovalMap, contact_footprint
+from ..contact.pad import SortedGap
+from ..removal import RemovalMap, contact_footprint, pad_kernel
+
+_DIRECTION_STEP = math.pi / 360  # rad: the direction nodes of the partial-contact footprints (half a degree)
 
 __all__ = ["PadDeflection", "TiltPlane", "TiltedFootprints", "TiltedRemovalMap", "backing_slope"]
 
@@ -90,7 +95,7 @@ class TiltedFootprints:
     """Removal footprints of a pad of radius ``R`` tilted by slope ``g`` (:func:`backing_slope`), on
     ``dx`` cells, for a compliant layer of modulus ``k`` (Pa/m): see the module."""
 
-    def __init__(self, R: float, dx: float, k: float, cache: int = 256):
+    def __init__(self, R: float, dx: float, k: float, cache: int = 32):
         self.R, self.dx, self.k = float(R), float(dx), float(k)
         f0 = 1.0
         self.flat = contact_footprint(TiltPlane(0.0, 0.0), (0.0, 0.0), f0, self.R, self.dx, self.k)
@@ -112,26 +117,52 @@ class TiltedFootprints:
         self._cxx = float(self.moment_x.sum(0) @ off) / s0
         self._cyy = float(self.moment_y.sum(1) @ off) / s0
         self._off = off
-        self._q = 0.01 * self.beta_full
-        self._cache: dict = {}
+        # partial contact: the disk's cells and areas, and the W.2 solver of the unit gap u . r per direction
+        self._cells = inside
+        self._xy = np.column_stack([X[inside], Y[inside]])
+        self._area = pad_kernel(self.R, self.dx)[inside] * self.dx * self.dx
+        self._dirs: OrderedDict = OrderedDict()
         self._cache_size = int(cache)
 
     def full_contact(self, gx: float, gy: float, force: float) -> bool:
         """Whether the whole disk presses at slope ``(gx, gy)`` and ``force`` (N)."""
         return self.k * math.hypot(gx, gy) <= self.beta_full * force
 
+    def _direction(self, i: int):
+        """The unit gap ``u . r`` of direction node ``i`` over the disk's cells, and its W.2 solver (kept for
+        the last ``cache`` directions)."""
+        hit = self._dirs.get(i)
+        if hit is None:
+            a = i * _DIRECTION_STEP
+            u = self._xy @ np.array([math.cos(a), math.sin(a)])
+            hit = (u, SortedGap(u, self._area, self.k))
+            self._dirs[i] = hit
+            if len(self._dirs) > self._cache_size:
+                self._dirs.popitem(last=False)
+        else:
+            self._dirs.move_to_end(i)
+        return hit
+
+    def _partial_at(self, i: int, b: float) -> np.ndarray:
+        """The footprint's cell values at direction node ``i`` and ``|k g / F|`` = ``b`` (1/m): W.1 on the gap
+        ``(b / k) u . r`` at 1 N, normalized to ``pi R^2 / dx^2``."""
+        u, solver = self._direction(i)
+        # the gap (b/k) u at 1 N is the unit gap u at (k/b) N scaled by b/k: the same footprint
+        p = np.maximum(float(solver.approach(self.k / b)) - u, 0.0) * self._area
+        return p * (math.pi * self.R ** 2 / (self.dx * self.dx) / p.sum())
+
     def partial(self, gx: float, gy: float, force: float) -> np.ndarray:
-        """The footprint in partial contact, solved by the contact model (cached on ``k g / F``)."""
+        """The footprint in partial contact, solved by the contact model (W.1, W.2) for the slope's magnitude
+        exactly and interpolated linearly between direction nodes ``_DIRECTION_STEP`` apart (the footprint
+        depends on ``k g / F`` only; each node's sort is kept, so a tick costs two bisections)."""
         bx, by = self.k * gx / force, self.k * gy / force
-        key = (round(bx / self._q), round(by / self._q))
-        K = self._cache.get(key)
-        if K is None:
-            if len(self._cache) >= self._cache_size:
-                self._cache.clear()
-            # the footprint depends on k g / F only: solve it at F = 1 N with the slope scaled so
-            gq = (key[0] * self._q / self.k, key[1] * self._q / self.k)
-            K = contact_footprint(TiltPlane(*gq), (0.0, 0.0), 1.0, self.R, self.dx, self.k)
-            self._cache[key] = K
+        a = math.atan2(by, bx) / _DIRECTION_STEP
+        i = math.floor(a)
+        w = a - i
+        b = math.hypot(bx, by)
+        cells = (1.0 - w) * self._partial_at(i, b) + w * self._partial_at(i + 1, b) if w else self._partial_at(i, b)
+        K = np.zeros(self.flat.shape)
+        K[self._cells] = cells
         return K
 
     def footprint(self, gx: float, gy: float, force: float) -> np.ndarray:
