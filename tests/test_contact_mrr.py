@@ -65,7 +65,9 @@ def test_centreline_depth_closed_form_partial_contact():
                           "interior's end |x| = A - R, where the rim sits while the centre dwells at the reversal at "
                           "2.6-10 N (an annulus of contact below 18 N): 16 % deep there; without the last 5 / 20 mm "
                           "1.94 / 0.90 %. The law with the speed's variation along the pad's line integral (second "
-                          "order) gave 2.21 / 2.13 / 1.31 %: not kept (docs/contact.md)", strict=True)
+                          "order) gave 2.21 / 2.13 / 1.31 %; the law inverting C.1 with the speed at each point of "
+                          "the line (the path known ahead) 6.31 / 6.48 / 2.03 % and 3.53 % on (8, 8): not kept "
+                          "(docs/contact.md)", strict=True)
 @pytest.mark.parametrize("kx,ky", [(-1.0, -1.0), (-1.0, 1.0)])
 def test_contact_law_concave_along_the_motion(flat, kx, ky):
     s = Curvature(kx, ky)
