@@ -73,8 +73,8 @@ def test_map_aware_on_curved_panels_on_the_profile_within_twice_the_optimum(curv
     the stack on the odd twin's commissioned profile: the final map's RMS error against the target within 2x of
     the optimum's (docs/target.md's metric), or within 2x of the loop optimum's where the loop's slew limits make
     that more than 1.3x the optimum's (the moose nose: measured 1.34x on seed 0, 1.74x / 1.86x on seeds 1 / 2).
-    Measured (seeds 0-2): sidewall 1.43x / 1.45x / 1.39x; moose nose 2.39x / 2.79x / 2.84x the optimum,
-    1.79x / 1.61x / 1.53x the loop optimum (docs/target.md, "Curved parts")."""
+    Measured (seeds 0-2): sidewall 1.32x / 1.33x / 1.38x; moose nose 2.49x / 2.58x / 2.67x the optimum,
+    1.87x / 1.48x / 1.44x the loop optimum (docs/target.md, "Curved parts")."""
     from robosand.depthmap.forceloop import ClosedForceLoop, measure_response
     from robosand.profile import knowledge
 
@@ -106,8 +106,8 @@ def _bowl():  # the moose nose upside down: concave both ways (the pad presses a
 
 
 # (part, seed): convex both ways (three bumps; seed 0's sigma of 45.0 mm makes the raster 9 lanes, one over the peak:
-# 3.17x with the forecast's time spread evenly between the lanes, 1.84x with it on the lanes), concave both ways,
-# convex one way (bowl seed 1 and sidewall seed 2 are left out for the suite's time)
+# 3.17x with the forecast's time spread evenly between the lanes, 1.84x with it on the lanes, 1.73x with the plan cell
+# at a sixteenth of the force bound), concave both ways, convex one way (bowl seed 1 and sidewall seed 2 are left out for the suite's time)
 IDEAL_CASES = [pytest.param("moose-nose", 0, id="moose-nose-seed0"),
                pytest.param("moose-nose", 1, id="moose-nose-seed1"), pytest.param("moose-nose", 2, id="moose-nose-seed2"),
                pytest.param("bowl", 0, id="bowl-seed0"), pytest.param("sidewall", 1, id="sidewall-seed1")]

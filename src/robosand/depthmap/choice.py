@@ -34,8 +34,9 @@ class FieldChoice:
                  smooth: float = 5e-3, used_radius: float | None = None, response=None, plan_speed=None,
                  slew_weight: float = 0.3, surface=None, pad_stiffness: float | None = None,
                  plan_force: float | None = None, fine_footprint: bool = True, off_plan_zero: bool | None = None,
-                 contact_slew_factor: float = 10.0):
+                 contact_slew_factor: float = 10.0, cell_force: float = 1.0 / 16.0):
         g = target.grid
+        self.cell_force = float(cell_force)
         self.surface = surface
         curved = surface is not None
         self.fine_footprint = bool(fine_footprint)
@@ -74,12 +75,13 @@ class FieldChoice:
         self.plan_speed = plan_speed
 
     def _contact_cell(self) -> float:
-        """The plan cell on a curved part: ``R / 4`` scaled by the contact patch's size at a quarter of the force
-        bound, ``sqrt(A / (pi R^2))`` (the pad's disk in full contact: ``R / 4`` as on a flat part), at least
-        ``R / 8``: the plan resolves what the narrower patch removes."""
+        """The plan cell on a curved part: ``R / 4`` scaled by the contact patch's size at ``cell_force`` times the
+        force bound (default a sixteenth: a bump's planned force is mostly low, 1.5 N median and 6.6 N mean on the
+        moose nose), ``sqrt(A / (pi R^2))`` (the pad's disk in full contact: ``R / 4`` as on a flat part), at least
+        ``R / 8``: the plan resolves what the narrower patch removes (docs/target.md, "Curved parts")."""
         from ..contact.mrr import contact_area
 
-        a = float(contact_area(self.surface, np.array([self._centre]), np.array([0.25 * self.max_force]),
+        a = float(contact_area(self.surface, np.array([self._centre]), np.array([self.cell_force * self.max_force]),
                                self.pad_stiffness, self.R)[0])
         share = min(max(a / (math.pi * self.R ** 2), 0.25), 1.0)
         return self.R / 4 * math.sqrt(share)
