@@ -339,3 +339,35 @@ def outcomes(fired, detections, t, state, end_t: float) -> list[dict]:
             out.append({"kind": d["kind"], "spec": None, "injected": False, "start_s": None, "fired_s": None,
                         "t_s": d["t_s"], "detected_after_ms": None, "action": d["action"], "outcome": DETECTED})
     return out
+
+
+def run_faults(injector, specs, events, detections, t, state, rate: float) -> list[dict]:
+    """The summary's faults of one run: with an ``injector``, one entry per injected fault and per
+    detection no injected fault explains (:func:`outcomes`); otherwise the fault ``events`` the loop saw,
+    each against the ``specs`` it was told of. ``t``, ``state``: the record's tick times and supervisor
+    states; ``rate`` the loop's (Hz)."""
+    t = np.asarray(t, dtype=float)
+    if injector is not None:
+        end_t = float(t[-1]) if t.size else 0.0
+        stalls = [sp.duration for sp in specs if sp.kind == "loop-stall"]
+        gap = min(max(stalls, default=0.0), max(end_t, 0.0)) + 2.0 / rate
+        return outcomes(injector.fired(), _merge_stall_detections(detections, gap), t, state, end_t)
+    faults = []
+    for ev in events:
+        starts = [sp.start for sp in specs if sp.kind == ev["kind"] and sp.start <= ev["t_s"] + 1e-9]
+        faults.append({"kind": ev["kind"], "t_s": ev["t_s"],
+                       "detected_after_ms": 1e3 * (ev["t_s"] - max(starts)) if starts else None,
+                       "action": ev["action"], "injected": bool(starts)})
+    return faults
+
+
+def _merge_stall_detections(detections: list[dict], gap: float) -> list[dict]:
+    """One loop stall seen twice (the watchdog during it, the supervisor on the late tick after it, within
+    ``gap`` seconds: the longest injected stall plus two ticks) counts once."""
+    out: list[dict] = []
+    for d in detections:
+        if d["kind"] == "loop-stall" and out and any(o["kind"] == "loop-stall" and 0.0 <= d["t_s"] - o["t_s"] <= gap
+                                                     for o in out[-3:]):
+            continue
+        out.append(d)
+    return out

@@ -477,6 +477,7 @@ class OperatorLoop:
             raise err
 
     def summary(self, realtime: bool) -> dict:
+        from .faults import run_faults
         from .numbers import RunSamples, excluded, fault_spans, force_tracking_rmse
 
         r = self.record.arrays()
@@ -486,22 +487,8 @@ class OperatorLoop:
         comp = r["compute_s"]
         per = r["period_s"][1:]
         jitter = np.abs(per - 1.0 / self.s.rate) if realtime and per.size else np.zeros(1)
-        faults = []
-        specs = self.fault_specs
-        if self.injector is not None:
-            from .faults import outcomes
-
-            end_t = float(r["t"][-1]) if r["t"].size else 0.0
-            stalls = [sp.duration for sp in self.fault_specs if sp.kind == "loop-stall"]
-            gap = min(max(stalls, default=0.0), max(end_t, 0.0)) + 2.0 / self.s.rate
-            faults = outcomes(self.injector.fired(), _merge_stall_detections(self._detections, gap), r["t"],
-                              r["state"], end_t)
-        else:
-            for ev in self.fault_events:
-                starts = [sp.start for sp in specs if sp.kind == ev["kind"] and sp.start <= ev["t_s"] + 1e-9]
-                faults.append({"kind": ev["kind"], "t_s": ev["t_s"],
-                               "detected_after_ms": 1e3 * (ev["t_s"] - max(starts)) if starts else None,
-                               "action": ev["action"], "injected": bool(starts)})
+        faults = run_faults(self.injector, self.fault_specs, self.fault_events, self._detections, r["t"],
+                            r["state"], self.s.rate)
         return {
             "ticks": int(r["t"].size), "rate_hz": self.s.rate, "duration_s": float(r["t"][-1]) if r["t"].size else 0.0,
             "mode": self.s.mode, "mode_changes": self.mode_changes, "realtime": realtime,
@@ -517,14 +504,3 @@ class OperatorLoop:
             "final_force_n": float(r["f_meas"][-1]) if r["f_meas"].size else 0.0,
         }
 
-
-def _merge_stall_detections(detections: list[dict], gap: float) -> list[dict]:
-    """One loop stall seen twice (the watchdog during it, the supervisor on the late tick after it, within
-    ``gap`` seconds: the longest injected stall plus two ticks) counts once."""
-    out: list[dict] = []
-    for d in detections:
-        if d["kind"] == "loop-stall" and out and any(o["kind"] == "loop-stall" and 0.0 <= d["t_s"] - o["t_s"] <= gap
-                                                     for o in out[-3:]):
-            continue
-        out.append(d)
-    return out
