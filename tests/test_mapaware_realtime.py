@@ -415,3 +415,31 @@ def test_the_arm_run_keeps_the_map_aware_law_on_the_loop_clock():
         assert np.any(run.map_law.choice.field.g != g0)  # a gradient step on a field planned for no removal yet
     finally:
         clocks[0].use_clock(None)
+
+
+# ---- the curved part's stamp: both force nodes from one gap --------------------------------------------------
+
+def test_the_curved_stamp_solves_both_force_nodes_at_once_and_stamps_the_same_map():
+    # RemovalMap.add on a curved part splits each tick's depth between the two force nodes around its force; their
+    # footprints come from one call (one gap of the shape under the pad for both: 8.5 -> 5.1 ms a miss here). The
+    # map written out here, one contact_footprint per node and a stamp each, is the same to the bit.
+    from robosand.removal import RemovalMap
+    from robosand.removal.footprints import _force_nodes, contact_footprint
+
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **SIDEWALL_BUMP)
+    est = run.map_law.estimate.map
+    g, rng = est.grid, np.random.default_rng(3)
+    new = RemovalMap(g, est.R, surface=est.surface, pad_stiffness=est.pad_stiffness)
+    ref = RemovalMap(g, est.R, surface=est.surface, pad_stiffness=est.pad_stiffness)
+    cells = 0
+    for _ in range(12):
+        x = rng.uniform(g.x0 + 0.03, g.x0 + g.dx * g.nx - 0.03)
+        y = rng.uniform(g.y0 + 0.03, g.y0 + g.dx * g.ny - 0.03)
+        f, w = rng.uniform(0.5, 35.0), rng.uniform(1e-9, 1e-7)
+        new.add(x, y, w, f)
+        for (j, F, c) in _force_nodes(np.array([f]), 1.0, ref.force_step, 1e-6):
+            K = contact_footprint(ref.surface, (x, y), float(F[0]), ref.R, g.dx, ref.pad_stiffness)
+            ref.stamp(x, y, w * float(c[0]), K)
+            cells += int(np.count_nonzero(K))
+    assert cells > 12 * 1000  # footprints on the part, not off it
+    assert np.array_equal(new.depth, ref.depth) and new.depth.max() > 0

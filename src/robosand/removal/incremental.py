@@ -58,16 +58,18 @@ class RemovalMap:
                 return
             (j1, F1, c1), (j2, F2, c2) = _force_nodes(np.array([float(force)]), 1.0, self.force_step, 1e-6)
             row = self.surface.key_rows(np.array([[x, y]]), self.R)[0].tobytes()
-            for j, Fn, c in ((int(j1[0]), float(F1[0]), float(c1[0])), (int(j2[0]), float(F2[0]), float(c2[0]))):
-                if c == 0.0:
-                    continue
-                K = self._footprints.get((row, j))
-                if K is None:
-                    if len(self._footprints) > 4096:
-                        self._footprints.clear()
-                    K = contact_footprint(self.surface, (x, y), Fn, self.R, self.grid.dx, self.pad_stiffness)
+            nodes = [(int(j), float(Fn), float(c)) for j, Fn, c in ((j1[0], F1[0], c1[0]), (j2[0], F2[0], c2[0]))
+                     if c != 0.0]
+            new = [(j, Fn) for j, Fn, _ in nodes if (row, j) not in self._footprints]
+            if new:  # the missing nodes' footprints in one call: one gap of the shape under the pad for both
+                if len(self._footprints) + len(new) > 4097:
+                    self._footprints.clear()
+                Ks = contact_footprint(self.surface, (x, y), np.array([Fn for _, Fn in new]), self.R, self.grid.dx,
+                                       self.pad_stiffness)
+                for (j, _), K in zip(new, Ks):
                     self._footprints[(row, j)] = K
-                self.stamp(x, y, w * c, K)
+            for j, _, c in nodes:
+                self.stamp(x, y, w * c, self._footprints[(row, j)])
             self.total_weight += w
             return
         self.stamp(x, y, w, self.kernel)
