@@ -419,15 +419,22 @@ def test_the_arm_run_keeps_the_map_aware_law_on_the_loop_clock():
 
 # ---- the curved part's stamp: both force nodes from one gap --------------------------------------------------
 
-def test_the_curved_stamp_solves_both_force_nodes_at_once_and_stamps_the_same_map():
+@pytest.fixture(scope="module")
+def sidewall_run():
+    """The sidewall bump raster, sanded 1.2 s in simulated time (pressing from 0.6 s: a depth that is not zero)."""
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **SIDEWALL_BUMP)
+    run.loop.run(1.2, realtime=False)
+    return run
+
+
+def test_the_curved_stamp_solves_both_force_nodes_at_once_and_stamps_the_same_map(sidewall_run):
     # RemovalMap.add on a curved part splits each tick's depth between the two force nodes around its force; their
     # footprints come from one call (one gap of the shape under the pad for both: 8.5 -> 5.1 ms a miss here). The
     # map written out here, one contact_footprint per node and a stamp each, is the same to the bit.
     from robosand.removal import RemovalMap
     from robosand.removal.footprints import _force_nodes, contact_footprint
 
-    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **SIDEWALL_BUMP)
-    est = run.map_law.estimate.map
+    est = sidewall_run.map_law.estimate.map
     g, rng = est.grid, np.random.default_rng(3)
     new = RemovalMap(g, est.R, surface=est.surface, pad_stiffness=est.pad_stiffness)
     ref = RemovalMap(g, est.R, surface=est.surface, pad_stiffness=est.pad_stiffness)
@@ -443,3 +450,38 @@ def test_the_curved_stamp_solves_both_force_nodes_at_once_and_stamps_the_same_ma
             cells += int(np.count_nonzero(K))
     assert cells > 12 * 1000  # footprints on the part, not off it
     assert np.array_equal(new.depth, ref.depth) and new.depth.max() > 0
+
+
+def test_the_guard_room_under_a_contact_footprint_is_its_definition_at_the_map_edges_and_inside(sidewall_run):
+    # least_room with a contact footprint (a curved part): the least room over the window's cells (every step-th)
+    # that the footprint presses, each divided by its relative pressure there; written out here cell by cell, at
+    # points inside the map and where its edge cuts the window, at the pad's step and the look-ahead's
+    from robosand.depthmap.guard import least_room
+
+    est, ch = sidewall_run.map_law.estimate, sidewall_run.map_law.choice
+    g, K = est.grid, ch._guard_K
+    n, hk, peak = K.shape[0], K.shape[0] // 2, float(K.max())
+    room_all = ch._ceiling - est.depth
+    assert est.depth.max() > 0
+    rng = np.random.default_rng(11)
+    checked = {"inside": 0, "edge": 0}
+    for k in range(100):
+        x = rng.uniform(g.x0 - 0.02, g.x0 + g.dx * g.nx + 0.02)
+        y = rng.uniform(g.y0 - 0.02, g.y0 + g.dx * g.ny + 0.02)
+        step = (1, 4)[k % 2]
+        sy, sx = est.window(x, y)
+        got = least_room(ch._ceiling, est.depth, est.gx, est.gy, (sy, sx), x, y, ch.R, step, weight=K)
+        rows, cols = np.arange(sy.start, sy.stop)[::step], np.arange(sx.start, sx.stop)[::step]
+        # each cell's footprint entry by its own offset from the pad (0 off the footprint)
+        iy = np.rint((g.y[rows] - y) / g.dx).astype(int)[:, None] + hk + 0 * cols[None, :]
+        ix = np.rint((g.x[cols] - x) / g.dx).astype(int)[None, :] + hk + 0 * rows[:, None]
+        on = (iy >= 0) & (iy < n) & (ix >= 0) & (ix < n)
+        w = np.where(on, K[np.clip(iy, 0, n - 1), np.clip(ix, 0, n - 1)], 0.0)
+        pressed = w > 1e-6 * peak
+        v = room_all[np.ix_(rows, cols)][pressed] / w[pressed]
+        want = float(v.min()) if v.size else None
+        assert (got is None) == (want is None) and (got is None or got == want), (x, y, step, got, want)
+        if want is not None:
+            whole = sy.stop - sy.start == 2 * (est.map.h + 1) + 1 and sx.stop - sx.start == 2 * (est.map.h + 1) + 1
+            checked["inside" if whole else "edge"] += 1
+    assert checked["inside"] > 15 and checked["edge"] > 8, checked

@@ -23,6 +23,31 @@ import numpy as np
 __all__ = ["least_room", "memory_gains", "memory_bound", "brake_bound", "RoomBound"]
 
 
+def _run(i: np.ndarray, ok: np.ndarray, step: int):
+    """``(a, b)``: the ok indices are ``i[a:b]``, running by ``step``; None if they are not one such run."""
+    k = np.flatnonzero(ok)
+    if not k.size or k[-1] - k[0] != k.size - 1:
+        return None
+    a, b = int(k[0]), int(k[-1]) + 1
+    if i[b - 1] - i[a] != step * (b - 1 - a) or (b - a > 2 and not np.all(np.diff(i[a:b]) == step)):
+        return None
+    return a, b
+
+
+_PEAKS: dict = {}
+
+
+def _peak(weight: np.ndarray) -> float:
+    """``weight.max()``, kept per footprint array (a guard's footprint is looked up every tick, a few are in use, and
+    a footprint is never changed once made)."""
+    got = _PEAKS.get(id(weight))
+    if got is None or got[0] is not weight:
+        if len(_PEAKS) > 64:
+            _PEAKS.clear()
+        got = _PEAKS[id(weight)] = (weight, float(weight.max()))
+    return got[1]
+
+
 def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.ndarray, window, x: float, y: float,
                R: float, step: int = 1, weight: np.ndarray | None = None) -> float | None:
     """Least room ``ceiling - depth`` (m) over the cells under the pad centred at ``(x, y)``.
@@ -55,8 +80,12 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
     iy = np.rint(Y / dx).astype(np.int64) + hk
     okx, oky = (ix >= 0) & (ix < n), (iy >= 0) & (iy < n)
     W = np.zeros(room.shape)
-    W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
-    under = W > 1e-6 * float(weight.max())
+    cx, cy = _run(ix, okx, step), _run(iy, oky, step)
+    if cx is not None and cy is not None:  # the usual case: the footprint's cells a block of the window's
+        W[cy[0]:cy[1], cx[0]:cx[1]] = weight[iy[cy[0]]:iy[cy[1] - 1] + 1:step, ix[cx[0]]:ix[cx[1] - 1] + 1:step]
+    else:
+        W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
+    under = W > 1e-6 * _peak(weight)
     room = room[under] / W[under]
     return float(room.min()) if room.size else None
 
