@@ -287,3 +287,62 @@ def test_a_force_above_the_contact_force_while_idle_is_a_fault(load):
     assert 1.4 - 1e-9 <= t_un <= 1.4 + 0.011
     assert d_un.action is Action.RETRACT  # lift off whatever presses, then stop
     assert rec[-1][1].state is State.STOPPED
+
+
+# ---- the scripted operator re-presses after a recoverable fault -------------------------------------------------
+
+def _stroke_job(fault, seed=0, follow=True):
+    """The map-aware stroke over a uniform 4 um target (sanding from the lead-in's end, 3.3 s) with one fault."""
+    import numpy as np
+
+    from robosand.app.session import build_twin_run
+
+    cfg = Config().replace("teleop", scan_lines=100, scan_beams=100)
+    run = build_twin_run(cfg, mode="map-aware", rate=100.0, seed=seed, target_depth=4e-6, stroke_periods=2,
+                         faults=[fault])
+    if not follow:
+        run.script.follow(None)
+    s = run.loop.run(6.5, realtime=False)
+    r = run.loop.record.arrays()
+    return run, s, r, np.asarray(r["state"])
+
+
+@pytest.mark.parametrize("fault, seed", [("ft-dropout@4.5:0.2", 0), ("ft-dropout@4.5:0.2", 1),
+                                         ("loop-stall@4.6:0.05", 2), ("rpm-pin@4.5:0.1", 0)])
+def test_the_script_presses_again_after_a_recoverable_fault_once_the_force_is_off_the_part(fault, seed):
+    import numpy as np
+
+    run, s, r, st = _stroke_job(fault, seed)
+    contact = Config().safety.contact_force
+    kind, t_f = fault.split("@")[0], float(fault.split("@")[1].split(":")[0])
+    pressing = np.isin(st, ("approach", "sanding"))
+    before = (r["t"] > t_f - 0.5) & (r["t"] < t_f)
+    assert np.all(st[before] == "sanding") and r["f_meas"][before].min() > 3 * contact  # it was sanding
+    assert [ev["after"] for ev in run.script.resumed] == [kind], run.script.resumed
+    ev = run.script.resumed[0]
+    # the release: the loop idle, every measured force off the part (below the contact force), for the 0.1 s the
+    # trigger was let go; the supervisor had retracted on the fault before it
+    rel = (r["t"] >= ev["released_s"]) & (r["t"] < ev["t_s"])
+    assert rel.sum() >= 10 and np.all(st[rel] == "idle") and r["f_meas"][rel].max() < contact
+    k_f = int(np.searchsorted(r["t"], t_f))
+    assert "retract" in set(st[k_f:int(np.searchsorted(r["t"], ev["released_s"]))])
+    # then sanding again, on the part: at least 0.5 s of sanding at forces of the kind before the fault
+    again = r["t"] >= ev["t_s"]
+    assert st[again][0] == "approach" and (st[again] == "sanding").sum() >= 50
+    assert r["f_meas"][again & (st == "sanding")].max() > 3 * contact
+    assert s["final_state"] == "idle" and s["final_force_n"] < contact  # and the run ends off the part
+    assert any(f["kind"] == kind for f in s["faults"]) and pressing.sum() > 0
+
+
+def test_a_latching_fault_is_never_pressed_again_nor_a_fault_without_the_scripts_re_press():
+    import numpy as np
+
+    # an E-stop latches: stopped to the end, no re-press, nothing pressing after it
+    run, s, r, st = _stroke_job("estop@4.5:0.1")
+    after = r["t"] > 4.52
+    assert run.script.resumed == [] and s["final_state"] == "stopped"
+    assert not np.any(np.isin(st[after], ("approach", "sanding")))
+    # the same recoverable fault with the script's trigger held throughout (no re-press): the supervisor's rising
+    # edge keeps the pad off the part to the end
+    run, s, r, st = _stroke_job("ft-dropout@4.5:0.2", follow=False)
+    assert not np.any(np.isin(st[r["t"] > 4.52], ("approach", "sanding"))) and run.script.resumed == []

@@ -148,7 +148,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..runtime.faulty import inject
     from ..runtime.loop import LoopSettings, OperatorLoop
     from ..runtime.safety import SafetySupervisor
-    from ..runtime.scripted import PathScript
+    from ..runtime.scripted import PathScript, ReArm
 
     tc = cfg.teleop
     know = knowledge(None, cfg) if know is None else know
@@ -246,6 +246,11 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
                                  *((LawOnTheClock(map_law, float(mrr_law.omega(0.0))),) if map_law is not None else ())),
                         devices=(device, backend), logger=logger,
                         start_xy=(x0, y0), names={"mode": "--mode"})
+    if isinstance(device, ReArm) and mode == "map-aware":
+        # a scripted job toward a target: the operator re-presses after a recoverable fault, as a person does (the
+        # thesis's strokes in the other modes are experiments of a fixed span, replayed as they were run)
+        sup = loop.supervisor
+        device.follow(lambda: sup.state.value, lambda: sup.faults)
     if logger is not None:
         logger.log_scan(0.0, pts, nrm)
     return TwinRun(loop, backend, surface, part, pts, nrm, design, script=device, map_law=map_law, knowledge=know)

@@ -191,6 +191,7 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
     if log_path is not None:
         summary["log"] = str(log_path)
     summary["removal"] = _removal_metrics(run, cfg, know)
+    summary["resumed"] = list(getattr(run.script, "resumed", None) or [])  # the script's re-presses after faults
     if backend == "twin":
         d = run.backend.removal.depth  # what the twin's world removed (its truth), beside the prediction
         summary["twin_removal"] = {"max_depth_m": float(d.max()), "volume_m3": float(d.sum() * run.backend.grid.dx ** 2)}
@@ -215,6 +216,8 @@ def teleop(backend, robot_ip, ft_spec, panel_at, input_spec, wait_input, mode, d
                 *_target_rows(s.get("target")),
                 ("final state", s["final_state"])]
         rows += [(f"fault {f.get('spec') or f['kind']}", _fault_text(f)) for f in s["faults"]]
+        rows += [("resumed", f"after {r['after'] or 'a retract'}: released at {r['released_s']:.2f} s, pressing again at "
+                  f"{r['t_s']:.2f} s") for r in s.get("resumed", ())]
         table(rows)
 
     emit(summary, as_json, human)

@@ -21,8 +21,60 @@ from ..ports import TeleopInput
 BUTTON_NAMES = frozenset({"a", "b", "x", "y", "start", "back", "estop", "lb", "rb", "guide"})
 
 
+class ReArm:
+    """The operator's re-press after a recoverable fault, for a script that holds the trigger through a job.
+
+    The supervisor retracts on a fault and, once the measured force is off the part (below the contact force),
+    goes to idle; it approaches again only on a new press with no fault present (a rising edge: a trigger held
+    through a fault never restarts the robot). A real operator releases and presses again; a script does the
+    same when it is told the loop's state (:meth:`follow`): while it holds the trigger and the loop is idle
+    after pressing, it releases the trigger for ``release`` seconds, then presses. A latching fault (E-stop,
+    abort force, a frozen sensor, a pad that would not unload) stops the loop, and a stopped loop is never
+    re-pressed. ``resumed``: for each re-press that engaged the loop again, when the trigger was let go
+    (``released_s``), when it was pressed (``t_s``: the loop approaches from that tick) and the fault before it.
+    """
+
+    release = 0.1  # s: how long the re-press lets go of the trigger (an operator's release, 10 ticks at 100 Hz)
+
+    def follow(self, state, faults=None) -> None:
+        """Re-press after recoverable faults: ``state()`` gives the loop's safety state now (its value: ``"idle"``,
+        ``"approach"``, ...), ``faults()`` the faults reported so far (for :attr:`resumed`); None: never re-press."""
+        self._state, self._faults = state, faults
+        self._pressed_once = False
+        self._release_until = None
+        self._pending = self._pressed_at = None
+        self.resumed = []
+
+    def _rearm(self, t: float, trigger: float) -> float:
+        """The trigger to give at ``t`` for the script's ``trigger``: released while a re-press lets go."""
+        state = getattr(self, "_state", None)
+        if state is None or not trigger > 0.0:
+            return trigger
+        now = state()
+        pressing = now in ("approach", "sanding")
+        if pressing and self._pending is not None:
+            faults = self._faults() if self._faults is not None else ()
+            before = [f for f in faults if f.t <= self._pending]
+            self.resumed.append({"t_s": self._pressed_at, "released_s": self._pending,
+                                 "after": before[-1].kind if before else None})
+            self._pending = None
+        if self._release_until is not None:
+            if t < self._release_until:
+                return 0.0
+            self._release_until = None  # the press: a rising edge on this tick
+            self._pressed_at = float(t)
+            return trigger
+        if now == "idle" and self._pressed_once:
+            self._release_until = t + self.release
+            if self._pending is None:  # the first release since the loop pressed (a fault still present: again)
+                self._pending = float(t)
+            return 0.0
+        self._pressed_once = self._pressed_once or pressing
+        return trigger
+
+
 @dataclass
-class StrokeScript:
+class StrokeScript(ReArm):
     """The thesis's sinusoidal stroke (6.2, 7.1) as stick input.
 
     A lead-in first moves the pad, hovering, from the start point to ``x = -A`` along a
@@ -66,13 +118,13 @@ class StrokeScript:
             return TeleopInput(t, 0.0, 0.0, 0.0)
         w = self.peak_speed / A
         v = self.peak_speed * math.sin(w * (t - self.t0))
-        return TeleopInput(t, v / self.max_speed, 0.0, self.trigger)
+        return TeleopInput(t, v / self.max_speed, 0.0, self._rearm(t, self.trigger))
 
     def close(self) -> None:
         pass
 
 
-class PathScript:
+class PathScript(ReArm):
     """A planned path (e.g. an operator's raster, :func:`robosand.depthmap.paths.raster_path`) as stick input.
 
     The stick is the path's velocity over the loop's max speed, from ``t0`` on, with the
@@ -100,7 +152,7 @@ class PathScript:
             return TeleopInput(t, 0.0, 0.0, 0.0)  # released before the path (a press engages) and after it
         i = min(max(int(np.searchsorted(self._t, s, side="right")) - 1, 0), len(self._v) - 1)
         vx, vy = self._v[i]
-        return TeleopInput(t, vx / self.max_speed, vy / self.max_speed, self.trigger)
+        return TeleopInput(t, vx / self.max_speed, vy / self.max_speed, self._rearm(t, self.trigger))
 
     def close(self) -> None:
         pass
