@@ -18,7 +18,8 @@ Then the map-aware law in real time (target: tick compute p99 <= 1 ms at 100 Hz,
 4 um target (``--target 4um --periods 2``: the footprint choice), the 50 um bump under the scripted
 raster on the flat part (the planned field), and the same bump on the scanned sidewall part (its target
 from the part's heights above a robust fit of its curved nominal surface). Per scenario and rate: tick
-compute p50 / p99 in wall time and in the loop thread's CPU time, overruns, period jitter p99, the re-plan
+compute p50 / p99 in wall time and in the loop thread's CPU time, the whole tick's CPU p99 (the twin's world step and
+the law's bookkeeping too), overruns, the late ticks and what made each late, period jitter p99, the re-plan
 worker's time per step and the age of the field the tick swapped in (median of ``--repeats``), and the load
 average; a run whose sanding ended early prints why (the supervisor's fault, the late tick's period). ``--compare-seeds N`` also
 runs the whole bump raster (78.5 s) in real time and in simulated time on N seeds and prints the RMS
@@ -76,8 +77,25 @@ MAP_AWARE = {
 def _thread_cpu(loop) -> list:
     """The loop thread's CPU time over each tick's compute (the first stage's start to the last's end, as the loop's
     own ``compute_s`` spans it in wall time): what the tick costs, whatever else holds the cores meanwhile."""
-    cpu, t0 = [], [0]
-    sense, actuate = loop.sense, loop.actuate
+    return _tick_clocks(loop)["cpu"]
+
+
+def _schedstat(fd) -> tuple[int, int]:
+    """(ns on the CPU, ns runnable but waiting for it) of the calling thread (/proc/thread-self/schedstat)."""
+    a = os.pread(fd, 64, 0).split()
+    return int(a[0]), int(a[1])
+
+
+def _tick_clocks(loop) -> dict:
+    """Per tick, from the loop's thread: ``cpu`` its CPU time over the compute (ns); from the whole tick's end to the
+    next one's start (the wait, pacing included) ``wait_wall``, ``wait_cpu`` and ``wait_delay`` (runnable but not
+    running: another task held the core); over the whole tick (twin and bookkeeping too) ``tick_wall``,
+    ``tick_cpu``, ``tick_delay``. A late tick is then one of: the previous tick ran long (its CPU), the loop's
+    thread was kept off the core (run delay), or it slept past its wake-up (neither: the host ran something else
+    on the virtual CPU, or the thread waited for a lock)."""
+    out = {k: [] for k in ("cpu", "wait_wall", "wait_cpu", "wait_delay", "tick_wall", "tick_cpu", "tick_delay")}
+    t0, fd, last = [0], [None], [None]
+    sense, actuate, tick = loop.sense, loop.actuate, loop.tick
 
     def timed_sense(st):
         t0[0] = time.thread_time_ns()
@@ -85,10 +103,54 @@ def _thread_cpu(loop) -> list:
 
     def timed_actuate(st):
         actuate(st)
-        cpu.append(time.thread_time_ns() - t0[0])
+        out["cpu"].append(time.thread_time_ns() - t0[0])
 
-    loop.sense, loop.actuate = timed_sense, timed_actuate
-    return cpu
+    def timed_tick(st):
+        if fd[0] is None:  # opened by the loop's thread: its own schedstat
+            fd[0] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+        w0, c0, (_, d0) = time.perf_counter_ns(), time.thread_time_ns(), _schedstat(fd[0])
+        if last[0] is not None:
+            out["wait_wall"].append(w0 - last[0][0])
+            out["wait_cpu"].append(c0 - last[0][1])
+            out["wait_delay"].append(d0 - last[0][2])
+        ok = tick(st)
+        w1, c1, (_, d1) = time.perf_counter_ns(), time.thread_time_ns(), _schedstat(fd[0])
+        out["tick_wall"].append(w1 - w0)
+        out["tick_cpu"].append(c1 - c0)
+        out["tick_delay"].append(d1 - d0)
+        last[0] = (w1, c1, d1)
+        return ok
+
+    loop.sense, loop.actuate, loop.tick = timed_sense, timed_actuate, timed_tick
+    return out
+
+
+def late_ticks(period_s, clocks, rate: float) -> dict:
+    """The ticks that started more than a quarter period late (the loop's own lateness rule, at least 0.5 ms), each
+    put down to the largest of: the tick before ran long (its wall time past the period), the thread was kept off
+    the core while it waited (run delay), or it slept past its wake-up (the rest of the lateness): counts, and the
+    largest lateness (ms)."""
+    T = 1.0 / rate
+    per = np.asarray(period_s, dtype=float)[1:]
+    n = min(per.size, len(clocks["wait_wall"]))
+    per = per[:n]
+    late = per - T
+    prev_long = np.maximum(np.asarray(clocks["tick_wall"][:n], dtype=float) / 1e9 - T, 0.0)
+    delay = np.asarray(clocks["wait_delay"][:n], dtype=float) / 1e9
+    which = np.flatnonzero(late > max(0.25 * T, 5e-4))
+    out = {"late": int(which.size), "ran long": 0, "kept off the core": 0, "overslept": 0,
+           "max_late_ms": float(late.max() * 1e3) if n else 0.0}
+    for k in which:
+        parts = {"ran long": prev_long[k], "kept off the core": delay[k],
+                 "overslept": late[k] - prev_long[k] - delay[k]}
+        out[max(parts, key=parts.get)] += 1
+    return out
+
+
+def steal_s() -> float:
+    """The machine's steal time so far (s, all CPUs: /proc/stat), the time the host ran something else."""
+    with open("/proc/stat") as f:
+        return int(f.readline().split()[8]) / os.sysconf("SC_CLK_TCK")
 
 
 def what_ended_sanding(run) -> str:
@@ -117,15 +179,23 @@ def map_aware_run(scenario: str, rate: float, duration: float, realtime: bool = 
     from robosand.app.franka import LOOP_PRIORITY, loop_priority
 
     run = build_twin_run(Config(), mode="map-aware", rate=rate, seed=seed, **MAP_AWARE[scenario])
-    cpu = _thread_cpu(run.loop)
+    clocks = _tick_clocks(run.loop)
+    cpu = clocks["cpu"]
+    st0 = steal_s()
     with loop_priority(LOOP_PRIORITY if (fifo and realtime) else None):
         s = run.loop.run(duration, realtime=realtime)
-    comp = run.loop.record.arrays()["compute_s"]
+    s["steal_s"] = steal_s() - st0
+    rec = run.loop.record.arrays()
+    comp = rec["compute_s"]
+    s["late_ticks"] = late_ticks(rec["period_s"], clocks, rate)
+    tc = np.asarray(clocks["tick_cpu"], dtype=float) / 1e6
+    s["whole_tick_cpu_p99_ms"] = float(np.percentile(tc, 99)) if tc.size else 0.0
     s["tick_compute_p50_ms"] = float(np.median(comp) * 1e3) if comp.size else 0.0
     c = np.asarray(cpu, dtype=float) / 1e6
     s["tick_cpu_p50_ms"] = float(np.median(c)) if c.size else 0.0
     s["tick_cpu_p99_ms"] = float(np.percentile(c, 99)) if c.size else 0.0
     s["sanding_ended_by"] = what_ended_sanding(run)
+    s["resumed"] = list(getattr(run.script, "resumed", None) or [])
     return s, run.map_law.replan_stats, run
 
 
@@ -134,30 +204,45 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
     for scenario in MAP_AWARE:
         for rate in rates:
             p50, p99, cpu50, cpu99, over, jit, step, age, loads = [], [], [], [], [], [], [], [], []
+            whole, late, steal = [], [], []
             for _ in range(repeats):
                 l0 = os.getloadavg()[0]
                 s, st, _ = map_aware_run(scenario, rate, duration, fifo=fifo)
                 loads.append((l0, os.getloadavg()[0]))
                 if s["sanding_ended_by"] and not s["sanding_ended_by"].startswith("-"):
-                    print(f"  {scenario}, {rate:g} Hz: sanding ended by {s['sanding_ended_by']}", file=sys.stderr)
+                    again = "; ".join(f"after {r['after']}, pressing again at {r['t_s']:.2f} s" for r in s["resumed"])
+                    print(f"  {scenario}, {rate:g} Hz: sanding interrupted by {s['sanding_ended_by']}"
+                          + (f"; the script re-pressed: {again}" if again else ""), file=sys.stderr)
                 p50.append(s["tick_compute_p50_ms"])
                 p99.append(s["tick_compute_p99_ms"])
                 cpu50.append(s["tick_cpu_p50_ms"])
                 cpu99.append(s["tick_cpu_p99_ms"])
                 over.append(s["overruns"])
                 jit.append(s["period_jitter_p99_ms"])
+                whole.append(s["whole_tick_cpu_p99_ms"])
+                late.append(s["late_ticks"])
+                steal.append(s["steal_s"])
                 if st is not None and st["step_p50_ms"] is not None:
                     step.append(st["step_p50_ms"])
                     age.append(st["age_p50_ms"])
             load = f"{min(min(x) for x in loads):.1f}-{max(max(x) for x in loads):.1f}"
-            rows.append((scenario, f"{rate:g} Hz", _med(p50), _med(p99), _med(cpu50), _med(cpu99),
+            lt = {k: sum(x[k] for x in late) for k in ("late", "ran long", "kept off the core", "overslept")}
+            rows.append((scenario, f"{rate:g} Hz", _med(p50), _med(p99), _med(cpu50), _med(cpu99), _med(whole),
                          f"{int(np.median(over))} ({min(over)}-{max(over)})",
-                         _med(jit), _med(step) if step else "- (no field)", _med(age) if age else "-", load))
+                         f"{lt['late']}: {lt['ran long']} / {lt['kept off the core']} / {lt['overslept']} "
+                         f"(max {max(x['max_late_ms'] for x in late):.1f} ms)",
+                         _med(jit), _med(step) if step else "- (no field)", _med(age) if age else "-", load,
+                         f"{1e3 * float(np.median(steal)):.0f}"))
     print_table(f"The map-aware law in real time ({duration:g} s runs{'; the loop under SCHED_FIFO 40' if fifo else ''}; "
                 f"median (range) of {repeats}; the re-plan in a worker process)", rows,
                 ("scenario", "rate", "tick compute p50 (ms)", "tick compute p99 (ms)", "thread CPU p50 (ms)",
-                 "thread CPU p99 (ms)", "overruns", "period jitter p99 (ms)",
-                 "re-plan step p50 (ms)", "field age p50 (ms)", "load avg (1 min)"))
+                 "thread CPU p99 (ms)", "whole tick CPU p99 (ms)", "overruns",
+                 "late ticks: ran long / kept off the core / overslept", "period jitter p99 (ms)",
+                 "re-plan step p50 (ms)", "field age p50 (ms)", "load avg (1 min)", "steal (ms, all CPUs)"))
+    print("late ticks: started more than a quarter period late, summed over the repeats; each put down to the tick "
+          "before running past the period (the twin's world step and the law's bookkeeping count here), the loop's "
+          "thread runnable but kept off the core (other real-time work of the machine), or asleep past its wake-up "
+          "(no run delay: the host's steal, or a lock)")
 
 
 def compare_seeds(seeds: int, rate: float = 100.0, fifo: bool = False, first: int = 0) -> None:
