@@ -346,3 +346,17 @@ def test_a_latching_fault_is_never_pressed_again_nor_a_fault_without_the_scripts
     # edge keeps the pad off the part to the end
     run, s, r, st = _stroke_job("ft-dropout@4.5:0.2", follow=False)
     assert not np.any(np.isin(st[r["t"] > 4.52], ("approach", "sanding"))) and run.script.resumed == []
+
+
+def test_a_press_a_late_tick_swallowed_is_pressed_again():
+    import numpy as np
+
+    # a loop stall on the trigger's first press (the stroke presses at 3.30 s): the supervisor engages only on a
+    # press with no fault present, so the held trigger never started the job; the script presses again
+    run, s, r, st = _stroke_job("loop-stall@3.29:0.03")
+    assert [ev["after"] for ev in run.script.resumed] == ["loop-stall"], run.script.resumed
+    ev = run.script.resumed[0]
+    assert not np.any(np.isin(st[r["t"] < ev["t_s"]], ("approach", "sanding")))  # nothing pressed before
+    rel = (r["t"] >= ev["released_s"]) & (r["t"] < ev["t_s"])
+    assert rel.sum() >= 10 and r["f_meas"][rel].max() < Config().safety.contact_force
+    assert (st[r["t"] >= ev["t_s"]] == "sanding").sum() >= 100 and s["final_state"] == "idle"

@@ -27,8 +27,9 @@ class ReArm:
     The supervisor retracts on a fault and, once the measured force is off the part (below the contact force),
     goes to idle; it approaches again only on a new press with no fault present (a rising edge: a trigger held
     through a fault never restarts the robot). A real operator releases and presses again; a script does the
-    same when it is told the loop's state (:meth:`follow`): while it holds the trigger and the loop is idle
-    after pressing, it releases the trigger for ``release`` seconds, then presses. A latching fault (E-stop,
+    same when it is told the loop's state (:meth:`follow`): once it has held the trigger ``release`` seconds
+    with the loop idle (a fault retracted the pad, or a fault on the press's own tick swallowed the press), it
+    lets go for ``release`` seconds, then presses. A latching fault (E-stop,
     abort force, a frozen sensor, a pad that would not unload) stops the loop, and a stopped loop is never
     re-pressed. ``resumed``: for each re-press that engaged the loop again, when the trigger was let go
     (``released_s``), when it was pressed (``t_s``: the loop approaches from that tick) and the fault before it.
@@ -40,7 +41,7 @@ class ReArm:
         """Re-press after recoverable faults: ``state()`` gives the loop's safety state now (its value: ``"idle"``,
         ``"approach"``, ...), ``faults()`` the faults reported so far (for :attr:`resumed`); None: never re-press."""
         self._state, self._faults = state, faults
-        self._pressed_once = False
+        self._held_since = None
         self._release_until = None
         self._pending = self._pressed_at = None
         self.resumed = []
@@ -48,7 +49,10 @@ class ReArm:
     def _rearm(self, t: float, trigger: float) -> float:
         """The trigger to give at ``t`` for the script's ``trigger``: released while a re-press lets go."""
         state = getattr(self, "_state", None)
-        if state is None or not trigger > 0.0:
+        if state is None:
+            return trigger
+        if not trigger > 0.0:
+            self._held_since = None
             return trigger
         now = state()
         pressing = now in ("approach", "sanding")
@@ -62,14 +66,15 @@ class ReArm:
             if t < self._release_until:
                 return 0.0
             self._release_until = None  # the press: a rising edge on this tick
-            self._pressed_at = float(t)
+            self._pressed_at = self._held_since = float(t)
             return trigger
-        if now == "idle" and self._pressed_once:
+        if self._held_since is None:
+            self._held_since = float(t)
+        if now == "idle" and t - self._held_since >= self.release - 1e-9:
             self._release_until = t + self.release
             if self._pending is None:  # the first release since the loop pressed (a fault still present: again)
                 self._pending = float(t)
             return 0.0
-        self._pressed_once = self._pressed_once or pressing
         return trigger
 
 
