@@ -45,6 +45,7 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
     # 5.4-5.5 with the guard's room bound: p99 0.89 ms (flat bump; one overrun in one of two runs: a period the
     # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall).
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
+    clocks = _thread_clocks(run.loop)
     load0 = os.getloadavg()[0]
     with loop_priority(LOOP_PRIORITY):
         s = run.loop.run(duration, realtime=True)
@@ -65,9 +66,39 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert law.replan is None  # the run's end took the worker down
     if p99 > 1e-3 or s["overruns"]:
         # the target is not met on this machine every time (bench/loop.py --fifo, 20 s, load 4.4-6.5: p99 0.78-0.87 ms
-        # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a pass
-        pytest.xfail(f"{name}: tick compute p99 {p99 * 1e3:.3f} ms (target 1 ms), {s['overruns']} overruns (target 0) "
-                     f"at load average {load:.1f} on {os.cpu_count()} cores")
+        # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a
+        # pass, with what the thread itself spent (its CPU time) and how long it waited for a core while runnable
+        cpu = np.asarray(clocks["cpu"], dtype=float)
+        per = run.loop.record.arrays()["period_s"]
+        late = np.flatnonzero(per > 0.02)  # the ticks that missed their period
+        waited = [clocks["delay"][k] for k in late if k < len(clocks["delay"])]
+        pytest.xfail(f"{name}: tick compute p99 {p99 * 1e3:.3f} ms (target 1 ms; the whole tick's CPU time p99 "
+                     f"{np.percentile(cpu, 99) * 1e3:.3f} ms), {s['overruns']} overruns (target 0; periods "
+                     f"{', '.join(f'{per[k] * 1e3:.0f}' for k in late)} ms, runnable but off the core "
+                     f"{', '.join(f'{w * 1e3:.0f}' for w in waited)} ms of them) at load average {load:.1f} on "
+                     f"{os.cpu_count()} cores")
+
+
+def _thread_clocks(loop) -> dict:
+    """Per tick, from the loop's thread: ``cpu`` its CPU time over the tick's stages (s), ``delay`` how long it was
+    runnable but waiting for a core (s, /proc/thread-self/schedstat) from the tick before's end to this tick's end."""
+    out, fd, last = {"cpu": [], "delay": []}, [None], [0]
+    tick = loop.tick
+
+    def timed(st):
+        if fd[0] is None:
+            fd[0] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+            last[0] = int(os.pread(fd[0], 64, 0).split()[1])
+        c0 = time.thread_time_ns()
+        ok = tick(st)
+        out["cpu"].append((time.thread_time_ns() - c0) * 1e-9)
+        d = int(os.pread(fd[0], 64, 0).split()[1])
+        out["delay"].append((d - last[0]) * 1e-9)
+        last[0] = d
+        return ok
+
+    loop.tick = timed
+    return out
 
 
 # ---- simulated time: the schedule reproduces the re-plan on the tick ------------------------------------------
@@ -485,3 +516,24 @@ def test_the_guard_room_under_a_contact_footprint_is_its_definition_at_the_map_e
             whole = sy.stop - sy.start == 2 * (est.map.h + 1) + 1 and sx.stop - sx.start == 2 * (est.map.h + 1) + 1
             checked["inside" if whole else "edge"] += 1
     assert checked["inside"] > 15 and checked["edge"] > 8, checked
+
+
+def test_the_worker_runs_below_the_loop_whatever_the_loop_runs_at():
+    # forked from a loop under SCHED_FIFO 40 the worker runs under SCHED_FIFO 1 (the loop preempts it, processes at
+    # normal priority do not); from a loop at normal priority, at SCHED_OTHER and nice + 5
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **FLAT_RASTER)
+    law = run.map_law
+    for fifo in (True, False):
+        with loop_priority(LOOP_PRIORITY if fifo else None) as prio:
+            law.start_run(realtime=True)
+        try:
+            pid = law.replan._proc.pid
+            time.sleep(0.3)  # the worker has set itself up
+            if fifo and prio.realtime:
+                assert os.sched_getscheduler(pid) == os.SCHED_FIFO
+                assert 0 < os.sched_getparam(pid).sched_priority < LOOP_PRIORITY
+            elif not fifo:
+                assert os.sched_getscheduler(pid) == os.SCHED_OTHER
+                assert os.getpriority(os.PRIO_PROCESS, pid) == os.getpriority(os.PRIO_PROCESS, 0) + 5
+        finally:
+            law.end_run()

@@ -19,8 +19,11 @@ Where the step runs:
 Each shared block has a lock (a POSIX semaphore) that the tick only ever *tries*: when the worker holds it
 (writing a field, or reading the last snapshot) the tick keeps its field, or its snapshot, for this tick and
 tries again on the next one, so the tick never waits for the worker. A copy under the lock cannot be torn.
-The worker runs at a lower priority (``nice`` +5, and never under the loop's real-time policy, which a fork
-would inherit): on a loaded machine the loop's process gets the core first.
+The worker never runs at the loop's real-time priority, which a fork would inherit. Beside a loop at normal
+priority it runs at ``nice`` +5, so on a loaded machine the loop's process gets the core first; beside a loop
+under SCHED_FIFO it runs under SCHED_FIFO 1, the lowest real-time priority: the loop preempts it, processes at
+normal priority do not (at SCHED_OTHER on this 2-core machine at load 8-9 its 1 ms step took 10-19 ms, the field
+16-23 ms old when swapped in; at SCHED_FIFO 1 1.4-5.2 ms and 8-9 ms old; about 1 ms of a core every 10 ms).
 A thread was tried first: on this 2-core machine shared with other work, a worker thread preempted while
 holding the interpreter's lock stalled the loop (tick compute p99 31 ms, 171 overruns in 15 s at 100 Hz,
 load average 6-8, against 6.8 ms and 3 overruns with the re-plan on the tick in the same conditions).
@@ -235,12 +238,14 @@ class ProcessReplan:
 def _serve(field, inbox: SharedField, outbox: SharedField, rfd: int, wfd: int, n: int, nice: int) -> None:
     """The worker: wait for a snapshot, iterate the field on it, publish; until the pipe closes."""
     os.close(wfd)
-    try:  # never the loop's real-time policy (a fork inherits SCHED_FIFO): the worker yields to the loop
+    realtime_loop = False
+    try:  # never the loop's real-time priority (a fork inherits it): the lowest, so the worker yields to the loop
         if os.sched_getscheduler(0) != os.SCHED_OTHER:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            realtime_loop = True
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
     except (OSError, AttributeError):
         pass
-    if nice:
+    if nice and not realtime_loop:  # (module docstring)
         try:
             os.nice(nice)
         except OSError:
