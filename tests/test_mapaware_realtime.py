@@ -43,7 +43,10 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
     # cannot take the core mid-tick (at normal priority on this shared 2-core VM at load 5-8, preemption alone
     # made p99 2-7 ms and 1-4 overruns, with or without the map-aware law). Measured under SCHED_FIFO at load
     # 5.4-5.5 with the guard's room bound: p99 0.89 ms (flat bump; one overrun in one of two runs: a period the
-    # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall).
+    # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall). At load 7-9
+    # beside other SCHED_FIFO 50 / 80 processes (three runs of this test): p99 0.61-1.51 ms flat, 1.77-1.83 ms
+    # stroke (one run met both targets), 2.7-3.5 ms sidewall (6-26 overruns: its whole tick, 8-9 ms of CPU, runs
+    # past the period); the missed periods of 26-106 ms the thread asleep or runnable but off the core.
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
     clocks = _thread_clocks(run.loop)
     load0 = os.getloadavg()[0]
