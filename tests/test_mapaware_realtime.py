@@ -484,6 +484,16 @@ def test_the_curved_stamp_solves_both_force_nodes_at_once_and_stamps_the_same_ma
             cells += int(np.count_nonzero(K))
     assert cells > 12 * 1000  # footprints on the part, not off it
     assert np.array_equal(new.depth, ref.depth) and new.depth.max() > 0
+    # a full cache is emptied before a tick whose one node was cached and the other not: both are solved again
+    (j1, F1, _), _ = _force_nodes(np.array([f]), 1.0, new.force_step, 1e-6)
+    f2 = float(F1[0]) * 1.05  # between node j1 - 1 (not cached) and node j1 (cached)
+    new._footprints.update({(b"filler", -k): None for k in range(4096)})
+    new.add(x, y, w, f2)
+    for (j, F, c) in _force_nodes(np.array([f2]), 1.0, ref.force_step, 1e-6):
+        assert int(j[0]) in (int(j1[0]), int(j1[0]) - 1)
+        ref.stamp(x, y, w * float(c[0]), contact_footprint(ref.surface, (x, y), float(F[0]), ref.R, g.dx,
+                                                           ref.pad_stiffness))
+    assert np.array_equal(new.depth, ref.depth) and len(new._footprints) == 2
 
 
 def test_the_guard_room_under_a_contact_footprint_is_its_definition_at_the_map_edges_and_inside(sidewall_run):

@@ -62,8 +62,9 @@ class RemovalMap:
                      if c != 0.0]
             new = [(j, Fn) for j, Fn, _ in nodes if (row, j) not in self._footprints]
             if new:  # the missing nodes' footprints in one call: one gap of the shape under the pad for both
-                if len(self._footprints) + len(new) > 4097:
+                if len(self._footprints) + len(new) > 4097:  # full: start over (this tick's nodes solved anew)
                     self._footprints.clear()
+                    new = [(j, Fn) for j, Fn, _ in nodes]
                 Ks = contact_footprint(self.surface, (x, y), np.array([Fn for _, Fn in new]), self.R, self.grid.dx,
                                        self.pad_stiffness)
                 for (j, _), K in zip(new, Ks):
