@@ -43,8 +43,12 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
     # cannot take the core mid-tick (at normal priority on this shared 2-core VM at load 5-8, preemption alone
     # made p99 2-7 ms and 1-4 overruns, with or without the map-aware law). Measured under SCHED_FIFO at load
     # 5.4-5.5 with the guard's room bound: p99 0.89 ms (flat bump; one overrun in one of two runs: a period the
-    # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall).
+    # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall). At load 7-9
+    # beside other SCHED_FIFO 50 / 80 processes (three runs of this test): p99 0.61-1.51 ms flat, 1.77-1.83 ms
+    # stroke (one run met both targets), 2.7-3.5 ms sidewall (6-26 overruns: its whole tick, 8-9 ms of CPU, runs
+    # past the period); the missed periods of 26-106 ms the thread asleep or runnable but off the core.
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
+    clocks = _thread_clocks(run.loop)
     load0 = os.getloadavg()[0]
     with loop_priority(LOOP_PRIORITY):
         s = run.loop.run(duration, realtime=True)
@@ -65,9 +69,39 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert law.replan is None  # the run's end took the worker down
     if p99 > 1e-3 or s["overruns"]:
         # the target is not met on this machine every time (bench/loop.py --fifo, 20 s, load 4.4-6.5: p99 0.78-0.87 ms
-        # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a pass
-        pytest.xfail(f"{name}: tick compute p99 {p99 * 1e3:.3f} ms (target 1 ms), {s['overruns']} overruns (target 0) "
-                     f"at load average {load:.1f} on {os.cpu_count()} cores")
+        # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a
+        # pass, with what the thread itself spent (its CPU time) and how long it waited for a core while runnable
+        cpu = np.asarray(clocks["cpu"], dtype=float)
+        per = run.loop.record.arrays()["period_s"]
+        late = np.flatnonzero(per > 0.02)  # the ticks that missed their period
+        waited = [clocks["delay"][k] for k in late if k < len(clocks["delay"])]
+        pytest.xfail(f"{name}: tick compute p99 {p99 * 1e3:.3f} ms (target 1 ms; the whole tick's CPU time p99 "
+                     f"{np.percentile(cpu, 99) * 1e3:.3f} ms), {s['overruns']} overruns (target 0; periods "
+                     f"{', '.join(f'{per[k] * 1e3:.0f}' for k in late)} ms, runnable but off the core "
+                     f"{', '.join(f'{w * 1e3:.0f}' for w in waited)} ms of them) at load average {load:.1f} on "
+                     f"{os.cpu_count()} cores")
+
+
+def _thread_clocks(loop) -> dict:
+    """Per tick, from the loop's thread: ``cpu`` its CPU time over the tick's stages (s), ``delay`` how long it was
+    runnable but waiting for a core (s, /proc/thread-self/schedstat) from the tick before's end to this tick's end."""
+    out, fd, last = {"cpu": [], "delay": []}, [None], [0]
+    tick = loop.tick
+
+    def timed(st):
+        if fd[0] is None:
+            fd[0] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+            last[0] = int(os.pread(fd[0], 64, 0).split()[1])
+        c0 = time.thread_time_ns()
+        ok = tick(st)
+        out["cpu"].append((time.thread_time_ns() - c0) * 1e-9)
+        d = int(os.pread(fd[0], 64, 0).split()[1])
+        out["delay"].append((d - last[0]) * 1e-9)
+        last[0] = d
+        return ok
+
+    loop.tick = timed
+    return out
 
 
 # ---- simulated time: the schedule reproduces the re-plan on the tick ------------------------------------------
@@ -415,3 +449,104 @@ def test_the_arm_run_keeps_the_map_aware_law_on_the_loop_clock():
         assert np.any(run.map_law.choice.field.g != g0)  # a gradient step on a field planned for no removal yet
     finally:
         clocks[0].use_clock(None)
+
+
+# ---- the curved part's stamp: both force nodes from one gap --------------------------------------------------
+
+@pytest.fixture(scope="module")
+def sidewall_run():
+    """The sidewall bump raster, sanded 1.2 s in simulated time (pressing from 0.6 s: a depth that is not zero)."""
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **SIDEWALL_BUMP)
+    run.loop.run(1.2, realtime=False)
+    return run
+
+
+def test_the_curved_stamp_solves_both_force_nodes_at_once_and_stamps_the_same_map(sidewall_run):
+    # RemovalMap.add on a curved part splits each tick's depth between the two force nodes around its force; their
+    # footprints come from one call (one gap of the shape under the pad for both: 8.5 -> 5.1 ms a miss here). The
+    # map written out here, one contact_footprint per node and a stamp each, is the same to the bit.
+    from robosand.removal import RemovalMap
+    from robosand.removal.footprints import _force_nodes, contact_footprint
+
+    est = sidewall_run.map_law.estimate.map
+    g, rng = est.grid, np.random.default_rng(3)
+    new = RemovalMap(g, est.R, surface=est.surface, pad_stiffness=est.pad_stiffness)
+    ref = RemovalMap(g, est.R, surface=est.surface, pad_stiffness=est.pad_stiffness)
+    cells = 0
+    for _ in range(12):
+        x = rng.uniform(g.x0 + 0.03, g.x0 + g.dx * g.nx - 0.03)
+        y = rng.uniform(g.y0 + 0.03, g.y0 + g.dx * g.ny - 0.03)
+        f, w = rng.uniform(0.5, 35.0), rng.uniform(1e-9, 1e-7)
+        new.add(x, y, w, f)
+        for (j, F, c) in _force_nodes(np.array([f]), 1.0, ref.force_step, 1e-6):
+            K = contact_footprint(ref.surface, (x, y), float(F[0]), ref.R, g.dx, ref.pad_stiffness)
+            ref.stamp(x, y, w * float(c[0]), K)
+            cells += int(np.count_nonzero(K))
+    assert cells > 12 * 1000  # footprints on the part, not off it
+    assert np.array_equal(new.depth, ref.depth) and new.depth.max() > 0
+    # a full cache is emptied before a tick whose one node was cached and the other not: both are solved again
+    (j1, F1, _), _ = _force_nodes(np.array([f]), 1.0, new.force_step, 1e-6)
+    f2 = float(F1[0]) * 1.05  # between node j1 - 1 (not cached) and node j1 (cached)
+    new._footprints.update({(b"filler", -k): None for k in range(4096)})
+    new.add(x, y, w, f2)
+    for (j, F, c) in _force_nodes(np.array([f2]), 1.0, ref.force_step, 1e-6):
+        assert int(j[0]) in (int(j1[0]), int(j1[0]) - 1)
+        ref.stamp(x, y, w * float(c[0]), contact_footprint(ref.surface, (x, y), float(F[0]), ref.R, g.dx,
+                                                           ref.pad_stiffness))
+    assert np.array_equal(new.depth, ref.depth) and len(new._footprints) == 2
+
+
+def test_the_guard_room_under_a_contact_footprint_is_its_definition_at_the_map_edges_and_inside(sidewall_run):
+    # least_room with a contact footprint (a curved part): the least room over the window's cells (every step-th)
+    # that the footprint presses, each divided by its relative pressure there; written out here cell by cell, at
+    # points inside the map and where its edge cuts the window, at the pad's step and the look-ahead's
+    from robosand.depthmap.guard import least_room
+
+    est, ch = sidewall_run.map_law.estimate, sidewall_run.map_law.choice
+    g, K = est.grid, ch._guard_K
+    n, hk, peak = K.shape[0], K.shape[0] // 2, float(K.max())
+    room_all = ch._ceiling - est.depth
+    assert est.depth.max() > 0
+    rng = np.random.default_rng(11)
+    checked = {"inside": 0, "edge": 0}
+    for k in range(100):
+        x = rng.uniform(g.x0 - 0.02, g.x0 + g.dx * g.nx + 0.02)
+        y = rng.uniform(g.y0 - 0.02, g.y0 + g.dx * g.ny + 0.02)
+        step = (1, 4)[k % 2]
+        sy, sx = est.window(x, y)
+        got = least_room(ch._ceiling, est.depth, est.gx, est.gy, (sy, sx), x, y, ch.R, step, weight=K)
+        rows, cols = np.arange(sy.start, sy.stop)[::step], np.arange(sx.start, sx.stop)[::step]
+        # each cell's footprint entry by its own offset from the pad (0 off the footprint)
+        iy = np.rint((g.y[rows] - y) / g.dx).astype(int)[:, None] + hk + 0 * cols[None, :]
+        ix = np.rint((g.x[cols] - x) / g.dx).astype(int)[None, :] + hk + 0 * rows[:, None]
+        on = (iy >= 0) & (iy < n) & (ix >= 0) & (ix < n)
+        w = np.where(on, K[np.clip(iy, 0, n - 1), np.clip(ix, 0, n - 1)], 0.0)
+        pressed = w > 1e-6 * peak
+        v = room_all[np.ix_(rows, cols)][pressed] / w[pressed]
+        want = float(v.min()) if v.size else None
+        assert (got is None) == (want is None) and (got is None or got == want), (x, y, step, got, want)
+        if want is not None:
+            whole = sy.stop - sy.start == 2 * (est.map.h + 1) + 1 and sx.stop - sx.start == 2 * (est.map.h + 1) + 1
+            checked["inside" if whole else "edge"] += 1
+    assert checked["inside"] > 15 and checked["edge"] > 8, checked
+
+
+def test_the_worker_runs_below_the_loop_whatever_the_loop_runs_at():
+    # forked from a loop under SCHED_FIFO 40 the worker runs under SCHED_FIFO 1 (the loop preempts it, processes at
+    # normal priority do not); from a loop at normal priority, at SCHED_OTHER and nice + 5
+    run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **FLAT_RASTER)
+    law = run.map_law
+    for fifo in (True, False):
+        with loop_priority(LOOP_PRIORITY if fifo else None) as prio:
+            law.start_run(realtime=True)
+        try:
+            pid = law.replan._proc.pid
+            time.sleep(0.3)  # the worker has set itself up
+            if fifo and prio.realtime:
+                assert os.sched_getscheduler(pid) == os.SCHED_FIFO
+                assert 0 < os.sched_getparam(pid).sched_priority < LOOP_PRIORITY
+            elif not fifo:
+                assert os.sched_getscheduler(pid) == os.SCHED_OTHER
+                assert os.getpriority(os.PRIO_PROCESS, pid) == os.getpriority(os.PRIO_PROCESS, 0) + 5
+        finally:
+            law.end_run()
