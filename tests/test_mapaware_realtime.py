@@ -487,7 +487,7 @@ def test_the_curved_stamp_solves_both_force_nodes_at_once_and_stamps_the_same_ma
     # a full cache is emptied before a tick whose one node was cached and the other not: both are solved again
     (j1, F1, _), _ = _force_nodes(np.array([f]), 1.0, new.force_step, 1e-6)
     f2 = float(F1[0]) * 1.05  # between node j1 - 1 (not cached) and node j1 (cached)
-    new._footprints.update({(b"filler", -k): None for k in range(4096)})
+    new._footprints.update({(b"filler", -k): None for k in range(new._cache_max)})
     new.add(x, y, w, f2)
     for (j, F, c) in _force_nodes(np.array([f2]), 1.0, ref.force_step, 1e-6):
         assert int(j[0]) in (int(j1[0]), int(j1[0]) - 1)

@@ -12,6 +12,8 @@ from .flat import pad_kernel
 from .footprints import DEFAULT_PAD_STIFFNESS, _force_nodes, contact_footprint
 from .grid import Grid
 
+_CACHE_BYTES = 128 * 2 ** 20  # the contact footprints kept per map: at most this much memory (and 4096 of them)
+
 
 class RemovalMap:
     """A removal map that accumulates footprints as a loop sands (one stamp per tick).
@@ -33,6 +35,7 @@ class RemovalMap:
         self.pad_stiffness, self.force_step = float(pad_stiffness), float(force_step)
         self._footprints: dict = {}
         self.kernel = pad_kernel(self.R, float(grid.dx))
+        self._cache_max = int(min(4096, max(_CACHE_BYTES // self.kernel.nbytes, 16)))
         self.h = self.kernel.shape[0] // 2
         p = self.h + 1
         self._pad = p
@@ -62,7 +65,7 @@ class RemovalMap:
                      if c != 0.0]
             new = [(j, Fn) for j, Fn, _ in nodes if (row, j) not in self._footprints]
             if new:  # the missing nodes' footprints in one call: one gap of the shape under the pad for both
-                if len(self._footprints) + len(new) > 4097:  # full: start over (this tick's nodes solved anew)
+                if len(self._footprints) + len(new) > self._cache_max + 1:  # full: start over (this tick's nodes solved anew)
                     self._footprints.clear()
                     new = [(j, Fn) for j, Fn, _ in nodes]
                 Ks = contact_footprint(self.surface, (x, y), np.array([Fn for _, Fn in new]), self.R, self.grid.dx,
