@@ -20,7 +20,7 @@ the rim lifts (partial contact).
 :class:`TiltedFootprints` gives the removal footprint of a tilted pad through
 :func:`robosand.removal.contact_footprint`: in full contact the footprint is affine in
 ``k g / F`` (W.1 with a linear gap), so it is the flat footprint plus two moment footprints, both
-solved once by the contact model at a small tilt (three stamps a tick, no solve); in partial
+solved once by the contact model at a small tilt (summed, one stamp a tick, no solve); in partial
 contact each footprint is the contact model's W.1 and W.2 on the tilted plane's gap, exact in the
 slope's magnitude (one sort of the gap per direction, kept; a bisection per tick) and linear between
 direction nodes half a degree apart.
@@ -191,13 +191,14 @@ class TiltedFootprints:
 
 class TiltedRemovalMap(RemovalMap):
     """The twin's removal map: a square pad stamps the flat footprint (as :class:`RemovalMap`), a tilted
-    one the footprint of :class:`TiltedFootprints` (three stamps in full contact, one in partial)."""
+    one the footprint of :class:`TiltedFootprints` (one stamp a tick)."""
 
     def __init__(self, grid, R: float, pad_stiffness: float):
         super().__init__(grid, R)
         self.tilted = TiltedFootprints(R, grid.dx, pad_stiffness)
         # below this slope the moment stamps change the map by < 1e-9 of its depth: not stamped
         self._g_min = 1e-9 * self.tilted.beta_full / pad_stiffness
+        self._combined = np.empty_like(self.kernel)
 
     def add_tilted(self, x: float, y: float, w: float, force: float, gx: float, gy: float) -> None:
         """Add depth ``w`` (m, the flat pad's mean) under the pad at ``(x, y)`` pressing with ``force`` (N)
@@ -208,12 +209,12 @@ class TiltedRemovalMap(RemovalMap):
         if abs(gx) + abs(gy) <= self._g_min * force:
             self.stamp(x, y, w, self.kernel)
         elif tf.full_contact(gx, gy, force):
-            self.stamp(x, y, w, self.kernel)
-            c = w * tf.k / force
-            if gx:
-                self.stamp(x, y, c * gx, tf.moment_x)
-            if gy:
-                self.stamp(x, y, c * gy, tf.moment_y)
+            # W.1 affine in the slope: the flat footprint plus the two moment footprints, summed first, one stamp
+            K, c = self._combined, tf.k / force
+            np.multiply(tf.moment_x, c * gx, out=K)
+            K += self.kernel
+            K += (c * gy) * tf.moment_y
+            self.stamp(x, y, w, K)
         else:
             self.stamp(x, y, w, tf.partial(gx, gy, force))
         self.total_weight += w
