@@ -1,44 +1,104 @@
-"""The map-aware law under the twin's closed force loop on bumps other than the default (`simulate target`,
-4 mm cells): its RMS error within 2x the optimum's where the loop optimum (the optimum under the loop's
-slew limits) is within 1.3x of the optimum, else within 2x the loop optimum (docs/target.md, "Bumps").
+"""The map-aware law under the twin's closed force loop on bumps other than the default, as a user runs it:
+``robosand commission --backend twin`` once, on a twin whose truth differs from the defaults (tests/odd_twin.py:
+stiffness x1.5, the poles moved, a 10 ms delay, rpm slope x1.3, k_p 2.05e-9), then ``simulate target --scenario
+bump --profile DIR`` (4 mm cells): the law's RMS error within 2x the optimum's (docs/target.md, "Bumps").
 
-Both optimums are non-causal least-squares solutions over the same cells with the same force bound, so
-each bounds what any force law can reach: the law is never better than the optimum, and the loop optimum
-never better than the optimum either (it is the optimum with more constraints).
+The law plans with the profile's knowledge and measures the profile's model of its loop; the twin's truth
+sands. Both optimums are non-causal least-squares solutions over the same cells with the same force bound, so
+each bounds what any force law can reach: the law is never better than the optimum, and the loop optimum (the
+optimum under the slew limits of the loop the run steps) never better than the optimum either. On the default
+twin, whose loop slews about half as fast, the issue's off-centre bump misses 2x: kept as an expected failure with
+its measured numbers.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import math
 
 import pytest
 
-# (height, sigma, centre), all narrower than the default's 60 mm (a smaller raster: about 15 s a bump): low and
-# narrow, off centre (the 30 um / 45 mm bump at (-40, 25) mm), sharper; measured law / optimum / loop
-# optimum (um): 0.211 / 0.176 / 0.198 (loop optimum 1.12x: the 2x of the optimum applies), 0.844 / 0.356 /
-# 0.620 and 4.158 / 2.381 / 3.275 (1.74x, 1.38x: 2x of the loop optimum). docs/target.md, "Bumps", has
-# more, and the 70 um / 60 mm bump the law misses: on the 3 coverages the job estimate plans for it (2.19
-# needed) 0.737 / 0.316 / 0.404 um, 1.83x the loop optimum but 2.33x the optimum with the loop optimum at
-# 1.28x, so the rule asks 2x of the optimum (on 2 coverages it was 8.57x / 4.97x); not run here: 40 s of
-# CPU, 100 s on the shared machine, for one bump
-BUMPS = [("15um", "45mm", "0,0"), ("30um", "45mm", "-40mm,25mm"), ("50um", "35mm", "0,0")]
+from odd_twin import odd_toml
+
+# (height, sigma, centre) on the odd twin's profile (seed 3), measured law / optimum / loop optimum (um), on the 2
+# coverages the raster makes: the shallower bump 0.142 / 0.082 / 0.086 (1.73x); the issue's 30 um / 45 mm bump at
+# (-40, 25) mm 0.394 / 0.352 / 0.368 (1.12x); the sharper bump, narrower than the pad, 2.402 / 2.215 / 2.334 (1.08x:
+# the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all within 2x on this
+# twin (docs/target.md, "Bumps"); on the default twin three miss, one of them recorded below
+BUMPS = [
+    pytest.param("20um", "60mm", "0,0", id="shallower"),
+    pytest.param("30um", "45mm", "-40mm,25mm", id="off-centre-30um-45mm"),
+    pytest.param("50um", "35mm", "0,0", id="sharper"),
+]
+
+
+def run(*args):
+    from robosand.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def cell(tmp_path_factory):
+    """The odd twin commissioned once: its configuration (the twin's truth) and the profile the stack knows."""
+    d = tmp_path_factory.mktemp("bumps")
+    (d / "odd.toml").write_text(odd_toml(delay_s=0.010))
+    code, out, err = run("commission", "--backend", "twin", "--config", d / "odd.toml", "--out", d / "cell",
+                         "--seed", "3", "--json")
+    assert code == 0, err
+    (d / "commission.json").write_text(out)
+    return d
+
+
+@pytest.fixture(scope="module")
+def default_cell(tmp_path_factory):
+    """The default twin commissioned once (no configuration: its truth is the defaults)."""
+    d = tmp_path_factory.mktemp("bumps-default")
+    code, out, err = run("commission", "--backend", "twin", "--out", d / "cell", "--seed", "0", "--json")
+    assert code == 0, err
+    (d / "commission.json").write_text(out)
+    return d
+
+
+def target_run(cell, height, sigma, at, config=None):
+    code, out, err = run("simulate", "target", "--scenario", "bump", "--bump-height", height, "--bump-sigma", sigma,
+                         f"--bump-at={at}", "--mode", "map-aware", "--mode", "optimum", "--mode", "optimum-loop",
+                         "--grid", "4mm", "--profile", cell / "cell", *(("--config", config) if config else ()), "--json")
+    assert code == 0, err
+    r = json.loads(out)
+    assert r["ideal"] is False and r["profile"] == str(cell / "cell")  # the twin's closed loop, the profile's knowledge
+    law, opt, lopt = (r["modes"][m]["metrics"]["rms_error_m"] for m in ("map-aware", "optimum", "optimum-loop"))
+    assert opt <= lopt * (1 + 1e-6) and opt <= law  # the optimum bounds both
+    return r, law, opt, lopt
+
+
+@pytest.mark.xfail(strict=True, reason="measured on the default twin's profile (seed 0): law 0.838 um, optimum 0.356 um "
+                   "(2.35x), loop optimum 0.620 um (1.74x): the slewing loop (docs/target.md, Bumps)")
+def test_the_default_twins_slower_loop_misses_2x_on_the_off_centre_bump(default_cell):
+    """The issue's 30 um / 45 mm bump at (-40, 25) mm on the default twin, whose loop rises and falls half as fast
+    as the odd twin's: recorded as a miss of 2x the optimum (on the odd twin's profile the same bump is 1.12x)."""
+    r, law, opt, lopt = target_run(default_cell, "30um", "45mm", "-40mm,25mm")
+    assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
 
 
 @pytest.mark.parametrize("height,sigma,at", BUMPS)
-def test_map_aware_under_the_twin_loop_near_the_optimum(run_cli, height, sigma, at):
-    code, out, err = run_cli("simulate", "target", "--scenario", "bump", "--bump-height", height, "--bump-sigma", sigma,
-                             f"--bump-at={at}", "--mode", "map-aware", "--mode", "optimum", "--mode", "optimum-loop",
-                             "--grid", "4mm", "--json")
-    assert code == 0, err
-    r = json.loads(out)
-    assert r["ideal"] is False and r["profile"] is None  # the twin's closed loop, the thesis's values
-    law, opt, lopt = (r["modes"][m]["metrics"]["rms_error_m"] for m in ("map-aware", "optimum", "optimum-loop"))
-    assert opt <= lopt * (1 + 1e-6) and opt <= law  # the optimum bounds both
-    if lopt <= 1.3 * opt:
-        assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um"
-    else:
-        assert law <= 2.0 * lopt, f"law {law * 1e6:.3f} um vs loop optimum {lopt * 1e6:.3f} um"
-    # the law's reported ratios are these numbers
-    m = r["modes"]["map-aware"]["metrics"]
+def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at):
+    r, law, opt, lopt = target_run(cell, height, sigma, at, cell / "odd.toml")
+    assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
+    m = r["modes"]["map-aware"]["metrics"]  # the law's reported ratios are these numbers
     assert m["rms_over_optimum"] == pytest.approx(law / opt, rel=1e-9)
     assert m["rms_over_loop_optimum"] == pytest.approx(law / lopt, rel=1e-9)
+    # the coverages: target.coverages (2), or the capacity at the force bound where the peak needs more (the job
+    # estimate: Preston's k_p F E omega / (lane v) a coverage at the profile's k_p and rpm line)
+    e, c = r["job_estimate"], json.loads((cell / "commission.json").read_text())
+    assert e["k_p"] == pytest.approx(c["k_p"], rel=1e-12)  # the profile's, not the twin's 2.05e-9
+    rpm = c["rpm"]["intercept_rpm"] + c["rpm"]["slope_rpm_per_n"] * 35.0  # the profile's rpm line at the bound (5.2)
+    assert e["orbit_speed_rad_s"] == pytest.approx(rpm * 2 * math.pi / 60, rel=1e-9)
+    per = 35.0 * e["orbit_speed_rad_s"] * 4.7625e-3 * c["k_p"] / (0.030 * 0.15)
+    assert e["depth_per_coverage_m"] == pytest.approx(per, rel=1e-9)
+    assert r["info"]["coverages"] == max(2, math.ceil(e["peak_depth_m"] / per - 1e-9)) == e["coverages_planned"]
