@@ -7,7 +7,7 @@ The law plans with the profile's knowledge and measures the profile's model of i
 sands. Both optimums are non-causal least-squares solutions over the same cells with the same force bound, so
 each bounds what any force law can reach: the law is never better than the optimum, and the loop optimum (the
 optimum under the slew limits of the loop the run steps) never better than the optimum either. On the default
-twin, whose loop slews about half as fast, the issue's off-centre bump misses 2x: kept as an expected failure with
+twin, whose loop slews about half as fast, the off-centre 30 um / 45 mm bump misses 2x: kept as an expected failure with
 its measured numbers.
 """
 
@@ -23,7 +23,7 @@ import pytest
 from odd_twin import odd_toml
 
 # (height, sigma, centre) on the odd twin's profile (seed 3), measured law / optimum / loop optimum (um), on the 2
-# coverages the raster makes: the shallower bump 0.142 / 0.082 / 0.086 (1.73x); the issue's 30 um / 45 mm bump at
+# coverages the raster makes: the shallower bump 0.142 / 0.082 / 0.086 (1.73x); the off-centre 30 um / 45 mm bump at
 # (-40, 25) mm 0.394 / 0.352 / 0.368 (1.12x); the sharper bump, narrower than the pad, 2.402 / 2.215 / 2.334 (1.08x:
 # the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all within 2x on this
 # twin (docs/target.md, "Bumps"); on the default twin three miss, one of them recorded below
@@ -80,7 +80,7 @@ def target_run(cell, height, sigma, at, config=None):
 @pytest.mark.xfail(strict=True, reason="measured on the default twin's profile (seed 0): law 0.838 um, optimum 0.356 um "
                    "(2.35x), loop optimum 0.620 um (1.74x): the slewing loop (docs/target.md, Bumps)")
 def test_the_default_twins_slower_loop_misses_2x_on_the_off_centre_bump(default_cell):
-    """The issue's 30 um / 45 mm bump at (-40, 25) mm on the default twin, whose loop rises and falls half as fast
+    """The off-centre 30 um / 45 mm bump at (-40, 25) mm on the default twin, whose loop rises and falls half as fast
     as the odd twin's: recorded as a miss of 2x the optimum (on the odd twin's profile the same bump is 1.12x)."""
     r, law, opt, lopt = target_run(default_cell, "30um", "45mm", "-40mm,25mm")
     assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
