@@ -100,7 +100,8 @@ def one_sigma() -> None:
     import numpy as np
 
     from robosand.config import Config
-    from robosand.depthmap.scenarios import bump_scenario, run_mode, target_metrics
+    from robosand.depthmap.scenarios import bump_scenario
+    from robosand.depthmap.runs import run_mode, target_metrics
     from robosand.removal import removal_map
 
     cfg = Config()

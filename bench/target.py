@@ -14,7 +14,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _common import print_table  # noqa: E402
 
 from robosand.config import Config  # noqa: E402
-from robosand.depthmap.scenarios import bump_scenario, run_modes, stroke_scenario  # noqa: E402
+from robosand.depthmap.scenarios import bump_scenario, stroke_scenario
+from robosand.depthmap.runs import run_modes  # noqa: E402
 
 
 def main(dx: float = 1e-3):

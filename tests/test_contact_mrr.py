@@ -136,7 +136,8 @@ def test_simulate_target_constant_mrr_inverts_the_contact_depth_per_pass(kx, ky)
     force (Eq. 3.19) misses it by the measured amounts below."""
     from robosand.config import Config
     from robosand.control.mrr import MrrLaw
-    from robosand.depthmap.scenarios import run_mode, stroke_scenario
+    from robosand.depthmap.scenarios import stroke_scenario
+    from robosand.depthmap.runs import run_mode
     from robosand.profile import knowledge
 
     cfg = Config()
@@ -182,7 +183,8 @@ def test_simulate_target_constant_mrr_on_a_panel_reads_its_surface_along_the_mot
     from robosand.config import Config
     from robosand.contact.mrr import line_integral
     from robosand.control.mrr import MrrLaw
-    from robosand.depthmap.scenarios import bump_scenario, run_mode
+    from robosand.depthmap.scenarios import bump_scenario
+    from robosand.depthmap.runs import run_mode
     from robosand.profile import knowledge
     from robosand.twin.panels import get_panel
 

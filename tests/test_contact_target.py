@@ -16,7 +16,7 @@ import pytest
 from odd_twin import K_P as K_P_TWIN, odd_toml
 from robosand.config import load_config
 from robosand.contact import Curvature
-from robosand.depthmap.scenarios import bump_scenario, run_mode
+from robosand.depthmap.scenarios import bump_scenario
 from robosand.twin.panels import get_panel
 
 DX = 4e-3

@@ -168,7 +168,8 @@ def test_the_demos_one_sigma_study_is_the_laws_own_runs(tmp_path):
     """The demo's small study (through `robosand sweep` in a child process): six cases, and at the true
     k_p the stack believes, each law's numbers are those of the law run here directly on the same bump."""
     from robosand.config import Config
-    from robosand.depthmap.scenarios import bump_scenario, run_mode
+    from robosand.depthmap.scenarios import bump_scenario
+    from robosand.depthmap.runs import run_mode
     from robosand.report.demo import DemoContext
     from robosand.report.sections_sweep import MODES, section_sweep
 

@@ -14,7 +14,8 @@ from robosand.control.laws import ForceLaw, LawInput
 from robosand.removal import Grid
 from robosand.depthmap import (FirstOrderForceLoop, ForceLoop, IdealForceLoop, MapAwareLaw, RobustPolySurface,
                              target_from_heights, uniform_target)
-from robosand.depthmap.scenarios import bump_scenario, run_mode, run_modes, stroke_scenario
+from robosand.depthmap.scenarios import bump_scenario, stroke_scenario
+from robosand.depthmap.runs import run_mode, run_modes
 
 DX = 4e-3
 

@@ -223,7 +223,8 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop(commissioned):
     """Beyond the thesis: the live loop sands a 50 um Bondo bump toward its target (targets: <= 1/10 of
     constant force's RMS error over the swept region, constant force is ~30 um here, offline; and <= 2x
     the non-causal optimum on the path the run took)."""
-    from robosand.depthmap.scenarios import bump_scenario, run_mode
+    from robosand.depthmap.scenarios import bump_scenario
+    from robosand.depthmap.runs import run_mode
 
     from robosand.app.session import run_target_metrics
 

@@ -37,7 +37,7 @@ def simulate_twin_target(cfg: Config, sc, modes, know, *, ideal: bool = False, *
     removes."""
     from ..closedloop import knowledge_design
     from ..depthmap.forceloop import ClosedForceLoop
-    from ..depthmap.scenarios import run_modes
+    from ..depthmap.runs import run_modes
     from ..twin.cell import twin_cell
 
     cell = twin_cell(cfg)

@@ -318,9 +318,9 @@ def run_target_metrics(run: TwinRun, cfg: Config, *, optimum: bool = False) -> d
     law that asks for little force keeps the supervisor approaching, pressing below the contact
     threshold, and the part is sanded all the same; one span: the optimum, with
     ``optimum``, may also press between sanding spans, so its ratio is conservative) and the
-    twin's true removal; :func:`robosand.depthmap.scenarios.path_metrics` computes the metrics.
+    twin's true removal; :func:`robosand.depthmap.runs.path_metrics` computes the metrics.
     """
-    from ..depthmap.scenarios import path_metrics
+    from ..depthmap.runs import path_metrics
 
     rec = run.loop.record.arrays()
     on = np.flatnonzero(np.isin(rec["state"], ("approach", "sanding")))

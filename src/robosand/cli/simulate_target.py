@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ..depthmap.scenarios import MODES
+from ..depthmap.runs import MODES
 from .common import Quantity, config_option, emit, json_option, load_cfg, out_option, table
 from .common import FiniteRange  # float options: finite only
 from .common import output_dir  # output folders and files: --overwrite
@@ -83,7 +83,8 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     from pathlib import Path
 
     from ..errors import InputError
-    from ..depthmap.scenarios import IDEAL_MODES, bump_scenario, scan_scenario, stroke_scenario
+    from ..depthmap.scenarios import bump_scenario, scan_scenario, stroke_scenario
+    from ..depthmap.runs import IDEAL_MODES
 
     from ..app.offline import simulate_twin_target
     from ..profile import knowledge
@@ -138,7 +139,7 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
             res, _ = contoured_target(cfg, sc, chosen, know, surface, k, ideal=ideal, max_force=max_force,
                                       names=OPTIONS, progress=tell)
     if surface is None:  # the flat pad touches with its whole disk whenever it presses
-        from ..depthmap.scenarios import mean_contact_area
+        from ..depthmap.runs import mean_contact_area
 
         for r in res.values():
             r.metrics["contact_area_m2"] = mean_contact_area(None, k, sc.path.t, sc.path.xy, r.force,

@@ -7,7 +7,8 @@
 * :mod:`.forecast`: coverage forecasts from the operator's plan (by direction of motion);
 * :mod:`.plan`: the planned force field the law follows;
 * :mod:`.optimum`: the bounded least-squares yardstick for a known path, and the same under a loop's slew limits;
-* :mod:`.paths`, :mod:`.scenarios`: the stroke and bump scenarios and the tick loop.
+* :mod:`.paths`, :mod:`.scenarios`: the stroke, bump and scan scenarios; :mod:`.runs`: the modes
+  over them in the tick loop.
 """
 
 from .forceloop import FirstOrderForceLoop, ForceLoop, IdealForceLoop, ClosedForceLoop

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..model import depth_per_pass
 
-__all__ = ["CoveragePlan", "raster_plan", "stroke_plan", "scenario_plan", "job_estimate", "estimate_text",
+__all__ = ["CoveragePlan", "raster_plan", "stroke_plan", "scenario_plan", "job_estimate", "estimate_text", "whole_coverages",
            "MATERIAL_FRACTION"]
 
 MATERIAL_FRACTION = 0.02  # the cells that hold material: T >= 2 % of the peak (the scan's raster support)
@@ -113,7 +113,7 @@ def job_estimate(target, plan: CoveragePlan | None, *, k_p: float, rpm, R: float
                 "passes_per_coverage": plan.passes, "depth_per_coverage_m": per, "coverages_needed": need,
                 "coverage_length_m": plan.length, "coverage_time_s": plan.time,
                 "turnaround_s": max(plan.time - plan.length / plan.speed, 0.0),
-                "link_s": plan.link, "time_s": _jobtime(_whole(need), plan), "coverages_planned": planned})
+                "link_s": plan.link, "time_s": _jobtime(whole_coverages(need), plan), "coverages_planned": planned})
     if planned is not None:
         out["reachable"] = bool(need <= planned * (1.0 + 1e-9))
         out["left_m"] = max(peak - planned * per, 0.0)
@@ -125,7 +125,7 @@ def _jobtime(n: float, plan: CoveragePlan) -> float:
     return n * plan.time + max(n - 1.0, 0.0) * plan.link if math.isfinite(n) else math.inf
 
 
-def _whole(need: float) -> float:
+def whole_coverages(need: float) -> float:
     """The whole coverages an operator runs for ``need`` (a float; inf stays inf)."""
     return float(math.ceil(need - 1e-9)) if math.isfinite(need) else math.inf
 
@@ -154,10 +154,10 @@ def estimate_text(e: dict) -> list[str]:
     when = f"{t / 60:.3g} min" if t >= 120 else f"{t:.3g} s"
     lines.append(f"  at {e['max_force_n']:.3g} N and {e['speed_m_s']:.3g} m/s a {e['plan']} coverage removes up to "
                  f"{_n(e['depth_per_coverage_m'] * 1e6)} um ({e['passes_per_coverage']:.3g} pass{'' if e['passes_per_coverage'] == 1 else 'es'} of "
-                 f"{_n(e['depth_per_pass_m'] * 1e6)} um, Eq. 3.18): about {_count(_whole(e['coverages_needed']), 'coverage')}, "
+                 f"{_n(e['depth_per_pass_m'] * 1e6)} um, Eq. 3.18): about {_count(whole_coverages(e['coverages_needed']), 'coverage')}, "
                  f"{when} ({e['coverage_length_m']:.3g} m / {e['speed_m_s']:.3g} m/s + "
                  f"{e['turnaround_s']:.3g} s of turnarounds each)")
     if e.get("reachable") is False and e["coverages_planned"] is not None:
-        lines.append(f"the target needs about {_whole(e['coverages_needed']):g} coverages; this run makes "
+        lines.append(f"the target needs about {whole_coverages(e['coverages_needed']):g} coverages; this run makes "
                      f"{e['coverages_planned']:g}: expect {_n(e['left_m'] * 1e6)} um left")
     return lines

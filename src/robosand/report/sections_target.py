@@ -62,7 +62,8 @@ def fig_target_forces(sc, results: dict):
 
 def section_target(ctx) -> Section:
     """The four modes side by side on the stroke and the bump (coarser grid with ctx.quick)."""
-    from ..depthmap.scenarios import bump_scenario, run_modes, stroke_scenario
+    from ..depthmap.scenarios import bump_scenario, stroke_scenario
+    from ..depthmap.runs import run_modes
 
     cfg = ctx.cfg
     dx = 6e-3 if ctx.quick else 4e-3
