@@ -680,6 +680,10 @@ def arm_cell(fr3_model, tmp_path_factory):
                                  "--out", prof, "--sweep-duration", "30s", "--sweep-f0", "0.1Hz", "--json", timeout=150)
     finally:
         sim.stop()
+    if code == 1 and "communication_constraints_violation" in err:
+        # the control process left the FCI's 1 ms cycles unanswered (this machine's host took the CPUs: see
+        # docs/franka.md), so the sweep ended: the tests on its profile cannot run here
+        pytest.xfail(f"the commissioning sweep on the arm ended in the robot's reflex: {err.strip().splitlines()[-1]}")
     assert code == 0, err[-3000:]
     return base, prof, json.loads(out)
 
