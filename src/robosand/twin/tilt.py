@@ -122,6 +122,7 @@ class TiltedFootprints:
         self._xy = np.column_stack([X[inside], Y[inside]])
         self._area = pad_kernel(self.R, self.dx)[inside] * self.dx * self.dx
         self._dirs: OrderedDict = OrderedDict()
+        self._last = None  # the last partial footprint, by its k g / F
         self._cache_size = int(cache)
 
     def full_contact(self, gx: float, gy: float, force: float) -> bool:
@@ -154,8 +155,11 @@ class TiltedFootprints:
     def partial(self, gx: float, gy: float, force: float) -> np.ndarray:
         """The footprint in partial contact, solved by the contact model (W.1, W.2) for the slope's magnitude
         exactly and interpolated linearly between direction nodes ``_DIRECTION_STEP`` apart (the footprint
-        depends on ``k g / F`` only; each node's sort is kept, so a tick costs two bisections)."""
+        depends on ``k g / F`` only; each node's sort is kept, so a tick costs two bisections). The last one is
+        kept and returned again for the same ``k g / F`` (do not modify it)."""
         bx, by = self.k * gx / force, self.k * gy / force
+        if self._last is not None and self._last[0] == (bx, by):  # the tick's removal and its moment: one solve
+            return self._last[1]
         a = math.atan2(by, bx) / _DIRECTION_STEP
         i = math.floor(a)
         w = a - i
@@ -163,6 +167,7 @@ class TiltedFootprints:
         cells = (1.0 - w) * self._partial_at(i, b) + w * self._partial_at(i + 1, b) if w else self._partial_at(i, b)
         K = np.zeros(self.flat.shape)
         K[self._cells] = cells
+        self._last = ((bx, by), K)
         return K
 
     def footprint(self, gx: float, gy: float, force: float) -> np.ndarray:
