@@ -110,7 +110,7 @@ class FieldChoice:
         self._field_args = (cg, fc, dict(R=self.R, max_force=self.max_force, smooth=self.smooth,
                                           used_radius=self.used_radius, slew_step=fall, rise_step=rise,
                                           slew_weight=self.slew_weight))
-        self._guard_K = None
+        self._guard_K = self._guard_peak = None
         if self.surface is None:
             self.field = ForceField(cg, fc, **self._field_args[2])
             self._coarse = RemovalMap(cg, self.R)  # the removal on the plan's grid
@@ -123,8 +123,6 @@ class FieldChoice:
 
     def _linearize(self, force: float) -> None:
         """A fresh field whose footprint (and the guard's) is the contact footprint at ``force`` (N)."""
-        from ..removal import contact_footprint
-
         cg, fc, kw = self._field_args
         f = max(float(force), 1e-3 * self.max_force)
         self.linearized_at = f
@@ -134,7 +132,7 @@ class FieldChoice:
             self.field = ForceField(cg, fc, kernel=Ks[-1], kernels=list(zip(nodes, Ks)), **kw)
         else:
             self.field = ForceField(cg, fc, kernel=self._footprint(f, cg.dx), **kw)
-        self._guard_K = self._guard_kernel(f)
+        self._guard_K, self._guard_peak = self._guard_kernel(f)
 
     def _footprint(self, force, dx: float):
         """The contact footprint(s) at ``force`` on cells of ``dx`` (cell means when ``fine_footprint``)."""
@@ -145,10 +143,10 @@ class FieldChoice:
         return contact_footprint(self.surface, self._centre, force, self.R, dx, self.pad_stiffness)
 
     def _guard_kernel(self, force: float):
-        """The guard's footprint on the target's grid at ``force`` (N): the contact footprint at the nearest
-        of the geometric force nodes ``max_force 1.1^-j`` (cached); None on a flat part."""
+        """The guard's footprint on the target's grid at ``force`` (N) and its peak: the contact footprint at the
+        nearest of the geometric force nodes ``max_force 1.1^-j`` (cached); ``(None, None)`` on a flat part."""
         if self.surface is None:
-            return None
+            return None, None
         return self._guard_node(int(round(math.log(self.max_force / max(float(force), 1e-3 * self.max_force))
                                           / math.log(1.1))))
 
@@ -167,7 +165,7 @@ class FieldChoice:
         F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
         if self.surface is not None and self.plan_force is None:  # the guard's force: the plan's own mean
             self.linearized_at = self._mean_planned_force()
-            self._guard_K = self._guard_kernel(self.linearized_at)
+            self._guard_K, self._guard_peak = self._guard_kernel(self.linearized_at)
         over = np.maximum(self._coarse.depth + F.predicted(rho) - self._Tc, 0.0)
         over = maximum_filter(over, size=3, mode="nearest")  # the plan's cells are coarse: spread by one
         k = self._k
@@ -196,11 +194,11 @@ class FieldChoice:
         """The remaining ``T - D`` on the plan's grid (m, a new array): what a re-plan iterates against."""
         return self._Tc - self._coarse.depth
 
-    def _room(self, estimate, x: float, y: float, step: int = 1, weight=None) -> float | None:
+    def _room(self, estimate, x: float, y: float, step: int = 1) -> float | None:
         from .guard import least_room
 
         return least_room(self._ceiling, estimate.depth, estimate.gx, estimate.gy, estimate.window(x, y), x, y,
-                          self.R, step, weight=self._guard_K if weight is None else weight)
+                          self.R, step, weight=self._guard_K, peak=self._guard_peak)
 
     def choose(self, s, estimate, rho: float, f_prev: float) -> float:
         """The reference (N, before the force and rate limits) at the pad's state ``s`` (a LawInput)."""
@@ -237,14 +235,14 @@ class FieldChoice:
         return f
 
     def _guard_node(self, j: int):
-        """The contact footprint at the guard's force node ``max_force 1.1^-j`` on the target's grid (cached)."""
-        from ..removal import contact_footprint
-
+        """The contact footprint at the guard's force node ``max_force 1.1^-j`` on the target's grid and its peak
+        (cached)."""
         cache = self.__dict__.setdefault("_guard_cache", {})
-        K = cache.get(j)
-        if K is None:
-            K = cache[j] = self._footprint(self.max_force * 1.1 ** (-j), self.target.grid.dx)
-        return K
+        got = cache.get(j)
+        if got is None:
+            K = self._footprint(self.max_force * 1.1 ** (-j), self.target.grid.dx)
+            got = cache[j] = (K, float(K.max()))
+        return got
 
     def spend(self, s, w: float, force: float | None = None) -> None:
         """Book the tick just done: its removal ``w`` (at the delivered ``force``, for a contact footprint)

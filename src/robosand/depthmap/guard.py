@@ -34,29 +34,16 @@ def _run(i: np.ndarray, ok: np.ndarray, step: int):
     return a, b
 
 
-_PEAKS: dict = {}
-
-
-def _peak(weight: np.ndarray) -> float:
-    """``weight.max()``, kept per footprint array (a guard's footprint is looked up every tick, a few are in use, and
-    a footprint is never changed once made)."""
-    got = _PEAKS.get(id(weight))
-    if got is None or got[0] is not weight:
-        if len(_PEAKS) > 64:
-            _PEAKS.clear()
-        got = _PEAKS[id(weight)] = (weight, float(weight.max()))
-    return got[1]
-
-
 def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.ndarray, window, x: float, y: float,
-               R: float, step: int = 1, weight: np.ndarray | None = None) -> float | None:
+               R: float, step: int = 1, weight: np.ndarray | None = None, peak: float | None = None) -> float | None:
     """Least room ``ceiling - depth`` (m) over the cells under the pad centred at ``(x, y)``.
 
     ``window``: the ``(rows, cols)`` slices the pad can touch there (``RemovalMap.window``); every
     ``step``-th cell is read. None when the pad is off the map. ``weight``: the pad's footprint on the
     grid (a contact footprint, :func:`~robosand.removal.contact_footprint`, whose cells carry the
     relative pressure): the room of each cell is divided by what the footprint delivers there, so the
-    bound holds where the pressure peaks (None: the flat pad, uniform under the disk).
+    bound holds where the pressure peaks (None: the flat pad, uniform under the disk); ``peak``: its maximum, if
+    the caller keeps it (a guard's footprint is looked up every tick and never changes once made).
     """
     sy, sx = window
     if weight is None:  # the flat pad: a masked minimum, no copies of the cells under it
@@ -85,7 +72,7 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
         W[cy[0]:cy[1], cx[0]:cx[1]] = weight[iy[cy[0]]:iy[cy[1] - 1] + 1:step, ix[cx[0]]:ix[cx[1] - 1] + 1:step]
     else:
         W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
-    under = W > 1e-6 * _peak(weight)
+    under = W > 1e-6 * (float(weight.max()) if peak is None else peak)
     room = room[under] / W[under]
     return float(room.min()) if room.size else None
 
