@@ -36,6 +36,8 @@ class ReArm:
     """
 
     release = 0.1  # s: how long the re-press lets go of the trigger (an operator's release, 10 ticks at 100 Hz)
+    _state = None  # the loop's safety state, once :meth:`follow` is told it (else the trigger is as scripted)
+    resumed: tuple = ()  # none before :meth:`follow` (which gives it a list of its own)
 
     def follow(self, state, faults=None) -> None:
         """Re-press after recoverable faults: ``state()`` gives the loop's safety state now (its value: ``"idle"``,
@@ -48,7 +50,7 @@ class ReArm:
 
     def _rearm(self, t: float, trigger: float) -> float:
         """The trigger to give at ``t`` for the script's ``trigger``: released while a re-press lets go."""
-        state = getattr(self, "_state", None)
+        state = self._state
         if state is None:
             return trigger
         if not trigger > 0.0:
