@@ -13,7 +13,8 @@ from robosand.kinematics import IKResult
 from robosand.ports import TeleopInput, Wrench
 from robosand.runtime.faults import FaultInjector
 from robosand.runtime.faulty import inject
-from robosand.runtime.loop import LoopSettings, OperatorLoop
+from robosand.runtime.loop import OperatorLoop
+from robosand.runtime.state import LoopSettings
 from robosand.runtime.safety import SafetySupervisor, State
 
 HALF = 0.1  # m: the fake part is the square |x|, |y| <= HALF

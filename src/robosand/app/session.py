@@ -146,7 +146,8 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..twin.panels import get_panel
     from ..runtime.faults import FaultInjector
     from ..runtime.faulty import inject
-    from ..runtime.loop import LoopSettings, OperatorLoop
+    from ..runtime.loop import OperatorLoop
+    from ..runtime.state import LoopSettings
     from ..runtime.safety import SafetySupervisor
     from ..runtime.scripted import PathScript, ReArm
 
