@@ -242,7 +242,10 @@ def test_wait_input_waits_past_2s_and_ends_on_ctrl_c():
     env.pop("XDG_RUNTIME_DIR", None)
     p = subprocess.Popen([sys.executable, "-m", "robosand.cli", "teleop", "--input", "gamepad", "--wait-input",
                           "--fast", "--duration", "1", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True, env=env)
+                         text=True, env=env,
+                         # a shell's background job starts with SIGINT ignored, and Python then keeps it
+                         # ignored: the child gets the default disposition, as a terminal's foreground run
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         ready, _, _ = select.select([p.stderr], [], [], 60.0)
         assert ready, "no prompt within 60 s"
