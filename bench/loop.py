@@ -12,6 +12,12 @@ before and after each run is printed, since the loop shares the cores with whate
 
 ``--fifo`` runs the real-time loops under SCHED_FIFO 40 (as ``teleop --backend franka`` does,
 where the kernel permits it): what a loaded machine's other processes then take from the loop.
+``--stages`` profiles the real-time tick at 1 kHz and 500 Hz with the log off and on: each stage's
+p50 / p99 in wall time and in the loop thread's CPU time (``time.thread_time_ns``), the tick compute
+(input read to joint command: what a real cell's loop pays before its command goes out), the
+twin's world step (the world, which a real cell does not pay), the record and the log's enqueue,
+and what the p99 ticks of the tick compute had in them (a collection, a page fault, the thread
+kept off its core, the log's hand-over to its writer the tick before, a long world step before).
 
 Then the map-aware law in real time (target: tick compute p99 <= 1 ms at 100 Hz, no overruns in a
 20 s run) on its three targets, as ``teleop --mode map-aware`` builds them: the stroke over a uniform
@@ -280,6 +286,7 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--busy-wait", action="store_true", help="also the busy-wait configurations")
     ap.add_argument("--fifo", action="store_true", help="real-time loops under SCHED_FIFO 40")
+    ap.add_argument("--stages", action="store_true", help="only the per-stage profile of the real-time tick")
     ap.add_argument("--map-aware-rates", default="100", help="rates of the map-aware table (Hz, comma-separated; "
                     "'' to skip it)")
     ap.add_argument("--map-aware-duration", type=float, default=20.0)
@@ -287,6 +294,9 @@ def main(argv=None):
     ap.add_argument("--compare-seeds", type=int, default=0, help="the whole bump raster on N seeds, real vs simulated time")
     ap.add_argument("--first-seed", type=int, default=0)
     a = ap.parse_args(argv)
+    if a.stages:
+        stages_table(a)
+        return
     if not a.map_aware_only:
         constant_mrr(a)
     rates = [float(r) for r in a.map_aware_rates.split(",") if r.strip()]
@@ -294,6 +304,146 @@ def main(argv=None):
         map_aware_table(rates, a.repeats, a.map_aware_duration, a.fifo)
     if a.compare_seeds:
         compare_seeds(a.compare_seeds, fifo=a.fifo, first=a.first_seed)
+
+
+STAGES = ("sense", "path", "reference", "supervise", "control", "actuate", "advance", "publish")
+
+
+def stage_profile(rate: float, log: bool, duration: float, fifo: bool = True) -> dict:
+    """One real-time constant-MRR run with every stage timed (wall and the loop thread's CPU, ns) per tick, the
+    twin's world step inside ``advance`` apart, and per tick: page faults, collections, the log's hand-overs to its
+    writer, the thread's run delay (runnable, off the core). Returns the per-tick arrays (ms) and the summary."""
+    import gc
+    import resource
+
+    from robosand.app.franka import LOOP_PRIORITY, loop_priority
+
+    logger = None
+    if log:
+        from robosand.runtime.runlog import RunLogger
+
+        logger = RunLogger(Path(tempfile.mkdtemp()) / "run.mcap")
+    run = build_twin_run(Config(), rate=rate, logger=logger)
+    loop = run.loop
+    n = int(duration * rate) + int(rate) + 16
+    W, C = np.zeros((n, len(STAGES) + 1)), np.zeros((n, len(STAGES) + 1))  # the last column: the world step
+    ev = {k: np.zeros(n) for k in ("minflt", "gc", "send", "delay")}
+    k, ngc, fd = [0], [0], [None]
+
+    def on_gc(phase, info):
+        if phase == "start":
+            ngc[0] += 1
+
+    gc.callbacks.append(on_gc)
+    if logger is not None:
+        send = logger._send
+
+        def counted_send():
+            ev["send"][k[0]] += 1
+            send()
+
+        logger._send = counted_send
+    wstep = loop.world.step
+
+    def timed_world(dt=None):
+        w0, c0 = time.perf_counter_ns(), time.thread_time_ns()
+        wstep(dt)
+        W[k[0], -1] += time.perf_counter_ns() - w0
+        C[k[0], -1] += time.thread_time_ns() - c0
+
+    loop.world.step = timed_world
+    for j, name in enumerate(STAGES):
+        def timed(st, f=getattr(loop, name), j=j):
+            w0, c0 = time.perf_counter_ns(), time.thread_time_ns()
+            f(st)
+            W[k[0], j] += time.perf_counter_ns() - w0
+            C[k[0], j] += time.thread_time_ns() - c0
+
+        setattr(loop, name, timed)
+    tick = loop.tick
+
+    def timed_tick(st):
+        if fd[0] is None:  # opened by the loop's thread: its own schedstat
+            fd[0] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+        i = k[0]
+        f0, g0, (_, d0) = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt, ngc[0], _schedstat(fd[0])
+        ok = tick(st)
+        ev["minflt"][i] = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - f0
+        ev["gc"][i], ev["delay"][i] = ngc[0] - g0, _schedstat(fd[0])[1] - d0
+        k[0] = min(i + 1, n - 1)
+        return ok
+
+    loop.tick = timed_tick
+    l0 = os.getloadavg()[0]
+    try:
+        with loop_priority(LOOP_PRIORITY if fifo else None):
+            s = loop.run(duration, realtime=True)
+    finally:
+        gc.callbacks.remove(on_gc)
+        if logger is not None:
+            logger.close()
+    m = k[0]
+    s["load"] = (l0, os.getloadavg()[0])
+    rec = loop.record.arrays()
+    return {"wall": W[:m] / 1e6, "cpu": C[:m] / 1e6, "compute": rec["compute_s"][:m] * 1e3,
+            "period": rec["period_s"][:m] * 1e3, **{k_: v[:m] for k_, v in ev.items()}, "summary": s}
+
+
+def p99_ticks(p: dict, rate: float) -> str:
+    """What the ticks at or above the tick compute's p99 had in them, against all ticks."""
+    comp, cpu, wall = p["compute"], p["cpu"], p["wall"]
+    top = np.flatnonzero(comp >= np.percentile(comp, 99))
+    top = top[top > 0]
+    world = wall[:, -1]
+    long_world = world > np.percentile(world, 90)
+    cc = cpu[:, :6].sum(1)
+    parts = {
+        "thread CPU / wall": f"{np.median(cc[top] / comp[top]):.2f}",
+        "a collection": int((p["gc"][top] > 0).sum()),
+        "a page fault": f"{int((p['minflt'][top] > 0).sum())} (all ticks {100 * (p['minflt'] > 0).mean():.1f} %)",
+        "kept off the core > 20 us": int((p["delay"][top] > 2e4).sum()),
+        "the log's hand-over the tick before": f"{int((p['send'][top - 1] > 0).sum())} "
+                                               f"(all ticks {100 * (p['send'] > 0).mean():.1f} %)",
+        "a world step over its p90 before": f"{int(long_world[top - 1].sum())} (10 %)",
+        "late (period over 1.25 T)": int((p["period"][top] > 1250.0 / rate).sum()),
+    }
+    return f"{top.size} ticks: " + ", ".join(f"{k} {v}" for k, v in parts.items())
+
+
+def stages_table(a) -> None:
+    names = ("sense", "path", "law (reference)", "supervise", "control", "actuate (goal, IK, command)", "law booking",
+             "record + log (publish)", "world step (twin)")
+    for rate in (1000.0, 500.0):
+        for log in (False, True):
+            runs = [stage_profile(rate, log, a.duration, a.fifo) for _ in range(a.repeats)]
+            rows = []
+
+            def row(name, w, c):
+                rows.append((name, _med([np.median(x) for x in w]), _med([np.percentile(x, 99) for x in w]),
+                             _med([np.median(x) for x in c]), _med([np.percentile(x, 99) for x in c])))
+
+            for j, name in enumerate(names):
+                if j == 6:  # advance less the world step: the laws' bookkeeping
+                    row(name, [r["wall"][:, 6] - r["wall"][:, -1] for r in runs],
+                        [r["cpu"][:, 6] - r["cpu"][:, -1] for r in runs])
+                elif j == 8:
+                    row(name, [r["wall"][:, -1] for r in runs], [r["cpu"][:, -1] for r in runs])
+                else:
+                    row(name, [r["wall"][:, j] for r in runs], [r["cpu"][:, j] for r in runs])
+            row("tick compute (sense to command)", [r["compute"] for r in runs], [r["cpu"][:, :6].sum(1) for r in runs])
+            row("the loop's whole work (world step out)", [r["wall"][:, :8].sum(1) - r["wall"][:, -1] for r in runs],
+                [r["cpu"][:, :8].sum(1) - r["cpu"][:, -1] for r in runs])
+            row("whole tick (world step in)", [r["wall"][:, :8].sum(1) for r in runs], [r["cpu"][:, :8].sum(1) for r in runs])
+            loads = [r["summary"]["load"] for r in runs]
+            jit = [r["summary"]["period_jitter_p99_ms"] for r in runs]
+            over = [r["summary"]["overruns"] for r in runs]
+            print_table(f"The real-time tick per stage, {rate:g} Hz, log {'on' if log else 'off'} ({a.duration:g} s, "
+                        f"{'SCHED_FIFO 40' if a.fifo else 'normal priority'}; median (range) of {a.repeats}; load "
+                        f"{min(min(x) for x in loads):.1f}-{max(max(x) for x in loads):.1f}; period jitter p99 "
+                        f"{_med(jit)} ms, overruns {int(np.median(over))})", rows,
+                        ("stage", "wall p50 (ms)", "wall p99 (ms)", "thread CPU p50 (ms)", "thread CPU p99 (ms)"))
+            for r in runs:
+                print("  p99 ticks of the tick compute:", p99_ticks(r, rate))
 
 
 def constant_mrr(a):

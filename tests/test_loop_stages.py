@@ -15,6 +15,7 @@ from robosand.runtime.faults import FaultInjector
 from robosand.runtime.faulty import inject
 from robosand.runtime.loop import OperatorLoop
 from robosand.runtime.state import LoopSettings
+from robosand.runtime.topics import TopicSink
 from robosand.runtime.safety import SafetySupervisor, State
 
 HALF = 0.1  # m: the fake part is the square |x|, |y| <= HALF
@@ -341,12 +342,23 @@ def test_advance_steps_the_world_and_books_only_pressing_ticks():
     assert len(world.steps) == 2 and len(spy.records) == 1  # no force, nothing booked
 
 
-class Logger:
+def _recorded(name):
+    return lambda self, *a: self.calls.append((name, a))
+
+
+class Logger(TopicSink):
+    """Records the loop's calls; its ``log_tick`` is the sinks' default (the tick's six typed calls in order)."""
+
     def __init__(self):
         self.calls = []
 
-    def __getattr__(self, name):
-        return lambda *a: self.calls.append((name, a))
+    def log_tick(self, *a):
+        self.calls.append(("log_tick", a))
+        super().log_tick(*a)
+
+    log_force, log_rpm, log_pose, log_joints, log_input, log_safety, log_depth = (
+        _recorded(n) for n in ("log_force", "log_rpm", "log_pose", "log_joints", "log_input", "log_safety",
+                               "log_depth"))
 
 
 def test_publish_writes_the_record_row_and_the_log():
@@ -363,8 +375,10 @@ def test_publish_writes_the_record_row_and_the_log():
     assert r["f_ref"][0] == 15.0 and r["f_meas"][0] == 3.0 and r["f_true"][0] == 7.5 and r["rpm"][0] == 5700.0
     assert r["state"][0] == "approach" and r["d"][0] == st.d_cmd
     names = [c[0] for c in lg.calls]
-    assert names == ["log_force", "log_rpm", "log_pose", "log_joints", "log_input", "log_safety", "log_depth"]
-    assert lg.calls[0][1] == (0.0, 15.0, 3.0, st.d_cmd) and lg.calls[-1][1] == (0.0, "grid", 4)
+    assert names == ["log_tick", "log_force", "log_rpm", "log_pose", "log_joints", "log_input", "log_safety",
+                     "log_depth"]
+    assert lg.calls[1][1] == (0.0, 15.0, 3.0, st.d_cmd) and lg.calls[-1][1] == (0.0, "grid", 4)
+    assert lg.calls[2][1] == (0.0, 5700.0) and lg.calls[6][1] == (0.0, "approach", ())
     st.t = 0.01
     loop.publish(st)  # the next depth preview only 1 / depth_log_rate = 0.5 s later
     assert [c[0] for c in lg.calls].count("log_depth") == 1

@@ -332,3 +332,107 @@ def test_any_bytes_read_without_traceback(tmp_path_factory, junk, keep, flip):
             assert not bytes(data + junk).startswith(_MAGIC)
             return
     assert run.messages >= 0 and run.force.t.size == run.force.measured_n.size
+
+
+def test_a_tick_row_is_the_six_messages_of_the_six_calls(tmp_path):
+    """log_tick packs a tick into one row; the writer turns it into the same six messages, byte for byte and in the
+    same order, as the six typed calls, with states, buttons and faults changing and other topics in between."""
+    from mcap.reader import make_reader
+
+    g = Grid.covering(-0.01, 0.01, -0.01, 0.01, 5e-3)
+    rng = np.random.default_rng(7)
+    names = ("gantry_x", "gantry_y", "gantry_z", "arm_yaw", "arm_shoulder", "arm_wrist_pitch", "arm_wrist_roll")
+    states = ("idle", "approach", "sanding", "retract")
+    ticks = []
+    for i in range(700):
+        inp = TeleopInput(i * 1e-3, stick_x=float(rng.uniform(-1, 1)), stick_y=float(rng.uniform(-1, 1)),
+                          trigger=float(rng.uniform()),
+                          buttons=frozenset(str(b) for b in rng.choice(["a", "x", "start"], size=i % 3, replace=False)),
+                          connected=bool(i % 5))
+        faults = () if i % 97 else (("ft_timeout",) if i % 2 else ("overrun", "ft_timeout"))
+        ticks.append((i * 1e-3 + 1e-9 * i, *rng.normal(size=3), float(rng.uniform(0, 6000)), rng.normal(size=3),
+                      list(rng.normal(size=4)), names, rng.normal(size=7), inp, states[(i // 50) % 4], faults))
+    ticks[3] = (*ticks[3][:4], float("nan"), *ticks[3][5:])  # a NaN rpm (null in JSON)
+
+    def write(path, packed):
+        with RunLogger(path, chunk_bytes=2048) as log:
+            for i, a in enumerate(ticks):
+                if packed:
+                    log.log_tick(*a)
+                else:
+                    t, fr, fm, d, rpm, pos, quat, nm, q, inp, state, faults = a
+                    log.log_force(t, fr, fm, d)
+                    log.log_rpm(t, rpm)
+                    log.log_pose(t, pos, quat)
+                    log.log_joints(t, nm, q)
+                    log.log_input(t, inp)
+                    log.log_safety(t, state, faults)
+                if i % 100 == 0:
+                    log.log_depth(a[0], g, np.full(g.shape, 1e-6 * i))
+                    log.log("/custom/thing", a[0], {"i": i})
+        with open(path, "rb") as fh:
+            return [(c.topic, m.log_time, m.sequence, m.data) for _, c, m in make_reader(fh).iter_messages(log_time_order=False)]
+
+    a, b = write(tmp_path / "six.mcap", False), write(tmp_path / "row.mcap", True)
+    assert len(a) == 700 * 6 + 14
+    assert a == b
+    run = read_run(tmp_path / "row.mcap")
+    assert run.force.t.size == 700 and np.isnan(run.rpm.rpm[3])
+    assert run.safety.state[120] == "sanding" and list(run.safety.faults[97]) == ["ft_timeout"]
+
+
+_OPERATOR_LOOP_CHILD = textwrap.dedent("""
+    import os, signal, sys
+    import numpy as np
+    from robosand.app.session import build_twin_run
+    from robosand.config import Config
+    from robosand.runtime.runlog import RunLogger
+    log = RunLogger(sys.argv[1])
+    cfg = Config().replace("teleop", scan_lines=60, scan_beams=60)  # a coarse scan: the run starts sooner
+    run = build_twin_run(cfg, rate=float(sys.argv[3]), logger=log)
+    t_kill, publish = float(sys.argv[2]), run.loop.publish
+    print(log._proc.pid, flush=True)
+
+    def publish_then_die(st):                # the tick at t_kill is logged, then the loop's process is killed
+        publish(st)
+        if st.t >= t_kill:
+            np.save(sys.argv[4], run.loop.record.arrays()["t"])  # the loop's own ticks, for the test
+            print(repr(st.t), flush=True)
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    run.loop.publish = publish_then_die
+    run.loop.run(10.0, realtime=True)
+""")
+
+
+def test_kill_minus_9_of_the_operator_loop_at_a_known_time(tmp_path):
+    """The operator loop at 1 kHz with its run log, its process killed by SIGKILL right after the tick at 1.2 s of
+    its clock: the writer finishes the partial log (indexed), whose last tick is at most the loop's hand-over
+    interval (20 ms) and a tick before the kill (the target: at most 0.5 s lost), with every tick up to there."""
+    from robosand.runtime.runlog.writer import SEND_SECONDS
+
+    p, rate = tmp_path / "run.mcap", 1000.0
+    proc = subprocess.run([sys.executable, "-c", _OPERATOR_LOOP_CHILD, str(p), "1.2", str(rate), str(tmp_path / "t.npy")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
+    writer_pid, t_kill = proc.stdout.split()
+    t_kill = float(t_kill)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:  # the writer sees its pipe close and finishes the file
+        try:
+            os.kill(int(writer_pid), 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.02)
+    assert not p.exists()
+    msgs = _default_reader_messages(tmp_path / "run.partial.mcap")  # finished: the indexed reader reads it
+    ns = np.array(sorted(m[2].log_time for m in msgs if m[1].topic == T.FORCE))
+    ticks = ns / 1e9
+    lost = t_kill - ticks[-1]
+    assert 0.0 <= lost <= SEND_SECONDS + 2.0 / rate <= 0.5, (lost, t_kill)
+    # every tick the loop made up to there, none twice (a late tick skips the periods it missed: the loop's times)
+    loop_t = np.load(tmp_path / "t.npy")
+    assert loop_t[-1] == t_kill and len(ticks) > 0.5 * len(loop_t)
+    np.testing.assert_array_equal(ns, (loop_t[:len(ticks)] * 1e9).astype(np.int64))
+    assert all(sum(1 for m in msgs if m[1].topic == topic) == len(ticks)
+               for topic in (T.RPM, T.POSE, T.JOINTS, T.INPUT, T.SAFETY))

@@ -224,7 +224,7 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     settings = LoopSettings(rate=rate, mode=mode, max_speed=cfg.motion.max_speed, max_accel=tc.max_acceleration,
                             engage_threshold=tc.engage_threshold, hover_gap=tc.hover_gap,
                             approach_speed=tc.approach_speed, max_push_depth=cfg.controller.d_max,
-                            depth_log_rate=tc.depth_log_rate, busy_wait=tc.busy_wait,
+                            depth_log_rate=tc.depth_log_rate, busy_wait=tc.busy_wait, spin_us=tc.spin_us,
                             require_start=input_spec in ("gamepad", "keyboard"))
     nx_, ny_ = know.normalization["x"], know.normalization["y"]
     normalization = NormalizationFit(nx_["slope_rad_per_n"], nx_["intercept_rad"], ny_["slope_rad_per_n"],

@@ -73,6 +73,8 @@ class OperatorLoop:
         opt = option_name(names, "mode")
         if settings.mode not in MODES:
             raise InputError(f"{opt}: expected one of {', '.join(MODES)}, got {settings.mode!r}")
+        if not settings.spin_us >= 0.0:
+            raise InputError(f"{option_name(names, 'teleop.spin_us')}: must be 0 or more (µs), got {settings.spin_us!r}")
         if settings.mode not in self.laws:
             raise InputError(f"{opt} {settings.mode}: needs a target (no {settings.mode} law was given)")
         self.record = LoopRecord()
@@ -106,7 +108,7 @@ class OperatorLoop:
         from .pacing import Pacer
 
         s = self.s
-        pacer = Pacer(s.rate, realtime=realtime, spin_s=(1.0 / s.rate) if s.busy_wait else 5e-4)
+        pacer = Pacer(s.rate, realtime=realtime, spin_s=(1.0 / s.rate) if s.busy_wait else s.spin_us * 1e-6)
         dt = pacer.period
         st = self.new_state(dt)
         self.watchdog = wd = self._watchdog()
@@ -141,6 +143,7 @@ class OperatorLoop:
                 self.logger.log_depth(st.t, *self.world.depth_map())
         finally:
             wd.stop()
+            pacer.stop()
             sys.setswitchinterval(switch)
             if realtime:
                 gc.unfreeze()
@@ -323,12 +326,9 @@ class OperatorLoop:
         if lg is None:
             return
         t, dec = st.t, st.dec
-        lg.log_force(t, dec.f_ref, st.f_meas, st.d_cmd)
-        lg.log_rpm(t, st.rpm)
-        lg.log_pose(t, pos, rotation_quaternion(rot))
-        lg.log_joints(t, self.robot.joint_names, st.q)
-        lg.log_input(t, st.inp)
-        lg.log_safety(t, dec.state.value, [f.kind for f in dec.faults])
+        # the tick's six messages in one call (the run log packs them into one preallocated row)
+        lg.log_tick(t, dec.f_ref, st.f_meas, st.d_cmd, st.rpm, pos, rotation_quaternion(rot), self.robot.joint_names,
+                    st.q, st.inp, dec.state.value, tuple(f.kind for f in dec.faults) if dec.faults else ())
         if st.next_depth_log <= t:
             st.next_depth_log = t + 1.0 / self.s.depth_log_rate
             if self.world is not None:

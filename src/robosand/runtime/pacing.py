@@ -1,15 +1,47 @@
 """Loop pacing: real time on monotonic deadlines, or simulated time for batch work.
 
-Real-time pacing sleeps until shortly before each deadline and spins the last
-fraction of a millisecond, which keeps the period jitter well below the
-scheduler's sleep granularity. A tick that finishes after its deadline is an
-overrun: it is counted, and the schedule restarts from now instead of firing a
-burst of late ticks to catch up.
+Real-time pacing sleeps until ``spin_s`` before each deadline and spins the rest
+(``teleop.spin_us``, 50 µs by default: the wake-up's latency under SCHED_FIFO on
+the 2-core VM, measured in docs/franka.md), with the thread's timer slack at
+1 ns for the run (Linux's default 50 µs would let a sleep end up to that late at
+normal priority), which keeps the period jitter below the scheduler's sleep
+granularity without spinning away a core. A tick that finishes after its
+deadline is an overrun: it is counted, and the schedule restarts from now instead
+of firing a burst of late ticks to catch up.
 """
 
 from __future__ import annotations
 
 import time
+
+_PR_SET_TIMERSLACK, _PR_GET_TIMERSLACK = 29, 30
+
+
+def _prctl():
+    """libc's ``prctl`` (Linux), or None."""
+    try:
+        import ctypes
+
+        f = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    f.restype = ctypes.c_int
+    f.argtypes = (ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong)
+    return f
+
+
+def timer_slack(ns: int | None) -> int | None:
+    """Set the calling thread's timer slack (ns; how late the kernel may end its sleeps to batch wake-ups) and
+    return the one it had; None where the platform has none (``ns=None``: only read it)."""
+    f = _prctl()
+    if f is None:
+        return None
+    old = f(_PR_GET_TIMERSLACK, 0, 0, 0, 0)
+    if old < 0:
+        return None
+    if ns is not None:
+        f(_PR_SET_TIMERSLACK, max(int(ns), 1), 0, 0, 0)
+    return old
 
 
 class LoopClock:
@@ -49,16 +81,25 @@ class Pacer:
         self._t0 = None
         self._deadline = None
         self._last = None
+        self._slack = None
         self.now = LoopClock(self)
 
     def start(self) -> float:
         self.ticks = 0
         self.overruns = 0
         if self.realtime:
+            if self._slack is None:
+                self._slack = timer_slack(1)  # the run's sleeps end when asked (restored by stop)
             self._t0 = time.perf_counter()
             self._deadline = self._t0
             self._last = self._t0
         return 0.0
+
+    def stop(self) -> None:
+        """The end of a real-time run: the thread's timer slack as it was."""
+        if self._slack is not None:
+            timer_slack(self._slack)
+            self._slack = None
 
     def time(self) -> float:
         """Seconds since start: wall clock in real time, ticks x period on simulated time (``now()`` alike)."""

@@ -33,6 +33,7 @@ class LoopSettings:
     depth_log_rate: float = _TELEOP.depth_log_rate
     depth_log_factor: int = 4  # the live depth preview's block size (cells)
     busy_wait: bool = _TELEOP.busy_wait
+    spin_us: float = _TELEOP.spin_us  # real time: the spin before each deadline after the sleep (µs)
     require_start: bool = False  # a physical controller: nothing sands until the operator presses Start
 
 

@@ -285,6 +285,17 @@ class TopicSink:
         if self._wants(SAFETY):
             self._emit(SAFETY, int(t * 1e9), encode_safety(state, faults))
 
+    def log_tick(self, t: float, reference_n: float, measured_n: float, push_depth_m: float, rpm: float, position,
+                 quaternion, names, q, inp, state: str, faults=()) -> None:
+        """One tick of the loop: its force, rpm, pose, joints, input and safety messages, in that order (the run
+        log packs them into one row: :meth:`robosand.runtime.runlog.RunLogger.log_tick`)."""
+        self.log_force(t, reference_n, measured_n, push_depth_m)
+        self.log_rpm(t, rpm)
+        self.log_pose(t, position, quaternion)
+        self.log_joints(t, names, q)
+        self.log_input(t, inp)
+        self.log_safety(t, state, faults)
+
     def log_depth(self, t: float, grid, depth) -> None:
         if self._wants(DEPTH):
             ns = int(t * 1e9)
@@ -314,6 +325,10 @@ class Tee(TopicSink):
 
     def _wants(self, topic):
         return any(s._wants(topic) for s in self.sinks)
+
+    def log_tick(self, *args, **kwargs) -> None:
+        for s in self.sinks:
+            s.log_tick(*args, **kwargs)
 
     def close(self) -> None:
         for s in self.sinks:
@@ -366,6 +381,20 @@ class Snapshot(TopicSink):
     def log_joints(self, t, names, q):
         if self.inner is not None:
             self.inner.log_joints(t, names, q)
+
+    def log_tick(self, t, reference_n, measured_n, push_depth_m, rpm, position, quaternion, names, q, inp, state,
+                 faults=()):
+        self.force = (t, reference_n, measured_n)
+        self.rpm = rpm
+        self.position = (t, position[0], position[1])
+        self.state = state
+        if faults:
+            new = tuple(k for k in faults if k not in self.faults)
+            if new:
+                self.faults = self.faults + new
+        if self.inner is not None:
+            self.inner.log_tick(t, reference_n, measured_n, push_depth_m, rpm, position, quaternion, names, q, inp,
+                                state, faults)
 
     def log_input(self, t, inp):
         if self.inner is not None:

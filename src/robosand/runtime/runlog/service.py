@@ -46,7 +46,8 @@ def main(argv: list[str]) -> int:
     from mcap.writer import CompressionType, Writer
 
     from .. import topics as T
-    from .writer import CLOSE, DEPTH, FORCE, FRAME, INPUT, JOINTS, MARSHAL, META, POSE, PROFILE, RAW, RPM, SAFETY, SCAN
+    from .writer import (CLOSE, DEPTH, FORCE, FRAME, INPUT, INTERN, JOINTS, LAYOUT, MARSHAL, META, POSE, PROFILE, RAW,
+                         RPM, SAFETY, SCAN, TICK_FLOATS, TICKS, tick_row)
 
     partial, chunk_seconds, chunk_bytes, compression, library = argv
     chunk_seconds = float(chunk_seconds)
@@ -65,6 +66,24 @@ def main(argv: list[str]) -> int:
     sys.stdout.close()
     channels: dict[str, int] = {}
     seqs: dict[int, int] = {}
+    layout = {"row": None, "names": (), "nq": 0}  # the tick rows' layout (RunLogger.log_tick)
+    strings: tuple[dict, dict, dict] = ({}, {}, {0: ()})  # state, buttons, faults: code -> value
+
+    def ticks(body: bytes) -> None:
+        """A block of tick rows: each row's six messages, in the order of the six log_* calls."""
+        names, nq = layout["names"], layout["nq"]
+        states, buttons, faults = strings
+        k = TICK_FLOATS
+        for r in layout["row"].iter_unpack(body):
+            ns = int(r[0] * 1e9)
+            emit(T.FORCE, ns, T.encode_force(r[1], r[2], r[3]))
+            emit(T.RPM, ns, T.encode_rpm(r[4]))
+            emit(T.POSE, ns, T.encode_pose(ns, r[5:8], r[8:12]))
+            emit(T.JOINTS, ns, T.encode_joints(names, r[k:k + nq]))
+            inp = SimpleNamespace(stick_x=r[12], stick_y=r[13], trigger=r[14], buttons=buttons[r[k + nq + 1]],
+                                  connected=bool(r[k + nq + 3]))
+            emit(T.INPUT, ns, T.encode_input(inp))
+            emit(T.SAFETY, ns, T.encode_safety(states[r[k + nq]], faults[r[k + nq + 2]]))
 
     def emit(topic: str, t_ns: int, payload: bytes) -> None:
         cid = channels.get(topic)
@@ -108,6 +127,12 @@ def main(argv: list[str]) -> int:
             p = np.frombuffer(pts, dtype="<f8").reshape(-1, 3)
             n = None if nrm is None else np.frombuffer(nrm, dtype="<f8").reshape(-1, 3)
             emit(T.SCAN, ns, T.encode_scan(ns, p, n))
+        elif code == TICKS:
+            ticks(rec[2])
+        elif code == LAYOUT:
+            layout.update(row=tick_row(rec[2]), names=rec[1], nq=rec[2])
+        elif code == INTERN:
+            strings[rec[1]][rec[2]] = rec[3]
         elif code == RAW:
             emit(rec[1], rec[2], rec[3])
         elif code == META:

@@ -19,6 +19,17 @@ PROFILE = "robosand"
 
 # record codes on the pipe to the writer process (robosand.runtime.runlog.service decodes them)
 FORCE, RPM, POSE, JOINTS, INPUT, SAFETY, DEPTH, SCAN, RAW, META, CLOSE = range(11)
+# the loop's ticks (RunLogger.log_tick): a block of packed rows, the rows' layout (joint names), and the codes that
+# stand for a tick's strings (its safety state, buttons, fault kinds) in its row
+TICKS, LAYOUT, INTERN = 11, 12, 13
+TICK_TOPICS = 6  # the messages a tick row holds: force, rpm, pose, joints, input, safety
+TICK_FLOATS = 15  # t, f_ref, f_meas, d, rpm, position (3), quaternion (x, y, z, w), stick x, stick y, trigger
+
+
+def tick_row(nq: int) -> struct.Struct:
+    """A tick's row: :data:`TICK_FLOATS` doubles, the ``nq`` joints, the codes of its state, buttons and
+    faults (uint16) and whether the input is connected (uint8): 8 (15 + nq) + 7 bytes."""
+    return struct.Struct(f"<{TICK_FLOATS + nq}d3HB")
 FRAME = struct.Struct("<IB")  # body length, body kind
 MARSHAL, PICKLE = 0, 1
 SEND_SECONDS = 0.02  # the loop hands its queue to the writer at least this often (the most a kill -9 of the loop loses)
@@ -44,6 +55,7 @@ def partial_path(path: str | Path) -> Path:
 
 _mono = time.monotonic
 BATCH = 1024  # records: a longer queue goes to the writer at once
+TICK_BATCH = 256  # tick rows the loop's buffer holds: a fuller one goes to the writer at once
 
 
 class _Closed(list):
@@ -149,19 +161,34 @@ class RunLogger(TopicSink):
         self._q: list = []
         self._out = bytearray()
         self._lost = False
+        # the ticks' rows, packed in place into one preallocated buffer (no Python object per tick)
+        self._row = None  # the rows' struct (tick_row), once the first tick gave the joints' count
+        self._names = None  # the joint names of the rows' layout (the object the loop passes, checked by identity)
+        self._nq = -1
+        self._rows = bytearray()
+        self._nrows = 0
+        self._codes: tuple[dict, dict, dict] = ({}, {}, {})  # state, buttons, faults -> code
         self._next_send = time.monotonic() + SEND_SECONDS
         if metadata:
             self._q.append((META, {str(k): str(v) for k, v in metadata.items()}))
         self._send()
 
     # -- the loop's side: append, and now and then hand the list to the writer
+    def _cut(self) -> None:
+        """The rows packed so far become one record of the queue (before a record that must follow them)."""
+        n = self._nrows
+        if n:
+            self._q.append((TICKS, n, bytes(memoryview(self._rows)[:n * self._row.size])))
+            self._nrows = 0
+
     def _send(self) -> None:
+        self._cut()
         q = self._q
         self._q = []
         self._next_send = _mono() + SEND_SECONDS
         if not q:
             return
-        self.messages += sum(1 for r in q if r[0] < META)
+        self.messages += sum(1 if r[0] < META else (TICK_TOPICS * r[1] if r[0] == TICKS else 0) for r in q)
         if self._lost:
             return
         try:
@@ -189,32 +216,42 @@ class RunLogger(TopicSink):
             del out[:n]
 
     # The log_* calls below are the loop's whole cost: a tuple appended to a list (after close the list is
-    # a _Closed that raises), and every SEND_SECONDS one marshal + os.write.
+    # a _Closed that raises), or for log_tick one row packed in place, and every SEND_SECONDS one marshal + os.write.
     def log_force(self, t, reference_n, measured_n, push_depth_m=0.0) -> None:
+        if self._nrows:
+            self._cut()  # after the ticks' rows so far
         q = self._q
         q.append((FORCE, float(t), float(reference_n), float(measured_n), float(push_depth_m)))
         if len(q) >= BATCH or _mono() >= self._next_send:
             self._send()
 
     def log_rpm(self, t, rpm) -> None:
+        if self._nrows:
+            self._cut()  # after the ticks' rows so far
         q = self._q
         q.append((RPM, float(t), float(rpm)))
         if len(q) >= BATCH or _mono() >= self._next_send:
             self._send()
 
     def log_pose(self, t, position, quaternion=(0.0, 0.0, 0.0, 1.0)) -> None:
+        if self._nrows:
+            self._cut()  # after the ticks' rows so far
         q = self._q
         q.append((POSE, float(t), _floats(position), _floats(quaternion)))
         if len(q) >= BATCH or _mono() >= self._next_send:
             self._send()
 
     def log_joints(self, t, names, q_) -> None:
+        if self._nrows:
+            self._cut()  # after the ticks' rows so far
         q = self._q
         q.append((JOINTS, float(t), tuple(names), _floats(q_)))
         if len(q) >= BATCH or _mono() >= self._next_send:
             self._send()
 
     def log_input(self, t, inp) -> None:
+        if self._nrows:
+            self._cut()  # after the ticks' rows so far
         q = self._q
         q.append((INPUT, float(t), float(inp.stick_x), float(inp.stick_y), float(inp.trigger),
                   tuple(inp.buttons), bool(inp.connected)))
@@ -222,10 +259,73 @@ class RunLogger(TopicSink):
             self._send()
 
     def log_safety(self, t, state, faults=()) -> None:
+        if self._nrows:
+            self._cut()  # after the ticks' rows so far
         q = self._q
         q.append((SAFETY, float(t), str(state), tuple(faults) if faults else ()))
         if len(q) >= BATCH or _mono() >= self._next_send:
             self._send()
+
+    def log_tick(self, t, reference_n, measured_n, push_depth_m, rpm, position, quaternion, names, q_, inp, state,
+                 faults=()) -> None:
+        """One tick's six messages (force, rpm, pose, joints, input, safety; the same as the six ``log_*`` calls in
+        that order), packed as one row into the loop's preallocated buffer: one ``struct.pack_into``, no Python
+        object kept per tick. The strings (state, buttons, fault kinds) go as small codes, each new one sent once."""
+        if self.closed:
+            raise RuntimeError(f"{self.path}: the run log is closed")
+        qs = _floats(q_)
+        row = self._row
+        if row is None or len(qs) != self._nq or (names is not self._names and not self._same_names(names)):
+            row = self._layout(names, len(qs))
+        cs, cb, cf = self._codes
+        c_state = cs.get(state)
+        if c_state is None:
+            c_state = self._intern(0, state, str(state))
+        buttons = inp.buttons
+        c_buttons = cb.get(buttons)
+        if c_buttons is None:
+            c_buttons = self._intern(1, buttons, tuple(sorted(str(b) for b in buttons)))
+        if faults:
+            faults = tuple(faults)
+            c_faults = cf.get(faults)
+            if c_faults is None:
+                c_faults = self._intern(2, faults, tuple(str(k) for k in faults))
+        else:
+            c_faults = 0
+        p = position.tolist() if hasattr(position, "tolist") else position
+        i = self._nrows
+        row.pack_into(self._rows, i * row.size, t, reference_n, measured_n, push_depth_m, rpm, p[0], p[1], p[2],
+                      quaternion[0], quaternion[1], quaternion[2], quaternion[3], inp.stick_x, inp.stick_y,
+                      inp.trigger, *qs, c_state, c_buttons, c_faults, bool(inp.connected))
+        self._nrows = i + 1
+        if i + 1 >= TICK_BATCH or _mono() >= self._next_send:
+            self._send()
+
+    def _same_names(self, names) -> bool:
+        if tuple(names) != self._names_t:
+            return False
+        self._names = names  # the same names in another object: checked by identity from now on
+        return True
+
+    def _layout(self, names, nq: int) -> struct.Struct:
+        """The rows' layout for these joint names and count: the rows so far go first, then the layout record."""
+        self._cut()
+        self._row = row = tick_row(nq)
+        self._names, self._names_t, self._nq = names, tuple(names), nq
+        self._rows = bytearray(row.size * TICK_BATCH)
+        self._q.append((LAYOUT, tuple(str(n) for n in names), int(nq)))
+        return row
+
+    def _intern(self, kind: int, key, value) -> int:
+        """A new state / buttons / faults value: its code (faults' 0 is none), sent before the row that uses it."""
+        codes = self._codes[kind]
+        code = len(codes) + (1 if kind == 2 else 0)
+        if code > 0xFFFF:
+            raise RuntimeError("the run log: more than 65,535 distinct tick strings")
+        self._cut()
+        self._q.append((INTERN, kind, code, value))
+        codes[key] = code
+        return code
 
     def _check_open(self) -> None:
         if self.closed:
@@ -238,6 +338,7 @@ class RunLogger(TopicSink):
         d = np.ascontiguousarray(np.asarray(depth, dtype="<f4"))
         if d.shape != (grid.ny, grid.nx):
             raise InputError(f"{T.DEPTH}: depth shape {d.shape} does not match the grid ({grid.ny}, {grid.nx})")
+        self._cut()
         self._q.append((DEPTH, float(t), float(grid.x0), float(grid.y0), float(grid.dx), int(grid.nx), int(grid.ny),
                    d.tobytes()))
 
@@ -254,11 +355,13 @@ class RunLogger(TopicSink):
             if nn.shape != p.shape:
                 raise InputError(f"{T.SCAN}: normals shape {nn.shape} does not match points {p.shape}")
             n = nn.tobytes()
+        self._cut()
         self._q.append((SCAN, float(t), p.tobytes(), n))
 
     def _emit(self, topic: str, t_ns: int, payload: bytes) -> None:
         """An encoded message (the generic :meth:`log`, and :class:`~robosand.runtime.topics.Tee`)."""
         self._check_open()
+        self._cut()
         self._q.append((RAW, str(topic), int(t_ns), bytes(payload)))
 
     def flush(self) -> None:
