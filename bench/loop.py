@@ -410,6 +410,24 @@ def p99_ticks(p: dict, rate: float) -> str:
     return f"{top.size} ticks: " + ", ".join(f"{k} {v}" for k, v in parts.items())
 
 
+def late_after(p: dict, rate: float) -> str:
+    """The ticks whose period was more than 0.2 ms off, and how many came after a tick (its stages, the world step in)
+    that ran past the period less the pacer's spin: those a loop whose tick fits would not have; the period jitter
+    p99 over the ticks after a tick that fit."""
+    from robosand.config import Config as _C
+
+    T = 1e3 / rate
+    spin = _C().teleop.spin_us * 1e-3
+    whole = p["wall"][:, :8].sum(1)  # ms: the whole tick, world step in
+    per = p["period"][1:]
+    prev_long = whole[:-1] > T - spin
+    off = np.abs(per - T) > 0.2
+    fit = ~prev_long
+    j = float(np.percentile(np.abs(per[fit] - T), 99)) if fit.any() else float("nan")
+    return (f"{int(off.sum())} more than 0.2 ms off, {int((off & prev_long).sum())} of them after a tick that ran past "
+            f"{T - spin:.2f} ms ({100 * prev_long.mean():.1f} % of ticks did); jitter p99 after a tick that fit {j:.3f} ms")
+
+
 def stages_table(a) -> None:
     names = ("sense", "path", "law (reference)", "supervise", "control", "actuate (goal, IK, command)", "law booking",
              "record + log (publish)", "world step (twin)")
@@ -444,6 +462,8 @@ def stages_table(a) -> None:
                         ("stage", "wall p50 (ms)", "wall p99 (ms)", "thread CPU p50 (ms)", "thread CPU p99 (ms)"))
             for r in runs:
                 print("  p99 ticks of the tick compute:", p99_ticks(r, rate))
+            for r in runs:
+                print("  late ticks:", late_after(r, rate))
 
 
 def constant_mrr(a):

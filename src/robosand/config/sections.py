@@ -218,8 +218,9 @@ class TeleopConfig:
     depth_log_rate: float = q(2.0, "frequency", "about 2 Hz removal-map messages in the run log")
     busy_wait: bool = q(False, None, "real time: sleep until spin_us before each deadline, then spin; true spins the "
                         "whole period (a dedicated core: no wake-up latency, caches stay warm)")
-    spin_us: float = q(50.0, None, "measured (docs/franka.md): real time, the loop sleeps until this long before each "
-                       "deadline, then spins to it (the wake-up's latency under SCHED_FIFO)", positive=False, unit="us")
+    spin_us: float = q(250.0, None, "measured (docs/franka.md): real time, the loop sleeps until this long before each "
+                       "deadline, then spins to it (a wake-up under SCHED_FIFO came 57-76 us late, p99 135-162 us)",
+                       positive=False, unit="us")
     part_origin_x: float = q(1.0, "length", "illustrative: the part frame's origin on the gantry's table, x")
     part_origin_y: float = q(0.5, "length", "illustrative: the part frame's origin on the gantry's table, y")
     panel: str = q("flat", None, "App. A: the flat panel (the thesis's MRR test used flat test articles, 7.2)")

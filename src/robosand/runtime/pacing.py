@@ -1,8 +1,8 @@
 """Loop pacing: real time on monotonic deadlines, or simulated time for batch work.
 
 Real-time pacing sleeps until ``spin_s`` before each deadline and spins the rest
-(``teleop.spin_us``, 50 µs by default: the wake-up's latency under SCHED_FIFO on
-the 2-core VM, measured in docs/franka.md), with the thread's timer slack at
+(``teleop.spin_us``, 250 µs by default: past the wake-up's latency under SCHED_FIFO
+on the 2-core VM, median 57-76 µs, p99 135-162 µs; docs/franka.md), with the thread's timer slack at
 1 ns for the run (Linux's default 50 µs would let a sleep end up to that late at
 normal priority), which keeps the period jitter below the scheduler's sleep
 granularity without spinning away a core. A tick that finishes after its

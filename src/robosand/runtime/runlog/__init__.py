@@ -1,7 +1,9 @@
 """Run logs: an MCAP writer off the loop's thread that survives a kill, and a reader that reads any log.
 
 :class:`RunLogger` is the loop's side: each ``log_*`` call appends its numbers
-to a list that goes, every 20 ms and without blocking, down a pipe to a writer
+to a list, and the loop's ``log_tick`` packs a tick's six messages into one row
+of a preallocated buffer (one ``struct.pack_into``, no Python object per tick);
+every 20 ms the list and the rows go, without blocking, down a pipe to a writer
 process (:mod:`.service`). That process encodes the topics of :mod:`.topics`,
 writes them with the ``mcap`` library's :class:`mcap.writer.Writer` in chunks
 closed every ``chunk_seconds`` of wall time (or past ``chunk_bytes``), and
