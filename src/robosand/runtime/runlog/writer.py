@@ -188,7 +188,8 @@ class RunLogger(TopicSink):
         self._next_send = _mono() + SEND_SECONDS
         if not q:
             return
-        self.messages += sum(1 if r[0] < META else (TICK_TOPICS * r[1] if r[0] == TICKS else 0) for r in q)
+        n_msgs = sum(1 if r[0] < META else (TICK_TOPICS * r[1] if r[0] == TICKS else 0) for r in q)
+        self.messages += n_msgs
         if self._lost:
             return
         try:
@@ -196,7 +197,7 @@ class RunLogger(TopicSink):
         except ValueError:  # a numpy scalar or an object marshal does not know
             body, kind = pickle.dumps(q, protocol=pickle.HIGHEST_PROTOCOL), PICKLE
         if len(self._out) > MAX_PENDING:
-            self.dropped += len(q)
+            self.dropped += n_msgs
         else:
             self._out += FRAME.pack(len(body), kind)
             self._out += body
