@@ -28,42 +28,55 @@ def realize_surface(surface, grid):
     return HeightField(grid.x0, grid.y0, grid.dx, surface.height(X, Y), name=f"panel:{surface.name}")
 
 
-def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: float = 4e-3, know=None, **kw):
-    """The stroke at constant MRR with the contact-aware law (:class:`robosand.contact.mrr.PathContactMrrLaw`).
+def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: float = 4e-3, know=None,
+                   memoryless: bool = False, **kw):
+    """The stroke at constant MRR with the contact-aware law.
 
-    Ideal: the flat model's force (Eq. 3.19 at the nominal rpm) mapped to the force with the same
-    centreline integral on ``surface``, so the centreline depth per pass is a flat part's. Closed
-    loop: the law's force at the rpm model (the fixed point of the MRR law) is the loop's reference.
-    Stations every ``station`` metres along the stroke. The law plans with the stack's knowledge
-    ``know`` (default the thesis's values); the twin's cell (plant, sander, k_p) sands.
+    Default: the force planned along the known stroke (:class:`robosand.contact.mrr.StrokeForcePlan`: a force
+    profile over the stroke's phase whose removal along the centreline is the flat part's centreline depth per
+    pass over the interior, within the controller's force bound and the reference's slew, ``target.force_rate``).
+    ``memoryless``: the law that holds C.1 at each instant (:class:`robosand.contact.mrr.PathContactMrrLaw`,
+    stations every ``station`` metres along the stroke; ideal: the flat model's force at the nominal rpm mapped
+    to the force with the same centreline integral on ``surface``).
+
+    Ideal: the force as planned at the nominal orbit speed. Closed loop: the plan at the rpm model (the fixed
+    point of the MRR law) is the loop's reference. The law plans with the stack's knowledge ``know`` (default
+    the thesis's values); the twin's cell (plant, sander, k_p) sands.
     """
     import numpy as np
 
     from .. import scenarios
-    from ..contact.mrr import PathContactMrrLaw
+    from ..contact.mrr import PathContactMrrLaw, StrokeForcePlan
     from ..profile import knowledge
     from ..twin.cell import twin_cell
 
     sd = cfg.sander
     A = cfg.stroke.amplitude if kw.get("amplitude") is None else kw["amplitude"]
-    xs = np.arange(-A, A + 0.5 * station, station)
-    centres = np.column_stack([xs, np.zeros_like(xs)])
+    vmax = cfg.stroke.peak_speed if kw.get("peak_speed") is None else kw["peak_speed"]
+    h = cfg.stroke.depth if depth is None else depth
     know = knowledge(None, cfg) if know is None else know
     cell = twin_cell(cfg)
-    law = PathContactMrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, k,
-                            surface, centres, cfg.controller.f_max)
+    exact = kw.get("exact", True)
+
+    def plan(omega=None):
+        return StrokeForcePlan(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, k, surface, A, vmax, h,
+                               cfg.controller.f_max, rate_max=cfg.target.force_rate, omega=omega, exact=exact)
+
+    if memoryless:
+        xs = np.arange(-A, A + 0.5 * station, station)
+        law = PathContactMrrLaw(know.rpm, know.k_p, sd.pad_radius, sd.eccentricity, k,
+                                surface, np.column_stack([xs, np.zeros_like(xs)]), cfg.controller.f_max)
     if ideal:
         r = scenarios.simulate_stroke(cfg, "constant-mrr", depth=depth, ideal=True, k_p_plan=know.k_p,
                                       k_p_removal=cell.k_p, **kw)
-        r.force = law.equivalent(r.force, r.path.xy)
+        r.force = law.equivalent(r.force, r.path.xy) if memoryless else plan(sd.orbit_speed).force(r.path.xy[:, 0])
         r.f_ref = r.force  # the map is redone on the surface by the caller
         return r
 
     from ..closedloop import simulate_loop
 
     def loop(cfg_, path, mode, f_ref_ideal, depth_):
-        h = cfg.stroke.depth if depth_ is None else depth_
-        f_ref = law.force(h, path.v_l, path.xy)
+        f_ref = law.force(h, path.v_l, path.xy) if memoryless else plan().force(path.xy[:, 0])
         lr = simulate_loop(cfg_, path.t, path.v_l, f_ref, know=know, cell=cell)
         if lr.t.size == path.t.size:
             return lr.force, lr.omega_m, lr.f_ref

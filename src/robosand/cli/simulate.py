@@ -43,13 +43,16 @@ def simulate():
 @click.option("--flat-law", is_flag=True,
               help="constant-mrr on a curved --surface: command the flat model's force (Eq. 3.19) instead of the "
                    "contact-aware law that keeps a flat part's centreline depth per pass (for comparison).")
+@click.option("--memoryless", is_flag=True,
+              help="constant-mrr on a curved --surface: the contact-aware law from the contact under the pad at the "
+                   "centre's speed at each instant, instead of the force planned along the stroke (for comparison).")
 @click.option("--profile", "profile_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="The cell profile (commission --out DIR) the stack runs on; default the thesis's values.")
 @config_option
 @json_option
 @out_option
 def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, simple, surface_spec, pad_stiffness,
-           flat_law, profile_dir, config_path, as_json, out):
+           flat_law, memoryless, profile_dir, config_path, as_json, out):
     """The sinusoidal stroke x = A sin(2 pi t / T) on y = 0 (thesis 6.2, 7.1).
 
     \b
@@ -63,8 +66,9 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
 
     \b
     With --mode constant-mrr and a --surface other than flat, the force is the contact-aware law's
-    (the force that cuts a flat part's centreline depth per pass on this surface, thesis 8.1);
-    --flat-law keeps the flat model's Eq. 3.19 force.
+    (the force planned along the known stroke so that the centreline gets a flat part's depth per pass
+    over the interior, thesis 8.1); --memoryless holds that depth at each instant from the contact under
+    the pad; --flat-law keeps the flat model's Eq. 3.19 force.
     """
     from ..errors import InputError
     from ..io import ensure_out_dir
@@ -95,8 +99,10 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
 
     def run(m):
         contact = m == "constant-mrr" and surface is not None and not flat_law
-        r_ = contact_stroke(cfg, surface, k, ideal, know=know, **kw) if contact else simulate_stroke(cfg, m, **kw)
-        r_.extra["law"] = "contact" if contact else ("flat" if m == "constant-mrr" else "constant-force")
+        r_ = (contact_stroke(cfg, surface, k, ideal, know=know, memoryless=memoryless, **kw) if contact
+              else simulate_stroke(cfg, m, **kw))
+        r_.extra["law"] = (("contact-memoryless" if memoryless else "contact") if contact
+                           else ("flat" if m == "constant-mrr" else "constant-force"))
         return _on_surface(r_, cfg, surface, k, not simple)
 
     from .common import show_progress, stages
