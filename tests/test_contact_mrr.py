@@ -30,6 +30,26 @@ def flat():
     return _run(MrrLaw(RPM_MODEL, KP, R, E), None)
 
 
+F_MAX, RATE = 60.0, 300.0  # the controller's force bound and the reference's slew (target.force_rate)
+
+
+def _planned(surface, depth=5e-6):
+    from robosand.contact.mrr import StrokeForcePlan
+
+    plan = StrokeForcePlan(RPM_MODEL, KP, R, E, K, surface, 0.2, 0.18, depth, F_MAX, rate_max=RATE)
+    f = plan.force(PATH.xy[:, 0])
+    # within the force bound and the slew along the stroke (1 % over: the path's samples between the plan's nodes)
+    assert f.min() >= 0.0 and f.max() <= F_MAX
+    assert np.abs(np.diff(f) / np.diff(PATH.t)).max() <= 1.01 * RATE
+    return _run_force(f, surface)
+
+
+def _run_force(f, surface):
+    d = removal_map(GRID, PATH.t, PATH.xy, f, RPM_MODEL.omega(f), KP, R, E, exact=False, surface=surface,
+                    pad_stiffness=K)
+    return stroke_metrics(GRID, d, 0.2, R, f)
+
+
 def test_flat_law_equals_thesis_law_and_centreline_is_4_over_pi(flat):
     law = ContactMrrLaw(RPM_MODEL, KP, R, E, K, None)
     v = np.linspace(0.01, 0.18, 7)
@@ -49,6 +69,11 @@ def test_contact_law_keeps_the_centreline_depth(flat, kx, ky, miss):
     assert c["mean_depth_m"] == pytest.approx(flat["mean_depth_m"], rel=0.015)
     f = _run(MrrLaw(RPM_MODEL, KP, R, E), s)  # the flat model's law on the curved part
     assert f["mean_depth_m"] / flat["mean_depth_m"] - 1 == pytest.approx(miss, abs=0.03)
+    # the force planned along the stroke (the products' default) does as well, to the map's own resolution (the
+    # flat part's CoV under Eq. 3.19 in the same map): measured CoV 0.02 / 0.01 / 0.02 / 0.04 / 0.02 %
+    p = _planned(s)
+    assert p["interior_cov"] <= c["interior_cov"] + max(flat["interior_cov"], 1e-4)
+    assert abs(p["mean_depth_m"] / flat["mean_depth_m"] - 1) <= abs(c["mean_depth_m"] / flat["mean_depth_m"] - 1) + 2e-3
 
 
 def test_centreline_depth_closed_form_partial_contact():
@@ -59,21 +84,19 @@ def test_centreline_depth_closed_form_partial_contact():
     assert float(h) == pytest.approx(KP * E * 600.0 * I / 0.1, rel=1e-12)
 
 
-@pytest.mark.xfail(reason="concave along the motion the pad presses at its leading and trailing rim: measured "
-                          "interior CoV 2.8 % on (-1, -1) and on (-1, 1), 1.0 % on (-0.3, -0.3) (depth within 2.4 % "
-                          "of the flat part's; the flat-model law misses by -21.8 % and +48.9 %). Most of it is the "
-                          "interior's end |x| = A - R, where the rim sits while the centre dwells at the reversal at "
-                          "2.6-10 N (an annulus of contact below 18 N): 16 % deep there; without the last 5 / 20 mm "
-                          "1.94 / 0.90 %. The law with the speed's variation along the pad's line integral (second "
-                          "order) gave 2.21 / 2.13 / 1.31 %; the law inverting C.1 with the speed at each point of "
-                          "the line (the path known ahead) 6.31 / 6.48 / 2.03 % and 3.53 % on (8, 8): not kept "
-                          "(docs/contact.md)", strict=True)
 @pytest.mark.parametrize("kx,ky", [(-1.0, -1.0), (-1.0, 1.0)])
-def test_contact_law_concave_along_the_motion(flat, kx, ky):
+def test_planned_law_concave_along_the_motion(flat, kx, ky):
+    """Concave along the motion the pad presses at its rim, R ahead of and behind its centre; at the reversal the
+    rim dwells at the interior's end |x| = A - R. The memoryless law (the force from the contact under the pad at
+    the centre's speed) leaves the interior's end 16 % deep (interior CoV 2.8 %); the force planned along the
+    known stroke (C.2 over the pass, the rpm model's orbit speed) keeps the flat part's centreline depth over the
+    whole interior. Measured: CoV 0.05 / 0.06 %, mean +0.23 / +0.11 % (memoryless 2.81 / 2.82 %)."""
     s = Curvature(kx, ky)
     c = _run(ContactMrrLaw(RPM_MODEL, KP, R, E, K, s), s)
-    assert c["mean_depth_m"] == pytest.approx(flat["mean_depth_m"], rel=0.03)
-    assert c["interior_cov"] <= 0.01
+    assert c["interior_cov"] > 0.02  # the memoryless law's miss
+    p = _planned(s)
+    assert p["interior_cov"] <= 0.01
+    assert p["mean_depth_m"] == pytest.approx(flat["mean_depth_m"], rel=0.01)
 
 
 @pytest.mark.parametrize("kx,ky", [(2.0, -2.0), (8.0, 8.0), (0.0, -0.667)])

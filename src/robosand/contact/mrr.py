@@ -361,7 +361,7 @@ class StrokeForcePlan:
     def __init__(self, rpm_model, k_p: float, R: float, E: float, k: float, surface, amplitude: float,
                  peak_speed: float, depth: float, f_max: float, *, rate_max: float = math.inf, omega=None,
                  exact: bool = False, node: float = 2e-3, station: float = 4e-3, n_pass: int = 1200,
-                 n_table: int = 96, n_disk: int = 64, ns: int = 255, smooth: float = 1e-3, max_iter: int = 40):
+                 n_table: int = 96, n_disk: int = 64, ns: int = 255, smooth: float = 1e-3, max_iter: int = 40, depth_tol: float = 1e-4):
         if not (k > 0 and math.isfinite(k)):
             raise InputError(f"pad_stiffness: must be positive, got {k!r}")
         if not (f_max > 0 and math.isfinite(f_max)):
@@ -484,7 +484,13 @@ class StrokeForcePlan:
         F0 = law.force(self.depth, vn)
         F0 = np.clip(np.nan_to_num(F0), 1e-6 * self.f_max, self.f_max * (1 - 1e-9))
         self.start = removal(F0, False)[0]
-        self.F_nodes, self.iterations = _bounded_gauss_newton(resid, jac, F0, 0.0, self.f_max, max_iter)
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):  # small dense solves: threads only contend for the cores
+            self.F_nodes, self.iterations = _bounded_gauss_newton(
+                resid, jac, F0, 0.0, self.f_max, max_iter,
+                enough=lambda r: float(np.sqrt(np.mean(r[:nI] ** 2))) <= depth_tol
+                and float(np.max(r[nI + J - 1:], initial=0.0)) <= lam * 2e-3)  # the slew met to 0.2 %
         self.predicted = removal(self.F_nodes, False)[0]
 
     def force(self, x) -> np.ndarray:
@@ -492,10 +498,11 @@ class StrokeForcePlan:
         return np.interp(np.arcsin(np.clip(np.asarray(x, dtype=float) / self.A, -1.0, 1.0)), self.ph_nodes, self.F_nodes)
 
 
-def _bounded_gauss_newton(resid, jac, x0, lo: float, hi: float, max_iter: int, tol: float = 1e-3):
+def _bounded_gauss_newton(resid, jac, x0, lo: float, hi: float, max_iter: int, tol: float = 1e-3, enough=None):
     """Levenberg-Marquardt on ``0.5 |resid(x)|^2`` within ``lo <= x <= hi``: each step solves the damped normal
     equations on the variables not held at a bound by their gradient, and is clipped to the bounds; a step that
-    does not lower the cost is retried with more damping. Returns ``(x, iterations)``."""
+    does not lower the cost is retried with more damping; it stops when a step lowers the cost by less than
+    ``tol`` of it, or ``enough(residual)`` holds. Returns ``(x, iterations)``."""
     x = np.clip(np.asarray(x0, dtype=float), lo, hi)
     r = resid(x)
     cost = 0.5 * float(r @ r)
@@ -503,6 +510,9 @@ def _bounded_gauss_newton(resid, jac, x0, lo: float, hi: float, max_iter: int, t
     mu = None
     it = 0
     for it in range(1, max_iter + 1):
+        if enough is not None and enough(r):
+            it -= 1
+            break
         g = Jm.T @ r
         held = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0))
         free = ~held
