@@ -242,3 +242,35 @@ def test_lane_forecast_puts_the_plans_time_on_its_lanes(lanes):
         assert fc.time[0].sum() == pytest.approx(((lanes + 1) // 2) * 2 * half / speed, rel=1e-9)
         even = raster_forecast(g, centre, half, lane, speed, 1)
         assert even.sum() == pytest.approx((2 * half) ** 2 / (lane * speed), rel=1e-9)
+
+
+def test_planned_stroke_concave_along_the_motion_on_the_odd_twin_profile(odd_cell):
+    """``simulate stroke --profile CELL --surface curvature:-1,-1`` in the closed loop: the force planned along the
+    stroke with what the profile knows (k_p, rpm model, pad.json) is the loop's reference; the twin's loop (the
+    profile's controller on the twin's plant), its sander, its k_p and its own pad sand a part concave along the
+    motion. The centreline keeps the flat part's depth per pass on the same loop (the thesis's MRR law), interior
+    CoV <= 1 %. The reference is
+    the plan corrected three times by what the stack's model of its loop leaves of it. Measured: CoV 0.13 %, mean
+    -0.07 % of the flat part's (the flat part's own CoV 0.98 % on this loop); the memoryless law 1.72 %, +2.85 %."""
+    from robosand.app.contoured import contact_stroke
+    from robosand.app.offline import simulate_twin_stroke
+    from robosand.profile import knowledge
+    from robosand.removal import removal_map
+    from robosand.scenarios import stroke_metrics
+
+    cfg, cell = odd_cell
+    know = knowledge(cell, cfg)
+    sd, s = cfg.sander, Curvature(-1.0, -1.0)
+    flat = simulate_twin_stroke(cfg, "constant-mrr", know, dx=2e-3).metrics
+
+    def on_part(memoryless):
+        r = contact_stroke(cfg, s, know.pad_stiffness, False, know=know, memoryless=memoryless, dx=2e-3)
+        d = removal_map(r.grid, r.path.t, r.path.xy, r.force, r.omega_m, K_P_TWIN, sd.pad_radius, sd.eccentricity,
+                        surface=s, pad_stiffness=TWIN_PAD)
+        return stroke_metrics(r.grid, d, r.path.amplitude, sd.pad_radius, r.force)
+
+    m = on_part(False)
+    assert m["interior_cov"] <= 0.01
+    assert m["mean_depth_m"] == pytest.approx(flat["mean_depth_m"], rel=0.02)
+    c = on_part(True)
+    assert c["interior_cov"] > 0.01  # the memoryless law on the same loop misses the 1 %

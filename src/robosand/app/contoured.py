@@ -29,7 +29,7 @@ def realize_surface(surface, grid):
 
 
 def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: float = 4e-3, know=None,
-                   memoryless: bool = False, **kw):
+                   memoryless: bool = False, loop_passes: int = 3, **kw):
     """The stroke at constant MRR with the contact-aware law.
 
     Default: the force planned along the known stroke (:class:`robosand.contact.mrr.StrokeForcePlan`: a force
@@ -40,7 +40,9 @@ def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: 
     to the force with the same centreline integral on ``surface``).
 
     Ideal: the force as planned at the nominal orbit speed. Closed loop: the plan at the rpm model (the fixed
-    point of the MRR law) is the loop's reference. The law plans with the stack's knowledge ``know`` (default
+    point of the MRR law), corrected ``loop_passes`` times by what the stack's model of its loop (its controller
+    on its model of the plant, :func:`robosand.closedloop.simulate_loop`) leaves of it (the stroke is known
+    ahead, so the reference leads the loop's lag), is the loop's reference. The law plans with the stack's knowledge ``know`` (default
     the thesis's values); the twin's cell (plant, sander, k_p) sands.
     """
     import numpy as np
@@ -76,7 +78,14 @@ def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: 
     from ..closedloop import simulate_loop
 
     def loop(cfg_, path, mode, f_ref_ideal, depth_):
-        f_ref = law.force(h, path.v_l, path.xy) if memoryless else plan().force(path.xy[:, 0])
+        if memoryless:
+            f_ref = law.force(h, path.v_l, path.xy)
+        else:  # the plan, the reference corrected so that the stack's model of its loop delivers it
+            f_ref = planned = plan().force(path.xy[:, 0])
+            for _ in range(loop_passes):
+                mr = simulate_loop(cfg_, path.t, path.v_l, f_ref, know=know)  # the stack's own model of the cell
+                got = mr.force if mr.t.size == path.t.size else np.interp(path.t, mr.t, mr.force)
+                f_ref = np.clip(f_ref + planned - got, 0.0, cfg.controller.f_max)
         lr = simulate_loop(cfg_, path.t, path.v_l, f_ref, know=know, cell=cell)
         if lr.t.size == path.t.size:
             return lr.force, lr.omega_m, lr.f_ref
