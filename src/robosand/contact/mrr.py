@@ -435,7 +435,7 @@ class StrokeForcePlan:
             om = rate_omega(f)
             return mean_velocity(om, vl, E) if exact else mean_velocity_simple(om, E)
 
-        target = (4.0 / math.pi) * self.depth
+        target = (4.0 / math.pi) * self.depth if self.depth > 0 else 1.0  # no depth: no force (below)
         nI = self.X.size
 
         def removal(Fn, jac: bool):
@@ -484,6 +484,9 @@ class StrokeForcePlan:
         F0 = law.force(self.depth, vn)
         F0 = np.clip(np.nan_to_num(F0), 1e-6 * self.f_max, self.f_max * (1 - 1e-9))
         self.start = removal(F0, False)[0]
+        if not self.depth > 0:
+            self.F_nodes, self.iterations, self.predicted = np.zeros(J), 0, np.zeros(nI)
+            return
         from threadpoolctl import threadpool_limits
 
         with threadpool_limits(limits=1, user_api="blas"):  # small dense solves: threads only contend for the cores
