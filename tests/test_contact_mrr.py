@@ -99,6 +99,21 @@ def test_planned_law_concave_along_the_motion(flat, kx, ky):
     assert p["mean_depth_m"] == pytest.approx(flat["mean_depth_m"], rel=0.01)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_planned_law_on_random_parts_and_depths(flat, seed):
+    """Curvatures drawn in [-2, 2] /m each way (concave, convex, saddles, either along the motion) and a depth per
+    pass in [2, 8] um: the planned force keeps the flat part's centreline depth per pass, 2 (4/pi) h a period (C.1
+    on a flat part; the flat fixture's 5 um measures it within 1 %), interior CoV <= 1 %. Measured over seeds 0-2
+    (0.55, -0.92 at 2.3 um; 0.05, 1.80 at 2.9 um; -0.95, -0.81 at 6.9 um): CoV 0.04 / 0.02 / 0.03 %, mean +0.12 / -0.07 /
+    +0.13 %; six draws of another seed 0.01-0.11 %, where the memoryless law gave 0.42-2.46 %."""
+    rng = np.random.default_rng(seed)
+    kx, ky = rng.uniform(-2.0, 2.0, 2)
+    h = rng.uniform(2e-6, 8e-6)
+    p = _planned(Curvature(kx, ky), depth=h)
+    assert p["interior_cov"] <= 0.01
+    assert p["mean_depth_m"] == pytest.approx(2 * 4 / math.pi * h, rel=0.015)
+
+
 @pytest.mark.parametrize("kx,ky", [(2.0, -2.0), (8.0, 8.0), (0.0, -0.667)])
 def test_surface_law_on_a_height_field_keeps_the_centreline_depth(flat, kx, ky):
     """The operator loop's law (C.1 tabulated over a height field, read at the pad's position and heading) on a
