@@ -369,8 +369,8 @@ def test_the_room_bound_off_changes_no_reference_of_a_run():
                     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, seed=seed, **kw)
                     est = run.map_law.estimate
                     if off:
-                        est.room_lower = lambda ceiling, x, y, step=1: np.full(np.shape(x), np.nan) if np.ndim(x) \
-                            else float("nan")
+                        est.room_lower = lambda ceiling, x, y, step=1, peak=None: np.full(np.shape(x), np.nan) \
+                            if np.ndim(x) else float("nan")
                     run.loop.run(2.0, realtime=False)
                 out.append((run.loop.record.arrays()["f_ref"], run.backend.removal.depth.copy()))
             (f_off, d_off), (f_on, d_on) = out
@@ -550,3 +550,81 @@ def test_the_worker_runs_below_the_loop_whatever_the_loop_runs_at():
                 assert os.getpriority(os.PRIO_PROCESS, pid) == os.getpriority(os.PRIO_PROCESS, 0) + 5
         finally:
             law.end_run()
+
+
+# ---- the curved part's stamp in a worker process (real time) -------------------------------------------------
+
+def _estimate_like(law):
+    """A fresh curved removal estimate with the law's own target, constants, surface and pad."""
+    from robosand.depthmap.law import RemovalEstimate
+
+    e = law.estimate
+    return RemovalEstimate(law.target, k_p=e.k_p, R=e.R, E=e.E, surface=e.surface, pad_stiffness=e.pad_stiffness)
+
+
+def _ticks(est, n, seed):
+    """``n`` ticks of a pad moving at 0.15 m/s across the part's middle at forces of 0.5-35 N (LawInput, force)."""
+    from robosand.control.laws import LawInput
+
+    g, rng = est.grid, np.random.default_rng(seed)
+    x0, y0 = g.x0 + 0.4 * g.dx * g.nx, g.y0 + rng.uniform(0.3, 0.7) * g.dx * g.ny
+    return [(LawInput(0.01 * k, 0.01, x0 + 0.0015 * k, y0, 0.15, 0.0, 0.15, 1.0, 0.0, 600.0, True),
+             float(rng.uniform(0.5, 35.0))) for k in range(n)]
+
+
+def test_the_worker_stamps_the_same_map_as_the_tick_and_the_guard_reads_it_whole_or_bounded(sidewall_run):
+    # the stamps of a real-time run made by the worker process into the shared map: the same footprints in the same
+    # order as on the tick, so the same map to the bit; the guard (hold) reads it with every earlier stamp made
+    law = sidewall_run.map_law
+    on_tick, worker = _estimate_like(law), _estimate_like(law)
+    worker.start_stamps()
+    try:
+        pid = worker._stamper._proc.pid
+        for s, f in _ticks(worker, 30, seed=4):
+            worker.hold()
+            assert worker._held is None or worker._stamper.pending() <= worker.stale
+            assert worker.add(s, f, 600.0) == on_tick.add(s, f, 600.0) > 0
+        # a worker kept from running (stopped): the guard reads the map plus the bound of the one stamp outstanding,
+        # which is at least its true depth anywhere (the contact footprints at its two force nodes, solved here)
+        from robosand.removal.footprints import _force_nodes, contact_footprint
+
+        worker._stamper.sync(0)  # every stamp so far made
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            (s, f), = _ticks(worker, 1, seed=5)
+            worker.add(s, f, 600.0)
+            w = on_tick.add(s, f, 600.0)
+            worker.hold()  # waits 2 ms, then reads with the stamp outstanding
+            assert worker._held is not None and worker._stamper.pending() == 1
+            true = sum(w * float(c[0]) * contact_footprint(on_tick.surface, (s.x, s.y), float(F[0]), on_tick.R,
+                                                            on_tick.grid.dx, on_tick.pad_stiffness).max()
+                       for _, F, c in _force_nodes(np.array([f]), 1.0, on_tick.map.force_step, 1e-6))
+            extra = worker._held.extra
+            # at least the stamp's deepest cell, and not past one tick's removal at the force bound (35 N) times
+            # the footprint's peak there times the margin: about 0.2 um, a fifth of the guard's 1 um tolerance
+            assert true <= extra < 0.25e-6, (true, extra)
+            sy, sx = worker.window(s.x, s.y)
+            assert np.array_equal(worker.depth[sy, sx], worker.map.depth[sy, sx] + extra)
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        stats = worker.end_stamps()
+    finally:
+        worker.end_stamps()
+    assert stats["stamps"] == 31 and stats["held"] >= 1
+    assert np.array_equal(worker.map.depth, on_tick.map.depth) and worker.map.depth.max() > 0
+    assert worker.map.total_weight == on_tick.map.total_weight
+
+
+def test_a_stamp_worker_that_dies_stops_the_run_instead_of_leaving_the_map_unstamped(sidewall_run):
+    est = _estimate_like(sidewall_run.map_law)
+    est.start_stamps()
+    try:
+        os.kill(est._stamper._proc.pid, signal.SIGKILL)
+        est._stamper._proc.join(5.0)
+        (s, f), = _ticks(est, 1, seed=6)
+        est.add(s, f, 600.0)
+        with pytest.raises(RuntimeError, match="stamp"):
+            est.hold()
+    finally:
+        with pytest.raises(RuntimeError, match="stamp"):
+            est.end_stamps()

@@ -177,8 +177,7 @@ class FieldChoice:
         # over the ceiling by a fraction of the tolerance without holding the whole pad back): it is in the ceiling
         self._ceiling = T + self.allowance + (self.tolerance if self.surface is not None else 0.0)
         self._tol = 0.0 if self.surface is not None else self.tolerance
-        if self.surface is None:
-            estimate.room_bound(self._ceiling)  # the guard's room bound, built now and not on the first tick
+        estimate.room_bound(self._ceiling)  # the guard's room bound, built now and not on the first tick
         self._planned = True
 
     # the tick's re-plan (tick_iterations steps in choose()); MapAwareLaw schedules it instead (every few
@@ -214,21 +213,17 @@ class FieldChoice:
         if self.off_plan_zero and not self.field.planned(vx, vy):
             f = 0.0
         a, b = memory_gains(rho, s.force, self.tau, s.dt)
-        if self.surface is None:
-            lb = estimate.room_lower(self._ceiling, x, y)  # (a bound that cannot bind: no look-up, same f)
-            if not (math.isfinite(lb) and memory_bound(lb, self._tol, a, b) >= f):
-                room = self._room(estimate, x, y)
-                if room is None:  # off the map
-                    return f
-                f = min(f, memory_bound(room, self._tol, a, b))
-        else:  # the guard's footprint: at the plan's mean force (see _linearize)
+        # (a bound that cannot bind: no look-up, same f; on a curved part the guard's footprint, at the plan's mean
+        # force (see _linearize), weighs the room: so does its bound)
+        lb = estimate.room_lower(self._ceiling, x, y, peak=self._guard_peak)
+        if not (math.isfinite(lb) and memory_bound(lb, self._tol, a, b) >= f):
             room = self._room(estimate, x, y)
-            if room is None:
+            if room is None:  # off the map
                 return f
             f = min(f, memory_bound(room, self._tol, a, b))
         if self.response is not None:
             stride = max(1, int(round(self.R / 16.0 / estimate.grid.dx)))
-            lower = (lambda px, py: estimate.room_lower(self._ceiling, px, py, stride)) if self.surface is None else None
+            lower = lambda px, py: estimate.room_lower(self._ceiling, px, py, stride, peak=self._guard_peak)  # noqa: E731
             f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
                                    x, y, vx, vy, a, s.dt, self._tol, self.max_force, self.plan_cell / 2.0,
                                    lower_at=lower, cap=f))

@@ -65,16 +65,39 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
     dx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
     ix = np.rint(X / dx).astype(np.int64) + hk
     iy = np.rint(Y / dx).astype(np.int64) + hk
+    key = (id(weight), peak, step, ix.tobytes(), iy.tobytes())
+    got = _PRESSED.get(key)
+    if got is None or got[0]() is not weight:
+        got = _pressed(weight, ix, iy, room.shape, step, peak)
+        if len(_PRESSED) >= 256:
+            _PRESSED.clear()
+        _PRESSED[key] = got
+    _, under, W, any_ = got
+    if not any_:
+        return None
+    return float(np.min(np.divide(room, W, out=room), where=under, initial=math.inf))
+
+
+_PRESSED: dict = {}  # the cells a guard's footprint presses in a window, by the footprint and the window's layout
+
+
+def _pressed(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: int, peak: float | None):
+    """``(a weak reference to weight, the window's pressed cells, the footprint there (1 elsewhere), any pressed)``
+    for a window whose cells fall on the footprint's cells ``iy x ix``. A window's layout repeats from tick to tick
+    (the same offsets of its cells from the pad wherever the whole window is on the map): kept, so a look-up is
+    a subtraction, a division and a minimum."""
+    import weakref
+
+    n = weight.shape[0]
     okx, oky = (ix >= 0) & (ix < n), (iy >= 0) & (iy < n)
-    W = np.zeros(room.shape)
+    W = np.zeros(shape)
     cx, cy = _run(ix, okx, step), _run(iy, oky, step)
     if cx is not None and cy is not None:  # the usual case: the footprint's cells a block of the window's
         W[cy[0]:cy[1], cx[0]:cx[1]] = weight[iy[cy[0]]:iy[cy[1] - 1] + 1:step, ix[cx[0]]:ix[cx[1] - 1] + 1:step]
     else:
         W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
     under = W > 1e-6 * (float(weight.max()) if peak is None else peak)
-    room = room[under] / W[under]
-    return float(room.min()) if room.size else None
+    return weakref.ref(weight), under, np.where(under, W, 1.0), bool(under.any())
 
 
 class RoomBound:

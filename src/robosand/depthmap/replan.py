@@ -42,7 +42,7 @@ import time
 
 import numpy as np
 
-__all__ = ["ProcessReplan", "SharedField", "blas_controller", "blas_single_thread"]
+__all__ = ["ProcessReplan", "ProcessStamp", "SharedField", "blas_controller", "blas_single_thread"]
 
 
 _CONTROLLER = None
@@ -238,18 +238,7 @@ class ProcessReplan:
 def _serve(field, inbox: SharedField, outbox: SharedField, rfd: int, wfd: int, n: int, nice: int) -> None:
     """The worker: wait for a snapshot, iterate the field on it, publish; until the pipe closes."""
     os.close(wfd)
-    realtime_loop = False
-    try:  # never the loop's real-time priority (a fork inherits it): the lowest, so the worker yields to the loop
-        if os.sched_getscheduler(0) != os.SCHED_OTHER:
-            realtime_loop = True
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-    except (OSError, AttributeError):
-        pass
-    if nice and not realtime_loop:  # (module docstring)
-        try:
-            os.nice(nice)
-        except OSError:
-            pass
+    _below_the_loop(nice)
     with blas_single_thread():
         seen = 0
         while True:
@@ -264,3 +253,182 @@ def _serve(field, inbox: SharedField, outbox: SharedField, rfd: int, wfd: int, n
             field.iterate(r, rho, n, momentum=False)
             t1 = time.perf_counter()
             outbox.write([field.g, np.array([seen, t1 - t0, t0])])
+
+
+class ProcessStamp:
+    """A curved part's removal estimate stamped in a worker process (:class:`~.law.RemovalEstimate`, real time).
+
+    On a scanned part the contact footprint under the pad is a new shape at every tick (the footprint cache never
+    hits): its solve, some 3-5 ms of a core, is most of the tick. While a real-time run holds the law the tick only
+    books ``(x, y, depth, force)`` in a ring in shared memory and wakes the worker, which stamps it into the map's
+    buffer, also shared (forked from the loop's process with the map as it is: the same footprints, in the same
+    order, as the stamp on the tick; the worker keeps the footprint cache). Before the guard reads the map (the next
+    tick, 10 ms on at 100 Hz) :meth:`sync` waits until at most ``stale`` stamps are outstanding; the estimate then
+    counts each outstanding stamp by a bound on its depth (:meth:`~.law.RemovalEstimate.hold`).
+
+    ``stats()``: stamps posted, the ticks that found the last stamp not yet made and waited (and how long), the ticks
+    that read the map with one outstanding stamp, the worker's time per stamp.
+    """
+
+    def __init__(self, removal_map, *, nice: int = 5, capacity: int = 1024):
+        import multiprocessing as mp
+
+        m = removal_map
+        m.flush()
+        self.map, self.capacity, self.nice = m, int(capacity), int(nice)
+        self._ctx = mp.get_context("fork")
+        self._mm = mmap.mmap(-1, m._buf.nbytes)
+        shared = np.frombuffer(self._mm, dtype=np.float64).reshape(m._buf.shape)
+        np.copyto(shared, m._buf)
+        self._own = m._buf
+        m._buf = shared  # the map's cells are the shared block's from now on
+        self._ring_mm = mmap.mmap(-1, 8 * (8 + 4 * self.capacity + self.capacity))
+        flat = np.frombuffer(self._ring_mm, dtype=np.float64)
+        # [stamps posted, stamps made, the map's peak_force, ...]; the ring of (x, y, w, force); the worker's s per stamp
+        self._meta, self._ring = flat[:8], flat[8:8 + 4 * self.capacity].reshape(self.capacity, 4)
+        self._times = flat[8 + 4 * self.capacity:]
+        self._meta[2] = m.peak_force
+        self._proc = None
+        self._wfd = None
+        self.posted = 0
+        self.waited: list[float] = []
+        self.held = 0
+
+    @property
+    def made(self) -> int:
+        return int(self._meta[1])
+
+    @property
+    def peak_force(self) -> float:
+        """The largest force node x relative peak of the footprints solved so far (the worker's and before it), N."""
+        return float(self._meta[2])
+
+    def start(self) -> None:
+        if self._proc is not None:
+            return
+        rfd, wfd = os.pipe()
+        os.set_blocking(wfd, False)
+        self._proc = self._ctx.Process(target=_stamp_serve, args=(self.map, self._meta, self._ring, self._times, rfd,
+                                                                   wfd, self.nice),
+                                       name="robosand-stamp", daemon=True)
+        self._proc.start()
+        os.close(rfd)
+        self._wfd = wfd
+
+    def post(self, x: float, y: float, w: float, force: float) -> None:
+        """The tick's part of a stamp: the entry into the ring, the count after it, the worker woken."""
+        k = self.posted
+        if k - self.made >= self.capacity:  # (never at sync's staleness: a worker this far behind has stopped)
+            self.sync(0)
+        self._ring[k % self.capacity] = (x, y, w, force)
+        self.posted = k + 1
+        self._meta[0] = float(k + 1)  # after the entry (x86 keeps stores in order)
+        try:
+            os.write(self._wfd, b".")
+        except BlockingIOError:
+            pass
+        except OSError:
+            pass
+
+    def pending(self) -> int:
+        return self.posted - self.made
+
+    def sync(self, stale: int = 1, wait: float = 2e-3, timeout: float = 2.0) -> int:
+        """Wait (up to ``wait`` s) until every stamp posted is made, then (up to ``timeout``, past which the worker is
+        taken as dead) until at most ``stale`` are outstanding; returns how many are."""
+        n = self.pending()
+        if n <= 0:
+            return 0
+        t0 = time.perf_counter()
+        t_soft, t_hard = t0 + wait, t0 + timeout
+        while True:
+            n = self.pending()
+            now = time.perf_counter()
+            if n <= 0 or (n <= stale and now >= t_soft):
+                break
+            if now >= t_hard or (self._proc is not None and self._proc.exitcode is not None):
+                raise RuntimeError(f"map-aware stamp: the worker process made no stamp in {timeout:g} s "
+                                   f"(exit code {None if self._proc is None else self._proc.exitcode})")
+            time.sleep(5e-5)
+        self.waited.append(time.perf_counter() - t0)
+        self.held += int(n > 0)
+        return n
+
+    def position(self, k: int) -> tuple[float, float]:
+        """The pad's position of stamp ``k`` (one of the last ``capacity`` posted)."""
+        e = self._ring[k % self.capacity]
+        return float(e[0]), float(e[1])
+
+    def entries(self, first: int):
+        """The entries ``(x, y, w, force)`` posted from stamp ``first`` on (oldest first)."""
+        return [tuple(self._ring[k % self.capacity]) for k in range(max(first, self.posted - self.capacity),
+                                                                       self.posted)]
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """All stamps made, the worker ended; the map's cells back in its own array."""
+        if self._proc is None:
+            return
+        try:
+            self.sync(0, wait=timeout, timeout=timeout)
+        finally:
+            try:
+                os.close(self._wfd)
+            except OSError:
+                pass
+            self._proc.join(timeout)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(timeout)
+            self._proc = None
+            np.copyto(self._own, self.map._buf)
+            self.map._buf = self._own
+            self.map.peak_force = max(self.map.peak_force, self.peak_force)
+
+    def stats(self) -> dict:
+        made = min(self.made, self.capacity)
+        t = np.asarray(self._times[:made], dtype=float) * 1e3
+        w = np.asarray(self.waited, dtype=float) * 1e3
+        return {"stamps": int(self.posted), "waited": int(w.size), "wait_max_ms": float(w.max()) if w.size else 0.0,
+                "held": int(self.held), "stamp_p50_ms": float(np.median(t)) if t.size else None,
+                "stamp_p99_ms": float(np.percentile(t, 99)) if t.size else None}
+
+    def close(self) -> None:
+        self.stop()
+
+
+def _stamp_serve(m, meta, ring, times, rfd: int, wfd: int, nice: int) -> None:
+    """The stamp worker: make every posted stamp, in order, into the shared map; until the pipe closes."""
+    os.close(wfd)
+    _below_the_loop(nice)
+    cap = ring.shape[0]
+    with blas_single_thread():
+        made = int(meta[1])
+        while True:
+            while made < int(meta[0]):
+                x, y, w, force = ring[made % cap]
+                t0 = time.perf_counter()
+                m._stamp_contact(float(x), float(y), float(w), float(force))
+                if made < times.size:
+                    times[made] = time.perf_counter() - t0
+                made += 1
+                meta[2] = max(float(meta[2]), m.peak_force)
+                meta[1] = float(made)
+            if not os.read(rfd, 4096) and made >= int(meta[0]):
+                return
+
+
+def _below_the_loop(nice: int) -> None:
+    """A worker never runs at the loop's real-time priority (a fork inherits it): SCHED_FIFO 1 beside a loop under
+    SCHED_FIFO, ``nice`` beside one at normal priority (module docstring)."""
+    realtime_loop = False
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            realtime_loop = True
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    except (OSError, AttributeError):
+        pass
+    if nice and not realtime_loop:
+        try:
+            os.nice(nice)
+        except OSError:
+            pass

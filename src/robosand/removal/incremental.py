@@ -41,43 +41,61 @@ class RemovalMap:
         self._pad = p
         self._buf = np.zeros((grid.ny + 2 * p, grid.nx + 2 * p))
         self.total_weight = 0.0
+        self._queue: list = []  # a curved map's stamps not yet made (made when the depth is read: flush)
+        self.peak_force = 0.0  # N: the largest force node x relative peak of the footprints solved (pi R^2 x peak pressure)
 
     @property
     def depth(self) -> np.ndarray:
-        """The accumulated depth map, shape ``(ny, nx)`` (a view: do not modify)."""
+        """The accumulated depth map, shape ``(ny, nx)`` (a view: do not modify); a curved map's queued stamps are
+        made first (:meth:`flush`)."""
+        if self._queue:
+            self.flush()
         p = self._pad
         return self._buf[p:p + self.grid.ny, p:p + self.grid.nx]
+
+    def flush(self) -> None:
+        """Make the queued stamps of a curved map, in the order they came (the same map as stamping each at once)."""
+        q, self._queue = self._queue, []
+        for x, y, w, force in q:
+            self._stamp_contact(x, y, w, force)
 
     def add(self, x: float, y: float, w: float, force: float | None = None) -> None:
         """Add depth ``w`` under the pad centred at ``(x, y)``; off-grid parts are dropped.
 
         With a surface, ``force`` (N) selects the contact footprint: the pad's relative pressure
         at the two force nodes ``(1 + force_step)^-j`` N around it, split linearly, one footprint
-        solved per node and shape (cached)."""
+        solved per node and shape (cached). A curved stamp is queued until the depth is next read (:meth:`flush`): a
+        map that the loop's tick books but does not read (the plan's coarse removal while the field is followed as
+        planned) costs the tick nothing."""
         if not w:
             return
         if self.surface is not None:
             if force is None or not force > 0:
                 return
-            (j1, F1, c1), (j2, F2, c2) = _force_nodes(np.array([float(force)]), 1.0, self.force_step, 1e-6)
-            row = self.surface.key_rows(np.array([[x, y]]), self.R)[0].tobytes()
-            nodes = [(int(j), float(Fn), float(c)) for j, Fn, c in ((j1[0], F1[0], c1[0]), (j2[0], F2[0], c2[0]))
-                     if c != 0.0]
-            new = [(j, Fn) for j, Fn, _ in nodes if (row, j) not in self._footprints]
-            if new:  # the missing nodes' footprints in one call: one gap of the shape under the pad for both
-                if len(self._footprints) + len(new) > self._cache_max + 1:  # full: start over (this tick's nodes solved anew)
-                    self._footprints.clear()
-                    new = [(j, Fn) for j, Fn, _ in nodes]
-                Ks = contact_footprint(self.surface, (x, y), np.array([Fn for _, Fn in new]), self.R, self.grid.dx,
-                                       self.pad_stiffness)
-                for (j, _), K in zip(new, Ks):
-                    self._footprints[(row, j)] = K
-            for j, _, c in nodes:
-                self.stamp(x, y, w * c, self._footprints[(row, j)])
+            self._queue.append((x, y, w, force))
             self.total_weight += w
             return
         self.stamp(x, y, w, self.kernel)
         self.total_weight += w
+
+    def _stamp_contact(self, x: float, y: float, w: float, force: float) -> None:
+        """The contact footprint's stamp of :meth:`add` (its weight booked there)."""
+        (j1, F1, c1), (j2, F2, c2) = _force_nodes(np.array([float(force)]), 1.0, self.force_step, 1e-6)
+        row = self.surface.key_rows(np.array([[x, y]]), self.R)[0].tobytes()
+        nodes = [(int(j), float(Fn), float(c)) for j, Fn, c in ((j1[0], F1[0], c1[0]), (j2[0], F2[0], c2[0]))
+                 if c != 0.0]
+        new = [(j, Fn) for j, Fn, _ in nodes if (row, j) not in self._footprints]
+        if new:  # the missing nodes' footprints in one call: one gap of the shape under the pad for both
+            if len(self._footprints) + len(new) > self._cache_max + 1:  # full: start over (this tick's nodes solved anew)
+                self._footprints.clear()
+                new = [(j, Fn) for j, Fn, _ in nodes]
+            Ks = contact_footprint(self.surface, (x, y), np.array([Fn for _, Fn in new]), self.R, self.grid.dx,
+                                   self.pad_stiffness)
+            for (j, Fn), K in zip(new, Ks):
+                self._footprints[(row, j)] = K
+                self.peak_force = max(self.peak_force, Fn * float(K.max()))
+        for j, _, c in nodes:
+            self.stamp(x, y, w * c, self._footprints[(row, j)])
 
     def stamp(self, x: float, y: float, w: float, K: np.ndarray) -> None:
         """Add ``w`` times the footprint ``K`` (odd square, centred) under the pad at ``(x, y)``, bilinearly split
