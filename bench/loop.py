@@ -20,7 +20,8 @@ raster on the flat part (the planned field), and the same bump on the scanned si
 from the part's heights above a robust fit of its curved nominal surface). Per scenario and rate: tick
 compute p50 / p99 in wall time and in the loop thread's CPU time, the whole tick's CPU p99 (the twin's world step and
 the law's bookkeeping too), overruns, the late ticks and what made each late, period jitter p99, the re-plan
-worker's time per step and the age of the field the tick swapped in (median of ``--repeats``), and the load
+worker's time per step and the age of the field the tick swapped in (median of ``--repeats``), on the curved part
+the stamp worker's time per stamp and the ticks that read the map with the last stamp outstanding, and the load
 average; a run whose sanding ended early prints why (the supervisor's fault, the late tick's period). ``--compare-seeds N`` also
 runs the whole bump raster (78.5 s) in real time and in simulated time on N seeds and prints the RMS
 error to the target of each (the re-plan's cadence in real time is the worker's, not the tick's).
@@ -196,6 +197,7 @@ def map_aware_run(scenario: str, rate: float, duration: float, realtime: bool = 
     s["tick_cpu_p99_ms"] = float(np.percentile(c, 99)) if c.size else 0.0
     s["sanding_ended_by"] = what_ended_sanding(run)
     s["resumed"] = list(getattr(run.script, "resumed", None) or [])
+    s["stamp"] = run.map_law.estimate.stamp_stats  # the curved stamp's worker (None on the flat part)
     return s, run.map_law.replan_stats, run
 
 
@@ -204,7 +206,7 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
     for scenario in MAP_AWARE:
         for rate in rates:
             p50, p99, cpu50, cpu99, over, jit, step, age, loads = [], [], [], [], [], [], [], [], []
-            whole, late, steal = [], [], []
+            whole, late, steal, stamp, held = [], [], [], [], []
             for _ in range(repeats):
                 l0 = os.getloadavg()[0]
                 s, st, _ = map_aware_run(scenario, rate, duration, fifo=fifo)
@@ -222,6 +224,9 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
                 whole.append(s["whole_tick_cpu_p99_ms"])
                 late.append(s["late_ticks"])
                 steal.append(s["steal_s"])
+                if s["stamp"] is not None and s["stamp"]["stamp_p50_ms"] is not None:
+                    stamp.append(s["stamp"]["stamp_p50_ms"])
+                    held.append(s["stamp"]["held"])
                 if st is not None and st["step_p50_ms"] is not None:
                     step.append(st["step_p50_ms"])
                     age.append(st["age_p50_ms"])
@@ -231,14 +236,17 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
                          f"{int(np.median(over))} ({min(over)}-{max(over)})",
                          f"{lt['late']}: {lt['ran long']} / {lt['kept off the core']} / {lt['overslept']} "
                          f"(max {max(x['max_late_ms'] for x in late):.1f} ms)",
-                         _med(jit), _med(step) if step else "- (no field)", _med(age) if age else "-", load,
+                         _med(jit), _med(step) if step else "- (no field)", _med(age) if age else "-",
+                         f"{_med(stamp)}; {sum(held)}" if stamp else "- (on the tick)", load,
                          f"{1e3 * float(np.median(steal)):.0f}"))
     print_table(f"The map-aware law in real time ({duration:g} s runs{'; the loop under SCHED_FIFO 40' if fifo else ''}; "
                 f"median (range) of {repeats}; the re-plan in a worker process)", rows,
                 ("scenario", "rate", "tick compute p50 (ms)", "tick compute p99 (ms)", "thread CPU p50 (ms)",
                  "thread CPU p99 (ms)", "whole tick CPU p99 (ms)", "overruns",
                  "late ticks: ran long / kept off the core / overslept", "period jitter p99 (ms)",
-                 "re-plan step p50 (ms)", "field age p50 (ms)", "load avg (1 min)", "steal (ms, all CPUs)"))
+                 "re-plan step p50 (ms)", "field age p50 (ms)",
+                 "stamp p50 in the worker (ms); ticks that read it with the last stamp outstanding",
+                 "load avg (1 min)", "steal (ms, all CPUs)"))
     print("late ticks: started more than a quarter period late, summed over the repeats; each put down to the tick "
           "before running past the period (the twin's world step and the law's bookkeeping count here), the loop's "
           "thread runnable but kept off the core (other real-time work of the machine), or asleep past its wake-up "

@@ -594,15 +594,16 @@ def test_the_worker_stamps_the_same_map_as_the_tick_and_the_guard_reads_it_whole
             (s, f), = _ticks(worker, 1, seed=5)
             worker.add(s, f, 600.0)
             w = on_tick.add(s, f, 600.0)
-            worker.hold()  # waits 2 ms, then reads with the stamp outstanding
+            worker.hold()  # waits 0.3 ms, then reads with the stamp outstanding
             assert worker._held is not None and worker._stamper.pending() == 1
             true = sum(w * float(c[0]) * contact_footprint(on_tick.surface, (s.x, s.y), float(F[0]), on_tick.R,
                                                             on_tick.grid.dx, on_tick.pad_stiffness).max()
                        for _, F, c in _force_nodes(np.array([f]), 1.0, on_tick.map.force_step, 1e-6))
             extra = worker._held.extra
-            # at least the stamp's deepest cell, and not past one tick's removal at the force bound (35 N) times
-            # the footprint's peak there times the margin: about 0.2 um, a fifth of the guard's 1 um tolerance
-            assert true <= extra < 0.25e-6, (true, extra)
+            # at least the stamp's deepest cell, and well within the guard's tolerance (1 um, the config's
+            # target.tolerance): one tick's removal at 35 N on the flat pad is 0.11 um, the bound 0.24 um whatever
+            # the force (the largest peak force seen, 47 N, over 35 N, times the margin 1.5 and a node step 1.1)
+            assert true <= extra < 0.3 * Config().target.tolerance, (true, extra)
             sy, sx = worker.window(s.x, s.y)
             assert np.array_equal(worker.depth[sy, sx], worker.map.depth[sy, sx] + extra)
         finally:

@@ -59,7 +59,6 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
     Y = gy[sy][::step] - y
     if X.size == 0 or Y.size == 0:
         return None
-    room = ceiling[sy, sx][::step, ::step] - depth[sy, sx][::step, ::step]
     # a contact footprint
     n, hk = weight.shape[0], weight.shape[0] // 2
     dx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
@@ -68,22 +67,24 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
     key = (id(weight), peak, step, ix.tobytes(), iy.tobytes())
     got = _PRESSED.get(key)
     if got is None or got[0]() is not weight:
-        got = _pressed(weight, ix, iy, room.shape, step, peak)
+        got = _pressed(weight, ix, iy, (Y.size, X.size), step, peak)
         if len(_PRESSED) >= 256:
             _PRESSED.clear()
         _PRESSED[key] = got
-    _, under, W, any_ = got
-    if not any_:
+    _, under, W, box = got
+    if box is None:
         return None
-    return float(np.min(np.divide(room, W, out=room), where=under, initial=math.inf))
+    rs, cs = box  # only the cells the footprint presses: the box around them (a narrow contact patch, a small box)
+    room = ceiling[sy, sx][::step, ::step][rs, cs] - depth[sy, sx][::step, ::step][rs, cs]
+    return float(np.minimum.reduce(np.divide(room, W, out=room), axis=None, where=under, initial=math.inf))
 
 
 _PRESSED: dict = {}  # the cells a guard's footprint presses in a window, by the footprint and the window's layout
 
 
 def _pressed(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: int, peak: float | None):
-    """``(a weak reference to weight, the window's pressed cells, the footprint there (1 elsewhere), any pressed)``
-    for a window whose cells fall on the footprint's cells ``iy x ix``. A window's layout repeats from tick to tick
+    """``(a weak reference to weight, the window's pressed cells, the footprint there (1 elsewhere), the box of the
+    window's cells around them (None: none pressed))``, the last three over that box, for a window whose cells fall on the footprint's cells ``iy x ix``. A window's layout repeats from tick to tick
     (the same offsets of its cells from the pad wherever the whole window is on the map): kept, so a look-up is
     a subtraction, a division and a minimum."""
     import weakref
@@ -97,7 +98,11 @@ def _pressed(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: in
     else:
         W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
     under = W > 1e-6 * (float(weight.max()) if peak is None else peak)
-    return weakref.ref(weight), under, np.where(under, W, 1.0), bool(under.any())
+    if not under.any():
+        return weakref.ref(weight), under, W, None
+    r, c = np.flatnonzero(under.any(1)), np.flatnonzero(under.any(0))
+    box = (slice(int(r[0]), int(r[-1]) + 1), slice(int(c[0]), int(c[-1]) + 1))
+    return weakref.ref(weight), under[box], np.where(under, W, 1.0)[box], box
 
 
 class RoomBound:

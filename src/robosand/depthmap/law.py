@@ -20,7 +20,9 @@ The tick's schedule: the field choice's re-plan (one gradient step of the field 
 removal) runs every ``replan_period`` of loop time (10 ms), on the tick in simulated time (deterministic)
 and, while a real-time run holds the law (:meth:`MapAwareLaw.start_run`), in a worker process whose
 field the tick swaps in whole (:mod:`.replan`); the tick then only stamps, looks the field up and applies the
-guard and the limits.
+guard and the limits. On a curved part in real time the stamp itself, a contact footprint solved for the shape under
+the pad (a new one every tick on a scan), is made by a second worker process into the estimate's map in shared
+memory (:class:`~.replan.ProcessStamp`; :meth:`RemovalEstimate.hold` says what the guard reads meanwhile).
 
 On a curved part (``surface`` and ``pad_stiffness``, :mod:`robosand.contact`) the estimate stamps
 each tick's contact footprint (the pad's pressure on the local shape at the delivered force) and the
@@ -80,6 +82,7 @@ class RemovalEstimate:
     # the worker's stamps: at most this many outstanding when the guard reads the map (the last tick's), each
     # counted by this factor times the largest pressure concentration solved so far (start_stamps)
     stale, stale_margin = 1, 1.5
+    stale_wait = 3e-4  # s: how long the guard waits for the last stamp before it counts it by the bound
 
     def start_stamps(self) -> None:
         """A real-time run: a curved part's stamps in a worker process (:class:`~.replan.ProcessStamp`) from now on.
@@ -117,7 +120,8 @@ class RemovalEstimate:
 
     def hold(self) -> None:
         """Before the guard reads the map (every tick): with a stamp worker, wait until at most :attr:`stale` stamps
-        are outstanding (:meth:`~.replan.ProcessStamp.sync`: all of them, if the worker makes them within 2 ms), and
+        are outstanding (:meth:`~.replan.ProcessStamp.sync`: all of them, if the worker makes them within
+        :attr:`stale_wait`, 0.3 ms), and
         if one is, read the map plus a bound of its depth everywhere: its depth ``w`` times ``stale_margin`` times
         ``peak_force / F_lo``, the largest force x relative peak of the footprints solved so far over the lower of
         its two force nodes (the peak pressure grows with the force at a given shape, so below the largest forces
@@ -128,7 +132,7 @@ class RemovalEstimate:
         st = self._stamper
         if st is None:
             return
-        n = st.sync(self.stale if st.peak_force > 0 else 0)
+        n = st.sync(self.stale if st.peak_force > 0 else 0, wait=self.stale_wait)
         self._held = None
         if n:
             self._held = _Raised(self.map.depth, self._stamp_bound(st, st.posted - n))
@@ -181,10 +185,14 @@ class RemovalEstimate:
             out[inside] = bound.lower(j[inside].astype(np.int64) - h, i[inside].astype(np.int64) - h)
         if self._bound_extra:
             out = out - self._bound_extra
-        if peak is not None:
-            with np.errstate(invalid="ignore"):
-                out = np.where(out >= 0, out / peak, out / (1e-6 * peak))
-            out = float(out) if not np.ndim(x) else out
+        if peak is not None:  # (NaN stays NaN)
+            if not np.ndim(x):
+                return out / peak if out >= 0 else out / (1e-6 * peak)
+            neg = out < 0
+            w = out / peak
+            if neg.any():
+                w[neg] = out[neg] / (1e-6 * peak)
+            return w
         return out
 
     @property

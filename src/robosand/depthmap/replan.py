@@ -28,6 +28,11 @@ A thread was tried first: on this 2-core machine shared with other work, a worke
 holding the interpreter's lock stalled the loop (tick compute p99 31 ms, 171 overruns in 15 s at 100 Hz,
 load average 6-8, against 6.8 ms and 3 overruns with the re-plan on the tick in the same conditions).
 
+On a curved part the removal estimate's stamp moves off the tick the same way (:class:`ProcessStamp`): a contact
+footprint for the shape under the pad, 3-5 ms of a core on a scanned part, where the footprint cache never hits. The
+tick books the stamp in a ring in shared memory; the worker makes it into the map's cells, also shared, and the guard
+reads them once every earlier stamp is made (or with the last one bounded: :meth:`~.law.RemovalEstimate.hold`).
+
 numpy's OpenBLAS would run the law's small matrix and vector products on a pool of threads: on this
 machine under load a 13,000-cell dot product of the footprint choice then took 15 ms (median; 0.6 ms on one
 thread). While a real-time run holds the law, BLAS runs on one thread (``threadpoolctl``), in the loop's
