@@ -629,3 +629,25 @@ def test_a_stamp_worker_that_dies_stops_the_run_instead_of_leaving_the_map_unsta
     finally:
         with pytest.raises(RuntimeError, match="stamp"):
             est.end_stamps()
+
+
+def test_the_rooms_of_many_look_ahead_positions_at_once_are_each_positions_room(sidewall_run):
+    # RemovalEstimate.rooms gathers the look-ahead's rooms under the guard's contact footprint in one go: where it
+    # answers, the number least_room gives at that position, to the bit; it leaves the map's edges to least_room
+    est, ch = sidewall_run.map_law.estimate, sidewall_run.map_law.choice
+    g, rng = est.grid, np.random.default_rng(12)
+    xs = rng.uniform(g.x0 - 0.02, g.x0 + g.dx * g.nx + 0.02, 300)
+    ys = rng.uniform(g.y0 - 0.02, g.y0 + g.dx * g.ny + 0.02, 300)
+    for step in (4, 1):
+        got = est.rooms(ch._ceiling, xs, ys, step, ch._guard_K, ch._guard_peak)
+        said = np.isfinite(got)
+        assert 100 < said.sum() < 300, said.sum()
+        for x, y, r in zip(xs, ys, got):
+            one = ch._room(est, x, y, step)
+            assert (r == one) if r == r else True, (x, y, r, one)
+        # every answer is a whole window's
+        h = est.map.h + 1
+        i = np.rint((xs - g.x0) / g.dx)
+        j = np.rint((ys - g.y0) / g.dx)
+        whole = (i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny)
+        assert not np.any(said & ~whole)

@@ -224,9 +224,11 @@ class FieldChoice:
         if self.response is not None:
             stride = max(1, int(round(self.R / 16.0 / estimate.grid.dx)))
             lower = lambda px, py: estimate.room_lower(self._ceiling, px, py, stride, peak=self._guard_peak)  # noqa: E731
+            rooms = (lambda px, py: estimate.rooms(self._ceiling, px, py, stride, self._guard_K, self._guard_peak)) \
+                if self._guard_K is not None else None
             f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
                                    x, y, vx, vy, a, s.dt, self._tol, self.max_force, self.plan_cell / 2.0,
-                                   lower_at=lower, cap=f))
+                                   lower_at=lower, cap=f, rooms_at=rooms))
         return f
 
     def _guard_node(self, j: int):

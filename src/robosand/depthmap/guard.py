@@ -177,7 +177,8 @@ def memory_bound(room: float, tolerance: float, a: float, b: float) -> float:
 
 
 def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float, vy: float, a: float, dt: float,
-                tolerance: float, max_force: float, spacing: float, *, lower_at=None, cap: float = math.inf) -> float:
+                tolerance: float, max_force: float, spacing: float, *, lower_at=None, cap: float = math.inf,
+                rooms_at=None) -> float:
     """The largest force now from which the loop's fastest fall still meets the guard ahead.
 
     ``room_at(x, y)``: the guard's room at a pad position (None off the map). The bound
@@ -190,6 +191,9 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
     gives ``g_j >= max_force`` needs no look-up (its term is the same); one whose bound's term is above
     ``cap`` cannot bring the result below ``cap`` and is not looked up: the result is exact where it is
     below ``cap`` and at least ``cap`` otherwise (``min(cap, brake_bound(...))`` is unchanged).
+
+    ``rooms_at(xs, ys)``: the rooms at many positions at once, NaN where it does not say (then ``room_at`` is asked):
+    the same rooms, fewer calls.
     """
     speed = math.hypot(vx, vy)
     horizon = float(response.fall_time(0.0) - response.fall_time(f_prev))
@@ -210,9 +214,16 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
             known_least = float(np.min(term[settled]))
             look = np.flatnonzero(~settled)
     bounds = np.full(tj.size, math.inf)
-    for i in look:
-        t = tj[i]
-        room = room_at(x + vx * t, y + vy * t)
+    look = np.asarray(look, dtype=np.int64)
+    known = np.full(look.size, np.nan)
+    if rooms_at is not None and look.size:
+        known = np.asarray(rooms_at(x + vx * tj[look], y + vy * tj[look]), dtype=float)
+    for i, r in zip(look.tolist(), known.tolist()):
+        if r == r:
+            room = r
+        else:
+            t = tj[i]
+            room = room_at(x + vx * t, y + vy * t)
         if room is not None:
             bounds[i] = max((room + tolerance) / a, 0.0)
     ok = np.isfinite(bounds)

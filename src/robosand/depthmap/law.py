@@ -195,6 +195,44 @@ class RemovalEstimate:
             return w
         return out
 
+    def rooms(self, ceiling: np.ndarray, x, y, step: int, weight: np.ndarray, peak: float) -> np.ndarray:
+        """:func:`~.guard.least_room` under the contact footprint ``weight`` (peak ``peak``) at many pad positions
+        (arrays) in one gather, the same numbers; NaN where it does not say (a window the map's edge cuts, a layout of
+        cells unlike the first position's, no cell pressed, a NaN room): look those up one by one."""
+        from .guard import _PRESSED, _pressed
+
+        g, h = self.grid, self.map.h + 1
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        out = np.full(x.shape, np.nan)
+        i = np.rint((x - g.x0) / g.dx).astype(np.int64)
+        j = np.rint((y - g.y0) / g.dx).astype(np.int64)
+        ok = np.flatnonzero((i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny))
+        if not ok.size:
+            return out
+        n, hk = weight.shape[0], weight.shape[0] // 2
+        a = np.arange(0, 2 * h + 1, step)
+        c0, r0 = i[ok] - h, j[ok] - h
+        # each window's cells' offsets from its pad, on the footprint's cells (as least_room rounds them)
+        ix = np.rint((self.gx[c0[:, None] + a[None, :]] - x[ok, None]) / g.dx).astype(np.int64) + hk
+        iy = np.rint((self.gy[r0[:, None] + a[None, :]] - y[ok, None]) / g.dx).astype(np.int64) + hk
+        same = np.all(ix == ix[0], axis=1) & np.all(iy == iy[0], axis=1)
+        key = (id(weight), peak, step, ix[0].tobytes(), iy[0].tobytes())
+        got = _PRESSED.get(key)
+        if got is None or got[0]() is not weight:
+            got = _pressed(weight, ix[0], iy[0], (a.size, a.size), step, peak)
+            if len(_PRESSED) >= 256:
+                _PRESSED.clear()
+            _PRESSED[key] = got
+        _, under, W, box = got
+        if box is None:
+            return out
+        pr, pc = np.nonzero(under)
+        rows = r0[same, None] + step * (box[0].start + pr)[None, :]
+        cols = c0[same, None] + step * (box[1].start + pc)[None, :]
+        room = ceiling[rows, cols] - self.depth[rows, cols]
+        out[ok[same]] = np.min(np.divide(room, W[pr, pc][None, :], out=room), axis=1)
+        return out
+
     @property
     def depth(self) -> np.ndarray:
         return self.map.depth if self._held is None else self._held
