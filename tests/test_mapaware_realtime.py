@@ -46,7 +46,9 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
     # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall). At load 7-9
     # beside other SCHED_FIFO 50 / 80 processes (three runs of this test): p99 0.61-1.51 ms flat, 1.77-1.83 ms
     # stroke (one run met both targets), 2.7-3.5 ms sidewall (6-26 overruns: its whole tick, 8-9 ms of CPU, runs
-    # past the period); the missed periods of 26-106 ms the thread asleep or runnable but off the core.
+    # past the period); the missed periods of 26-106 ms the thread asleep or runnable but off the core. With the
+    # sidewall's stamp in its worker (whole tick 2.6-3.2 ms of CPU), three runs at load 8.7-10.1: p99 1.11-1.21 ms,
+    # 0 overruns (bench/loop.py, 20 s at load 8-9: 0.92-1.35 ms, 2-8 overruns): not yet reliably met.
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
     clocks = _thread_clocks(run.loop)
     load0 = os.getloadavg()[0]
@@ -67,6 +69,12 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert st["swapped"] >= 0.5 * engaged / 0.01, st
         assert st["age_p50_ms"] < 30.0, st
         assert law.replan is None  # the run's end took the worker down
+    if "panel" in kw:  # the curved part's stamps made by the stamp worker: one for each tick the loop booked (pressing,
+        # a measured force above zero)
+        rec = run.loop.record.arrays()
+        booked = int(np.sum(np.isin(rec["state"], ("approach", "sanding")) & (rec["f_meas"] > 0)))
+        assert booked > 50 and abs(law.estimate.stamp_stats["stamps"] - booked) <= 1, (booked, law.estimate.stamp_stats)
+        assert law.estimate._stamper is None  # the run's end took the worker down
     if p99 > 1e-3 or s["overruns"]:
         # the target is not met on this machine every time (bench/loop.py --fifo, 20 s, load 4.4-6.5: p99 0.78-0.87 ms
         # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a
