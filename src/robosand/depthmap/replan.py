@@ -260,6 +260,9 @@ def _serve(field, inbox: SharedField, outbox: SharedField, rfd: int, wfd: int, n
             outbox.write([field.g, np.array([seen, t1 - t0, t0])])
 
 
+_TIMES = 16384  # the stamp worker's times kept (stats): the first this many stamps of a run (164 s at 100 Hz)
+
+
 class ProcessStamp:
     """A curved part's removal estimate stamped in a worker process (:class:`~.law.RemovalEstimate`, real time).
 
@@ -287,7 +290,7 @@ class ProcessStamp:
         np.copyto(shared, m._buf)
         self._own = m._buf
         m._buf = shared  # the map's cells are the shared block's from now on
-        self._ring_mm = mmap.mmap(-1, 8 * (8 + 4 * self.capacity + self.capacity))
+        self._ring_mm = mmap.mmap(-1, 8 * (8 + 4 * self.capacity + _TIMES))
         flat = np.frombuffer(self._ring_mm, dtype=np.float64)
         # [stamps posted, stamps made, the map's peak_force, ...]; the ring of (x, y, w, force); the worker's s per stamp
         self._meta, self._ring = flat[:8], flat[8:8 + 4 * self.capacity].reshape(self.capacity, 4)
@@ -390,7 +393,7 @@ class ProcessStamp:
             self.map.peak_force = max(self.map.peak_force, self.peak_force)
 
     def stats(self) -> dict:
-        made = min(self.made, self.capacity)
+        made = min(self.made, self._times.size)
         t = np.asarray(self._times[:made], dtype=float) * 1e3
         w = np.asarray(self.waited, dtype=float) * 1e3
         return {"stamps": int(self.posted), "waited": int(w.size), "wait_max_ms": float(w.max()) if w.size else 0.0,
