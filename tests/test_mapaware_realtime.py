@@ -46,7 +46,9 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
     # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall). At load 7-9
     # beside other SCHED_FIFO 50 / 80 processes (three runs of this test): p99 0.61-1.51 ms flat, 1.77-1.83 ms
     # stroke (one run met both targets), 2.7-3.5 ms sidewall (6-26 overruns: its whole tick, 8-9 ms of CPU, runs
-    # past the period); the missed periods of 26-106 ms the thread asleep or runnable but off the core.
+    # past the period); the missed periods of 26-106 ms the thread asleep or runnable but off the core. With the
+    # sidewall's stamp in its worker (whole tick 2.6-3.2 ms of CPU), three runs at load 8.7-10.1: p99 1.11-1.21 ms,
+    # 0 overruns (bench/loop.py, 20 s at load 8-9: 0.92-1.35 ms, 2-8 overruns): not yet reliably met.
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
     clocks = _thread_clocks(run.loop)
     load0 = os.getloadavg()[0]
@@ -67,6 +69,12 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert st["swapped"] >= 0.5 * engaged / 0.01, st
         assert st["age_p50_ms"] < 30.0, st
         assert law.replan is None  # the run's end took the worker down
+    if "panel" in kw:  # the curved part's stamps made by the stamp worker: one for each tick the loop booked (pressing,
+        # a measured force above zero)
+        rec = run.loop.record.arrays()
+        booked = int(np.sum(np.isin(rec["state"], ("approach", "sanding")) & (rec["f_meas"] > 0)))
+        assert booked > 50 and abs(law.estimate.stamp_stats["stamps"] - booked) <= 1, (booked, law.estimate.stamp_stats)
+        assert law.estimate._stamper is None  # the run's end took the worker down
     if p99 > 1e-3 or s["overruns"]:
         # the target is not met on this machine every time (bench/loop.py --fifo, 20 s, load 4.4-6.5: p99 0.78-0.87 ms
         # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a
@@ -369,8 +377,8 @@ def test_the_room_bound_off_changes_no_reference_of_a_run():
                     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, seed=seed, **kw)
                     est = run.map_law.estimate
                     if off:
-                        est.room_lower = lambda ceiling, x, y, step=1: np.full(np.shape(x), np.nan) if np.ndim(x) \
-                            else float("nan")
+                        est.room_lower = lambda ceiling, x, y, step=1, peak=None: np.full(np.shape(x), np.nan) \
+                            if np.ndim(x) else float("nan")
                     run.loop.run(2.0, realtime=False)
                 out.append((run.loop.record.arrays()["f_ref"], run.backend.removal.depth.copy()))
             (f_off, d_off), (f_on, d_on) = out
@@ -550,3 +558,104 @@ def test_the_worker_runs_below_the_loop_whatever_the_loop_runs_at():
                 assert os.getpriority(os.PRIO_PROCESS, pid) == os.getpriority(os.PRIO_PROCESS, 0) + 5
         finally:
             law.end_run()
+
+
+# ---- the curved part's stamp in a worker process (real time) -------------------------------------------------
+
+def _estimate_like(law):
+    """A fresh curved removal estimate with the law's own target, constants, surface and pad."""
+    from robosand.depthmap.law import RemovalEstimate
+
+    e = law.estimate
+    return RemovalEstimate(law.target, k_p=e.k_p, R=e.R, E=e.E, surface=e.surface, pad_stiffness=e.pad_stiffness)
+
+
+def _ticks(est, n, seed):
+    """``n`` ticks of a pad moving at 0.15 m/s across the part's middle at forces of 0.5-35 N (LawInput, force)."""
+    from robosand.control.laws import LawInput
+
+    g, rng = est.grid, np.random.default_rng(seed)
+    x0, y0 = g.x0 + 0.4 * g.dx * g.nx, g.y0 + rng.uniform(0.3, 0.7) * g.dx * g.ny
+    return [(LawInput(0.01 * k, 0.01, x0 + 0.0015 * k, y0, 0.15, 0.0, 0.15, 1.0, 0.0, 600.0, True),
+             float(rng.uniform(0.5, 35.0))) for k in range(n)]
+
+
+def test_the_worker_stamps_the_same_map_as_the_tick_and_the_guard_reads_it_whole_or_bounded(sidewall_run):
+    # the stamps of a real-time run made by the worker process into the shared map: the same footprints in the same
+    # order as on the tick, so the same map to the bit; the guard (hold) reads it with every earlier stamp made
+    law = sidewall_run.map_law
+    on_tick, worker = _estimate_like(law), _estimate_like(law)
+    worker.start_stamps()
+    try:
+        pid = worker._stamper._proc.pid
+        for s, f in _ticks(worker, 30, seed=4):
+            worker.hold()
+            assert worker._held is None or worker._stamper.pending() <= worker.stale
+            assert worker.add(s, f, 600.0) == on_tick.add(s, f, 600.0) > 0
+        # a worker kept from running (stopped): the guard reads the map plus the bound of the one stamp outstanding,
+        # which is at least its true depth anywhere (the contact footprints at its two force nodes, solved here)
+        from robosand.removal.footprints import _force_nodes, contact_footprint
+
+        worker._stamper.sync(0)  # every stamp so far made
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            (s, f), = _ticks(worker, 1, seed=5)
+            worker.add(s, f, 600.0)
+            w = on_tick.add(s, f, 600.0)
+            worker.hold()  # waits 0.3 ms, then reads with the stamp outstanding
+            assert worker._held is not None and worker._stamper.pending() == 1
+            true = sum(w * float(c[0]) * contact_footprint(on_tick.surface, (s.x, s.y), float(F[0]), on_tick.R,
+                                                            on_tick.grid.dx, on_tick.pad_stiffness).max()
+                       for _, F, c in _force_nodes(np.array([f]), 1.0, on_tick.map.force_step, 1e-6))
+            extra = worker._held.extra
+            # at least the stamp's deepest cell, and well within the guard's tolerance (1 um, the config's
+            # target.tolerance): one tick's removal at 35 N on the flat pad is 0.11 um, the bound 0.24 um whatever
+            # the force (the largest peak force seen, 47 N, over 35 N, times the margin 1.5 and a node step 1.1)
+            assert true <= extra < 0.3 * Config().target.tolerance, (true, extra)
+            sy, sx = worker.window(s.x, s.y)
+            assert np.array_equal(worker.depth[sy, sx], worker.map.depth[sy, sx] + extra)
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        stats = worker.end_stamps()
+    finally:
+        worker.end_stamps()
+    assert stats["stamps"] == 31 and stats["held"] >= 1
+    assert np.array_equal(worker.map.depth, on_tick.map.depth) and worker.map.depth.max() > 0
+    assert worker.map.total_weight == on_tick.map.total_weight
+
+
+def test_a_stamp_worker_that_dies_stops_the_run_instead_of_leaving_the_map_unstamped(sidewall_run):
+    est = _estimate_like(sidewall_run.map_law)
+    est.start_stamps()
+    try:
+        os.kill(est._stamper._proc.pid, signal.SIGKILL)
+        est._stamper._proc.join(5.0)
+        (s, f), = _ticks(est, 1, seed=6)
+        est.add(s, f, 600.0)
+        with pytest.raises(RuntimeError, match="stamp"):
+            est.hold()
+    finally:
+        with pytest.raises(RuntimeError, match="stamp"):
+            est.end_stamps()
+
+
+def test_the_rooms_of_many_look_ahead_positions_at_once_are_each_positions_room(sidewall_run):
+    # RemovalEstimate.rooms gathers the look-ahead's rooms under the guard's contact footprint in one go: where it
+    # answers, the number least_room gives at that position, to the bit; it leaves the map's edges to least_room
+    est, ch = sidewall_run.map_law.estimate, sidewall_run.map_law.choice
+    g, rng = est.grid, np.random.default_rng(12)
+    xs = rng.uniform(g.x0 - 0.02, g.x0 + g.dx * g.nx + 0.02, 300)
+    ys = rng.uniform(g.y0 - 0.02, g.y0 + g.dx * g.ny + 0.02, 300)
+    for step in (4, 1):
+        got = est.rooms(ch._ceiling, xs, ys, step, ch._guard_K, ch._guard_peak)
+        said = np.isfinite(got)
+        assert 100 < said.sum() < 300, said.sum()
+        for x, y, r in zip(xs, ys, got):
+            one = ch._room(est, x, y, step)
+            assert (r == one) if r == r else True, (x, y, r, one)
+        # every answer is a whole window's
+        h = est.map.h + 1
+        i = np.rint((xs - g.x0) / g.dx)
+        j = np.rint((ys - g.y0) / g.dx)
+        whole = (i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny)
+        assert not np.any(said & ~whole)

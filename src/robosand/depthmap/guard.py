@@ -59,22 +59,50 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
     Y = gy[sy][::step] - y
     if X.size == 0 or Y.size == 0:
         return None
-    room = ceiling[sy, sx][::step, ::step] - depth[sy, sx][::step, ::step]
     # a contact footprint
     n, hk = weight.shape[0], weight.shape[0] // 2
     dx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
     ix = np.rint(X / dx).astype(np.int64) + hk
     iy = np.rint(Y / dx).astype(np.int64) + hk
+    key = (id(weight), peak, step, ix.tobytes(), iy.tobytes())
+    got = _PRESSED.get(key)
+    if got is None or got[0]() is not weight:
+        got = _pressed(weight, ix, iy, (Y.size, X.size), step, peak)
+        if len(_PRESSED) >= 256:
+            _PRESSED.clear()
+        _PRESSED[key] = got
+    _, under, W, box = got
+    if box is None:
+        return None
+    rs, cs = box  # only the cells the footprint presses: the box around them (a narrow contact patch, a small box)
+    room = ceiling[sy, sx][::step, ::step][rs, cs] - depth[sy, sx][::step, ::step][rs, cs]
+    return float(np.minimum.reduce(np.divide(room, W, out=room), axis=None, where=under, initial=math.inf))
+
+
+_PRESSED: dict = {}  # the cells a guard's footprint presses in a window, by the footprint and the window's layout
+
+
+def _pressed(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: int, peak: float | None):
+    """``(a weak reference to weight, the window's pressed cells, the footprint there (1 elsewhere), the box of the
+    window's cells around them (None: none pressed))``, the last three over that box, for a window whose cells fall on the footprint's cells ``iy x ix``. A window's layout repeats from tick to tick
+    (the same offsets of its cells from the pad wherever the whole window is on the map): kept, so a look-up is
+    a subtraction, a division and a minimum."""
+    import weakref
+
+    n = weight.shape[0]
     okx, oky = (ix >= 0) & (ix < n), (iy >= 0) & (iy < n)
-    W = np.zeros(room.shape)
+    W = np.zeros(shape)
     cx, cy = _run(ix, okx, step), _run(iy, oky, step)
     if cx is not None and cy is not None:  # the usual case: the footprint's cells a block of the window's
         W[cy[0]:cy[1], cx[0]:cx[1]] = weight[iy[cy[0]]:iy[cy[1] - 1] + 1:step, ix[cx[0]]:ix[cx[1] - 1] + 1:step]
     else:
         W[np.ix_(oky, okx)] = weight[np.ix_(iy[oky], ix[okx])]
     under = W > 1e-6 * (float(weight.max()) if peak is None else peak)
-    room = room[under] / W[under]
-    return float(room.min()) if room.size else None
+    if not under.any():
+        return weakref.ref(weight), under, W, None
+    r, c = np.flatnonzero(under.any(1)), np.flatnonzero(under.any(0))
+    box = (slice(int(r[0]), int(r[-1]) + 1), slice(int(c[0]), int(c[-1]) + 1))
+    return weakref.ref(weight), under[box], np.where(under, W, 1.0)[box], box
 
 
 class RoomBound:
@@ -149,7 +177,8 @@ def memory_bound(room: float, tolerance: float, a: float, b: float) -> float:
 
 
 def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float, vy: float, a: float, dt: float,
-                tolerance: float, max_force: float, spacing: float, *, lower_at=None, cap: float = math.inf) -> float:
+                tolerance: float, max_force: float, spacing: float, *, lower_at=None, cap: float = math.inf,
+                rooms_at=None) -> float:
     """The largest force now from which the loop's fastest fall still meets the guard ahead.
 
     ``room_at(x, y)``: the guard's room at a pad position (None off the map). The bound
@@ -162,6 +191,9 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
     gives ``g_j >= max_force`` needs no look-up (its term is the same); one whose bound's term is above
     ``cap`` cannot bring the result below ``cap`` and is not looked up: the result is exact where it is
     below ``cap`` and at least ``cap`` otherwise (``min(cap, brake_bound(...))`` is unchanged).
+
+    ``rooms_at(xs, ys)``: the rooms at many positions at once, NaN where it does not say (then ``room_at`` is asked):
+    the same rooms, fewer calls.
     """
     speed = math.hypot(vx, vy)
     horizon = float(response.fall_time(0.0) - response.fall_time(f_prev))
@@ -182,9 +214,16 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
             known_least = float(np.min(term[settled]))
             look = np.flatnonzero(~settled)
     bounds = np.full(tj.size, math.inf)
-    for i in look:
-        t = tj[i]
-        room = room_at(x + vx * t, y + vy * t)
+    look = np.asarray(look, dtype=np.int64)
+    known = np.full(look.size, np.nan)
+    if rooms_at is not None and look.size:
+        known = np.asarray(rooms_at(x + vx * tj[look], y + vy * tj[look]), dtype=float)
+    for i, r in zip(look.tolist(), known.tolist()):
+        if r == r:
+            room = r
+        else:
+            t = tj[i]
+            room = room_at(x + vx * t, y + vy * t)
         if room is not None:
             bounds[i] = max((room + tolerance) / a, 0.0)
     ok = np.isfinite(bounds)
