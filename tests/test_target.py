@@ -106,6 +106,38 @@ def test_forecasts_by_direction_split_the_plans_time():
     assert len(st.directions) == 2
 
 
+def test_a_field_on_its_lanes_is_read_along_them_only():
+    """A raster's field planned on its lanes (``along_lanes``): the pad centre reads the field only where its lanes
+    run, so a field that presses only between the lanes removes nothing (the field read along the lanes is zero),
+    where the mass stencil across the lanes would credit it with a sixth of a uniform field's removal; and a
+    uniform field removes the same volume either way (the interpolation of a constant is that constant)."""
+    from robosand.depthmap import ForceField, raster_forecast
+
+    R, dx = 0.0635, 0.016
+    g = Grid(-0.24, -0.24, dx, 31, 31)  # lanes 2 cells apart on cell centres: rows 9, 11, ..., 21
+    fc = raster_forecast(g, (0.0, 0.0), 0.096, 2 * dx, 0.15, 1, by_direction=True, lanes=True)
+    rows = fc.time[:2].sum(axis=(0, 2))
+    lane_rows = np.flatnonzero(rows > 1e-9 * rows.max())
+    assert lane_rows.tolist() == list(range(9, 22, 2))
+    between = np.zeros((4,) + g.shape)
+    between[:2, 10:21:2, :] = 10.0  # 10 N on the rows between the lanes, in the lanes' layers (+x, -x)
+    uniform = np.full((4,) + g.shape, 10.0)
+    rho = 1e-9
+    out = {}
+    for along in (False, True):
+        F = ForceField(g, fc, R=R, max_force=35.0, along_lanes=along)
+        out[along] = (F._forward(F.tau_tot, between, rho), F._forward(F.tau_tot, uniform, rho))
+    peak = float(out[True][1].max())
+    assert peak > 0
+    assert float(np.abs(out[True][0]).max()) <= 1e-12 * peak  # read along its lanes: nothing between them
+    # across the lanes the symmetric mass (tau S g + S (tau g)) / 2 reads on each lane (10 + 10) / 6 N from its two
+    # neighbouring rows in the first half and nothing in the second: a sixth of a uniform field's 10 N (the pad's
+    # footprint spans several lanes, so the ratio holds at the peak)
+    assert float(out[False][0].max()) == pytest.approx(peak / 6.0, rel=0.05)
+    assert float(out[True][1].sum()) == pytest.approx(float(out[False][1].sum()), rel=1e-9)
+    assert float(out[True][1].sum()) * dx * dx == pytest.approx(rho * 10.0 * fc.time.sum() * math.pi * R * R, rel=1e-9)
+
+
 def test_field_per_direction_follows_a_loop_that_rises_fast_and_falls_slowly():
     """Planned per direction of motion, the field may rise along a lane as fast as the loop rises and
     must fall only as fast as it falls: after the peak the +x layer tails off downstream (to +x), the

@@ -34,18 +34,21 @@ class FieldChoice:
                  smooth: float = 5e-3, used_radius: float | None = None, response=None, plan_speed=None,
                  slew_weight: float = 0.3, surface=None, pad_stiffness: float | None = None,
                  plan_force: float | None = None, fine_footprint: bool = True, off_plan_zero: bool | None = None,
-                 contact_slew_factor: float = 10.0, cell_force: float = 1.0 / 16.0):
+                 contact_slew_factor: float = 10.0, cell_force: float = 1.0 / 16.0, along_lanes: bool | None = None):
         g = target.grid
         self.cell_force = float(cell_force)
         self.surface = surface
         curved = surface is not None
         self.fine_footprint = bool(fine_footprint)
         # on a curved part the plan is followed as planned (no per-tick re-solve) and sands nothing on a motion
-        # it did not plan for (docs/target.md, "Curved parts")
+        # it did not plan for (docs/target.md, "Curved parts"; on a flat part under a loop that slews, measured
+        # worse: "Bumps")
         self.off_plan_zero = curved if off_plan_zero is None else bool(off_plan_zero)
         self.pad_stiffness = None if pad_stiffness is None else float(pad_stiffness)
         self.plan_force = None if plan_force is None else float(plan_force)
         self.forecast = as_forecast(forecast)
+        # a flat raster's plan on its lanes: each layer interpolated along its lanes only (ForceField's along_lanes)
+        self.along_lanes = (not curved and self.forecast.lanes is not None) if along_lanes is None else bool(along_lanes)
         if self.forecast.time.shape[1:] != g.shape:
             raise ValueError(f"forecast: expected shape {g.shape}, got {self.forecast.time.shape[1:]}")
         self.R, self.max_force, self.tau, self.tolerance = float(R), float(max_force), float(tau), float(tolerance)
@@ -109,7 +112,7 @@ class FieldChoice:
             rise = lambda hi, r=self.response: r.rise_rate(hi) * cell_time  # noqa: E731
         self._field_args = (cg, fc, dict(R=self.R, max_force=self.max_force, smooth=self.smooth,
                                           used_radius=self.used_radius, slew_step=fall, rise_step=rise,
-                                          slew_weight=self.slew_weight))
+                                          slew_weight=self.slew_weight, along_lanes=self.along_lanes))
         self._guard_K = self._guard_peak = None
         if self.surface is None:
             self.field = ForceField(cg, fc, **self._field_args[2])

@@ -36,7 +36,8 @@ bump steeply and must tail off slowly beyond it; along -x the other way round.
 A :class:`Forecast` splits the time by the direction of motion (a raster's +x, -x,
 +y, -y lanes) and the field has one layer ``g_l`` per direction, all adding to the
 one removal, ``Phi g = rho K * sum_l M(tau_rem,l) g_l``; each layer's slew penalty
-acts along its own direction only.
+acts along its own direction only. With the time on the raster's lanes (``along_lanes``), each layer's
+field is interpolated along its lanes only: the pad centre never reads it between them.
 
 On a curved part ``K`` is the pad's contact footprint on the part's shape (the relative pressure
 of :func:`~robosand.removal.contact_footprint`, normalized as the flat disk's), taken where the
@@ -141,13 +142,18 @@ class ForceField:
     kernel : ndarray, optional
         The pad's footprint on ``grid`` (default the flat disk, :func:`~robosand.removal.pad_kernel`; on a
         curved part a contact footprint, same normalization).
+    along_lanes : bool
+        The forecast's time lies on a raster's lanes (:func:`~.forecast.raster_forecast` with ``lanes``): the pad
+        reads each layer only along its lanes, so the field's interpolation is taken along the layer's direction
+        alone (the mass stencil on that axis). Across the lanes, the stencil would credit a lane with the field of
+        the rows beside it, which the pad never reads (docs/target.md, "Bumps").
 
     The error counts on the cells the forecast's footprint reaches.
     """
 
     def __init__(self, grid: Grid, forecast, *, R: float, max_force: float, smooth: float = 0.0,
                  used_radius: float | None = None, slew_step=None, slew_weight: float = 0.0, rise_step=None,
-                 kernel=None, kernels=None):
+                 kernel=None, kernels=None, along_lanes: bool = False):
         self.grid = grid
         self.K = pad_kernel(R, grid.dx) if kernel is None else np.asarray(kernel, dtype=float)
         self.conv = _Conv(grid.shape, self.K)
@@ -187,6 +193,12 @@ class ForceField:
         self._sets = None
         self._layer = 0
         self._Sy, self._SxT = self._stencil(grid.ny), self._stencil(grid.nx).T
+        # a forecast on its lanes (time on the lanes' rows): the field is read along each lane only, so a layer with a
+        # direction is interpolated along it and not across (the mass stencil on its axis alone)
+        self._axes = None
+        if along_lanes:
+            ax = ["xy" if d is None else ("x" if abs(d[0]) >= abs(d[1]) else "y") for d in self.directions]
+            self._axes = [[i for i, a in enumerate(ax) if a == k] for k in ("x", "y", "xy")]
 
     @staticmethod
     def _stencil(n: int) -> np.ndarray:
@@ -197,8 +209,25 @@ class ForceField:
         return S / 6.0
 
     def _smooth(self, a: np.ndarray) -> np.ndarray:
-        """The mass stencil along each axis of every layer ``a[l]`` (two small matrix products)."""
-        return self._Sy @ a @ self._SxT
+        """The mass stencil along each axis of every layer ``a[l]`` (two small matrix products); with ``along_lanes``
+        along each layer's own axis (``a`` then has one entry per layer, or one for them all)."""
+        if self._axes is None:
+            return self._Sy @ a @ self._SxT
+        if a.shape[0] != len(self.directions):
+            a = np.broadcast_to(a, (len(self.directions),) + a.shape[1:])
+        out = np.empty(a.shape)
+        for lay, op in zip(self._axes, (lambda b: b @ self._SxT, lambda b: self._Sy @ b,
+                                        lambda b: self._Sy @ b @ self._SxT)):
+            if lay:
+                out[lay] = op(a[lay])
+        return out
+
+    def _mass(self, tau: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """``sum_l M(tau_l) g_l`` (m per cell before the footprint): the time-weighted mass matrix of the field's
+        interpolation, ``(tau S g + S (tau g)) / 2`` (symmetric)."""
+        if self._axes is None:  # one stencil for every layer: the second half smoothed once
+            return 0.5 * ((tau * self._smooth(g)).sum(axis=0) + self._smooth((tau * g).sum(axis=0)[None])[0])
+        return 0.5 * (tau * self._smooth(g) + self._smooth(tau * g)).sum(axis=0)
 
     def _forward(self, tau: np.ndarray, g: np.ndarray, rho: float) -> np.ndarray:
         """Depth (m per cell) the layers ``g`` deposit over the times ``tau``: ``rho K * sum_l M(tau_l) g_l``."""
@@ -207,8 +236,7 @@ class ForceField:
         # read bilinearly at each position; summed over the layers, the second half needs one smoothing
         if self._nodes is not None:
             return self._forward_nodes(tau, g, rho)
-        m = 0.5 * ((tau * self._smooth(g)).sum(axis=0) + self._smooth((tau * g).sum(axis=0)[None])[0])
-        return rho * self.conv(m)
+        return rho * self.conv(self._mass(tau, g))
 
     def _weights(self, g: np.ndarray) -> np.ndarray:
         """Hat weights (nodes, layers, ny, nx) of each cell's force between the force nodes (summing to 1;
@@ -234,8 +262,7 @@ class ForceField:
             gb = g * w[b]
             if not gb.any():
                 continue
-            m = 0.5 * ((tau * self._smooth(gb)).sum(axis=0) + self._smooth((tau * gb).sum(axis=0)[None])[0])
-            out = out + conv(m)
+            out = out + conv(self._mass(tau, gb))
         return rho * out if not np.isscalar(out) else np.zeros(self.grid.shape)
 
     def _adjoint(self, tau: np.ndarray, e: np.ndarray, rho: float) -> np.ndarray:

@@ -188,8 +188,8 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
     if mode == "map-aware":
         resp = measure_response(loop if model_loop is None else model_loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
         forecast = sc.forecast
-        if surface is not None and sc.path.kind == "raster" and forecast is not None:  # a curved part's narrow
-            i = sc.path.info  # contact: the plan's time on its lanes (docs/target.md, "Curved parts")
+        if sc.path.kind == "raster" and forecast is not None:  # the plan's time on its lanes, where the field is
+            i = sc.path.info  # read (docs/target.md, "Bumps"; a curved part's narrow contact: "Curved parts")
             forecast = raster_forecast(sc.grid, i["center"], i["half"], i["lane"], i["speed"], i["coverages"],
                                        by_direction=True, lanes=True)
         law = MapAwareLaw.from_config(cfg, sc.target, forecast=forecast, response=resp, plan_speed=sc.plan_speed,
