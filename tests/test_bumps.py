@@ -23,8 +23,8 @@ import pytest
 from odd_twin import odd_toml
 
 # (height, sigma, centre) on the odd twin's profile (seed 3), measured law / optimum / loop optimum (um), on the 2
-# coverages the raster makes: the shallower bump 0.142 / 0.082 / 0.086 (1.73x); the off-centre 30 um / 45 mm bump at
-# (-40, 25) mm 0.394 / 0.352 / 0.368 (1.12x); the sharper bump, narrower than the pad, 2.402 / 2.215 / 2.334 (1.08x:
+# coverages the raster makes: the shallower bump 0.135 / 0.082 / 0.086 (1.64x); the off-centre 30 um / 45 mm bump at
+# (-40, 25) mm 0.397 / 0.352 / 0.368 (1.13x); the sharper bump, narrower than the pad, 2.412 / 2.215 / 2.334 (1.09x:
 # the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all within 2x on this
 # twin (docs/target.md, "Bumps"); on the default twin three miss, one of them recorded below
 BUMPS = [
@@ -77,8 +77,8 @@ def target_run(cell, height, sigma, at, config=None):
     return r, law, opt, lopt
 
 
-@pytest.mark.xfail(strict=True, reason="measured on the default twin's profile (seed 0): law 0.838 um, optimum 0.356 um "
-                   "(2.35x), loop optimum 0.620 um (1.74x): the slewing loop (docs/target.md, Bumps)")
+@pytest.mark.xfail(strict=True, reason="measured on the default twin's profile (seed 0): law 0.787 um, optimum 0.356 um "
+                   "(2.21x), loop optimum 0.620 um (1.74x): the slewing loop (docs/target.md, Bumps)")
 def test_the_default_twins_slower_loop_misses_2x_on_the_off_centre_bump(default_cell):
     """The off-centre 30 um / 45 mm bump at (-40, 25) mm on the default twin, whose loop rises and falls half as fast
     as the odd twin's: recorded as a miss of 2x the optimum (on the odd twin's profile the same bump is 1.12x)."""
