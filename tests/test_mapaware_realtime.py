@@ -83,11 +83,11 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         per = run.loop.record.arrays()["period_s"]
         late = np.flatnonzero(per > 0.02)  # the ticks that missed their period
         waited = [clocks["delay"][k] for k in late if k < len(clocks["delay"])]
+        missed = (f"; periods {', '.join(f'{per[k] * 1e3:.0f}' for k in late)} ms, runnable but off the core "
+                  f"{', '.join(f'{w * 1e3:.0f}' for w in waited)} ms of them" if late.size else "")
         pytest.xfail(f"{name}: tick compute p99 {p99 * 1e3:.3f} ms (target 1 ms; the whole tick's CPU time p99 "
-                     f"{np.percentile(cpu, 99) * 1e3:.3f} ms), {s['overruns']} overruns (target 0; periods "
-                     f"{', '.join(f'{per[k] * 1e3:.0f}' for k in late)} ms, runnable but off the core "
-                     f"{', '.join(f'{w * 1e3:.0f}' for w in waited)} ms of them) at load average {load:.1f} on "
-                     f"{os.cpu_count()} cores")
+                     f"{np.percentile(cpu, 99) * 1e3:.3f} ms), {s['overruns']} overruns (target 0{missed}) at load "
+                     f"average {load:.1f} on {os.cpu_count()} cores")
 
 
 def _thread_clocks(loop) -> dict:
