@@ -64,14 +64,7 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
     dx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
     ix = np.rint(X / dx).astype(np.int64) + hk
     iy = np.rint(Y / dx).astype(np.int64) + hk
-    key = (id(weight), peak, step, ix.tobytes(), iy.tobytes())
-    got = _PRESSED.get(key)
-    if got is None or got[0]() is not weight:
-        got = _pressed(weight, ix, iy, (Y.size, X.size), step, peak)
-        if len(_PRESSED) >= 256:
-            _PRESSED.clear()
-        _PRESSED[key] = got
-    _, under, W, box = got
+    under, W, box = pressed(weight, ix, iy, (Y.size, X.size), step, peak)
     if box is None:
         return None
     rs, cs = box  # only the cells the footprint presses: the box around them (a narrow contact patch, a small box)
@@ -80,6 +73,21 @@ def least_room(ceiling: np.ndarray, depth: np.ndarray, gx: np.ndarray, gy: np.nd
 
 
 _PRESSED: dict = {}  # the cells a guard's footprint presses in a window, by the footprint and the window's layout
+
+
+def pressed(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: int, peak: float | None):
+    """``(the window's pressed cells, the footprint there (1 elsewhere), the box of the window's cells around them
+    (None: none pressed))`` for a window of ``shape`` whose cells fall on the footprint's cells ``iy x ix``: made by
+    :func:`_pressed` once per footprint and layout, then kept (a weak reference tells a footprint whose id was
+    reused)."""
+    key = (id(weight), peak, step, ix.tobytes(), iy.tobytes())
+    got = _PRESSED.get(key)
+    if got is None or got[0]() is not weight:
+        got = _pressed(weight, ix, iy, shape, step, peak)
+        if len(_PRESSED) >= 256:
+            _PRESSED.clear()
+        _PRESSED[key] = got
+    return got[1:]
 
 
 def _pressed(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: int, peak: float | None):

@@ -199,7 +199,7 @@ class RemovalEstimate:
         """:func:`~.guard.least_room` under the contact footprint ``weight`` (peak ``peak``) at many pad positions
         (arrays) in one gather, the same numbers; NaN where it does not say (a window the map's edge cuts, a layout of
         cells unlike the first position's, no cell pressed, a NaN room): look those up one by one."""
-        from .guard import _PRESSED, _pressed
+        from .guard import pressed
 
         g, h = self.grid, self.map.h + 1
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
@@ -216,14 +216,7 @@ class RemovalEstimate:
         ix = np.rint((self.gx[c0[:, None] + a[None, :]] - x[ok, None]) / g.dx).astype(np.int64) + hk
         iy = np.rint((self.gy[r0[:, None] + a[None, :]] - y[ok, None]) / g.dx).astype(np.int64) + hk
         same = np.all(ix == ix[0], axis=1) & np.all(iy == iy[0], axis=1)
-        key = (id(weight), peak, step, ix[0].tobytes(), iy[0].tobytes())
-        got = _PRESSED.get(key)
-        if got is None or got[0]() is not weight:
-            got = _pressed(weight, ix[0], iy[0], (a.size, a.size), step, peak)
-            if len(_PRESSED) >= 256:
-                _PRESSED.clear()
-            _PRESSED[key] = got
-        _, under, W, box = got
+        under, W, box = pressed(weight, ix[0], iy[0], (a.size, a.size), step, peak)
         if box is None:
             return out
         pr, pc = np.nonzero(under)

@@ -177,14 +177,7 @@ class ProcessReplan:
         """End the worker (it finishes the step it is on) and release the shared memory."""
         if self._proc is None:
             return
-        try:
-            os.close(self._wfd)  # the worker reads the end of the pipe and exits
-        except OSError:
-            pass
-        self._proc.join(timeout)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join(timeout)
+        _end_worker(self._proc, self._wfd, timeout)
         self._proc = None
 
     def check(self) -> None:
@@ -379,14 +372,7 @@ class ProcessStamp:
         try:
             self.sync(0, wait=timeout, timeout=timeout)
         finally:
-            try:
-                os.close(self._wfd)
-            except OSError:
-                pass
-            self._proc.join(timeout)
-            if self._proc.is_alive():
-                self._proc.terminate()
-                self._proc.join(timeout)
+            _end_worker(self._proc, self._wfd, timeout)
             self._proc = None
             np.copyto(self._own, self.map._buf)
             self.map._buf = self._own
@@ -423,6 +409,18 @@ def _stamp_serve(m, meta, ring, times, rfd: int, wfd: int, nice: int) -> None:
                 meta[1] = float(made)
             if not os.read(rfd, 4096) and made >= int(meta[0]):
                 return
+
+
+def _end_worker(proc, wfd: int, timeout: float) -> None:
+    """Close the pipe's write end (the worker reads its end and exits), wait ``timeout``, then terminate it."""
+    try:
+        os.close(wfd)
+    except OSError:
+        pass
+    proc.join(timeout)
+    if proc.is_alive():
+        proc.terminate()
+        proc.join(timeout)
 
 
 def _below_the_loop(nice: int) -> None:

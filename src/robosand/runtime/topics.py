@@ -338,8 +338,8 @@ class Tee(TopicSink):
 class Snapshot(TopicSink):
     """The loop's latest state for a live panel, read from another thread.
 
-    Each tick the loop's ``log_force``, ``log_rpm``, ``log_pose`` and ``log_safety`` calls copy a few
-    floats here (one tuple each, no encoding); every call is passed on to ``inner`` (the run log, the
+    Each tick the loop's ``log_tick`` (or its ``log_force``, ``log_rpm``, ``log_pose`` and ``log_safety``) copies a
+    few floats here (one tuple each, no encoding); every call is passed on to ``inner`` (the run log, the
     live view, a :class:`Tee`, or None). A reader takes ``force`` (t, reference N, measured N),
     ``rpm``, ``position`` (t, x, y of the pad centre, m), ``state`` and ``faults`` (every fault kind
     the supervisor reported so far, in order) as they are: each is replaced whole, never mutated.
@@ -369,12 +369,16 @@ class Snapshot(TopicSink):
         if self.inner is not None:
             self.inner.log_pose(t, position, quaternion)
 
+    def _note(self, faults) -> None:
+        """Add the faults not seen before, in the order they came."""
+        new = tuple(k for k in faults if k not in self.faults)
+        if new:
+            self.faults = self.faults + new
+
     def log_safety(self, t, state, faults=()):
         self.state = state
         if faults:
-            new = tuple(k for k in faults if k not in self.faults)
-            if new:
-                self.faults = self.faults + new
+            self._note(faults)
         if self.inner is not None:
             self.inner.log_safety(t, state, faults)
 
@@ -389,9 +393,7 @@ class Snapshot(TopicSink):
         self.position = (t, position[0], position[1])
         self.state = state
         if faults:
-            new = tuple(k for k in faults if k not in self.faults)
-            if new:
-                self.faults = self.faults + new
+            self._note(faults)
         if self.inner is not None:
             self.inner.log_tick(t, reference_n, measured_n, push_depth_m, rpm, position, quaternion, names, q, inp,
                                 state, faults)
