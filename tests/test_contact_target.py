@@ -101,6 +101,80 @@ def test_map_aware_on_curved_panels_on_the_profile_within_twice_the_optimum(curv
         assert 0.0 < r.metrics["contact_area_m2"] < math.pi * 0.0635 ** 2
 
 
+
+@pytest.fixture(scope="module")
+def default_cell(tmp_path_factory):
+    """The default twin (the thesis's plant and controller, its own pad of 1.2e6 Pa/m) commissioned once: its
+    profile directory."""
+    import contextlib
+    import io
+
+    from robosand.cli import main
+
+    d = tmp_path_factory.mktemp("default_contact") / "cell"
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = main(["commission", "--backend", "twin", "--out", str(d), "--seed", "3", "--json"])
+    assert code == 0, err.getvalue()
+    return d
+
+
+def test_default_twin_profile_loop_model_slews_as_the_saturated_sea(default_cell):
+    """What the map-aware law plans the default twin's curved field with: its model of the loop (the profile's plant
+    and controller) slews as the SEA's slow pole allows once the push-depth command saturates, rising at
+    ``(K d_max - f) / tau_1`` and falling at ``(f - K d_min) / tau_1`` (K 4000 N/m, tau_1 1.8 s, d in [-10, +30] mm:
+    64 -> 50 N/s and 24 -> 39 N/s over 3-30 N; docs/target.md, "A loop that slews"), within 3 %: the law's rates
+    are the loop's, so what is left on the curved parts below is not a mis-measured loop."""
+    from robosand.config import Config
+    from robosand.depthmap.forceloop import ClosedForceLoop, measure_response
+    from robosand.profile import knowledge
+
+    cfg = Config()
+    know = knowledge(default_cell, cfg)
+    r = measure_response(ClosedForceLoop.from_knowledge(cfg, know, 0.01), cfg.target.max_force, 0.01)
+    K, tau1, c = cfg.twin.plant.stiffness, cfg.twin.plant.tau_1, cfg.controller
+    sel = (r.levels > 0.1 * cfg.target.max_force) & (r.levels < 0.85 * cfg.target.max_force)
+    f = r.levels[sel]
+    assert sel.sum() >= 5
+    np.testing.assert_allclose(r.rise[sel], (K * c.d_max - f) / tau1, rtol=0.03)
+    np.testing.assert_allclose(r.fall[sel], (f - K * c.d_min) / tau1, rtol=0.03)
+
+
+# the default twin's closed loop on its own profile: the sidewall (seed 0) meets the rule with the field's brake; the
+# moose nose does not (measured below; not run for the suite's time: about 40 s a case on this machine)
+DEFAULT_LOOP_CASES = [
+    pytest.param("sidewall", 0, id="sidewall-seed0"),
+    pytest.param("moose-nose", 0, id="moose-nose-seed0", marks=pytest.mark.xfail(run=False, reason=(
+        "the default twin's loop on its profile, moose nose seeds 0-2: law 3.05 / 2.51 / 2.40 um (without the field's brake 4.27 / 3.31 / 2.93), optimum 0.193 / 0.235 "
+        "/ 0.210, loop optimum 0.940 / 1.290 / 1.229 um; the raster's two coverages (the flat job estimate's) ask the "
+        "force bound at the peak, which a loop rising at 50-64 N/s reaches late (docs/target.md, 'Curved parts')"))),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, seed", DEFAULT_LOOP_CASES)
+def test_map_aware_on_curved_panels_default_twin_loop_on_its_profile(default_cell, name, seed):
+    """The default twin's closed loop (the profile's controller on the twin's plant, which slews: rises 50-64 N/s,
+    falls 24-39 N/s), the stack on the default twin's commissioned profile: the bump's final RMS error within 2x of
+    the optimum's, or of the loop optimum's where that is more than 1.3x the optimum's (the rule above). Measured,
+    sidewall seeds 0 / 1 / 2: 0.640 / 0.465 / 0.436 um against the optimum's 0.260 / 0.241 / 0.226 and the loop
+    optimum's 0.364 / 0.311 / 0.293 (1.40x / 1.29x / 1.30x the optimum); without the field's brake 0.808 / 0.721 /
+    0.692 um."""
+    from robosand.app.contoured import contoured_target
+    from robosand.config import Config
+    from robosand.profile import knowledge
+
+    cfg = Config().replace("target", segment=0.1)
+    know = knowledge(default_cell, cfg)
+    rng = np.random.default_rng(seed)
+    sc = bump_scenario(cfg, height=rng.uniform(45e-6, 55e-6), sigma=CASES[name][1] * rng.uniform(0.97, 1.0),
+                       at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX, know=know)
+    res, _ = contoured_target(cfg, sc, ("map-aware", "optimum", "optimum-loop"), know, get_panel(name),
+                              know.pad_stiffness, ideal=False)
+    ma, op, ol = (res[m].metrics["rms_error_m"] for m in ("map-aware", "optimum", "optimum-loop"))
+    ref = ol if ol > 1.3 * op else op
+    assert ma <= 2.0 * ref, (name, seed, ma, op, ol)
+
 def _bowl():  # the moose nose upside down: concave both ways (the pad presses at its rim)
     return dataclasses.replace(get_panel("moose-nose"), name="bowl", param=-0.06)
 

@@ -34,7 +34,8 @@ class FieldChoice:
                  smooth: float = 5e-3, used_radius: float | None = None, response=None, plan_speed=None,
                  slew_weight: float = 0.3, surface=None, pad_stiffness: float | None = None,
                  plan_force: float | None = None, fine_footprint: bool = True, off_plan_zero: bool | None = None,
-                 contact_slew_factor: float = 10.0, cell_force: float = 1.0 / 16.0, along_lanes: bool | None = None):
+                 contact_slew_factor: float = 10.0, cell_force: float = 1.0 / 16.0, along_lanes: bool | None = None,
+                 field_brake: bool | None = None):
         g = target.grid
         self.cell_force = float(cell_force)
         self.surface = surface
@@ -44,6 +45,9 @@ class FieldChoice:
         # it did not plan for (docs/target.md, "Curved parts"; on a flat part under a loop that slews, measured
         # worse: "Bumps")
         self.off_plan_zero = curved if off_plan_zero is None else bool(off_plan_zero)
+        # on a curved part under a loop that slews, the force now no higher than the loop's fastest fall can bring down
+        # to the field it meets ahead (docs/target.md, "Curved parts": the default twin's loop falls at 24-39 N/s)
+        self.field_brake = curved if field_brake is None else bool(field_brake)
         self.pad_stiffness = None if pad_stiffness is None else float(pad_stiffness)
         self.plan_force = None if plan_force is None else float(plan_force)
         self.forecast = as_forecast(forecast)
@@ -232,7 +236,23 @@ class FieldChoice:
             f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
                                    x, y, vx, vy, a, s.dt, self._tol, self.max_force, self.plan_cell / 2.0,
                                    lower_at=lower, cap=f, rooms_at=rooms))
+            if self.field_brake:
+                f = min(f, self._field_brake(x, y, vx, vy, s.dt, f_prev))
         return f
+
+    def _field_brake(self, x: float, y: float, vx: float, vy: float, dt: float, f_prev: float) -> float:
+        """The largest force now from which the loop's fastest fall meets the field ahead: the field ``g_j`` at the
+        positions ``p + u t_j`` the pad reaches (constant velocity, every half plan cell) while the force could still
+        be falling from ``f_prev``, ``F <= fall_level(fall_time(g_j) - t_j)`` (as :func:`.guard.brake_bound` does
+        with the guard's room)."""
+        r, speed = self.response, math.hypot(vx, vy)
+        horizon = float(r.fall_time(0.0) - r.fall_time(f_prev))
+        if horizon <= 0 or speed <= 0:
+            return math.inf
+        step_t = max(dt, 0.5 * self.plan_cell / speed)
+        tj = np.arange(1, int(horizon / step_t) + 2) * step_t
+        gj = np.minimum(self.field.at_many(x + vx * tj, y + vy * tj, vx, vy), self.max_force)
+        return float(np.min(r.fall_level(r.fall_time(gj) - tj)))
 
     def _guard_node(self, j: int):
         """The contact footprint at the guard's force node ``max_force 1.1^-j`` on the target's grid and its peak

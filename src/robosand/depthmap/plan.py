@@ -448,3 +448,17 @@ class ForceField:
             if 0 <= i < g.nx and 0 <= j < g.ny and ww:
                 s += ww * gl[j, i]
         return s
+
+    def at_many(self, xs, ys, vx: float = 0.0, vy: float = 0.0) -> np.ndarray:
+        """:meth:`at` at many points (arrays) in the one layer of the motion ``(vx, vy)``."""
+        g = self.grid
+        gl = self.g[self.layer_for(vx, vy)]
+        fx, fy = (np.asarray(xs, dtype=float) - g.x0) / g.dx, (np.asarray(ys, dtype=float) - g.y0) / g.dx
+        ix, iy = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
+        ax, ay = fx - ix, fy - iy
+        s = np.zeros(fx.shape)
+        for dx_, dy_, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)), (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
+            i, j = ix + dx_, iy + dy_
+            ok = (i >= 0) & (i < g.nx) & (j >= 0) & (j < g.ny)
+            s[ok] += ww[ok] * gl[j[ok], i[ok]]
+        return s
