@@ -237,19 +237,23 @@ class FieldChoice:
                                    x, y, vx, vy, a, s.dt, self._tol, self.max_force, self.plan_cell / 2.0,
                                    lower_at=lower, cap=f, rooms_at=rooms))
             if self.field_brake:
-                f = min(f, self._field_brake(x, y, vx, vy, s.dt, f_prev))
+                f = min(f, self._field_brake(x, y, vx, vy, s.dt, f_prev, f))
         return f
 
-    def _field_brake(self, x: float, y: float, vx: float, vy: float, dt: float, f_prev: float) -> float:
+    def _field_brake(self, x: float, y: float, vx: float, vy: float, dt: float, f_prev: float,
+                     cap: float = math.inf) -> float:
         """The largest force now from which the loop's fastest fall meets the field ahead: the field ``g_j`` at the
         positions ``p + u t_j`` the pad reaches (constant velocity, every half plan cell) while the force could still
         be falling from ``f_prev``, ``F <= fall_level(fall_time(g_j) - t_j)`` (as :func:`.guard.brake_bound` does
-        with the guard's room)."""
+        with the guard's room). Every term is at least ``fall_level(fall_time(0) - t_1)``: a ``cap`` at or below
+        that returns at once (the bound cannot bring it lower)."""
         r, speed = self.response, math.hypot(vx, vy)
         horizon = float(r.fall_time(0.0) - r.fall_time(f_prev))
         if horizon <= 0 or speed <= 0:
             return math.inf
         step_t = max(dt, 0.5 * self.plan_cell / speed)
+        if cap <= float(r.fall_level(float(r.fall_time(0.0)) - step_t)):
+            return math.inf
         tj = np.arange(1, int(horizon / step_t) + 2) * step_t
         gj = np.minimum(self.field.at_many(x + vx * tj, y + vy * tj, vx, vy), self.max_force)
         return float(np.min(r.fall_level(r.fall_time(gj) - tj)))
