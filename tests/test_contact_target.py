@@ -348,3 +348,39 @@ def test_planned_stroke_concave_along_the_motion_on_the_odd_twin_profile(odd_cel
     assert m["mean_depth_m"] == pytest.approx(flat["mean_depth_m"], rel=0.02)
     c = on_part(True)
     assert c["interior_cov"] > 0.01  # the memoryless law on the same loop misses the 1 %
+
+
+def test_the_field_brake_lets_a_slewing_loop_meet_the_field_ahead():
+    """The curved field's brake (``FieldChoice._field_brake``): the pad moving +x at 0.15 m/s over a +x layer of 30 N
+    that drops to 0 N about 0.15 m ahead (1 s away), a loop that falls at a constant 25 N/s: the force now may be at most
+    what falls to 0 in 1 s, 25 N (less by up to one look-ahead step, half a plan cell: 0.25 N per mm); a force the loop
+    can drop to zero in one step is never bounded (the early return is exact against the full bound)."""
+    from types import SimpleNamespace
+
+    from robosand.depthmap.choice import FieldChoice
+    from robosand.depthmap.forceloop import LoopResponse
+    from robosand.depthmap.forecast import Forecast
+    from robosand.depthmap.plan import ForceField
+    from robosand.removal import Grid
+
+    g = Grid.covering(-0.2, 0.2, -0.05, 0.05, 0.01)
+    fc = Forecast(np.ones((2,) + g.shape), ((1.0, 0.0), (-1.0, 0.0)))
+    field = ForceField(g, fc, R=0.0635, max_force=35.0)
+    X = np.meshgrid(g.x, g.y)[0]
+    field.g[0] = np.where(X < -0.1 + 0.15, 30.0, 0.0)  # 0 from about 0.15 m ahead of the pad on
+    lv = np.linspace(0.0, 35.0, 36)
+    c, v, cell = 25.0, 0.15, 0.008
+    me = SimpleNamespace(response=LoopResponse(0.004, lv, np.full(lv.size, 60.0), np.full(lv.size, c)),
+                         plan_cell=cell, field=field, max_force=35.0)
+    step = 0.5 * cell / v
+    F = FieldChoice._field_brake(me, -0.1, 0.0, v, 0.0, 0.01, 30.0)
+    # the field is 0 from the first zero cell's centre on (bilinear), d ahead: the first look-ahead point there, at
+    # most one step later, bounds it (the ramp before it falls 30 N per cell, far faster than the loop)
+    d = float(g.x[np.flatnonzero(field.g[0][0] == 0.0)[0]]) + 0.1
+    assert 0.15 <= d <= 0.15 + g.dx
+    assert c * d / v - 1e-9 <= F <= c * (d / v + step) + 1e-9
+    # moving -x the -x layer (all zero) reads: the force must be one the loop can drop to 0 within the first step
+    assert FieldChoice._field_brake(me, -0.1, 0.0, -v, 0.0, 0.01, 30.0) == pytest.approx(c * step, rel=1e-9)
+    for cap in np.linspace(0.1, 35.0, 40):
+        full = FieldChoice._field_brake(me, -0.1, 0.0, -v, 0.0, 0.01, 30.0)
+        assert min(cap, FieldChoice._field_brake(me, -0.1, 0.0, -v, 0.0, 0.01, 30.0, cap)) == min(cap, full)
