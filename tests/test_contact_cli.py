@@ -5,6 +5,9 @@ import math
 
 import pytest
 
+from robosand.config import Config
+
+TWIN_PAD = Config().twin.sander.pad_stiffness  # the twin's own pad, which sands (the stack's default: 1.41e6 Pa/m)
 FAST = ("simulate", "stroke", "--ideal", "--mode", "constant-force", "--grid", "2mm", "--rate", "200Hz", "--json")
 
 
@@ -13,8 +16,9 @@ def test_curvature_json_and_contact_area(run_cli):
     assert code == 0, err
     d = json.loads(out)
     assert d["surface"] == "curvature:8,8" and d["pad_stiffness"] == 1.41e6
-    # partial contact at 20 N: the ellipse of semi-axes sqrt(2 d / k), d = sqrt(F sqrt(kx ky) / (pi k))
-    dd = math.sqrt(20 * 8 / (math.pi * 1.41e6))
+    # partial contact at 20 N under the twin's pad, which sands: the ellipse of semi-axes sqrt(2 d / k),
+    # d = sqrt(F sqrt(kx ky) / (pi k_pad))
+    dd = math.sqrt(20 * 8 / (math.pi * TWIN_PAD))
     assert d["metrics"]["contact_area_m2"] == pytest.approx(math.pi * 2 * dd / 8, rel=0.03)
     flat = json.loads(run_cli(*FAST)[1])
     assert flat["surface"] == "flat"
@@ -49,10 +53,11 @@ LAW = ("simulate", "stroke", "--ideal", "--mode", "constant-mrr", "--grid", "2mm
 
 @pytest.mark.parametrize("surface", ["curvature:8,8", "panel:sidewall", "panel:moose-nose"])
 def test_contact_law_keeps_the_flat_centreline_depth(run_cli, surface):
-    # the flat part's depth per pass at constant MRR is the target; the contact-aware law keeps it
-    # (interior CoV <= 1 %, mean within 2 %), the flat model's force on the same surface misses it
+    # the flat part's depth per pass at constant MRR is the target; the contact-aware law planned with the pad the
+    # twin sands with (as a profile's pad.json gives it) keeps it (interior CoV <= 1 %, mean within 2 %), the flat
+    # model's force on the same surface misses it
     flat = json.loads(run_cli(*LAW)[1])["metrics"]
-    code, out, err = run_cli(*LAW, "--surface", surface)
+    code, out, err = run_cli(*LAW, "--surface", surface, "--pad-stiffness", str(TWIN_PAD))
     assert code == 0, err
     d = json.loads(out)
     assert d["law"] == "contact"
@@ -62,6 +67,20 @@ def test_contact_law_keeps_the_flat_centreline_depth(run_cli, surface):
     f = json.loads(run_cli(*LAW, "--surface", surface, "--flat-law")[1])
     assert f["law"] == "flat"
     assert abs(f["metrics"]["mean_depth_m"] / flat["mean_depth_m"] - 1) > 0.05
+
+
+def test_contact_law_on_a_pad_it_does_not_know(run_cli):
+    """Planned with the stack's default pad (1.41e6 Pa/m) on the twin's softer one (1.2e6), the 8, 8 /m part in partial
+    contact: the approach d = sqrt(F sqrt(kx ky) / (pi k)) is deeper on the softer pad, the patch wider and the
+    pressure on the centreline lower, so the law cuts less than the flat depth: by about (k_twin / k_stack)^(1/4)
+    (the centreline's line integral of p = k (d - gap) over the patch's chord scales as k d^(3/2) / ..., i.e. as
+    k^(1/4) at a given force), -4 % here (measured 0.956 on 2 mm cells, 0.958 on 1 mm: the grid's error); given the
+    twin's pad it keeps the depth within 2 % (the test above)."""
+    flat = json.loads(run_cli(*LAW)[1])["metrics"]["mean_depth_m"]
+    guess = json.loads(run_cli(*LAW, "--surface", "curvature:8,8")[1])
+    assert guess["pad_stiffness"] == Config().sander.pad_stiffness != TWIN_PAD
+    ratio = guess["metrics"]["mean_depth_m"] / flat
+    assert ratio == pytest.approx((TWIN_PAD / Config().sander.pad_stiffness) ** 0.25, abs=0.01)
 
 
 def test_contact_law_in_the_closed_loop(run_cli, tmp_path):
@@ -74,7 +93,7 @@ def test_contact_law_in_the_closed_loop(run_cli, tmp_path):
     cfg.write_text("[twin.sander]\nfree_rpm = 5946\nrpm_drop_per_n = 1e-9\nrpm_curvature = 0\n")
     args = ("simulate", "stroke", "--mode", "constant-mrr", "--grid", "2mm", "--json", "--config", cfg)
     flat = json.loads(run_cli(*args)[1])["metrics"]
-    code, out, err = run_cli(*args, "--surface", "curvature:8,8")
+    code, out, err = run_cli(*args, "--surface", "curvature:8,8", "--pad-stiffness", str(TWIN_PAD))
     assert code == 0, err
     d = json.loads(out)
     assert d["law"] == "contact" and d["ideal"] is False

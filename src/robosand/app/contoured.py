@@ -5,7 +5,7 @@ Used by ``robosand simulate stroke --surface`` and the report's "Contoured panel
 
 from __future__ import annotations
 
-__all__ = ["realize_surface", "contact_stroke", "twin_k_p", "target_surfaces", "contoured_target", "scan_height_field",
+__all__ = ["realize_surface", "contact_stroke", "twin_k_p", "twin_pad_stiffness", "target_surfaces", "contoured_target", "scan_height_field",
            "operator_contact", "operator_mrr"]
 
 
@@ -14,6 +14,14 @@ def twin_k_p(cfg) -> float:
     from ..twin.cell import twin_cell
 
     return twin_cell(cfg).k_p
+
+
+def twin_pad_stiffness(cfg) -> float:
+    """The Winkler modulus of the twin's own pad (its truth, ``[twin.sander] pad_stiffness``: the stack plans with
+    the profile's ``pad.json`` or ``sander.pad_stiffness``)."""
+    from ..twin.pad import pad_modulus
+
+    return pad_modulus(cfg)
 
 
 def realize_surface(surface, grid):

@@ -39,7 +39,8 @@ def simulate():
               help="The part under the pad: flat, curvature:KX,KY (1/m, positive where the part falls away "
                    "from the pad, as on a convex part) or panel:NAME (a test article's top surface).")
 @click.option("--pad-stiffness", type=FiniteRange(min=0, max=1e10, min_open=True), default=None,
-              help="Winkler modulus of the pad's compliant layer, Pa/m (default: sander.pad_stiffness).")
+              help="Winkler modulus of the pad's compliant layer the stack plans with, Pa/m (default: the "
+                   "profile's pad.json, else sander.pad_stiffness); the twin sands with its own pad.")
 @click.option("--flat-law", is_flag=True,
               help="constant-mrr on a curved --surface: command the flat model's force (Eq. 3.19) instead of the "
                    "contact-aware law that keeps a flat part's centreline depth per pass (for comparison).")
@@ -81,7 +82,8 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
 
     def simulate_stroke(cfg, mode, **kw):
         return simulate_twin_stroke(cfg, mode, know, ideal=ideal, **kw)  # without --ideal: Fig. 6.6's loop
-    k = cfg.sander.pad_stiffness if pad_stiffness is None else pad_stiffness
+    k = pad_stiffness if pad_stiffness is not None else (
+        know.pad_stiffness if getattr(know, "pad_stiffness", None) is not None else cfg.sander.pad_stiffness)
     if not (k > 0 and k < float("inf")):
         raise InputError(f"--pad-stiffness: must be positive (Pa/m), got {k!r}")
     surface = _parse_surface(surface_spec)
@@ -103,7 +105,7 @@ def stroke(mode, force, depth, periods, amplitude, peak_speed, dx, rate, ideal, 
               else simulate_stroke(cfg, m, **kw))
         r_.extra["law"] = (("contact-memoryless" if memoryless else "contact") if contact
                            else ("flat" if m == "constant-mrr" else "constant-force"))
-        return _on_surface(r_, cfg, surface, k, not simple)
+        return _on_surface(r_, cfg, surface, not simple)
 
     from .common import show_progress, stages
 
@@ -176,9 +178,10 @@ def _parse_surface(spec: str):
     raise InputError(f"--surface: expected flat, curvature:KX,KY or panel:NAME, got {spec!r}")
 
 
-def _on_surface(r, cfg, surface, k: float, exact: bool):
-    """The stroke's removal map redone with the contact pressure on ``surface`` (the forces and orbit
-    speeds as the run commanded them), its metrics, and the mean contact area over the run."""
+def _on_surface(r, cfg, surface, exact: bool):
+    """The stroke's removal map redone as the twin sands: the contact pressure on ``surface`` under the twin's
+    own pad (``[twin.sander] pad_stiffness``) and its k_p, at the forces and orbit speeds the run delivered; its
+    metrics, and the twin pad's mean contact area over the run."""
     import numpy as np
 
     from ..contact.mrr import contact_area
@@ -186,7 +189,9 @@ def _on_surface(r, cfg, surface, k: float, exact: bool):
     from ..scenarios import stroke_metrics
 
     R, E = cfg.sander.pad_radius, cfg.sander.eccentricity
-    from ..app.contoured import realize_surface, twin_k_p
+    from ..app.contoured import realize_surface, twin_k_p, twin_pad_stiffness
+
+    k = twin_pad_stiffness(cfg)
 
     p = r.path
     surface = realize_surface(surface, r.grid)
