@@ -287,14 +287,13 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     """
     from ..depthmap import MapAwareLaw
     from ..depthmap.forceloop import ClosedForceLoop, measure_response
-    from ..depthmap.forecast import raster_forecast
+    from ..depthmap.scenarios import plan_forecast
 
     g = backend.grid
     target = _map_target(backend, part, target_depth) if target is None else target
     forecast = None
     if plan:
-        forecast = raster_forecast(g, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"],
-                                   by_direction=True, lanes=contact is not None)  # a curved part: on the lanes
+        forecast = plan_forecast(g, plan)  # the plan's time on its lanes, as ``simulate target``'s
     fmax = cfg.safety.max_force
     resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=rate_feedforward), fmax, dt)
     speed = plan["speed"] if plan else None

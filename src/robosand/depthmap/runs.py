@@ -40,10 +40,9 @@ from ..removal import Grid, removal_map
 from .forceloop import ForceLoop, IdealForceLoop, measure_response
 from .law import MapAwareLaw
 from .optimum import optimum_forces, slew_limited_optimum
-from .forecast import raster_forecast
 from .maps import TargetMap
 from .paths import Path
-from .scenarios import TargetScenario, swept_cells
+from .scenarios import TargetScenario, plan_forecast, swept_cells
 
 __all__ = ["MODES", "IDEAL_MODES", "make_law", "TargetResult", "run_mode", "run_modes", "target_metrics", "make_loop",
            "path_metrics", "mean_contact_area"]
@@ -188,10 +187,8 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
     if mode == "map-aware":
         resp = measure_response(loop if model_loop is None else model_loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
         forecast = sc.forecast
-        if sc.path.kind == "raster" and forecast is not None:  # the plan's time on its lanes, where the field is
-            i = sc.path.info  # read (docs/target.md, "Bumps"; a curved part's narrow contact: "Curved parts")
-            forecast = raster_forecast(sc.grid, i["center"], i["half"], i["lane"], i["speed"], i["coverages"],
-                                       by_direction=True, lanes=True)
+        if sc.path.kind == "raster" and forecast is not None:  # the plan's time on its lanes, where the field is read
+            forecast = plan_forecast(sc.grid, sc.path.info)
         law = MapAwareLaw.from_config(cfg, sc.target, forecast=forecast, response=resp, plan_speed=sc.plan_speed,
                                       max_force=max_force, tolerance=tolerance, share=share, exact=exact,
                                       k_p=know.k_p, surface=surface, pad_stiffness=pad_stiffness, **(law_kw or {}))

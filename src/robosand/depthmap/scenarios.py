@@ -19,7 +19,8 @@ from .maps import TargetMap, target_from_heights, uniform_target
 from .paths import Path, raster_path, stroke_target_path
 from .forecast import raster_forecast, stroke_forecast, stroke_speed
 
-__all__ = ["TargetScenario", "swept_cells", "stroke_scenario", "bump_scenario", "scan_scenario", "raster_coverages"]
+__all__ = ["TargetScenario", "swept_cells", "stroke_scenario", "bump_scenario", "scan_scenario", "raster_coverages",
+           "plan_forecast"]
 
 
 @dataclass
@@ -187,6 +188,15 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
                                 "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
                                                    path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
+
+
+def plan_forecast(grid: Grid, plan: dict):
+    """The map-aware law's forecast of a raster's plan (``center``, ``half``, ``lane``, ``speed``, ``coverages``):
+    its time on the plan's lanes, by direction (:func:`.forecast.raster_forecast` with ``lanes``), where the
+    pad centre reads the field (docs/target.md, "Bumps"; a curved part's narrow contact: "Curved parts").
+    One rule for ``simulate target`` and the live operator loop."""
+    return raster_forecast(grid, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"],
+                           by_direction=True, lanes=True)
 
 
 def raster_coverages(cfg: Config, target: TargetMap, half: float, lane: float, speed: float, *, know,
