@@ -232,11 +232,17 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop(commissioned):
     # the same run on a rigid arm measures 2.24x the optimum). The arm is rigid here on purpose: the optimum,
     # the yardstick, plans with a square pad, and the loop commands the profile's offsets at the reference
     # force (6.3: "at any desired force"), so where the true force lags it the tilting arm's pad stands off
-    # square by slope x lag and the ratio measures that too (2.06x on the tilting default twin, seed 0)
+    # square by slope x lag and the ratio measures that too (1.99x on the tilting default twin, seed 0)
     cfg = Config().replace("twin.normalization", tilts=False)
     run, s = run_twin("map-aware", input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0), know=commissioned[1],
                       cfg=cfg)
     m = run_target_metrics(run, cfg, optimum=True)
+    # the law's forecast is the operator's plan with its time on the lanes (as simulate target's): 3 sigma around
+    # the bump, the configured lanes and speed, and 2 coverages (the job estimate: the 50 um peak needs 1.64 at
+    # 35 N on this profile); the field is read along the lanes only
+    tg = cfg.target
+    assert run.map_law.choice.forecast.lanes == {"center": (0.0, 0.0), "half": pytest.approx(3 * 0.06),
+                                                 "lane": tg.lane, "speed": tg.raster_speed, "coverages": 2}
     T = run.map_law.target.depth
     d = run.backend.removal.depth
     g = run.backend.grid
