@@ -8,7 +8,7 @@ sands. With the optimum (no force-rate limit) and the loop optimum (under the sl
 the run steps) on the same cells: RMS error (um), the law's ratio to each, and the coverages needed
 and made. The table of docs/target.md ("Bumps").
 
-    python bench/bumps.py [--profile DIR] [--config CELL.toml] [--no-profile] [--jobs 2]
+    python bench/bumps.py [--profile DIR] [--config CELL.toml] [--no-profile] [--jobs 2] [--passes N]
 """
 
 from __future__ import annotations
@@ -75,12 +75,14 @@ def main(argv=None):
     ap.add_argument("--no-profile", action="store_true", help="the thesis's values instead of a profile")
     ap.add_argument("--jobs", type=int, default=2, help="bumps run at once (default 2)")
     ap.add_argument("--only", nargs="*", help="names of the bumps to run (default all)")
+    ap.add_argument("--passes", type=int, help="coverages every raster makes (default: the job estimate's)")
     a = ap.parse_args(argv)
     bumps = [b for b in BUMPS if not a.only or b[0] in a.only]
     with tempfile.TemporaryDirectory() as tmp:
         prof = None if a.no_profile else (Path(a.profile) if a.profile else commission(Path(tmp) / "cell", a.config))
         with ThreadPoolExecutor(max(1, a.jobs)) as ex:
-            res = list(ex.map(lambda b: run_bump(*b[1:], profile=prof, config=a.config), bumps))
+            extra = ("--passes", str(a.passes)) if a.passes else ()
+            res = list(ex.map(lambda b: run_bump(*b[1:], profile=prof, config=a.config, extra=extra), bumps))
     rows = [row(*b, m) for b, m in zip(bumps, res)]
     print(machine())
     print_table(f"map-aware under the twin's loop, 4 mm cells, {'the thesis values' if prof is None else 'on the commissioned profile'}",
