@@ -34,7 +34,7 @@ F_MAX, RATE = 60.0, 300.0  # the controller's force bound and the reference's sl
 
 
 def _planned(surface, depth=5e-6):
-    from robosand.contact.mrr import StrokeForcePlan
+    from robosand.contact.stroke import StrokeForcePlan
 
     plan = StrokeForcePlan(RPM_MODEL, KP, R, E, K, surface, 0.2, 0.18, depth, F_MAX, rate_max=RATE)
     f = plan.force(PATH.xy[:, 0])

@@ -564,7 +564,7 @@ def test_the_worker_runs_below_the_loop_whatever_the_loop_runs_at():
 
 def _estimate_like(law):
     """A fresh curved removal estimate with the law's own target, constants, surface and pad."""
-    from robosand.depthmap.law import RemovalEstimate
+    from robosand.depthmap.removed import RemovalEstimate
 
     e = law.estimate
     return RemovalEstimate(law.target, k_p=e.k_p, R=e.R, E=e.E, surface=e.surface, pad_stiffness=e.pad_stiffness)

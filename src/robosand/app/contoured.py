@@ -40,7 +40,7 @@ def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: 
                    memoryless: bool = False, loop_passes: int = 3, **kw):
     """The stroke at constant MRR with the contact-aware law.
 
-    Default: the force planned along the known stroke (:class:`robosand.contact.mrr.StrokeForcePlan`: a force
+    Default: the force planned along the known stroke (:class:`robosand.contact.stroke.StrokeForcePlan`: a force
     profile over the stroke's phase whose removal along the centreline is the flat part's centreline depth per
     pass over the interior, within the controller's force bound and the reference's slew, ``target.force_rate``).
     ``memoryless``: the law that holds C.1 at each instant (:class:`robosand.contact.mrr.PathContactMrrLaw`,
@@ -56,7 +56,8 @@ def contact_stroke(cfg, surface, k: float, ideal: bool, *, depth=None, station: 
     import numpy as np
 
     from .. import scenarios
-    from ..contact.mrr import PathContactMrrLaw, StrokeForcePlan
+    from ..contact.mrr import PathContactMrrLaw
+    from ..contact.stroke import StrokeForcePlan
     from ..profile import knowledge
     from ..twin.cell import twin_cell
 

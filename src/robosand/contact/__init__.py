@@ -6,7 +6,8 @@
 * :mod:`robosand.contact.surface`: the part's shape under the pad (:class:`Curvature`,
   :class:`HeightField`);
 * :mod:`robosand.contact.mrr`: the depth per pass on the path's centreline and the force for a
-  constant depth per pass on a curved part (:class:`ContactMrrLaw`).
+  constant depth per pass on a curved part (:class:`ContactMrrLaw`);
+* :mod:`robosand.contact.stroke`: the force planned along a known stroke (:class:`StrokeForcePlan`).
 """
 
 from .pad import (flat_approach, paraboloid_approach, paraboloid_force, pressure, solve_approach,

@@ -31,7 +31,7 @@ load average 6-8, against 6.8 ms and 3 overruns with the re-plan on the tick in 
 On a curved part the removal estimate's stamp moves off the tick the same way (:class:`ProcessStamp`): a contact
 footprint for the shape under the pad, 3-5 ms of a core on a scanned part, where the footprint cache never hits. The
 tick books the stamp in a ring in shared memory; the worker makes it into the map's cells, also shared, and the guard
-reads them once every earlier stamp is made (or with the last one bounded: :meth:`~.law.RemovalEstimate.hold`).
+reads them once every earlier stamp is made (or with the last one bounded: :meth:`~.removed.RemovalEstimate.hold`).
 
 numpy's OpenBLAS would run the law's small matrix and vector products on a pool of threads: on this
 machine under load a 13,000-cell dot product of the footprint choice then took 15 ms (median; 0.6 ms on one
@@ -257,7 +257,7 @@ _TIMES = 16384  # the stamp worker's times kept (stats): the first this many sta
 
 
 class ProcessStamp:
-    """A curved part's removal estimate stamped in a worker process (:class:`~.law.RemovalEstimate`, real time).
+    """A curved part's removal estimate stamped in a worker process (:class:`~.removed.RemovalEstimate`, real time).
 
     On a scanned part the contact footprint under the pad is a new shape at every tick (the footprint cache never
     hits): its solve, some 3-5 ms of a core, is most of the tick. While a real-time run holds the law the tick only
@@ -265,7 +265,7 @@ class ProcessStamp:
     buffer, also shared (forked from the loop's process with the map as it is: the same footprints, in the same
     order, as the stamp on the tick; the worker keeps the footprint cache). Before the guard reads the map (the next
     tick, 10 ms on at 100 Hz) :meth:`sync` waits until at most ``stale`` stamps are outstanding; the estimate then
-    counts each outstanding stamp by a bound on its depth (:meth:`~.law.RemovalEstimate.hold`).
+    counts each outstanding stamp by a bound on its depth (:meth:`~.removed.RemovalEstimate.hold`).
 
     ``stats()``: stamps posted, the ticks that found the last stamp not yet made and waited (and how long), the ticks
     that read the map with one outstanding stamp, the worker's time per stamp.
