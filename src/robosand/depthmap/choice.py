@@ -247,16 +247,14 @@ class FieldChoice:
         be falling from ``f_prev``, ``F <= fall_level(fall_time(g_j) - t_j)`` (as :func:`.guard.brake_bound` does
         with the guard's room). Every term is at least ``fall_level(fall_time(0) - t_1)``: a ``cap`` at or below
         that returns at once (the bound cannot bring it lower)."""
-        r, speed = self.response, math.hypot(vx, vy)
-        horizon = float(r.fall_time(0.0) - r.fall_time(f_prev))
-        if horizon <= 0 or speed <= 0:
+        from .guard import fall_cap, fall_times
+
+        r = self.response
+        tj = fall_times(r, f_prev, math.hypot(vx, vy), dt, 0.5 * self.plan_cell)
+        if tj is None or cap <= float(fall_cap(r, 0.0, tj[0])):
             return math.inf
-        step_t = max(dt, 0.5 * self.plan_cell / speed)
-        if cap <= float(r.fall_level(float(r.fall_time(0.0)) - step_t)):
-            return math.inf
-        tj = np.arange(1, int(horizon / step_t) + 2) * step_t
         gj = np.minimum(self.field.at_many(x + vx * tj, y + vy * tj, vx, vy), self.max_force)
-        return float(np.min(r.fall_level(r.fall_time(gj) - tj)))
+        return float(np.min(fall_cap(r, gj, tj)))
 
     def _guard_node(self, j: int):
         """The contact footprint at the guard's force node ``max_force 1.1^-j`` on the target's grid and its peak

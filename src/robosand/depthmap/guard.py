@@ -203,18 +203,15 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
     ``rooms_at(xs, ys)``: the rooms at many positions at once, NaN where it does not say (then ``room_at`` is asked):
     the same rooms, fewer calls.
     """
-    speed = math.hypot(vx, vy)
-    horizon = float(response.fall_time(0.0) - response.fall_time(f_prev))
-    if horizon <= 0 or not (a > 0 and speed > 0):
+    tj = fall_times(response, f_prev, math.hypot(vx, vy), dt, spacing) if a > 0 else None
+    if tj is None:
         return math.inf
-    step_t = max(dt, spacing / speed)
-    tj = np.arange(1, int(horizon / step_t) + 2) * step_t
     look = range(tj.size)
     known_least = math.inf  # the least term of the positions whose bound settles them (module docstring)
     if lower_at is not None:
         lb = np.asarray(lower_at(x + vx * tj, y + vy * tj), dtype=float)
         gl = np.maximum((lb + tolerance) / a, 0.0)  # NaN where no bound is known
-        term = response.fall_level(response.fall_time(np.minimum(gl, max_force)) - tj)
+        term = fall_cap(response, np.minimum(gl, max_force), tj)
         # settled: g_j >= max_force whatever the room (the term is the one the room gives), or a term above cap
         # by more than the interpolation's round-off (the room's is too: the term grows with g)
         settled = (gl >= max_force) | (term > cap + 1e-9 * max(abs(cap), 1.0))
@@ -238,4 +235,21 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
     if not ok.any():
         return known_least
     gb = np.minimum(bounds[ok], max_force)
-    return min(float(np.min(response.fall_level(response.fall_time(gb) - tj[ok]))), known_least)
+    return min(float(np.min(fall_cap(response, gb, tj[ok]))), known_least)
+
+
+def fall_times(response, f_prev: float, speed: float, dt: float, spacing: float):
+    """The times ``t_j`` (s) ahead at which the loop's fastest fall from ``f_prev`` may still be under way, every
+    ``spacing / speed`` (at least a tick ``dt``) up to its whole fall; None when there is none (no force to fall from,
+    or no motion)."""
+    horizon = float(response.fall_time(0.0) - response.fall_time(f_prev))
+    if horizon <= 0 or not speed > 0:
+        return None
+    step_t = max(dt, spacing / speed)
+    return np.arange(1, int(horizon / step_t) + 2) * step_t
+
+
+def fall_cap(response, level, t):
+    """The largest force now from which the loop's fastest fall is down to ``level`` within ``t``:
+    ``fall_level(fall_time(level) - t)`` (either may be an array)."""
+    return response.fall_level(response.fall_time(level) - t)
