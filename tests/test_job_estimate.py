@@ -285,3 +285,172 @@ def test_teleop_raster_makes_the_coverages_the_target_needs(cfg):
     per = know.k_p * f * cfg.sander.eccentricity * _omega(know.rpm, f) / (tc.lane * tc.raster_speed)
     want = max(2, math.ceil(float(np.nanmax(run.map_law.target.depth)) / per))
     assert want == 3 and run.script.plan["coverages"] == want
+
+
+# --- curved parts: the contact footprint at the target's peak, and the margin of a loop that slews ---------------
+
+def _gaussian_target(at, sigma=0.04, H=50e-6, dx=2e-3, m=0.2):
+    from robosand.depthmap.maps import TargetMap
+    from robosand.removal import Grid
+
+    g = Grid.covering(-m, m, -m, m, dx)
+    r2 = (g.x[None, :] - at[0]) ** 2 + (g.y[:, None] - at[1]) ** 2
+    return TargetMap(g, H * np.exp(-r2 / (2 * sigma ** 2)))
+
+
+def _peak_cell(target):
+    j, i = np.unravel_index(np.argmax(target.depth), target.depth.shape)
+    return float(target.grid.x[i]), float(target.grid.y[j])
+
+
+@pytest.mark.parametrize("kx,ky,at", [(8.0, 8.0, (0.0071, -0.0043)), (12.0, 5.0, (0.015, 0.0)), (6.0, 9.0, (0.0, 0.0))])
+def test_raster_coverage_on_a_paraboloid_in_partial_contact(cfg, kx, ky, at):
+    """On the paraboloid ``gap = kx x^2/2 + ky y^2/2`` in partial contact a Winkler pad at force F sinks
+    ``d = sqrt(F sqrt(kx ky) / (pi k))`` (F = pi k d^2 / sqrt(kx ky)), and a line at ``q`` from its centre across
+    ``ky`` carries ``J(q) = (4/3) k e sqrt(2 e / kx)``, ``e = d - ky q^2 / 2`` (the pressure integrated along the
+    lane). A raster coverage cuts the peak by the lanes' J: the estimate's coverage is Eq. 3.18's (Preston at the
+    mean pressure times the dwell, 2R/lane passes) times that sum over the flat pad's chords on the same lanes,
+    both lane directions; a flat part in full contact keeps Eq. 3.18's number."""
+    from robosand.contact import Curvature
+
+    know, R, E, k, f, v, lane, half = thesis_defaults(cfg), 0.0635, 0.0047625, 1.41e6, 35.0, 0.15, 0.03, 0.1
+    d = math.sqrt(f * math.sqrt(kx * ky) / (math.pi * k))
+    assert math.sqrt(2 * d / min(kx, ky)) < R  # the contact ellipse inside the pad
+    target = _gaussian_target(at)
+    plan = raster_plan(half, lane, v, 2.0, R, center=(0.0, 0.0))
+    px, py = _peak_cell(target)
+    offs = (np.arange(int(math.floor(2 * half / lane + 1e-9)) + 1) - 0.5 * int(math.floor(2 * half / lane + 1e-9))) * lane
+
+    def J(q, ka, kb):  # lanes along the axis of curvature ka, q across (curvature kb)
+        e = np.maximum(d - kb * q * q / 2, 0.0)
+        return 4.0 / 3.0 * k * e * np.sqrt(2 * e / ka)
+
+    def chord(q):
+        return 2 * f * np.sqrt(np.maximum(R * R - q * q, 0.0)) / (math.pi * R * R)
+
+    on = J(py - offs, kx, ky).sum() + J(px - offs, ky, kx).sum()  # x lanes, then y lanes
+    flat = chord(py - offs).sum() + chord(px - offs).sum()
+    omega = _omega(know.rpm, f)
+    per = _pass_depth(know.k_p, f, omega, R, E, v) * 2 * R / lane * on / flat
+    e = job_estimate(target, plan, k_p=know.k_p, rpm=know.rpm, R=R, E=E, max_force=f, surface=Curvature(kx, ky),
+                     pad_stiffness=k)
+    assert e["depth_per_coverage_m"] == pytest.approx(per, rel=2e-3)
+    assert e["coverages_needed"] == pytest.approx(50e-6 / per, rel=2e-3)
+    assert e["footprint_factor"] == pytest.approx(on / flat, rel=2e-3)
+    for s in (None, Curvature(0.0, 0.0)):  # flat: Eq. 3.18's coverage, to round-off
+        e0 = job_estimate(target, plan, k_p=know.k_p, rpm=know.rpm, R=R, E=E, max_force=f, surface=s, pad_stiffness=k)
+        assert e0["depth_per_coverage_m"] == pytest.approx(_pass_depth(know.k_p, f, omega, R, E, v) * 2 * R / lane,
+                                                           rel=1e-9)
+
+
+def test_a_narrow_footprint_cuts_the_peak_less_between_lanes(cfg):
+    """On a part so curved (40 /m both ways) that the contact (radius ``sqrt(2 d / 40)``, 30 mm at 35 N) is narrower
+    than the lanes (60 mm apart), a coverage cuts a peak on a lane by ``J(0)`` per direction and one 20 mm off
+    every lane by ``J(20 mm)`` (the lanes 40 mm away miss it): the depth per coverage there falls by
+    ``(e / d)^(3/2)``, ``e = d - 40 (0.02)^2 / 2``, against the flat pad's chords, which barely change."""
+    from robosand.contact import Curvature
+
+    know, R, k, f, lane = thesis_defaults(cfg), 0.0635, 1.41e6, 35.0, 0.06
+    plan = raster_plan(0.12, lane, 0.15, 2.0, R, center=(0.0, 0.0))  # lanes at 0, +-60, +-120 mm
+    d = math.sqrt(f * 40.0 / (math.pi * k))
+    assert math.sqrt(2 * d / 40.0) < lane - 0.02
+
+    def per(at):
+        return job_estimate(_gaussian_target(at), plan, k_p=know.k_p, rpm=know.rpm, R=R, E=0.0047625, max_force=f,
+                            surface=Curvature(40.0, 40.0), pad_stiffness=k)["depth_per_coverage_m"]
+
+    lanes = (np.arange(5) - 2) * lane
+
+    def ratio(at):  # J over the flat pad's chords, on every lane, both directions, at the target's peak cell
+        q = np.concatenate([_peak_cell(_gaussian_target(at))[1] - lanes, _peak_cell(_gaussian_target(at))[0] - lanes])
+        e = np.maximum(d - 40.0 * q * q / 2, 0.0)
+        return (e ** 1.5).sum() / np.sqrt(np.maximum(R * R - q * q, 0.0)).sum()
+
+    expect = ratio((0.02, 0.02)) / ratio((0.0, 0.0))
+    assert per((0.02, 0.02)) / per((0.0, 0.0)) == pytest.approx(expect, rel=3e-3)
+    assert expect < 0.5
+
+
+def _constant_loop(rise, fall, fmax=35.0):
+    from robosand.depthmap.forceloop import LoopResponse
+
+    lv = np.linspace(0.0, fmax, 8)
+    return LoopResponse(0.0, lv, np.full(lv.size, float(rise)), np.full(lv.size, float(fall)))
+
+
+@pytest.mark.parametrize("rise,fall,sigma", [(50.0, 25.0, 0.045), (140.0, 60.0, 0.03), (30.0, 30.0, 0.06)])
+def test_slew_margin_is_what_a_rate_limited_force_delivers(cfg, rise, fall, sigma):
+    """A loop that rises at ``r`` and falls at ``c`` N/s (constant) along a lane at speed ``v``: the most of the
+    asked force ``a(t)`` it can deliver without exceeding it is the lower envelope ``min_tau a(tau) + r (t - tau)^+ +
+    c (tau - t)^+`` (brute force here); its share of the ask at the peak, weighted by the flat pad's uniform
+    pressure within R, both ways along both lane directions, is the estimate's ``slew_efficiency``, and the loop's
+    count is the fewest n with ``n eta_n`` at least the coverages needed at the force bound."""
+    from robosand.depthmap.estimate import slew_efficiency
+
+    know, R, f, v = thesis_defaults(cfg), 0.0635, 35.0, 0.15
+    target = _gaussian_target((0.0, 0.0), sigma=sigma, H=50e-6, dx=4e-3)
+    plan = raster_plan(0.1, 0.03, v, 2.0, R, center=(0.0, 0.0))
+    resp = _constant_loop(rise, fall)
+    e = job_estimate(target, plan, k_p=know.k_p, rpm=know.rpm, R=R, E=0.0047625, max_force=f, response=resp)
+    per, need = e["depth_per_coverage_m"], e["coverages_needed"]
+    j, i = np.unravel_index(np.argmax(target.depth), target.depth.shape)
+    s = (np.arange(target.grid.nx) - i) * target.grid.dx
+    dt = target.grid.dx / v
+
+    def eta(n):
+        got = asked = 0.0
+        for line in (target.depth[j, :], target.depth[:, i]):
+            for way in (1, -1):
+                a = np.minimum(f, f * line[::way] / (n * per))
+                t = np.arange(a.size) * dt
+                up = np.maximum(t[:, None] - t[None, :], 0.0)
+                env = np.min(a[None, :] + rise * up + fall * up.T, axis=1)
+                w = (np.abs(s[::way]) <= R).astype(float)
+                got += (w * env).sum()
+                asked += (w * a).sum()
+        return got / asked
+
+    for n in (1, 2, 3, 5):
+        assert slew_efficiency(target, plan, resp, n, per, f) == pytest.approx(eta(n), rel=1e-9)
+    m = next(n for n in range(1, 50) if n * eta(n) >= need)
+    assert e["coverages_loop"] == max(m, math.ceil(need))
+    assert e["coverages"] == math.ceil(need)  # the raster runs the count at the force bound
+    assert eta(m) < 1.0 or m == math.ceil(need)
+    # a loop that follows any step delivers all of it: no margin
+    from robosand.depthmap.forceloop import ideal_response
+
+    e1 = job_estimate(target, plan, k_p=know.k_p, rpm=know.rpm, R=R, E=0.0047625, max_force=f,
+                      response=ideal_response(f))
+    assert e1["slew_efficiency"] == 1.0 and e1["coverages_loop"] == math.ceil(need)
+
+
+def test_moose_nose_panel_coverage_is_its_paraboloids(cfg):
+    """The general case, a part the stack knows as a height field: the moose nose's nominal top surface (an elliptic
+    paraboloid, ``h = t + H (1 - u^2 / (2 a^2) - v^2 / (2 b^2))``, curvatures ``H / a^2`` and ``H / b^2``) sampled
+    over the panel (app.contoured.estimate_contact) gives the coverage of the closed form on those curvatures, at a
+    bound low enough (8 N) for partial contact: ``J(q)`` summed over the lanes as above, within 1 %."""
+    from robosand.app.contoured import estimate_contact
+    from robosand.twin.panels import get_panel
+
+    panel = get_panel("moose-nose")
+    kx, ky = panel.param / panel.half_length ** 2, panel.param / panel.half_width ** 2
+    know, R, E, k, f, v, lane, half = thesis_defaults(cfg), 0.0635, 0.0047625, 1.2e6, 8.0, 0.15, 0.03, 0.12
+    con = estimate_contact(cfg, panel, know, k, ideal=True)
+    assert con["response"] is None  # the ideal loop: no margin
+    d = math.sqrt(f * math.sqrt(kx * ky) / (math.pi * k))
+    assert math.sqrt(2 * d / kx) < R
+    target = _gaussian_target((0.011, -0.0063), sigma=0.045)
+    plan = raster_plan(half, lane, v, 2.0, R, center=(0.0, 0.0))
+    px, py = _peak_cell(target)
+    offs = (np.arange(9) - 4) * lane
+
+    def J(q, ka, kb):
+        e = np.maximum(d - kb * q * q / 2, 0.0)
+        return 4.0 / 3.0 * k * e * np.sqrt(2 * e / ka)
+
+    def chord(q):
+        return 2 * f * np.sqrt(np.maximum(R * R - q * q, 0.0)) / (math.pi * R * R)
+
+    factor = (J(py - offs, kx, ky).sum() + J(px - offs, ky, kx).sum()) / (chord(py - offs).sum() + chord(px - offs).sum())
+    e = job_estimate(target, plan, k_p=know.k_p, rpm=know.rpm, R=R, E=E, max_force=f, **con)
+    assert e["footprint_factor"] == pytest.approx(factor, rel=0.01)

@@ -6,7 +6,7 @@ Used by ``robosand simulate stroke --surface`` and the report's "Contoured panel
 from __future__ import annotations
 
 __all__ = ["realize_surface", "contact_stroke", "twin_k_p", "twin_pad_stiffness", "target_surfaces", "contoured_target", "scan_height_field",
-           "operator_contact", "operator_mrr"]
+           "operator_contact", "operator_mrr", "estimate_contact"]
 
 
 def twin_k_p(cfg) -> float:
@@ -122,6 +122,29 @@ def target_surfaces(cfg, surface, sc):
         cx, cy = sc.info["bump_at_m"]
         truth = surface.with_bump(sc.info["bump_height_m"], sc.info["bump_sigma_m"], cx, cy)
     return realize_surface(surface, sc.grid), realize_surface(truth, sc.grid), k_twin
+
+
+def estimate_contact(cfg, surface, know, pad_stiffness: float, *, ideal: bool = False, max_force=None,
+                     dx: float = 2e-3) -> dict:
+    """What the job estimate of a curved part plans its coverages with (``bump_scenario(contact=...)``,
+    :func:`robosand.depthmap.estimate.job_estimate`): the ``surface`` the stack knows (a panel: its nominal top
+    surface sampled over the panel every ``dx``; a curvature as it is), the stack's ``pad_stiffness`` and, on the
+    closed loop, the ``response`` measured on the stack's model of its loop (the profile's plant and controller,
+    as the map-aware law measures it; None on the ideal loop)."""
+    from ..removal import Grid
+
+    if surface is not None and not hasattr(surface, "gap"):
+        hl, hw = surface.half_length, surface.half_width
+        surface = realize_surface(surface, Grid.covering(surface.cx - hl, surface.cx + hl, surface.cy - hw,
+                                                         surface.cy + hw, dx))
+    response = None
+    if not ideal:
+        from ..depthmap.forceloop import ClosedForceLoop, measure_response
+
+        dt = 1.0 / cfg.target.rate
+        response = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt),
+                                    cfg.target.max_force if max_force is None else max_force, dt)
+    return {"surface": surface, "pad_stiffness": float(pad_stiffness), "response": response}
 
 
 def contoured_target(cfg, sc, modes, know, surface, pad_stiffness: float, *, ideal: bool = False, **kw):

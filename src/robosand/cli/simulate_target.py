@@ -98,6 +98,11 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
     if not (k > 0 and k < float("inf")):
         raise InputError(f"--pad-stiffness: must be positive (Pa/m), got {k!r}")
     surface = _parse_surface(surface_spec)
+    contact = None
+    if surface is not None:  # the job estimate's coverages on the part's known surface, through the loop
+        from ..app.contoured import estimate_contact
+
+        contact = estimate_contact(cfg, surface, know, k, ideal=ideal, max_force=max_force)
     if save_maps is not None and not str(save_maps).endswith(".npz"):
         raise InputError(f"--save-maps: expected a .npz file name, got {save_maps!r}")
     if scenario != "scan" and (scan_path is not None or nominal_path is not None):
@@ -113,16 +118,16 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
 
         with busy(as_json, "simulate target", f"the part from {scan_path}"):  # the scan's surface and target
             sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx,
-                               names=OPTIONS, know=know, max_force=max_force)
+                               names=OPTIONS, know=know, max_force=max_force, contact=contact)
     else:
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
-                           passes=passes, dx=dx, names=OPTIONS, know=know, max_force=max_force)
+                           passes=passes, dx=dx, names=OPTIONS, know=know, max_force=max_force, contact=contact)
     chosen = ((IDEAL_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
     from ..depthmap.estimate import estimate_text, job_estimate, scenario_plan
 
     estimate = job_estimate(sc.target, scenario_plan(sc, cfg), k_p=know.k_p, rpm=know.rpm, R=cfg.sander.pad_radius,
                             E=cfg.sander.eccentricity,
-                            max_force=cfg.target.max_force if max_force is None else max_force)
+                            max_force=cfg.target.max_force if max_force is None else max_force, **(contact or {}))
     if not as_json:  # before the run: what the job holds and needs
         click.echo("\n".join(estimate_text(estimate)), err=True)
     if out is not None:

@@ -31,7 +31,7 @@ from ..model import mean_velocity, mean_velocity_simple
 from .pad import paraboloid_approach, pressure, solve_approach
 from .surface import Curvature
 
-__all__ = ["centreline_integral", "line_integral", "centreline_depth", "ContactMrrLaw", "PathContactMrrLaw", "SurfaceMrrLaw",
+__all__ = ["centreline_integral", "line_integral", "lane_integrals", "line_pressure", "centreline_depth", "ContactMrrLaw", "PathContactMrrLaw", "SurfaceMrrLaw",
            "disk_points", "contact_area"]
 
 
@@ -74,6 +74,52 @@ def line_integral(surface, centre, F, k: float, R: float, heading: float = 0.0, 
     F = np.atleast_1d(np.maximum(np.asarray(F, dtype=float), 0.0))
     offs, A = disk_points(R, n)
     return _line_integrals(surface, centre, F, k, offs, A, np.linspace(-R, R, ns), (heading,), off=False)[..., 0]
+
+
+def lane_integrals(surface, point, centres, F: float, k: float, R: float, heading: float = 0.0, n: int = 96,
+                   ns: int = 401) -> np.ndarray:
+    """C.1's integral off the centreline: for the pad pressed with ``F`` at each of ``centres`` (m, (L, 2)), the
+    integral of its pressure (Pa m) along the line through ``point`` at ``heading`` (rad from x), the line a pass
+    along that heading cuts at ``point`` from a lane through the centre (``J(q)``, ``q`` the point's distance from
+    the lane; ``J(0)`` is C.1's ``I(F)``). The footprint is solved at each centre on the ``n x n`` disk, the line
+    sampled on ``ns`` points inside the pad. ``surface`` None is the flat pad in full contact,
+    ``J(q) = 2 F sqrt(R^2 - q^2) / (pi R^2)``; zero where the line misses the pad or the pad is off the part."""
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    u = np.array([math.cos(heading), math.sin(heading)])
+    nrm = np.array([-u[1], u[0]])
+    q = (np.asarray(point, dtype=float).reshape(1, 2) - c) @ nrm
+    half = np.sqrt(np.maximum(R * R - q * q, 0.0))
+    F = max(float(F), 0.0)
+    if surface is None:
+        return 2.0 * F * half / (math.pi * R * R)
+    offs, A = disk_points(R, n)
+    out = np.zeros(c.shape[0])
+    t = np.linspace(-1.0, 1.0, ns)
+    for j in np.flatnonzero(half > 0):
+        s = half[j] * t
+        line = q[j] * nrm[None, :] + s[:, None] * u[None, :]
+        if isinstance(surface, Curvature):
+            gap, gl = surface.gap(c[j], offs)[0], surface.gap(c[j], line)[0]
+        else:  # the backing plane fitted to the disk alone, as in C.1
+            both = surface.gap(c[j], np.vstack([offs, line]), area=np.concatenate([A, np.zeros(ns)]))[0]
+            gap, gl = both[:A.size], both[A.size:]
+        if not np.isfinite(gap).any():
+            continue
+        d = solve_approach(gap[None, :], A, np.array([F]), k)
+        p = pressure(gl[None, :], d, k)[0]
+        out[j] = np.trapezoid(p, s) if hasattr(np, "trapezoid") else np.trapz(p, s)
+    return out
+
+
+def line_pressure(surface, centre, F: float, k: float, R: float, heading: float = 0.0, s=None, n: int = 96):
+    """W.1's pressure (Pa) along the line through the pad's centre at ``heading``, at the stations ``s`` (m, default
+    201 points over ``[-R, R]``): the weight with which a pass through a point cuts it as the pad goes by.
+    ``surface`` None: the flat pad's ``F / (pi R^2)`` under the disk."""
+    s = np.linspace(-R, R, 201) if s is None else np.asarray(s, dtype=float)
+    if surface is None:
+        return np.where(np.abs(s) <= R, max(float(F), 0.0) / (math.pi * R * R), 0.0)
+    offs, A = disk_points(R, n)
+    return _line_pressures(surface, centre, np.array([max(float(F), 0.0)]), k, offs, A, s, (heading,), off=False)[0, 0]
 
 
 def _line_integrals(surface, centre, F: np.ndarray, k: float, offs, A, s, headings, off: bool = True):

@@ -82,14 +82,15 @@ def stroke_scenario(cfg: Config, *, depth: float | None = None, periods: float |
 def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | None = None, at=(0.0, 0.0),
                   lane: float | None = None, speed: float | None = None, passes: int | None = None,
                   dx: float | None = None, rate: float | None = None, half: float | None = None,
-                  order: int | None = None, names=None, know=None, max_force: float | None = None) -> TargetScenario:
+                  order: int | None = None, names=None, know=None, max_force: float | None = None,
+                  contact=None) -> TargetScenario:
     """A flat panel with a Gaussian Bondo bump, swept by an operator's raster.
 
     The raster covers the square of half-size ``half`` (default 3 sigma) around the
     bump; the target is the bump, recovered from the bumped heights by
     :func:`target_from_heights` with a robustly fitted nominal surface. It makes ``passes``
     coverages; without them ``target.coverages``, or with the stack's knowledge ``know`` as many
-    as the target needs (:func:`raster_coverages`).
+    as the target needs (:func:`raster_coverages`; ``contact``: its ``surface``, ``pad_stiffness``, ``response``).
     """
     tc = cfg.target
     H = tc.bump_height if height is None else height
@@ -111,7 +112,7 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     heights = H * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * s * s))  # flat panel at z = 0 plus the bump
     target = target_from_heights(grid, heights, order=tc.fit_order if order is None else order)
     if passes is None and know is not None:
-        path = _with_coverages(cfg, path, target, know, max_force, rate, names)
+        path = _with_coverages(cfg, path, target, know, max_force, rate, names, contact)
     return TargetScenario("bump", grid, path, target, swept_cells(grid, path.t, path.xy, cfg), heights,
                           info={"bump_height_m": H, "bump_sigma_m": s, "bump_at_m": [cx, cy],
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
@@ -123,7 +124,7 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
 def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None, speed: float | None = None,
                   passes: int | None = None, dx: float | None = None, rate: float | None = None,
                   order: int | None = None, smooth: float | None = None, names=None, know=None,
-                  max_force: float | None = None) -> TargetScenario:
+                  max_force: float | None = None, contact=None) -> TargetScenario:
     """A scanned part (a point cloud file: PLY, PCD or NPY in the part's frame, z up), swept by a raster.
 
     The scan's heights on the grid (:func:`heights_on_grid`: the mean z per cell) less the
@@ -178,7 +179,7 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
     grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
     heights, target = target_on(grid)
     if passes is None and know is not None:
-        path = _with_coverages(cfg, path, target, know, max_force, rate, names)
+        path = _with_coverages(cfg, path, target, know, max_force, rate, names, contact)
     swept = swept_cells(grid, path.t, path.xy, cfg) & np.isfinite(heights)
     return TargetScenario("scan", grid, path, target, swept, heights,
                           info={"scan": str(scan), "nominal": None if nominal is None else str(nominal),
@@ -200,26 +201,30 @@ def plan_forecast(grid: Grid, plan: dict):
 
 
 def raster_coverages(cfg: Config, target: TargetMap, half: float, lane: float, speed: float, *, know,
-                     max_force: float | None = None, accel: float | None = None) -> int:
+                     max_force: float | None = None, accel: float | None = None, center=(0.0, 0.0), surface=None,
+                     pad_stiffness: float | None = None, response=None) -> int:
     """The coverages an operator's raster makes when none are named: ``target.coverages``, or as many whole
     coverages as the job estimate (:func:`.estimate.job_estimate`: the target's peak over what one coverage
     removes at the force bound ``max_force``, default ``target.max_force``, and the planned ``speed``, from
     the stack's knowledge ``know``) says ``target`` needs, whichever is more. A sander the rpm model stalls at
-    the bound removes nothing whatever the coverages: then ``target.coverages`` (the estimate says so)."""
-    from .estimate import job_estimate, raster_plan, whole_coverages
+    the bound removes nothing whatever the coverages: then ``target.coverages`` (the estimate says so). On a curved
+    ``surface`` and a loop that slews (``response``) the estimate's count holds the contact footprint and the margin."""
+    from .estimate import job_estimate, raster_plan
 
     tc, R = cfg.target, cfg.sander.pad_radius
-    plan = raster_plan(half, lane, speed, cfg.motion.max_acceleration if accel is None else accel, R)
+    plan = raster_plan(half, lane, speed, cfg.motion.max_acceleration if accel is None else accel, R, center=center)
     e = job_estimate(target, plan, k_p=know.k_p, rpm=know.rpm, R=R, E=cfg.sander.eccentricity,
-                     max_force=tc.max_force if max_force is None else max_force)
-    need = whole_coverages(e["coverages_needed"])
+                     max_force=tc.max_force if max_force is None else max_force, surface=surface,
+                     pad_stiffness=pad_stiffness, response=response)
+    need = e["coverages"]
     return max(int(tc.coverages), int(need)) if math.isfinite(need) else int(tc.coverages)
 
 
-def _with_coverages(cfg: Config, path: Path, target: TargetMap, know, max_force, rate, names) -> Path:
+def _with_coverages(cfg: Config, path: Path, target: TargetMap, know, max_force, rate, names, contact=None) -> Path:
     """``path``, the raster of ``target.coverages``, again with :func:`raster_coverages` coverages."""
     i = path.info
-    n = raster_coverages(cfg, target, i["half"], i["lane"], i["speed"], know=know, max_force=max_force)
+    n = raster_coverages(cfg, target, i["half"], i["lane"], i["speed"], know=know, max_force=max_force,
+                         center=i["center"], **(contact or {}))
     if n == i["coverages"]:
         return path
     return raster_path(tuple(i["center"]), i["half"], i["lane"], i["speed"], cfg.motion.max_acceleration,
