@@ -53,7 +53,7 @@ def curved_run(request, odd_cell):
     """``simulate target --profile CELL --surface panel:NAME``: the stack plans on the commissioned profile (its
     k_p, rpm model, pad.json, and its plant and controller as the map-aware law's model of the loop); the
     twin's closed loop (the profile's controller on the twin's plant) and the twin's pad and k_p sand."""
-    from robosand.app.contoured import contoured_target
+    from robosand.app.contoured import contoured_target, estimate_contact
     from robosand.profile import knowledge
 
     cfg, cell = odd_cell
@@ -62,7 +62,8 @@ def curved_run(request, odd_cell):
     know = knowledge(cell, cfg)
     rng = np.random.default_rng(seed)
     sc = bump_scenario(cfg, height=rng.uniform(45e-6, 55e-6), sigma=sigma * rng.uniform(0.97, 1.0),
-                       at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX, know=know)
+                       at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX, know=know,
+                       contact=estimate_contact(cfg, get_panel(panel), know, know.pad_stiffness))
     res, k_twin = contoured_target(cfg, sc, ODD_MODES[name], know, get_panel(panel), know.pad_stiffness, ideal=False)
     return name, sc, res, k_twin, know, cfg
 
@@ -140,14 +141,45 @@ def test_default_twin_profile_loop_model_slews_as_the_saturated_sea(default_cell
     np.testing.assert_allclose(r.fall[sel], (f - K * c.d_min) / tau1, rtol=0.03)
 
 
+def test_curved_job_estimate_on_the_profiles_loops(default_cell, odd_cell):
+    """The job estimate the curved bumps below plan their rasters with (``bump_scenario(contact=estimate_contact(...))``,
+    as ``simulate target --surface`` does): on the twin's moose nose the contact footprint at the peak changes the
+    coverage's depth by under 3 % (the patch is wider than two lanes), so the raster's count stays the flat pad's,
+    2; and the margin of the loop is the profile's loop's. On the default twin's (falls 24-39 N/s) the peak asks on
+    2 coverages more than the loop can follow, and the estimate says 3 (seeds 0-2); on the odd twin's (falls 35-74
+    N/s above 3 N, rises 140 N/s, k_p 1.5x so the peak asks less force) it follows all of it on 2."""
+    from robosand.app.contoured import estimate_contact
+    from robosand.config import Config
+    from robosand.depthmap.estimate import job_estimate, scenario_plan
+    from robosand.profile import knowledge
+
+    eta = {}
+    for twin, (cfg, cell) in {"default": (Config().replace("target", segment=0.1), default_cell), "odd": odd_cell}.items():
+        know = knowledge(cell, cfg)
+        con = estimate_contact(cfg, get_panel("moose-nose"), know, know.pad_stiffness)
+        for seed in (0, 1, 2):
+            rng = np.random.default_rng(seed)
+            sc = bump_scenario(cfg, height=rng.uniform(45e-6, 55e-6), sigma=CASES["moose-nose"][1] * rng.uniform(0.97, 1.0),
+                               at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX, know=know, contact=con)
+            e = job_estimate(sc.target, scenario_plan(sc, cfg), k_p=know.k_p, rpm=know.rpm, R=cfg.sander.pad_radius,
+                             E=cfg.sander.eccentricity, max_force=cfg.target.max_force, **con)
+            assert abs(e["footprint_factor"] - 1.0) < 0.03
+            assert sc.info["coverages"] == e["coverages"] == 2 == e["coverages_planned"]
+            assert e["coverages_loop"] == (3 if twin == "default" else 2), (twin, seed, e["slew_efficiency"])
+            eta[twin, seed] = e["slew_efficiency"]
+    assert all(eta["default", s] < eta["odd", s] for s in (0, 1, 2))
+
+
 # the default twin's closed loop on its own profile: the sidewall (seed 0) meets the rule with the field's brake; the
 # moose nose does not (measured below; not run for the suite's time: about 40 s a case on this machine)
 DEFAULT_LOOP_CASES = [
     pytest.param("sidewall", 0, id="sidewall-seed0"),
     pytest.param("moose-nose", 0, id="moose-nose-seed0", marks=pytest.mark.xfail(run=False, reason=(
-        "the default twin's loop on its profile, moose nose seeds 0-2: law 3.05 / 2.51 / 2.40 um (without the field's brake 4.27 / 3.31 / 2.93), optimum 0.193 / 0.235 "
-        "/ 0.210, loop optimum 0.940 / 1.290 / 1.229 um; the raster's two coverages (the flat job estimate's) ask the "
-        "force bound at the peak, which a loop rising at 50-64 N/s reaches late (docs/target.md, 'Curved parts')"))),
+        "the default twin's loop on its profile, moose nose seeds 0-2, on the job estimate's 2 coverages (the contact "
+        "footprint's count): law 3.05 / 2.51 / 2.40 um, optimum 0.193 / 0.235 / 0.210, loop optimum 0.940 / 1.290 / "
+        "1.229 um (3.25x / 1.95x / 1.95x); on the 3 the loop's margin asks: law 0.966 / 1.390 / 0.962 um, loop optimum "
+        "0.268 / 0.634 / 0.627 (3.60x / 2.19x / 1.54x); on 4 (seed 0) 0.801 um, 4.98x: the law's execution, not the "
+        "count (docs/target.md, 'Curved parts')"))),
 ]
 
 
@@ -160,7 +192,7 @@ def test_map_aware_on_curved_panels_default_twin_loop_on_its_profile(default_cel
     sidewall seeds 0 / 1 / 2: 0.640 / 0.465 / 0.436 um against the optimum's 0.260 / 0.241 / 0.226 and the loop
     optimum's 0.364 / 0.311 / 0.293 (1.40x / 1.29x / 1.30x the optimum); without the field's brake 0.808 / 0.721 /
     0.692 um."""
-    from robosand.app.contoured import contoured_target
+    from robosand.app.contoured import contoured_target, estimate_contact
     from robosand.config import Config
     from robosand.profile import knowledge
 
@@ -168,7 +200,8 @@ def test_map_aware_on_curved_panels_default_twin_loop_on_its_profile(default_cel
     know = knowledge(default_cell, cfg)
     rng = np.random.default_rng(seed)
     sc = bump_scenario(cfg, height=rng.uniform(45e-6, 55e-6), sigma=CASES[name][1] * rng.uniform(0.97, 1.0),
-                       at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX, know=know)
+                       at=tuple(rng.uniform(-5e-3, 5e-3, 2)), dx=DX, know=know,
+                       contact=estimate_contact(cfg, get_panel(name), know, know.pad_stiffness))
     res, _ = contoured_target(cfg, sc, ("map-aware", "optimum", "optimum-loop"), know, get_panel(name),
                               know.pad_stiffness, ideal=False)
     ma, op, ol = (res[m].metrics["rms_error_m"] for m in ("map-aware", "optimum", "optimum-loop"))

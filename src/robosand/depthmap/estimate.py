@@ -32,7 +32,8 @@ delivers, weighted by the footprint's pressure along the lane (:func:`robosand.c
 the ``slew_efficiency`` ``eta_n``. The loop's count, the fewest ``n`` with ``n eta_n`` at least the peak over the
 depth per coverage (``coverages_loop``; an ideal loop has ``eta = 1``), is reported beside the count at the
 force bound, which a raster runs (``coverages``): measured on the twin's curved parts, the loop's count cut
-the moose nose's error threefold and cost the sidewall its target (docs/target.md, "Curved parts").
+the moose nose's error 1.8-3.2x, missed its target still and cost the sidewall its own (docs/target.md,
+"Curved parts").
 """
 
 from __future__ import annotations
@@ -206,7 +207,8 @@ def slew_efficiency(target, plan: CoveragePlan, response, n: float, per: float, 
 
     from ..contact.mrr import line_pressure
 
-    if not getattr(response, "limited", False) or not (n > 0 and per > 0):
+    rates = np.concatenate([np.asarray(response.rise, float), np.asarray(response.fall, float)]) if response else ()
+    if not np.isfinite(rates).any() or not (n > 0 and per > 0):  # a loop that follows every step
         return 1.0
     g = target.grid
     T = np.nan_to_num(np.asarray(target.depth, dtype=float))
@@ -268,7 +270,7 @@ def estimate_text(e: dict) -> list[str]:
     when = f"{t / 60:.3g} min" if t >= 120 else f"{t:.3g} s"
     n = e.get("coverages", whole_coverages(e["coverages_needed"]))
     fp = e.get("footprint_factor", 1.0)
-    contact = "" if fp == 1.0 else f", x {fp:.3g} for the contact footprint at the peak"
+    contact = "" if fp == 1.0 else f", x {fp:.3f} for the contact footprint at the peak"
     lines.append(f"  at {e['max_force_n']:.3g} N and {e['speed_m_s']:.3g} m/s a {e['plan']} coverage removes up to "
                  f"{_n(e['depth_per_coverage_m'] * 1e6)} um ({e['passes_per_coverage']:.3g} pass{'' if e['passes_per_coverage'] == 1 else 'es'} of "
                  f"{_n(e['depth_per_pass_m'] * 1e6)} um, Eq. 3.18{contact}): about {_count(n, 'coverage')}, "
