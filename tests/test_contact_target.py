@@ -283,6 +283,16 @@ def test_cli_target_surface_json_and_contact_area(run_cli):
     dd = math.sqrt(F * 8.0 / (math.pi * k))
     assert math.sqrt(2 * dd / 8.0) < 0.0635  # the ellipse inside the pad: partial contact
     assert m["contact_area_m2"] == pytest.approx(2 * math.pi * dd / 8.0, rel=0.03)
+    # the job estimate's coverage on the same part: the stroke's pass through the target's peak (the band's cell
+    # nearest its centreline, q off it) cuts J(q) = (4/3) k e sqrt(2 e / 8), e = d - 8 q^2 / 2, at the force bound
+    # with the stack's pad, against the flat pad's chord 2 F sqrt(R^2 - q^2) / (pi R^2)
+    g, R, F0, k0 = d["grid"], 0.0635, Config().target.max_force, 1.41e6
+    q = float(np.min(np.abs(g["y0"] + g["dx"] * np.arange(g["ny"]))))
+    d0 = math.sqrt(F0 * 8.0 / (math.pi * k0))
+    e = d0 - 4.0 * q * q
+    J = 4.0 / 3.0 * k0 * e * math.sqrt(2 * e / 8.0)
+    assert d["job_estimate"]["footprint_factor"] == pytest.approx(J / (2 * F0 * math.sqrt(R * R - q * q) / (math.pi * R * R)),
+                                                                  rel=3e-3)
 
 
 @pytest.mark.parametrize("args, word", [
