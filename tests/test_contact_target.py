@@ -178,8 +178,8 @@ DEFAULT_LOOP_CASES = [
         "the default twin's loop on its profile, moose nose seeds 0-2, on the job estimate's 2 coverages (the contact "
         "footprint's count): law 3.05 / 2.51 / 2.40 um, optimum 0.193 / 0.235 / 0.210, loop optimum 0.940 / 1.290 / "
         "1.229 um (3.25x / 1.95x / 1.95x); on the 3 the loop's margin asks: law 0.966 / 1.390 / 0.962 um, loop optimum "
-        "0.268 / 0.634 / 0.627 (3.60x / 2.19x / 1.54x); on 4 (seed 0) 0.801 um, 4.98x: the law's execution, not the "
-        "count (docs/target.md, 'Curved parts')"))),
+        "0.268 / 0.634 / 0.627 (3.60x / 2.19x / 1.54x); on 4: 0.801 / 0.635 / 0.596 um (4.98x the optimum / 1.78x / "
+        "1.91x): seed 0 misses on every count, the law's execution, not the count (docs/target.md, 'Curved parts')"))),
 ]
 
 
