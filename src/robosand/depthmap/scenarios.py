@@ -208,7 +208,7 @@ def raster_coverages(cfg: Config, target: TargetMap, half: float, lane: float, s
     removes at the force bound ``max_force``, default ``target.max_force``, and the planned ``speed``, from
     the stack's knowledge ``know``) says ``target`` needs, whichever is more. A sander the rpm model stalls at
     the bound removes nothing whatever the coverages: then ``target.coverages`` (the estimate says so). On a curved
-    ``surface`` and a loop that slews (``response``) the estimate's count holds the contact footprint and the margin."""
+    ``surface`` the count is the contact footprint's (a slewing loop's margin, from ``response``, the estimate reports)."""
     from .estimate import job_estimate, raster_plan
 
     tc, R = cfg.target, cfg.sander.pad_radius
