@@ -102,3 +102,42 @@ def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at)
     per = 35.0 * e["orbit_speed_rad_s"] * 4.7625e-3 * c["k_p"] / (0.030 * 0.15)
     assert e["depth_per_coverage_m"] == pytest.approx(per, rel=1e-9)
     assert r["info"]["coverages"] == max(2, math.ceil(e["peak_depth_m"] / per - 1e-9)) == e["coverages_planned"]
+
+
+def test_a_move_between_coverages_takes_no_forecast_time():
+    """The raster's diagonal move from one coverage to the next is no lane of the forecast: the time spent on it leaves
+    the forecast's remainder alone. On a 3-coverage raster (the default bump's), once the pad has run coverages 1 and 2
+    and both moves, the time the field still counts on along x is the third coverage's own forecast
+    (``raster_forecast(3) - raster_forecast(2)``, an independent computation) in every cell of the part's core (5 cm
+    inside the lane ends, where the pad runs at the plan's speed). Booked to the nearest layer (-x, its tie), the moves
+    took 21 % of it (11.9 s of 15.1 s in the core, whole cells along the diagonal): the re-plan then counted on less
+    sanding along x than the third coverage made, and its guard cut through the slow loop (docs/target.md, "Bumps")."""
+    import numpy as np
+
+    from robosand.config import load_config
+    from robosand.depthmap.forecast import coarse_of, raster_forecast
+    from robosand.depthmap.paths import raster_path
+    from robosand.depthmap.plan import ForceField
+    from robosand.depthmap.scenarios import bump_scenario
+
+    cfg = load_config(None)
+    sc = bump_scenario(cfg, height=50e-6, sigma=0.06, passes=3, dx=0.004)
+    p, i, R = sc.path, sc.path.info, cfg.sander.pad_radius
+    cg, _ = coarse_of(sc.grid, R / 4)
+
+    def fc(n):
+        return raster_forecast(cg, i["center"], i["half"], i["lane"], i["speed"], n, by_direction=True, lanes=True)
+
+    F = ForceField(cg, fc(3), R=R, max_force=35.0, used_radius=R / 4, along_lanes=True)
+    v, t = p.velocity, p.t
+    k = int(np.searchsorted(t, raster_path(i["center"], i["half"], i["lane"], i["speed"], cfg.motion.max_acceleration,
+                                           cfg.target.rate, 2).duration))
+    while not (v[k, 1] == 0.0 and v[k, 0] != 0.0):  # through the second move, to the third coverage's first lane
+        k += 1
+    for j in range(k):
+        F.spend(p.xy[j, 0], p.xy[j, 1], t[j + 1] - t[j], v[j, 0], v[j, 1])
+    X, Y = np.meshgrid(cg.x, cg.y)
+    core = (np.abs(X - i["center"][0]) < i["half"] - 0.05) & (np.abs(Y - i["center"][1]) < i["half"] - 0.05)
+    left, third = F.tau_rem()[:2][:, core], (fc(3).time - fc(2).time)[:2][:, core]
+    assert left.sum() == pytest.approx(third.sum(), rel=1e-3)  # 15.147 s both (11.889 s with the moves booked)
+    assert np.abs(left - third).max() <= 0.01 * third.max()  # cell by cell (3e-5 s of 0.107 s)

@@ -302,8 +302,12 @@ class ForceField:
         return max(d[0] * vx + d[1] * vy for d in self.directions) >= cos_min * v
 
     def spend(self, x: float, y: float, dt: float, vx: float = 0.0, vy: float = 0.0) -> None:
-        """The pad centre spent ``dt`` at ``(x, y)`` moving at ``(vx, vy)``."""
-        self._upast[self._group_of[self.layer_for(vx, vy)]].add(x, y, dt)
+        """The pad centre spent ``dt`` at ``(x, y)`` moving at ``(vx, vy)``: booked out of the forecast of the layer
+        it moves along. A motion the forecast has no layer for (:meth:`planned`: a raster's diagonal move between
+        coverages) takes no forecast time: booked to the nearest layer it would use up the time a later coverage along
+        that axis still has (docs/target.md, "Bumps")."""
+        if self.planned(vx, vy):
+            self._upast[self._group_of[self.layer_for(vx, vy)]].add(x, y, dt)
 
     def predicted(self, rho: float) -> np.ndarray:
         """Depth the rest of the job adds at the current field (m per plan cell)."""
