@@ -26,7 +26,7 @@ from odd_twin import odd_toml
 # coverages the raster makes: the shallower bump 0.135 / 0.082 / 0.086 (1.64x); the off-centre 30 um / 45 mm bump at
 # (-40, 25) mm 0.397 / 0.352 / 0.368 (1.13x); the sharper bump, narrower than the pad, 2.412 / 2.215 / 2.334 (1.09x:
 # the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all within 2x on this
-# twin (docs/target.md, "Bumps"); on the default twin three miss, one of them recorded below
+# twin (docs/target.md, "Bumps"); on the default twin two miss, one of them recorded below
 BUMPS = [
     pytest.param("20um", "60mm", "0,0", id="shallower"),
     pytest.param("30um", "45mm", "-40mm,25mm", id="off-centre-30um-45mm"),
