@@ -555,7 +555,8 @@ def test_the_worker_runs_below_the_loop_whatever_the_loop_runs_at():
                 assert 0 < os.sched_getparam(pid).sched_priority < LOOP_PRIORITY
             elif not fifo:
                 assert os.sched_getscheduler(pid) == os.SCHED_OTHER
-                assert os.getpriority(os.PRIO_PROCESS, pid) == os.getpriority(os.PRIO_PROCESS, 0) + 5
+                # (the kernel caps a nice value at 19: a loop run under nice 15 has its worker at 19)
+                assert os.getpriority(os.PRIO_PROCESS, pid) == min(os.getpriority(os.PRIO_PROCESS, 0) + 5, 19)
         finally:
             law.end_run()
 
@@ -659,3 +660,56 @@ def test_the_rooms_of_many_look_ahead_positions_at_once_are_each_positions_room(
         j = np.rint((ys - g.y0) / g.dx)
         whole = (i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny)
         assert not np.any(said & ~whole)
+
+
+# ---- the fork's shared pages: copied before the clock starts, not on the tick --------------------------------
+
+def _write_faults(a: np.ndarray) -> int:
+    """The minor page faults of one write to every page of ``a`` (a float64 array, 512 to a 4 KiB page)."""
+    import resource
+
+    f0 = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+    a[::512] += 1.0
+    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - f0
+
+
+def _overlap(runs, lo: int, hi: int) -> int:
+    """Bytes of ``[lo, hi)`` inside the ``(start, length)`` runs."""
+    return sum(max(0, min(s + n, hi) - max(s, lo)) for s, n in runs)
+
+
+def test_after_a_fork_the_loop_owns_its_pages_and_its_writes_fault_no_more():
+    # a forked worker shares the loop's pages copy-on-write: the loop's first write to each faults and copies it
+    # (in a real-time map-aware run some 6,000 faults in the first 3.5 s, 430 in the first tick); own_pages copies
+    # them at once, without changing a byte, so a write after it faults on no page
+    import multiprocessing as mp
+
+    from robosand.depthmap.replan import own_pages, shared_private_runs
+
+    pages = 4096  # 16 MiB, 512 float64 a page
+    ctx = mp.get_context("fork")
+    out = {}
+    for own in (False, True):
+        a = np.arange(512.0 * pages)
+        a[::512] += 0.0  # every page in memory, this process's own
+        rd, wr = os.pipe()
+        child = ctx.Process(target=os.read, args=(rd, 1), daemon=True)
+        child.start()
+        try:
+            before = a.copy()
+            lo, hi = a.ctypes.data, a.ctypes.data + a.nbytes
+            assert _overlap(shared_private_runs(), lo, hi) == a.nbytes  # the array's pages: the fork's shared ones
+            if own:
+                got = own_pages()
+                assert got["failed"] == 0 and got["pages"] >= pages, got
+                assert np.array_equal(a, before)  # nothing written
+                assert _overlap(shared_private_runs(), lo, hi) == 0
+            out[own] = _write_faults(a)
+            assert np.array_equal(a[::512], before[::512] + 1.0)
+        finally:
+            os.write(wr, b".")
+            child.join(5.0)
+            os.close(rd)
+            os.close(wr)
+    # copy-on-write: one fault per page written (the kernel may map a few more around one); owned: none
+    assert out[False] >= 0.9 * pages and out[True] <= 0.01 * pages, out

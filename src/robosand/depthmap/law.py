@@ -105,6 +105,7 @@ class MapAwareLaw:
         self.replan_period = float(replan_period)
         self.replan = None  # the worker (ProcessReplan) while a real-time run holds the law; None: on the tick
         self.replan_stats = None  # what the last real-time run's worker did (ProcessReplan.stats)
+        self.own_pages = None  # the pages copied after the last run's forks (replan.own_pages)
         self._blas = None
         self.target = target
         self.max_force = float(max_force)
@@ -152,14 +153,26 @@ class MapAwareLaw:
         """A loop's run holds the law until :meth:`end_run`: BLAS on one thread (:mod:`.replan`; results change by
         round-off only, 1e-13 N in the reference) and, in real time, the field's re-plan in a worker process.
         An unplanned field is planned first then, at orbit speed ``omega`` (rad/s; :meth:`plan` before the loop
-        starts is better: 0.1-0.5 s); without ``omega`` it stays on the tick."""
-        from .replan import ProcessReplan, blas_single_thread
+        starts is better: 0.1-0.5 s); without ``omega`` it stays on the tick. Once a worker is forked the law's
+        process takes its own copy of the pages the fork shares (:func:`~.replan.own_pages`, :attr:`own_pages`), so
+        the ticks do not copy them one write at a time."""
+        from .replan import blas_single_thread, own_pages
 
         if self._blas is None:
             self._blas = blas_single_thread().__enter__()
-        if realtime:
-            self.estimate.start_stamps()
-        if not realtime or self.replan is not None or not self._scheduled or not self.choice.tick_iterations:
+        if not realtime:
+            return
+        stamper = self.estimate._stamper
+        self.estimate.start_stamps()
+        replan = self.replan
+        self._start_replan(omega)
+        if self.estimate._stamper is not stamper or self.replan is not replan:
+            self.own_pages = own_pages()  # a fork's shared pages copied now, not on the tick's first writes
+
+    def _start_replan(self, omega: float | None) -> None:
+        from .replan import ProcessReplan
+
+        if self.replan is not None or not self._scheduled or not self.choice.tick_iterations:
             return  # (a field re-planned with no steps, on curved parts: nothing for a worker to do)
         if not self.choice.planned:
             if omega is None:
