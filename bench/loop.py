@@ -27,8 +27,9 @@ from the part's heights above a robust fit of its curved nominal surface). Per s
 compute p50 / p99 in wall time and in the loop thread's CPU time, the whole tick's CPU p99 (the twin's world step and
 the law's bookkeeping too), overruns, the late ticks and what made each late, period jitter p99, the re-plan
 worker's time per step and the age of the field the tick swapped in (median of ``--repeats``), on the curved part
-the stamp worker's time per stamp and the ticks that read the map with the last stamp outstanding, and the load
-average; a run whose sanding ended early prints why (the supervisor's fault, the late tick's period). ``--compare-seeds N`` also
+the stamp worker's time per stamp and the ticks that read the map with the last stamp outstanding, the loop thread's
+page faults (in the first 0.5 s and over the run: a worker's fork shares the loop's pages copy-on-write until the law
+copies them, ``depthmap.replan.own_pages``), and the load average; a run whose sanding ended early prints why (the supervisor's fault, the late tick's period). ``--compare-seeds N`` also
 runs the whole bump raster (78.5 s) in real time and in simulated time on N seeds and prints the RMS
 error to the target of each (the re-plan's cadence in real time is the worker's, not the tick's).
 """
@@ -100,7 +101,9 @@ def _tick_clocks(loop) -> dict:
     ``tick_cpu``, ``tick_delay``. A late tick is then one of: the previous tick ran long (its CPU), the loop's
     thread was kept off the core (run delay), or it slept past its wake-up (neither: the host ran something else
     on the virtual CPU, or the thread waited for a lock)."""
-    out = {k: [] for k in ("cpu", "wait_wall", "wait_cpu", "wait_delay", "tick_wall", "tick_cpu", "tick_delay")}
+    import resource
+
+    out = {k: [] for k in ("cpu", "wait_wall", "wait_cpu", "wait_delay", "tick_wall", "tick_cpu", "tick_delay", "minflt")}
     t0, fd, last = [0], [None], [None]
     sense, actuate, tick = loop.sense, loop.actuate, loop.tick
 
@@ -116,6 +119,7 @@ def _tick_clocks(loop) -> dict:
         if fd[0] is None:  # opened by the loop's thread: its own schedstat
             fd[0] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
         w0, c0, (_, d0) = time.perf_counter_ns(), time.thread_time_ns(), _schedstat(fd[0])
+        f0 = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
         if last[0] is not None:
             out["wait_wall"].append(w0 - last[0][0])
             out["wait_cpu"].append(c0 - last[0][1])
@@ -125,6 +129,7 @@ def _tick_clocks(loop) -> dict:
         out["tick_wall"].append(w1 - w0)
         out["tick_cpu"].append(c1 - c0)
         out["tick_delay"].append(d1 - d0)
+        out["minflt"].append(resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - f0)  # the whole tick's page faults
         last[0] = (w1, c1, d1)
         return ok
 
@@ -204,6 +209,9 @@ def map_aware_run(scenario: str, rate: float, duration: float, realtime: bool = 
     s["sanding_ended_by"] = what_ended_sanding(run)
     s["resumed"] = list(getattr(run.script, "resumed", None) or [])
     s["stamp"] = run.map_law.estimate.stamp_stats  # the curved stamp's worker (None on the flat part)
+    flt = np.asarray(clocks["minflt"], dtype=float)
+    s["page_faults"] = (int(flt[:int(0.5 * rate)].sum()), int(flt.sum()))  # the loop thread's: first 0.5 s, whole run
+    s["own_pages"] = run.map_law.own_pages  # the fork's shared pages copied before the clock started
     return s, run.map_law.replan_stats, run
 
 
@@ -212,7 +220,7 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
     for scenario in MAP_AWARE:
         for rate in rates:
             p50, p99, cpu50, cpu99, over, jit, step, age, loads = [], [], [], [], [], [], [], [], []
-            whole, late, steal, stamp, held = [], [], [], [], []
+            whole, late, steal, stamp, held, faults = [], [], [], [], [], []
             for _ in range(repeats):
                 l0 = os.getloadavg()[0]
                 s, st, _ = map_aware_run(scenario, rate, duration, fifo=fifo)
@@ -230,6 +238,7 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
                 whole.append(s["whole_tick_cpu_p99_ms"])
                 late.append(s["late_ticks"])
                 steal.append(s["steal_s"])
+                faults.append(s["page_faults"])
                 if s["stamp"] is not None and s["stamp"]["stamp_p50_ms"] is not None:
                     stamp.append(s["stamp"]["stamp_p50_ms"])
                     held.append(s["stamp"]["held"])
@@ -243,7 +252,8 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
                          f"{lt['late']}: {lt['ran long']} / {lt['kept off the core']} / {lt['overslept']} "
                          f"(max {max(x['max_late_ms'] for x in late):.1f} ms)",
                          _med(jit), _med(step) if step else "- (no field)", _med(age) if age else "-",
-                         f"{_med(stamp)}; {sum(held)}" if stamp else "- (on the tick)", load,
+                         f"{_med(stamp)}; {sum(held)}" if stamp else "- (on the tick)",
+                         f"{int(np.median([f[0] for f in faults]))} / {int(np.median([f[1] for f in faults]))}", load,
                          f"{1e3 * float(np.median(steal)):.0f}"))
     print_table(f"The map-aware law in real time ({duration:g} s runs{'; the loop under SCHED_FIFO 40' if fifo else ''}; "
                 f"median (range) of {repeats}; the re-plan in a worker process)", rows,
@@ -252,7 +262,7 @@ def map_aware_table(rates, repeats: int, duration: float, fifo: bool = False) ->
                  "late ticks: ran long / kept off the core / overslept", "period jitter p99 (ms)",
                  "re-plan step p50 (ms)", "field age p50 (ms)",
                  "stamp p50 in the worker (ms); ticks that read it with the last stamp outstanding",
-                 "load avg (1 min)", "steal (ms, all CPUs)"))
+                 "loop thread's page faults: first 0.5 s / run (median)", "load avg (1 min)", "steal (ms, all CPUs)"))
     print("late ticks: started more than a quarter period late, summed over the repeats; each put down to the tick "
           "before running past the period (the twin's world step and the law's bookkeeping count here), the loop's "
           "thread runnable but kept off the core (other real-time work of the machine), or asleep past its wake-up "

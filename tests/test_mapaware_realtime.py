@@ -713,3 +713,69 @@ def test_after_a_fork_the_loop_owns_its_pages_and_its_writes_fault_no_more():
             os.close(wr)
     # copy-on-write: one fault per page written (the kernel may map a few more around one); owned: none
     assert out[False] >= 0.9 * pages and out[True] <= 0.01 * pages, out
+
+
+# ---- the footprint law's arithmetic in place: the same numbers ----------------------------------------------
+
+def _footprint_force_as_written(X, Y, remaining, vx, vy, force, rho, *, R, tau, horizon, share, tolerance, visit):
+    """depthmap.footprint's law as its docstring writes it, one expression a quantity, a new array each."""
+    v_l = float(np.hypot(vx, vy))
+    ux, uy = (vx / v_l, vy / v_l) if v_l > 1e-9 else (1.0, 0.0)
+    d2 = (Y * Y)[:, None] + (X * X)[None, :]
+    under = d2 <= R * R
+    s = ((Y * uy)[:, None] + (X * ux)[None, :])[under]
+    a = np.sqrt(np.maximum(R * R - d2[under] + s * s, 0.0))
+    if v_l > 1e-9:
+        tc = np.minimum((s + a) / v_l, horizon)
+        tfull = np.minimum(2.0 * a / v_l, horizon)
+    else:
+        tc = tfull = np.full(s.size, horizon)
+    phi = tau * (1.0 - np.exp(-tc / tau)) if tau > 0 else 0.0
+    A = rho * (tc - phi)
+    B = rho * max(force, 0.0) * phi
+    r = remaining[under]
+    Af, aim = (rho * tfull, share * np.maximum(r, 0.0)) if visit == "crossing" else (A, share * np.maximum(r, 0.0) - B)
+    AA = float(np.dot(Af, Af))
+    f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
+    pos = A > 0
+    if np.any(pos):
+        f = min(f, float(np.min((r[pos] + tolerance - (B[pos] if np.ndim(B) else B)) / A[pos])))
+    # the scale of the sum's round-off: sum |Af aim| / AA
+    return f, (float(np.dot(np.abs(Af), np.abs(aim))) / AA if AA > 0 else 0.0), int(s.size)
+
+
+def test_the_footprint_law_in_place_gives_the_numbers_of_its_expressions():
+    # footprint_force writes its steps into arrays made before them: each cell's numbers are those of the
+    # expressions (the same operations in the same order); only the two dot products may sum in another order (BLAS
+    # splits a sum by the arrays' alignment), so the reference differs by at most the sums' round-off, n eps times
+    # the sum's scale, and is the same to the bit where the over-sand cap binds
+    from robosand.depthmap.footprint import footprint_force
+
+    cfg = Config()
+    R = cfg.sander.pad_radius
+    with blas_single_thread():  # (OpenBLAS's pool on a loaded 2-core machine: 15 ms a 13,000-cell dot)
+        rng = np.random.default_rng(21)
+        same = by_sums = 0
+        for k in range(120):
+            dx = (1e-3, 0.7e-3)[k % 2]  # the default map's 1 mm cell, and a finer one (2x the cells)
+            h = int(np.ceil(R / dx)) + 1
+            x, y = rng.uniform(-dx, dx, 2)
+            i0 = int(rng.integers(-h, 1)) if k % 5 == 0 else -h  # a window the map's edge cuts
+            j1 = int(rng.integers(0, h + 1)) if k % 7 == 0 else h
+            X, Y = np.arange(i0, h + 1) * dx - x, np.arange(-h, j1 + 1) * dx - y
+            # what remains of a target: a level with a ripple, some cells sanded past it (negative) in a fifth of them
+            rem = rng.uniform(0.5e-6, 5e-6) + rng.uniform(-0.3e-6, 0.3e-6, (Y.size, X.size))
+            if k % 5 == 1:
+                rem[rng.random(rem.shape) < 0.05] = -0.2e-6
+            v = rng.uniform(0.0, 0.3) if k % 11 else 0.0
+            th = rng.uniform(0.0, 2.0 * np.pi)
+            kw = dict(R=R, tau=(0.0, 0.03, 0.2)[k % 3], horizon=0.5, share=rng.uniform(0.3, 1.0),
+                      tolerance=1e-6 * (k % 2), visit=("rest", "crossing")[k % 4 == 0])
+            args = (X, Y, rem, v * np.cos(th), v * np.sin(th), rng.uniform(0.0, 30.0), 2e-8 * rng.uniform(0.5, 2.0))
+            got = footprint_force(*args, **kw)
+            want, scale, n = _footprint_force_as_written(*args, **kw)
+            assert abs(got - want) <= 2 * n * np.finfo(float).eps * scale, (k, got, want, scale)
+            same += got == want
+            free, _, _ = _footprint_force_as_written(*args, **dict(kw, tolerance=1.0))  # no cap: the sums' ratio
+            by_sums += free <= want
+    assert by_sums >= 30 and same >= 60, (by_sums, same)  # (the sums decide in many; most are the same to the bit)

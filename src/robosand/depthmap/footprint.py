@@ -40,34 +40,61 @@ def footprint_force(X: np.ndarray, Y: np.ndarray, remaining: np.ndarray, vx: flo
     X = np.asarray(X, dtype=float)
     Y = np.asarray(Y, dtype=float)
     # the cells under the pad, once: s^2 + q^2 (along and across the motion) is the distance squared, so the
-    # chord's half length a = sqrt(R^2 - q^2) = sqrt(R^2 - d^2 + s^2) needs no q
-    d2 = (Y * Y)[:, None] + (X * X)[None, :]
+    # chord's half length a = sqrt(R^2 - q^2) = sqrt(R^2 - d^2 + s^2) needs no q. Each step below writes into an
+    # array made before it (some 13,000 cells under a 63.5 mm pad on a 1 mm map): the same numbers as the
+    # expressions in the comments, with fewer arrays made and walked on the tick.
+    X2, Y2 = X * X, Y * Y
+    d2 = np.add.outer(Y2, X2)
     under = d2 <= R * R
-    s = ((Y * uy)[:, None] + (X * ux)[None, :])[under]  # along the motion
-    a = np.sqrt(np.maximum(R * R - d2[under] + s * s, 0.0))
+    d2 = d2[under]
+    s = np.add.outer(Y * uy, X * ux)[under]  # along the motion
+    a = R * R - d2
+    a += s * s
+    np.maximum(a, 0.0, out=a)
+    np.sqrt(a, out=a)  # a = sqrt(max(R^2 - d^2 + s^2, 0))
     crossing = visit == "crossing"
     if v_l > 1e-9:
-        tc = np.minimum((s + a) / v_l, horizon)  # Eq. 3.12 from now, capped
-        tfull = np.minimum(2.0 * a / v_l, horizon) if crossing else None  # Eq. 3.13: a whole crossing
+        tc = s
+        tc += a
+        tc /= v_l
+        np.minimum(tc, horizon, out=tc)  # Eq. 3.12 from now, capped: min((s + a) / v_l, H)
+        tfull = None
+        if crossing:  # Eq. 3.13: a whole crossing, min(2 a / v_l, H)
+            tfull = np.multiply(a, 2.0, out=a)
+            tfull /= v_l
+            np.minimum(tfull, horizon, out=tfull)
     else:
         tc = np.full(s.size, horizon)
         tfull = tc
-    phi = tau * (1.0 - np.exp(-tc / tau)) if tau > 0 else 0.0
-    A = rho * (tc - phi)
+    if tau > 0:  # phi = tau (1 - exp(-tc / tau)), A = rho (tc - phi)
+        phi = np.divide(tc, -tau, out=d2)
+        np.exp(phi, out=phi)
+        np.subtract(1.0, phi, out=phi)
+        phi *= tau
+        A = np.subtract(tc, phi)
+        A *= rho
+    else:
+        phi = 0.0
+        A = tc * rho
     B = rho * max(force, 0.0) * phi
     r = np.asarray(remaining, dtype=float)[under]
+    aim = np.maximum(r, 0.0)
+    aim *= share
     if crossing:
-        Af = rho * tfull  # aim: remove share * r over a whole crossing at this force
-        aim = share * np.maximum(r, 0.0)
+        Af = np.multiply(tfull, rho, out=tfull) if tfull is not tc else tc * rho  # aim: remove share * r over a
+        # whole crossing at this force
     else:
         Af = A
-        aim = share * np.maximum(r, 0.0) - B
+        aim -= B  # share * r^+ - B
     AA = float(np.dot(Af, Af))
     f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
     pos = A > 0
     if pos.all():  # the usual case: no copies
-        cap = float(np.min((r + tolerance - B) / A)) if A.size else math.inf
-        f = min(f, cap)
+        if A.size:
+            cap = r + tolerance
+            cap -= B
+            cap /= A  # (r + tol - B) / A
+            f = min(f, float(np.min(cap)))
     elif np.any(pos):
         cap = float(np.min((r[pos] + tolerance - (B[pos] if np.ndim(B) else B)) / A[pos]))
         f = min(f, cap)

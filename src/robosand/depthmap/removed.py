@@ -16,6 +16,7 @@ import numpy as np
 from ..control.laws import LawInput
 from ..model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
 from ..removal import RemovalMap, tick_depth
+from .guard import RoomBound, pressed  # (at import: a function's own import is ~2 us on each tick's call)
 from .maps import TargetMap
 
 __all__ = ["RemovalEstimate"]
@@ -122,8 +123,6 @@ class RemovalEstimate:
     def room_bound(self, ceiling: np.ndarray):
         """The :class:`~.guard.RoomBound` of ``ceiling - depth`` (built once per ``ceiling``, about 3 ms on a 1 mm map:
         a field choice builds it when it plans, before the loop runs)."""
-        from .guard import RoomBound
-
         if self._bound is None or self._bound[0] is not ceiling:
             h = self.map.h + 1
             self._bound = (ceiling, RoomBound(ceiling, self.map.depth, max(4, h // 4), 2 * h + 1))
@@ -172,8 +171,6 @@ class RemovalEstimate:
         """:func:`~.guard.least_room` under the contact footprint ``weight`` (peak ``peak``) at many pad positions
         (arrays) in one gather, the same numbers; NaN where it does not say (a window the map's edge cuts, a layout of
         cells unlike the first position's, no cell pressed, a NaN room): look those up one by one."""
-        from .guard import pressed
-
         g, h = self.grid, self.map.h + 1
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
         out = np.full(x.shape, np.nan)
