@@ -38,17 +38,14 @@ REALTIME = [("stroke", STROKE, 6.5), ("flat bump raster", FLAT_BUMP, 3.5), ("sid
 @pytest.mark.slow
 @pytest.mark.parametrize("name, kw, duration", REALTIME, ids=[r[0] for r in REALTIME])
 def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration):
-    # target (issue's item): tick compute p99 <= 1 ms at 100 Hz and no overrun. The loop runs under SCHED_FIFO 40
-    # where the kernel permits it, as `teleop --backend franka` runs it: the other test worker's processes then
-    # cannot take the core mid-tick (at normal priority on this shared 2-core VM at load 5-8, preemption alone
-    # made p99 2-7 ms and 1-4 overruns, with or without the map-aware law). Measured under SCHED_FIFO at load
-    # 5.4-5.5 with the guard's room bound: p99 0.89 ms (flat bump; one overrun in one of two runs: a period the
-    # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall). At load 7-9
-    # beside other SCHED_FIFO 50 / 80 processes (three runs of this test): p99 0.61-1.51 ms flat, 1.77-1.83 ms
-    # stroke (one run met both targets), 2.7-3.5 ms sidewall (6-26 overruns: its whole tick, 8-9 ms of CPU, runs
-    # past the period); the missed periods of 26-106 ms the thread asleep or runnable but off the core. With the
-    # sidewall's stamp in its worker (whole tick 2.6-3.2 ms of CPU), three runs at load 8.7-10.1: p99 1.11-1.21 ms,
-    # 0 overruns (bench/loop.py, 20 s at load 8-9: 0.92-1.35 ms, 2-8 overruns): not yet reliably met.
+    # target: tick compute p99 <= 1 ms at 100 Hz and no overrun. The loop runs under SCHED_FIFO 40 where the kernel
+    # permits it, as `teleop --backend franka` runs it and bench/loop.py --fifo measures it: the other test worker's
+    # processes then cannot take the core mid-tick. This run is 3.5 s (the stroke 6.5 s), the bench's 20 s: its p99 is
+    # the 4th-longest of ~350 ticks and its start weighs six times more (docs/realtime.md, "The test and the bench";
+    # the pytest process itself measured as a plain one). The start's ticks were the longest of a raster (1.1-2 ms)
+    # while the loop copied the pages its worker's fork shared one write at a time: now copied before the clock starts
+    # (replan.own_pages), which the faults of the loop's thread in the first 0.5 s check. Measured in this test, three
+    # runs each: see docs/realtime.md.
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
     clocks = _thread_clocks(run.loop)
     load0 = os.getloadavg()[0]
@@ -69,6 +66,11 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert st["swapped"] >= 0.5 * engaged / 0.01, st
         assert st["age_p50_ms"] < 30.0, st
         assert law.replan is None  # the run's end took the worker down
+    if st is not None or "panel" in kw:  # a worker forked: the pages it shared were copied before the clock started,
+        # so the loop's thread faults on few of them in the run's first 0.5 s (copy-on-write: 8-10 % of them)
+        assert law.own_pages["pages"] > 10_000 and law.own_pages["failed"] == 0, law.own_pages
+        early = int(sum(clocks["minflt"][:50]))
+        assert early < 0.01 * law.own_pages["pages"], (early, law.own_pages)
     if "panel" in kw:  # the curved part's stamps made by the stamp worker: one for each tick the loop booked (pressing,
         # a measured force above zero)
         rec = run.loop.record.arrays()
@@ -76,9 +78,8 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert booked > 50 and abs(law.estimate.stamp_stats["stamps"] - booked) <= 1, (booked, law.estimate.stamp_stats)
         assert law.estimate._stamper is None  # the run's end took the worker down
     if p99 > 1e-3 or s["overruns"]:
-        # the target is not met on this machine every time (bench/loop.py --fifo, 20 s, load 4.4-6.5: p99 0.78-0.87 ms
-        # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a
-        # pass, with what the thread itself spent (its CPU time) and how long it waited for a core while runnable
+        # the target is not met on this machine every time (docs/realtime.md): the numbers, not a pass, with what the
+        # thread itself spent (its CPU time) and how long it waited for a core while runnable
         cpu = np.asarray(clocks["cpu"], dtype=float)
         per = run.loop.record.arrays()["period_s"]
         late = np.flatnonzero(per > 0.02)  # the ticks that missed their period
@@ -92,17 +93,21 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
 
 def _thread_clocks(loop) -> dict:
     """Per tick, from the loop's thread: ``cpu`` its CPU time over the tick's stages (s), ``delay`` how long it was
-    runnable but waiting for a core (s, /proc/thread-self/schedstat) from the tick before's end to this tick's end."""
-    out, fd, last = {"cpu": [], "delay": []}, [None], [0]
+    runnable but waiting for a core (s, /proc/thread-self/schedstat) from the tick before's end to this tick's end,
+    ``minflt`` its minor page faults over the tick."""
+    import resource
+
+    out, fd, last = {"cpu": [], "delay": [], "minflt": []}, [None], [0]
     tick = loop.tick
 
     def timed(st):
         if fd[0] is None:
             fd[0] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
             last[0] = int(os.pread(fd[0], 64, 0).split()[1])
-        c0 = time.thread_time_ns()
+        c0, f0 = time.thread_time_ns(), resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
         ok = tick(st)
         out["cpu"].append((time.thread_time_ns() - c0) * 1e-9)
+        out["minflt"].append(resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - f0)
         d = int(os.pread(fd[0], 64, 0).split()[1])
         out["delay"].append((d - last[0]) * 1e-9)
         last[0] = d
