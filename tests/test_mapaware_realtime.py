@@ -702,8 +702,9 @@ def test_after_a_fork_the_loop_owns_its_pages_and_its_writes_fault_no_more():
         child.start()
         try:
             before = a.copy()
-            lo, hi = a.ctypes.data, a.ctypes.data + a.nbytes
-            assert _overlap(shared_private_runs(), lo, hi) == a.nbytes  # the array's pages: the fork's shared ones
+            page = os.sysconf("SC_PAGE_SIZE")  # the array's whole pages (its first and last may hold other data)
+            lo, hi = -(-a.ctypes.data // page) * page, (a.ctypes.data + a.nbytes) // page * page
+            assert _overlap(shared_private_runs(), lo, hi) == hi - lo  # the array's pages: the fork's shared ones
             if own:
                 got = own_pages()
                 assert got["failed"] == 0 and got["pages"] >= pages, got
