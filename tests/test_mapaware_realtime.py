@@ -38,17 +38,14 @@ REALTIME = [("stroke", STROKE, 6.5), ("flat bump raster", FLAT_BUMP, 3.5), ("sid
 @pytest.mark.slow
 @pytest.mark.parametrize("name, kw, duration", REALTIME, ids=[r[0] for r in REALTIME])
 def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration):
-    # target (issue's item): tick compute p99 <= 1 ms at 100 Hz and no overrun. The loop runs under SCHED_FIFO 40
-    # where the kernel permits it, as `teleop --backend franka` runs it: the other test worker's processes then
-    # cannot take the core mid-tick (at normal priority on this shared 2-core VM at load 5-8, preemption alone
-    # made p99 2-7 ms and 1-4 overruns, with or without the map-aware law). Measured under SCHED_FIFO at load
-    # 5.4-5.5 with the guard's room bound: p99 0.89 ms (flat bump; one overrun in one of two runs: a period the
-    # loop's thread spent off the core), 1.05-1.19 ms (stroke: its footprint law), 1.24 ms (sidewall). At load 7-9
-    # beside other SCHED_FIFO 50 / 80 processes (three runs of this test): p99 0.61-1.51 ms flat, 1.77-1.83 ms
-    # stroke (one run met both targets), 2.7-3.5 ms sidewall (6-26 overruns: its whole tick, 8-9 ms of CPU, runs
-    # past the period); the missed periods of 26-106 ms the thread asleep or runnable but off the core. With the
-    # sidewall's stamp in its worker (whole tick 2.6-3.2 ms of CPU), three runs at load 8.7-10.1: p99 1.11-1.21 ms,
-    # 0 overruns (bench/loop.py, 20 s at load 8-9: 0.92-1.35 ms, 2-8 overruns): not yet reliably met.
+    # target: tick compute p99 <= 1 ms at 100 Hz and no overrun. The loop runs under SCHED_FIFO 40 where the kernel
+    # permits it, as `teleop --backend franka` runs it and bench/loop.py --fifo measures it: the other test worker's
+    # processes then cannot take the core mid-tick. This run is 3.5 s (the stroke 6.5 s), the bench's 20 s: its p99 is
+    # the 4th-longest of ~350 ticks and its start weighs six times more (docs/realtime.md, "The test and the bench";
+    # the pytest process itself measured as a plain one). The start's ticks were the longest of a raster (1.1-2 ms)
+    # while the loop copied the pages its worker's fork shared one write at a time: now copied before the clock starts
+    # (replan.own_pages), which the faults of the loop's thread in the first 0.5 s check. Measured in this test, three
+    # runs each: see docs/realtime.md.
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
     clocks = _thread_clocks(run.loop)
     load0 = os.getloadavg()[0]
@@ -69,6 +66,11 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert st["swapped"] >= 0.5 * engaged / 0.01, st
         assert st["age_p50_ms"] < 30.0, st
         assert law.replan is None  # the run's end took the worker down
+    if st is not None or "panel" in kw:  # a worker forked: the pages it shared were copied before the clock started,
+        # so the loop's thread faults on few of them in the run's first 0.5 s (copy-on-write: 8-10 % of them)
+        assert law.own_pages["pages"] > 10_000 and law.own_pages["failed"] == 0, law.own_pages
+        early = int(sum(clocks["minflt"][:50]))
+        assert early < 0.01 * law.own_pages["pages"], (early, law.own_pages)
     if "panel" in kw:  # the curved part's stamps made by the stamp worker: one for each tick the loop booked (pressing,
         # a measured force above zero)
         rec = run.loop.record.arrays()
@@ -76,9 +78,8 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
         assert booked > 50 and abs(law.estimate.stamp_stats["stamps"] - booked) <= 1, (booked, law.estimate.stamp_stats)
         assert law.estimate._stamper is None  # the run's end took the worker down
     if p99 > 1e-3 or s["overruns"]:
-        # the target is not met on this machine every time (bench/loop.py --fifo, 20 s, load 4.4-6.5: p99 0.78-0.87 ms
-        # on the flat raster, 0.87-1.14 on the sidewall, 1.14-2.22 on the stroke; 0-5 overruns): the numbers, not a
-        # pass, with what the thread itself spent (its CPU time) and how long it waited for a core while runnable
+        # the target is not met on this machine every time (docs/realtime.md): the numbers, not a pass, with what the
+        # thread itself spent (its CPU time) and how long it waited for a core while runnable
         cpu = np.asarray(clocks["cpu"], dtype=float)
         per = run.loop.record.arrays()["period_s"]
         late = np.flatnonzero(per > 0.02)  # the ticks that missed their period
@@ -92,17 +93,21 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
 
 def _thread_clocks(loop) -> dict:
     """Per tick, from the loop's thread: ``cpu`` its CPU time over the tick's stages (s), ``delay`` how long it was
-    runnable but waiting for a core (s, /proc/thread-self/schedstat) from the tick before's end to this tick's end."""
-    out, fd, last = {"cpu": [], "delay": []}, [None], [0]
+    runnable but waiting for a core (s, /proc/thread-self/schedstat) from the tick before's end to this tick's end,
+    ``minflt`` its minor page faults over the tick."""
+    import resource
+
+    out, fd, last = {"cpu": [], "delay": [], "minflt": []}, [None], [0]
     tick = loop.tick
 
     def timed(st):
         if fd[0] is None:
             fd[0] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
             last[0] = int(os.pread(fd[0], 64, 0).split()[1])
-        c0 = time.thread_time_ns()
+        c0, f0 = time.thread_time_ns(), resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
         ok = tick(st)
         out["cpu"].append((time.thread_time_ns() - c0) * 1e-9)
+        out["minflt"].append(resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - f0)
         d = int(os.pread(fd[0], 64, 0).split()[1])
         out["delay"].append((d - last[0]) * 1e-9)
         last[0] = d
@@ -555,7 +560,8 @@ def test_the_worker_runs_below_the_loop_whatever_the_loop_runs_at():
                 assert 0 < os.sched_getparam(pid).sched_priority < LOOP_PRIORITY
             elif not fifo:
                 assert os.sched_getscheduler(pid) == os.SCHED_OTHER
-                assert os.getpriority(os.PRIO_PROCESS, pid) == os.getpriority(os.PRIO_PROCESS, 0) + 5
+                # (the kernel caps a nice value at 19: a loop run under nice 15 has its worker at 19)
+                assert os.getpriority(os.PRIO_PROCESS, pid) == min(os.getpriority(os.PRIO_PROCESS, 0) + 5, 19)
         finally:
             law.end_run()
 
@@ -659,3 +665,123 @@ def test_the_rooms_of_many_look_ahead_positions_at_once_are_each_positions_room(
         j = np.rint((ys - g.y0) / g.dx)
         whole = (i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny)
         assert not np.any(said & ~whole)
+
+
+# ---- the fork's shared pages: copied before the clock starts, not on the tick --------------------------------
+
+def _write_faults(a: np.ndarray) -> int:
+    """The minor page faults of one write to every page of ``a`` (a float64 array, 512 to a 4 KiB page)."""
+    import resource
+
+    f0 = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+    a[::512] += 1.0
+    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - f0
+
+
+def _overlap(runs, lo: int, hi: int) -> int:
+    """Bytes of ``[lo, hi)`` inside the ``(start, length)`` runs."""
+    return sum(max(0, min(s + n, hi) - max(s, lo)) for s, n in runs)
+
+
+def test_after_a_fork_the_loop_owns_its_pages_and_its_writes_fault_no_more():
+    # a forked worker shares the loop's pages copy-on-write: the loop's first write to each faults and copies it
+    # (in a real-time map-aware run some 6,000 faults in the first 3.5 s, 430 in the first tick); own_pages copies
+    # them at once, without changing a byte, so a write after it faults on no page
+    import multiprocessing as mp
+
+    from robosand.depthmap.replan import own_pages, shared_private_runs
+
+    pages = 4096  # 16 MiB, 512 float64 a page
+    ctx = mp.get_context("fork")
+    out = {}
+    for own in (False, True):
+        a = np.arange(512.0 * pages)
+        a[::512] += 0.0  # every page in memory, this process's own
+        rd, wr = os.pipe()
+        child = ctx.Process(target=os.read, args=(rd, 1), daemon=True)
+        child.start()
+        try:
+            before = a.copy()
+            page = os.sysconf("SC_PAGE_SIZE")  # the array's whole pages (its first and last may hold other data)
+            lo, hi = -(-a.ctypes.data // page) * page, (a.ctypes.data + a.nbytes) // page * page
+            assert _overlap(shared_private_runs(), lo, hi) == hi - lo  # the array's pages: the fork's shared ones
+            if own:
+                got = own_pages()
+                assert got["failed"] == 0 and got["pages"] >= pages, got
+                assert np.array_equal(a, before)  # nothing written
+                assert _overlap(shared_private_runs(), lo, hi) == 0
+            out[own] = _write_faults(a)
+            assert np.array_equal(a[::512], before[::512] + 1.0)
+        finally:
+            os.write(wr, b".")
+            child.join(5.0)
+            os.close(rd)
+            os.close(wr)
+    # copy-on-write: one fault per page written (the kernel may map a few more around one); owned: none
+    assert out[False] >= 0.9 * pages and out[True] <= 0.01 * pages, out
+
+
+# ---- the footprint law's arithmetic in place: the same numbers ----------------------------------------------
+
+def _footprint_force_as_written(X, Y, remaining, vx, vy, force, rho, *, R, tau, horizon, share, tolerance, visit):
+    """depthmap.footprint's law as its docstring writes it, one expression a quantity, a new array each."""
+    v_l = float(np.hypot(vx, vy))
+    ux, uy = (vx / v_l, vy / v_l) if v_l > 1e-9 else (1.0, 0.0)
+    d2 = (Y * Y)[:, None] + (X * X)[None, :]
+    under = d2 <= R * R
+    s = ((Y * uy)[:, None] + (X * ux)[None, :])[under]
+    a = np.sqrt(np.maximum(R * R - d2[under] + s * s, 0.0))
+    if v_l > 1e-9:
+        tc = np.minimum((s + a) / v_l, horizon)
+        tfull = np.minimum(2.0 * a / v_l, horizon)
+    else:
+        tc = tfull = np.full(s.size, horizon)
+    phi = tau * (1.0 - np.exp(-tc / tau)) if tau > 0 else 0.0
+    A = rho * (tc - phi)
+    B = rho * max(force, 0.0) * phi
+    r = remaining[under]
+    Af, aim = (rho * tfull, share * np.maximum(r, 0.0)) if visit == "crossing" else (A, share * np.maximum(r, 0.0) - B)
+    AA = float(np.dot(Af, Af))
+    f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
+    pos = A > 0
+    if np.any(pos):
+        f = min(f, float(np.min((r[pos] + tolerance - (B[pos] if np.ndim(B) else B)) / A[pos])))
+    # the scale of the sum's round-off: sum |Af aim| / AA
+    return f, (float(np.dot(np.abs(Af), np.abs(aim))) / AA if AA > 0 else 0.0), int(s.size)
+
+
+def test_the_footprint_law_in_place_gives_the_numbers_of_its_expressions():
+    # footprint_force writes its steps into arrays made before them: each cell's numbers are those of the
+    # expressions (the same operations in the same order); only the two dot products may sum in another order (BLAS
+    # splits a sum by the arrays' alignment), so the reference differs by at most the sums' round-off, n eps times
+    # the sum's scale, and is the same to the bit where the over-sand cap binds
+    from robosand.depthmap.footprint import footprint_force
+
+    cfg = Config()
+    R = cfg.sander.pad_radius
+    with blas_single_thread():  # (OpenBLAS's pool on a loaded 2-core machine: 15 ms a 13,000-cell dot)
+        rng = np.random.default_rng(21)
+        same = by_sums = 0
+        for k in range(120):
+            dx = (1e-3, 0.7e-3)[k % 2]  # the default map's 1 mm cell, and a finer one (2x the cells)
+            h = int(np.ceil(R / dx)) + 1
+            x, y = rng.uniform(-dx, dx, 2)
+            i0 = int(rng.integers(-h, 1)) if k % 5 == 0 else -h  # a window the map's edge cuts
+            j1 = int(rng.integers(0, h + 1)) if k % 7 == 0 else h
+            X, Y = np.arange(i0, h + 1) * dx - x, np.arange(-h, j1 + 1) * dx - y
+            # what remains of a target: a level with a ripple, some cells sanded past it (negative) in a fifth of them
+            rem = rng.uniform(0.5e-6, 5e-6) + rng.uniform(-0.3e-6, 0.3e-6, (Y.size, X.size))
+            if k % 5 == 1:
+                rem[rng.random(rem.shape) < 0.05] = -0.2e-6
+            v = rng.uniform(0.0, 0.3) if k % 11 else 0.0
+            th = rng.uniform(0.0, 2.0 * np.pi)
+            kw = dict(R=R, tau=(0.0, 0.03, 0.2)[k % 3], horizon=0.5, share=rng.uniform(0.3, 1.0),
+                      tolerance=1e-6 * (k % 2), visit=("rest", "crossing")[k % 4 == 0])
+            args = (X, Y, rem, v * np.cos(th), v * np.sin(th), rng.uniform(0.0, 30.0), 2e-8 * rng.uniform(0.5, 2.0))
+            got = footprint_force(*args, **kw)
+            want, scale, n = _footprint_force_as_written(*args, **kw)
+            assert abs(got - want) <= 2 * n * np.finfo(float).eps * scale, (k, got, want, scale)
+            same += got == want
+            free, _, _ = _footprint_force_as_written(*args, **dict(kw, tolerance=1.0))  # no cap: the sums' ratio
+            by_sums += free <= want
+    assert by_sums >= 30 and same >= 60, (by_sums, same)  # (the sums decide in many; most are the same to the bit)
