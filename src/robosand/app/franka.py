@@ -275,6 +275,11 @@ def build_franka_run(cfg, arm, *, panel_at=DEFAULT_PANEL_AT, mode: str = "consta
     backend = TwinBackend(cfg, twin.panel, robot, 1.0 / loop.s.rate, np.random.default_rng(seed),
                           grid_dx=cfg.teleop.removal_cell)
     world = TwinContactAtArm(backend, arm)
+    # what the virtual part's first contact would do in a tick, done now, before the arm streams and at the caller's
+    # priority (the run's clock does it again, at no cost): the tilted pad's partial-contact sorts, the map's pages
+    if backend.deflection.enabled:
+        backend.removal.tilted.warm()
+    backend.removal.touch()
     x0, y0 = loop.start_xy
     px, py, pz, nx, ny, nz, _ = twin.surface.query1(x0, y0)
     pos, axis = robot.pose_for_contact((px, py, pz), (nx, ny, nz), -loop.s.hover_gap)

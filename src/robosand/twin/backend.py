@@ -116,8 +116,15 @@ class TwinBackend:
         return self.grid, self.removal.depth
 
     def use_clock(self, clock) -> None:
-        """Stamp the F/T samples on the loop's clock (``None``: on the twin's own time)."""
+        """Stamp the F/T samples on the loop's clock (``None``: on the twin's own time). Before a real-time clock
+        starts, the work a first contact would do in a tick is done: the tilted pad's partial-contact directions
+        are sorted (``TiltedFootprints.warm``) and the removal map's pages written once (``touch``)."""
         self.clock = clock
+        realtime = bool(getattr(clock, "realtime", False))
+        if realtime:
+            self.removal.touch()
+        if self.deflection.enabled:
+            self.removal.tilted.warm(realtime)
 
     def close(self) -> None:
         """Nothing to release: the twin's state stays readable after the run (maps, record)."""

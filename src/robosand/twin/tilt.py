@@ -23,7 +23,10 @@ the rim lifts (partial contact).
 solved once by the contact model at a small tilt (summed, one stamp a tick, no solve); in partial
 contact each footprint is the contact model's W.1 and W.2 on the tilted plane's gap, exact in the
 slope's magnitude (one sort of the gap per direction, kept; a bisection per tick) and linear between
-direction nodes half a degree apart.
+direction nodes half a degree apart. A direction's sort costs about 0.3 ms (0.5-1.5 ms in a tick beside the arm's
+simulator), and a press-in on the arm visits dozens of new directions while the pressure's tilt swings through zero
+(93 nodes over 46 degrees in one, 137 sorts with 32 kept): a real-time run sorts every direction before its clock
+starts (:meth:`TiltedFootprints.warm`; the same sorts, so the same footprints bit for bit).
 """
 
 from __future__ import annotations
@@ -39,6 +42,9 @@ from ..contact.pad import SortedGap
 from ..removal import RemovalMap, contact_footprint, pad_kernel
 
 _DIRECTION_STEP = math.pi / 360  # rad: the direction nodes of the partial-contact footprints (half a degree)
+#: The most memory (bytes) :meth:`TiltedFootprints.warm` keeps for the direction nodes (0.5 MB each on a 127 mm pad
+#: in 1 mm cells: 370 MB for all 721)
+WARM_BYTES = 1 << 30
 
 __all__ = ["PadDeflection", "TiltPlane", "TiltedFootprints", "TiltedRemovalMap", "backing_slope"]
 
@@ -123,7 +129,7 @@ class TiltedFootprints:
         self._area = pad_kernel(self.R, self.dx)[inside] * self.dx * self.dx
         self._dirs: OrderedDict = OrderedDict()
         self._last = None  # the last partial footprint, by its k g / F
-        self._cache_size = int(cache)
+        self._cache_size = self._cache = int(cache)
 
     def full_contact(self, gx: float, gy: float, force: float) -> bool:
         """Whether the whole disk presses at slope ``(gx, gy)`` and ``force`` (N)."""
@@ -131,7 +137,7 @@ class TiltedFootprints:
 
     def _direction(self, i: int):
         """The unit gap ``u . r`` of direction node ``i`` over the disk's cells, and its W.2 solver (kept for
-        the last ``cache`` directions)."""
+        the last ``cache`` directions, or all of them after :meth:`warm`)."""
         hit = self._dirs.get(i)
         if hit is None:
             a = i * _DIRECTION_STEP
@@ -143,6 +149,24 @@ class TiltedFootprints:
         else:
             self._dirs.move_to_end(i)
         return hit
+
+    def warm(self, on: bool = True) -> bool:
+        """Sort every direction node a partial footprint can ask for (``atan2`` over the step: -360..360) and keep
+        them all, so no tick sorts one (about 0.2 s on a 127 mm pad in 1 mm cells; at most :data:`WARM_BYTES` of
+        memory, else nothing is done and False returned); ``on=False`` keeps the last ``cache`` again."""
+        if not on:
+            self._cache_size = self._cache
+            while len(self._dirs) > self._cache_size:
+                self._dirs.popitem(last=False)
+            return True
+        n = int(math.ceil(math.pi / _DIRECTION_STEP))
+        if (2 * n + 1) * 5 * self._xy.shape[0] * 8 > WARM_BYTES:  # u and the solver's four arrays per node
+            return False
+        self._cache_size = max(self._cache, 2 * n + 1)
+        for i in range(-n, n + 1):
+            if i not in self._dirs:  # warm already: nothing to do
+                self._direction(i)
+        return True
 
     def _partial_at(self, i: int, b: float) -> np.ndarray:
         """The footprint's cell values at direction node ``i`` and ``|k g / F|`` = ``b`` (1/m): W.1 on the gap
@@ -204,6 +228,12 @@ class TiltedRemovalMap(RemovalMap):
         # below this slope the moment stamps change the map by < 1e-9 of its depth: not stamped
         self._g_min = 1e-9 * self.tilted.beta_full / pad_stiffness
         self._combined = np.empty_like(self.kernel)
+
+    def touch(self) -> None:
+        """Write every page of the map's buffer once (its values unchanged: the depths are >= 0), so the first
+        stamps on each part of the map do not take the page faults of a freshly allocated buffer (about 130 a
+        stamp on a part of the map not stamped before, 1 mm cells)."""
+        self._buf += 0.0
 
     def add_tilted(self, x: float, y: float, w: float, force: float, gx: float, gy: float) -> None:
         """Add depth ``w`` (m, the flat pad's mean) under the pad at ``(x, y)`` pressing with ``force`` (N)
