@@ -826,7 +826,7 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell, rate
     assert s["profile"] == str(arm_cell[1])
     if s["force_tracking_rmse_n"] > 2.0 and s["overruns"] > 0.05 * s["ticks"]:
         # the loop ran, but missed more than 1 in 20 of its deadlines (the ticks in contact over 1 ms at 1 kHz on
-        # this machine: the virtual part's world step in them; measured 2.38 N with 970 of 10,000 late, load 4)
+        # this machine: the virtual part's world step in them; 2.08 and 2.38 N with 534 and 970 of 10,000 late)
         pytest.xfail(f"the loop did not hold {rate} Hz on this machine ({s['overruns']} of {s['ticks']} ticks late): "
                      f"force tracking RMSE {s['force_tracking_rmse_n']:.2f} N")
     assert s["force_tracking_rmse_n"] <= 2.0, s  # the target (measured 1.73-1.80 N at 1 kHz; docs/franka.md)
