@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from importlib import resources
+from operator import le as _le
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +109,58 @@ def tilt_axis(axis, angle_x: float, angle_y: float, *, inverse: bool = False) ->
     return np.array([ax * cy + z1 * sy, y1, -ax * sy + z1 * cy])
 
 
+def _limits(value) -> tuple[np.ndarray, list]:
+    """Joint limits as a read-only array and as floats (the IK's bounds checks)."""
+    a = np.array(value, dtype=float).reshape(-1)
+    a.flags.writeable = False
+    return a, a.tolist()
+
+
+def _solve_spd5(A, b, lam2: float):
+    """``x`` with ``(A + lam2 I) x = b`` for a symmetric positive definite 5 x 5 ``A`` (its upper triangle, as
+    nested lists of floats) and 5 floats ``b``: Cholesky ``L L^T`` and two triangular solves, in floats (the
+    IK's normal equations are 5 x 5 for any robot: a call into LAPACK costs more than the arithmetic).
+    None when a pivot is not positive (not positive definite, or not finite)."""
+    (a00, a01, a02, a03, a04), (_, a11, a12, a13, a14), (_, _, a22, a23, a24), (_, _, _, a33, a34), \
+        (_, _, _, _, a44) = A
+    d = a00 + lam2
+    if not d > 0.0:
+        return None
+    l00 = math.sqrt(d)
+    l10, l20, l30, l40 = a01 / l00, a02 / l00, a03 / l00, a04 / l00
+    d = a11 + lam2 - l10 * l10
+    if not d > 0.0:
+        return None
+    l11 = math.sqrt(d)
+    l21, l31, l41 = (a12 - l20 * l10) / l11, (a13 - l30 * l10) / l11, (a14 - l40 * l10) / l11
+    d = a22 + lam2 - l20 * l20 - l21 * l21
+    if not d > 0.0:
+        return None
+    l22 = math.sqrt(d)
+    l32, l42 = (a23 - l30 * l20 - l31 * l21) / l22, (a24 - l40 * l20 - l41 * l21) / l22
+    d = a33 + lam2 - l30 * l30 - l31 * l31 - l32 * l32
+    if not d > 0.0:
+        return None
+    l33 = math.sqrt(d)
+    l43 = (a34 - l40 * l30 - l41 * l31 - l42 * l32) / l33
+    d = a44 + lam2 - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
+    if not d > 0.0:
+        return None
+    l44 = math.sqrt(d)
+    b0, b1, b2, b3, b4 = b
+    y0 = b0 / l00
+    y1 = (b1 - l10 * y0) / l11
+    y2 = (b2 - l20 * y0 - l21 * y1) / l22
+    y3 = (b3 - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    y4 = (b4 - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3) / l44
+    x4 = y4 / l44
+    x3 = (y3 - l43 * x4) / l33
+    x2 = (y2 - l32 * x3 - l42 * x4) / l22
+    x1 = (y1 - l21 * x2 - l31 * x3 - l41 * x4) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4) / l00
+    return (x0, x1, x2, x3, x4)
+
+
 # --------------------------------------------------------------------------------------------
 # Robot
 # --------------------------------------------------------------------------------------------
@@ -158,10 +211,8 @@ class Robot:
     def __init__(self, model, urdf_path: Path, *, damping: float = 1e-4, posture_gain: float = 0.02,
                  max_step_position: float = 0.1, max_step_angle: float = 0.35):
         import pinocchio as pin
-        from scipy.linalg import lapack
 
         self._pin = pin
-        self._dposv = lapack.dposv
         self.model = model
         self.data = model.createData()
         self.urdf_path = Path(urdf_path)
@@ -172,15 +223,19 @@ class Robot:
             raise InputError(f"{urdf_path}: no '{TOOL_FRAME}' frame (the pad centre)")
         self.joint_names: tuple[str, ...] = names
         self.nq: int = int(model.nq)
-        self.lower = np.array(model.lowerPositionLimit, dtype=float)
-        self.upper = np.array(model.upperPositionLimit, dtype=float)
+        self.lower = model.lowerPositionLimit
+        self.upper = model.upperPositionLimit
         if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper)) and np.all(self.lower < self.upper)):
             raise InputError(f"{urdf_path}: every joint needs finite limits, lower < upper")
         self._fid = model.getFrameId(TOOL_FRAME)
-        # the pad's placement and Jacobian at the last joints evaluated (keyed by their bytes): the loop's
-        # next IK starts from the joints the last one ended on, and its record's FK reads the same joints
+        # the pad's placement in pinocchio's data, read through views that follow it (no call per read): its
+        # rotation and position, and the rotation's x and y columns as rows (the axis rows of the task Jacobian)
+        self._oMf = self.data.oMf[self._fid]
+        self._oR, self._op = self._oMf.rotation, self._oMf.translation
+        # the pad's placement (as floats) and task Jacobian at the last joints evaluated (keyed by their bytes):
+        # the loop's next IK starts from the joints the last one ended on, and its record's FK reads the same joints
         self._key_H = self._key_J = None
-        self._H = self._J = self._HJ = None
+        self._RH = self._pH = self._RJ = self._pJ = self._J5 = None
         self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         prismatic = np.array([model.joints[i].shortname().startswith("JointModelP") for i in range(1, model.njoints)])
         self.prismatic = prismatic
@@ -203,12 +258,35 @@ class Robot:
         self.workspace_lower = np.minimum(pa, pb)
         self.workspace_upper = np.maximum(pa, pb)
         self._ws = tuple(float(v) for v in (*self.workspace_lower, *self.workspace_upper))
-        # preallocated work arrays for ik()
-        self._J5 = np.zeros((5, self.nq))
-        self._e = np.zeros(5)
+        # work arrays for ik(): the 5 x 6 row selection S (the position rows, then the pad's x and y axes dotted
+        # with the angular rows: its lower right block is refilled at each evaluation), J J^T, J z; the posture
+        # term's weights times its gain (for the gain they were made with)
+        self._S = np.zeros((5, 6))
+        self._S[0, 0] = self._S[1, 1] = self._S[2, 2] = 1.0
+        self._S_axes = self._S[3:, 3:]
+        self._oRxy_T = self._oR[:, :2].T
         self._A = np.zeros((5, 5))
-        self._lam2I = (self.damping ** 2) * np.eye(5)
-        self._zero = np.zeros(self.nq)
+        self._Jz = np.zeros(5)
+        self._lam2 = self.damping ** 2
+        self._wg = self._wg_of = None
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower joint limits (read-only: assign a new array to change them)."""
+        return self._lower
+
+    @lower.setter
+    def lower(self, value) -> None:
+        self._lower, self._lower_l = _limits(value)
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper joint limits (read-only: assign a new array to change them)."""
+        return self._upper
+
+    @upper.setter
+    def upper(self, value) -> None:
+        self._upper, self._upper_l = _limits(value)
 
     def clone(self) -> "Robot":
         """The same robot with its own pinocchio work data (for another thread)."""
@@ -239,7 +317,8 @@ class Robot:
     # ---- kinematics ----------------------------------------------------------------------
     def fk(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Pad frame pose ``(position (3,), rotation (3, 3))`` in the world frame at joints ``q``."""
-        return self.frame(q, TOOL_FRAME)
+        p, R = self._placement(np.asarray(q, dtype=float))
+        return np.array(p), np.array(R)
 
     def frame(self, q, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Pose ``(position, rotation)`` of any URDF frame (``pad``, ``ft_sensor``, ``lidar``, ...)."""
@@ -248,24 +327,25 @@ class Robot:
             raise ValueError(f"unknown frame {name!r}")
         q = np.asarray(q, dtype=float)
         if name == TOOL_FRAME:
-            H = self._placement(q)
-            return H[:3, 3].copy(), H[:3, :3].copy()
+            p, R = self._placement(q)
+            return np.array(p), np.array(R)
         fid = self.model.getFrameId(name)
         pin.forwardKinematics(self.model, self.data, q)
         M = pin.updateFramePlacement(self.model, self.data, fid)
         return M.translation.copy(), M.rotation.copy()
 
-    def _placement(self, q: np.ndarray) -> np.ndarray:
-        """The pad's homogeneous placement at ``q`` (the last one kept: the same joints are not solved twice)."""
+    def _placement(self, q: np.ndarray) -> tuple[list, list]:
+        """The pad's position and rotation rows at ``q`` as floats (the last ones kept: the same joints are not
+        solved twice)."""
         key = q.tobytes()
         if key == self._key_J:
-            return self._HJ
+            return self._pJ, self._RJ
         if key != self._key_H:
             pin = self._pin
             pin.forwardKinematics(self.model, self.data, q)
-            self._H = pin.updateFramePlacement(self.model, self.data, self._fid).homogeneous
-            self._key_H = key
-        return self._H
+            pin.updateFramePlacement(self.model, self.data, self._fid)
+            self._key_H, self._pH, self._RH = key, self._op.tolist(), self._oR.tolist()
+        return self._pH, self._RH
 
     def jacobian(self, q) -> np.ndarray:
         """6 x nq Jacobian of the pad frame (linear rows, then angular), world-aligned axes."""
@@ -304,15 +384,24 @@ class Robot:
 
     # ---- inverse kinematics --------------------------------------------------------------
     def _evaluate(self, q: np.ndarray, p_des, a_des):
-        """Task error (5,) in self._e, the 5 x nq task Jacobian in self._J5, and both errors."""
+        """Task error ``e`` (5 floats), the 5 x nq task Jacobian, and both errors (position m, axis rad) at ``q``.
+
+        The Jacobian's rows: the pad's linear velocity (world axes), then its angular velocity along the pad's
+        own x and y axes (the 2 axis rows; the rotation about z is free): ``S J`` with ``J`` pinocchio's frame
+        Jacobian (world-aligned) and ``S`` the row selection. It is kept with the placement for the last joints
+        evaluated: callers copy it before writing to it.
+        """
         key = q.tobytes()
         if key == self._key_J:
-            J, H = self._J, self._HJ
+            (px, py, pz), R, J5 = self._pJ, self._RJ, self._J5
         else:
             J = self._pin.computeFrameJacobian(self.model, self.data, q, self._fid, self._lwa)
-            H = self.data.oMf[self._fid].homogeneous
-            self._key_J, self._J, self._HJ = key, J, H
-        (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), _ = H.tolist()
+            np.copyto(self._S_axes, self._oRxy_T)  # the pad's x and y axes at q, as rows
+            J5 = np.matmul(self._S, J)
+            p, R = self._op.tolist(), self._oR.tolist()
+            self._key_J, self._pJ, self._RJ, self._J5 = key, p, R, J5
+            px, py, pz = p
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
         ex, ey, ez = p_des[0] - px, p_des[1] - py, p_des[2] - pz
         ax, ay, az = a_des
         # rotation vector taking the pad's z axis (r02, r12, r22) onto the desired axis
@@ -329,16 +418,9 @@ class Robot:
             wx, wy, wz = r00 * ang, r10 * ang, r20 * ang
         else:
             wx = wy = wz = 0.0
-        e = self._e
         pe = math.sqrt(ex * ex + ey * ey + ez * ez)
-        e[0], e[1], e[2] = ex, ey, ez
         # the 2 axis rows: the rotation vector in the pad's x and y (it is perpendicular to z)
-        e[3] = r00 * wx + r10 * wy + r20 * wz
-        e[4] = r01 * wx + r11 * wy + r21 * wz
-        J5 = self._J5
-        J5[:3] = J[:3]
-        np.matmul(H[:3, :2].T, J[3:], out=J5[3:])
-        return pe, ang
+        return (ex, ey, ez, r00 * wx + r10 * wy + r20 * wz, r01 * wx + r11 * wy + r21 * wz), J5, pe, ang
 
     def ik(self, position, axis, q0, *, tol: float = 1e-5, max_iter: int = 50) -> IKResult:
         """Damped-least-squares IK: pad centre at ``position``, pad z axis along ``axis``.
@@ -368,61 +450,71 @@ class Robot:
             ``q`` is finite and within limits whatever the input; ``ok`` False when the target
             is not reached within ``tol`` (unreachable, or bad input).
         """
-        lo, hi = self.lower, self.upper
-        try:
-            q = np.array(q0, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            q = self.q_home.copy()
-        # q @ q is finite only if every entry is (cheaper than np.isfinite(...).all())
-        if q.shape[0] != self.nq or not math.isfinite(float(q @ q)):
-            q = self.q_home.copy()
-        np.minimum(np.maximum(q, lo, out=q), hi, out=q)
+        lo, hi, lo_l, hi_l = self._lower, self._upper, self._lower_l, self._upper_l
+        # the warm start as given when it is a vector of floats within the limits (copied only if returned)
+        if isinstance(q0, np.ndarray) and q0.dtype == np.float64 and q0.ndim == 1:
+            q = q0
+        else:
+            try:
+                q = np.array(q0, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                q = self.q_home.copy()
+        ql = q.tolist()
+        if not (len(ql) == self.nq and all(map(_le, lo_l, ql)) and all(map(_le, ql, hi_l))):
+            # q @ q is finite only if every entry is (cheaper than np.isfinite(...).all())
+            if q.shape[0] != self.nq or not math.isfinite(float(q @ q)):
+                q = self.q_home.copy()
+            q = np.minimum(np.maximum(q, lo), hi)
         try:
             px, py, pz = position.tolist() if isinstance(position, np.ndarray) else map(float, position)
             ax, ay, az = axis.tolist() if isinstance(axis, np.ndarray) else map(float, axis)
             px, py, pz, ax, ay, az = float(px), float(py), float(pz), float(ax), float(ay), float(az)
         except (TypeError, ValueError):
-            return IKResult(q, False, math.inf, math.inf, 0)
+            return IKResult(q.copy() if q is q0 else q, False, math.inf, math.inf, 0)
         na = math.sqrt(ax * ax + ay * ay + az * az)
-        if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz) and math.isfinite(na) and na > 1e-12):
-            return IKResult(q, False, math.inf, math.inf, 0)
+        # a sum of floats is finite only if each is (a position past 1e308 m counts as not finite)
+        if not (math.isfinite(px + py + pz) and math.isfinite(na) and na > 1e-12):
+            return IKResult(q.copy() if q is q0 else q, False, math.inf, math.inf, 0)
         p_des = (px, py, pz)
         a_des = (ax / na, ay / na, az / na)
 
-        pe, ang = self._evaluate(q, p_des, a_des)
+        e, J5, pe, ang = self._evaluate(q, p_des, a_des)
         it = 0
         best = pe + ang
         stall = 0
-        e, J5, A = self._e, self._J5, self._A
-        w, gain = self._posture_w, self.posture_gain
+        max_p, max_a = self.max_step_position, self.max_step_angle
         while (pe > tol or ang > tol) and it < max_iter:
             it += 1
             # clamp the task error so a far target is approached in bounded steps
-            if pe > self.max_step_position:
-                e[:3] *= self.max_step_position / pe
-            if ang > self.max_step_angle:
-                e[3:] *= self.max_step_angle / ang
+            if pe > max_p or ang > max_a:
+                ex, ey, ez, eu, ev = e
+                if pe > max_p:
+                    k = max_p / pe
+                    ex, ey, ez = ex * k, ey * k, ez * k
+                if ang > max_a:
+                    k = max_a / ang
+                    eu, ev = eu * k, ev * k
+                e = (ex, ey, ez, eu, ev)
             # posture (limit avoidance) in the null space on the first iteration only: it is a
             # first-order projection, so later iterations are pure task steps that converge
             # quadratically to the tolerance; across ticks it still pulls the arm to mid-range.
-            if it == 1:
-                z = (self.q_rest - q) * w
-                z *= gain
-            else:
-                z = self._zero
-            dq = self._step(J5, e, z, A)
+            z = self._posture(q) if it == 1 else None
+            dq = self._step(J5, e, z)
             qn = q + dq
-            out = (qn < lo) | (qn > hi)
-            if out.any():
+            qn_l = qn.tolist()
+            if not (all(map(_le, lo_l, qn_l)) and all(map(_le, qn_l, hi_l))):
+                out = (qn < lo) | (qn > hi)
                 lock = out & (((q <= lo) & (dq < 0)) | ((q >= hi) & (dq > 0)))
-                if lock.any():
+                if np.any(lock):
+                    J5 = J5.copy()  # the kept Jacobian stays as evaluated
                     J5[:, lock] = 0.0
-                    z = np.where(lock, 0.0, z)
-                    dq = self._step(J5, e, z, A)
+                    if z is not None:
+                        z = np.where(lock, 0.0, z)
+                    dq = self._step(J5, e, z)
                     qn = q + dq
                 np.minimum(np.maximum(qn, lo, out=qn), hi, out=qn)
             q = qn
-            pe, ang = self._evaluate(q, p_des, a_des)
+            e, J5, pe, ang = self._evaluate(q, p_des, a_des)
             err = pe + ang
             if err < best * 0.999:
                 best, stall = err, 0
@@ -432,17 +524,38 @@ class Robot:
                     break
         if not (math.isfinite(pe) and math.isfinite(ang)):  # cannot happen for finite q; belt and braces
             q = self.q_home.copy()
-            pe, ang = self._evaluate(q, p_des, a_des)
+            _, _, pe, ang = self._evaluate(q, p_des, a_des)
+        if q is q0:  # no step taken: the result is the caller's warm start, copied
+            q = q.copy()
         return IKResult(q, bool(pe <= tol and ang <= tol), pe, ang, it)
 
-    def _step(self, J5, e, z, A) -> np.ndarray:
-        """``z + J^T (J J^T + lambda^2 I)^-1 (e - J z)`` (Cholesky via LAPACK dposv)."""
+    def _posture(self, q: np.ndarray) -> np.ndarray:
+        """The null-space pull ``posture_gain (q_rest - q)`` on the revolute joints (the gantry's axes: none)."""
+        g = self.posture_gain
+        if g != self._wg_of:
+            self._wg, self._wg_of = self._posture_w * g, g
+        z = self.q_rest - q
+        z *= self._wg
+        return z
+
+    def _step(self, J5: np.ndarray, e, z) -> np.ndarray:
+        """``z + J^T (J J^T + lambda^2 I)^-1 (e - J z)`` (``z`` None: no posture term), the 5 x 5 solve by
+        Cholesky in floats (:func:`_solve_spd5`)."""
+        A = self._A
         np.matmul(J5, J5.T, out=A)
-        A += self._lam2I
-        _, y, info = self._dposv(A, e - J5 @ z)
-        if info != 0:  # not positive definite (cannot happen with lambda > 0): no step
-            return np.zeros_like(z)
-        return z + J5.T @ y
+        if z is None:
+            b = e
+        else:
+            e0, e1, e2, e3, e4 = e
+            j0, j1, j2, j3, j4 = np.matmul(J5, z, out=self._Jz).tolist()
+            b = (e0 - j0, e1 - j1, e2 - j2, e3 - j3, e4 - j4)
+        y = _solve_spd5(A.tolist(), b, self._lam2)
+        if y is None:  # not positive definite (cannot happen with lambda > 0): no step
+            return np.zeros(self.nq)
+        dq = np.dot(y, J5)
+        if z is not None:
+            np.add(z, dq, out=dq)
+        return dq
 
     def __repr__(self) -> str:
         return f"Robot({self.urdf_path.name}, nq={self.nq}, joints={', '.join(self.joint_names)})"

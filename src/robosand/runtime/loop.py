@@ -279,7 +279,8 @@ class OperatorLoop:
         rob = self.robot
         pos, axis = rob.pose_for_contact((st.px, st.py, st.pz), (st.nx, st.ny, st.nz), st.d_cmd, st.offsets)
         res = rob.ik(pos, axis, st.q)
-        st.ik_ok = bool(res.ok) and math.isfinite(float(res.q.sum()))
+        q = res.q
+        st.ik_ok = bool(res.ok) and math.isfinite(float(q @ q))  # finite only if every joint is
         st.in_ws = bool(rob.in_workspace(pos))
         action = st.dec.action if st.dec is not None else Action.NONE
         if action is Action.RETRACT or action is Action.STOP:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -101,11 +101,19 @@ class StrokeScript(ReArm):
     lead_in: float = 3.0
     settle: float = 0.3
 
+    _period_of: tuple = field(default=(), init=False, repr=False, compare=False)  # (amplitude, peak speed, period)
+
     @property
     def period(self) -> float:
+        A, v = self.amplitude, self.peak_speed
+        kept = self._period_of
+        if kept and kept[0] == A and kept[1] == v:  # polled every tick: the import and the call once
+            return kept[2]
         from ..scenarios import stroke_period
 
-        return stroke_period(self.amplitude, self.peak_speed)
+        T = stroke_period(A, v)
+        self._period_of = (A, v, T)
+        return T
 
     @property
     def t0(self) -> float:
@@ -116,15 +124,16 @@ class StrokeScript(ReArm):
         return self.t0 + self.periods * self.period
 
     def poll(self, t: float) -> TeleopInput:
-        A = self.amplitude
-        if t < self.lead_in:
+        A, lead_in = self.amplitude, self.lead_in
+        if t < lead_in:
             # displacement -A over lead_in: v = -(A / T)(1 - cos(2 pi t / T))
-            v = -(A / self.lead_in) * (1.0 - math.cos(2.0 * math.pi * t / self.lead_in))
+            v = -(A / lead_in) * (1.0 - math.cos(2.0 * math.pi * t / lead_in))
             return TeleopInput(t, v / self.max_speed, 0.0, 0.0)
-        if t < self.t0 or t >= self.t_end:
+        t0 = lead_in + self.settle
+        if t < t0 or t >= t0 + self.periods * self.period:
             return TeleopInput(t, 0.0, 0.0, 0.0)
         w = self.peak_speed / A
-        v = self.peak_speed * math.sin(w * (t - self.t0))
+        v = self.peak_speed * math.sin(w * (t - t0))
         return TeleopInput(t, v / self.max_speed, 0.0, self._rearm(t, self.trigger))
 
     def close(self) -> None:
