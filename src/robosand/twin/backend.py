@@ -138,10 +138,11 @@ class TwinBackend:
         tx, ty = self.torque_true
         if tx or ty:
             s = self._ft_sigma * self._R  # the torque channels' noise: the force's at the pad's rim
-            torque = np.array([tx + s * self._torque_noise(), ty + s * self._torque_noise(), 0.0])
+            tx, ty = tx + s * self._torque_noise(), ty + s * self._torque_noise()
         else:
-            torque = np.zeros(3)
-        return Wrench(t, np.array([0.0, 0.0, fz]), torque, self.seq, True, 0)
+            tx = ty = 0.0
+        ft = np.array((0.0, 0.0, fz, tx, ty, 0.0))  # one array a sample: the force and the torque are its halves
+        return Wrench(t, ft[:3], ft[3:], self.seq, True, 0)
 
     def tare(self) -> None:
         pass
