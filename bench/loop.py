@@ -3,7 +3,8 @@
 Targets: tick compute p99 <= 0.25 ms and period jitter p99 <= 0.2 ms at 500 Hz and 1 kHz in
 real time, with the MCAP run log on and off (the log's encoding and writing run in a writer
 process). Tick compute is input -> ... -> joint command (the controller's work); the twin's
-physics and the log are timed apart. Each real-time configuration runs ``--repeats`` times
+physics and the log are timed apart. The table also gives the loop thread's CPU time over the
+same span (p99): equal to the wall time unless the thread lost its core. Each real-time configuration runs ``--repeats`` times
 (default 3) and the table gives the median and the range; the machine's load average (1 min)
 before and after each run is printed, since the loop shares the cores with whatever else runs.
 
@@ -12,6 +13,8 @@ before and after each run is printed, since the loop shares the cores with whate
 
 ``--fifo`` runs the real-time loops under SCHED_FIFO 40 (as ``teleop --backend franka`` does,
 where the kernel permits it): what a loaded machine's other processes then take from the loop.
+``--calls`` counts the Python functions and builtins each stage calls per tick (simulated time); ``--cold`` times
+the stages in simulated time with the caches thrashed between ticks (the tick's own cost, load aside).
 ``--stages`` profiles the real-time tick at 1 kHz and 500 Hz with the log off and on: each stage's
 p50 / p99 in wall time and in the loop thread's CPU time (``time.thread_time_ns``), the tick compute
 (input read to joint command: what a real cell's loop pays before its command goes out), the
@@ -61,6 +64,7 @@ def one(rate, realtime, duration, log=False, busy=False, fifo=False):
 
         logger = RunLogger(Path(tempfile.mkdtemp()) / "run.mcap")
     run = build_twin_run(cfg, rate=rate, logger=logger)
+    cpu = _compute_cpu(run.loop) if realtime else None
     with loop_priority(LOOP_PRIORITY if (fifo and realtime) else None) as prio:
         t0 = time.perf_counter()
         s = run.loop.run(duration, realtime=realtime)
@@ -69,7 +73,27 @@ def one(rate, realtime, duration, log=False, busy=False, fifo=False):
         print("note: SCHED_FIFO not permitted here; the loop ran at normal priority", file=sys.stderr)
     if logger is not None:
         logger.close()
+    if cpu:
+        s["tick_cpu_p99_ms"] = float(np.percentile(np.asarray(cpu, dtype=float), 99) / 1e6)
     return s, wall
+
+
+def _compute_cpu(loop) -> list:
+    """The loop thread's CPU time (ns) over each tick's compute, its first stage's start to its command (two
+    ``time.thread_time_ns`` calls a tick, about 1 us): equal to the wall time unless the thread lost the core."""
+    out, t0 = [], [0]
+    sense, actuate = loop.sense, loop.actuate
+
+    def timed_sense(st):
+        t0[0] = time.thread_time_ns()
+        sense(st)
+
+    def timed_actuate(st):
+        actuate(st)
+        out.append(time.thread_time_ns() - t0[0])
+
+    loop.sense, loop.actuate = timed_sense, timed_actuate
+    return out
 
 
 # the map-aware law's targets as `teleop --mode map-aware` builds them (build_twin_run's arguments)
@@ -295,6 +319,9 @@ def main(argv=None):
     ap.add_argument("--busy-wait", action="store_true", help="also the busy-wait configurations")
     ap.add_argument("--fifo", action="store_true", help="real-time loops under SCHED_FIFO 40")
     ap.add_argument("--stages", action="store_true", help="only the per-stage profile of the real-time tick")
+    ap.add_argument("--calls", action="store_true", help="only the calls per tick and stage (simulated time, 1 kHz)")
+    ap.add_argument("--cold", action="store_true", help="only the stages' times in simulated time with the caches "
+                    "thrashed between ticks (500 Hz and 1 kHz)")
     ap.add_argument("--map-aware-rates", default="100", help="rates of the map-aware table (Hz, comma-separated; "
                     "'' to skip it)")
     ap.add_argument("--map-aware-duration", type=float, default=20.0)
@@ -304,6 +331,12 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.stages:
         stages_table(a)
+        return
+    if a.calls:
+        calls_table()
+        return
+    if a.cold:
+        cold_table(a)
         return
     if not a.map_aware_only:
         constant_mrr(a)
@@ -474,34 +507,127 @@ def stages_table(a) -> None:
                 print("  late ticks:", late_after(r, rate))
 
 
+def calls_table(rate: float = 1000.0, duration: float = 5.0) -> None:
+    """Per tick and stage of the constant-MRR stroke in simulated time: the Python functions and the builtins
+    (C functions and methods: ``tolist``, ``math.sqrt``, ...) it calls, counted with ``sys.setprofile``. Numpy's
+    ufuncs and operators (``+``, ``@``, ``np.matmul``) and pinocchio's functions are not builtins and are not
+    counted; the most called of the rest are listed."""
+    import collections
+
+    run = build_twin_run(Config(), rate=rate)
+    loop = run.loop
+    stages = STAGES[:6]
+    py = {s_: collections.Counter() for s_ in stages}
+    cc = {s_: collections.Counter() for s_ in stages}
+    cur = [stages[0]]
+
+    def prof(frame, event, arg):
+        if event == "call":
+            co = frame.f_code
+            py[cur[0]][f"{Path(co.co_filename).name}:{co.co_name}"] += 1
+        elif event == "c_call":
+            cc[cur[0]][getattr(arg, "__qualname__", str(arg))] += 1
+
+    for name in stages:
+        def counted(st, f=getattr(loop, name), name=name):
+            cur[0] = name
+            sys.setprofile(prof)
+            try:
+                f(st)
+            finally:
+                sys.setprofile(None)
+
+        setattr(loop, name, counted)
+    s = loop.run(duration, realtime=False)
+    n = s["ticks"]
+    rows = []
+    for name in stages:
+        p = sum(py[name].values()) / n - 1.0  # less the stage's own frame ...
+        c = sum(cc[name].values()) / n - 1.0  # ... and the profiler's switch-off
+        top = ", ".join(f"{k} {v / n:.1f}" for k, v in (py[name] + cc[name]).most_common(6) if v / n >= 0.5
+                        and not k.endswith(f":{name}") and k != "setprofile")
+        rows.append((name, f"{p:.1f}", f"{c:.1f}", top))
+    rows.append(("tick compute", f"{sum(float(r[1]) for r in rows):.1f}", f"{sum(float(r[2]) for r in rows):.1f}", ""))
+    print_table(f"Calls per tick, constant-MRR stroke, {rate:g} Hz, simulated time ({n} ticks)", rows,
+                ("stage", "Python calls", "builtin calls", "most called (per tick)"))
+
+
+def cold_stages(rate: float, duration: float) -> np.ndarray:
+    """Wall time (us) of each stage of the tick compute per tick, the constant-MRR stroke in simulated time with
+    the caches thrashed between ticks (8 MB read and some unrelated Python run, as a real-time loop's sleep on a
+    shared machine leaves them): the tick's own cost without the machine's other work in the numbers."""
+    import json
+
+    run = build_twin_run(Config(), rate=rate)
+    loop = run.loop
+    n = int(duration * rate) + int(rate) + 16
+    T = np.zeros((n, 6))
+    k = [0]
+    big = np.ones(1 << 20)
+    junk = {"a": list(range(200)), "b": {str(i): 0.5 * i for i in range(100)}}
+    for j, name in enumerate(STAGES[:6]):
+        def timed(st, f=getattr(loop, name), j=j):
+            t0 = time.perf_counter_ns()
+            f(st)
+            T[k[0], j] = time.perf_counter_ns() - t0
+
+        setattr(loop, name, timed)
+    tick = loop.tick
+
+    def thrashed(st):
+        big.sum()
+        json.dumps(junk)
+        sorted(junk["b"].items())
+        ok = tick(st)
+        k[0] = min(k[0] + 1, n - 1)
+        return ok
+
+    loop.tick = thrashed
+    loop.run(duration, realtime=False)
+    return T[:k[0]] / 1e3
+
+
+def cold_table(a) -> None:
+    rows = []
+    for rate in (500.0, 1000.0):
+        runs = [cold_stages(rate, 6.0) for _ in range(a.repeats)]
+        for j, name in enumerate((*STAGES[:6], "tick compute")):
+            x = [r.sum(1) if j == 6 else r[:, j] for r in runs]
+            rows.append((f"{rate:g} Hz", name, _med([np.median(v) for v in x]), _med([np.percentile(v, 90) for v in x]),
+                         _med([np.percentile(v, 99) for v in x])))
+    print_table(f"The tick's stages in simulated time, caches thrashed between ticks (us; median (range) of {a.repeats} "
+                "runs of 6 s)", rows, ("rate", "stage", "p50", "p90", "p99"))
+
+
 def constant_mrr(a):
     rows = []
     for rate in (100.0, 500.0, 1000.0):
         s, wall = one(rate, False, a.duration)
-        rows.append((f"{rate:g} Hz, simulated time", f"{s['tick_compute_p99_ms']:.3f}", "-", "-",
+        rows.append((f"{rate:g} Hz, simulated time", f"{s['tick_compute_p99_ms']:.3f}", "-", "-", "-",
                      f"{1e3 * wall / s['ticks']:.3f}", f"{s['force_tracking_rmse_n']:.3f}", "-"))
     configs = [(500.0, False, False), (500.0, True, False), (1000.0, False, False), (1000.0, True, False)]
     if a.busy_wait:
         configs += [(500.0, True, True), (1000.0, True, True)]
     for rate, log, busy in configs:
-        comp, jit, over, per_tick, rmse, loads = [], [], [], [], [], []
+        comp, cpu, jit, over, per_tick, rmse, loads = [], [], [], [], [], [], []
         for _ in range(a.repeats):
             l0 = os.getloadavg()[0]
             s, wall = one(rate, True, a.duration, log, busy, a.fifo)
             loads.append((l0, os.getloadavg()[0]))
             comp.append(s["tick_compute_p99_ms"])
+            cpu.append(s.get("tick_cpu_p99_ms", float("nan")))
             jit.append(s["period_jitter_p99_ms"])
             over.append(s["overruns"])
             per_tick.append(1e3 * wall / s["ticks"])
             rmse.append(s["force_tracking_rmse_n"])
         load = f"{min(min(x) for x in loads):.1f}-{max(max(x) for x in loads):.1f}"
         rows.append((f"{rate:g} Hz, real time{', busy-wait' if busy else ''}{' + MCAP log' if log else ''}",
-                     _med(comp), _med(jit), f"{int(np.median(over))}", _med(per_tick), _med(rmse), load))
+                     _med(comp), _med(cpu), _med(jit), f"{int(np.median(over))}", _med(per_tick), _med(rmse), load))
     print_table(f"Operator loop on the twin: the stroke in constant-MRR mode ({a.duration:g} s; real time"
                 f"{' under SCHED_FIFO' if a.fifo else ''}: "
                 f"median (range) of {a.repeats} runs)", rows,
-                ("run", "tick compute p99 (ms)", "period jitter p99 (ms)", "overruns", "wall per tick (ms)",
-                 "force RMSE (N)", "load avg (1 min)"))
+                ("run", "tick compute p99 (ms)", "its thread CPU p99 (ms)", "period jitter p99 (ms)", "overruns",
+                 "wall per tick (ms)", "force RMSE (N)", "load avg (1 min)"))
 
 
 if __name__ == "__main__":
