@@ -267,6 +267,11 @@ class Robot:
         self._oRxy_T = self._oR[:, :2].T
         self._A = np.zeros((5, 5))
         self._Jz = np.zeros(5)
+        # rows 0-4: the task Jacobian at the last joints evaluated, row 5: the posture term of the step being made,
+        # so that one product gives J J^T and J z together
+        self._JZ = np.zeros((6, self.nq))
+        self._JZ5, self._Z = self._JZ[:5], self._JZ[5]
+        self._G = np.zeros((6, 5))
         self._lam2 = self.damping ** 2
         self._wg = self._wg_of = None
 
@@ -397,7 +402,7 @@ class Robot:
         else:
             J = self._pin.computeFrameJacobian(self.model, self.data, q, self._fid, self._lwa)
             np.copyto(self._S_axes, self._oRxy_T)  # the pad's x and y axes at q, as rows
-            J5 = np.matmul(self._S, J)
+            J5 = np.matmul(self._S, J, out=self._JZ5)
             p, R = self._op.tolist(), self._oR.tolist()
             self._key_J, self._pJ, self._RJ, self._J5 = key, p, R, J5
             px, py, pz = p
@@ -534,22 +539,25 @@ class Robot:
         g = self.posture_gain
         if g != self._wg_of:
             self._wg, self._wg_of = self._posture_w * g, g
-        z = self.q_rest - q
+        z = np.subtract(self.q_rest, q, out=self._Z)
         z *= self._wg
         return z
 
     def _step(self, J5: np.ndarray, e, z) -> np.ndarray:
         """``z + J^T (J J^T + lambda^2 I)^-1 (e - J z)`` (``z`` None: no posture term), the 5 x 5 solve by
         Cholesky in floats (:func:`_solve_spd5`)."""
-        A = self._A
-        np.matmul(J5, J5.T, out=A)
         if z is None:
-            b = e
+            A, b = np.matmul(J5, J5.T, out=self._A).tolist(), e
         else:
+            if J5 is self._JZ5 and z is self._Z:  # J and z are rows of one array: J J^T and J z in one product
+                A = np.matmul(self._JZ, J5.T, out=self._G).tolist()
+                j0, j1, j2, j3, j4 = A.pop()
+            else:
+                A = np.matmul(J5, J5.T, out=self._A).tolist()
+                j0, j1, j2, j3, j4 = np.matmul(J5, z, out=self._Jz).tolist()
             e0, e1, e2, e3, e4 = e
-            j0, j1, j2, j3, j4 = np.matmul(J5, z, out=self._Jz).tolist()
             b = (e0 - j0, e1 - j1, e2 - j2, e3 - j3, e4 - j4)
-        y = _solve_spd5(A.tolist(), b, self._lam2)
+        y = _solve_spd5(A, b, self._lam2)
         if y is None:  # not positive definite (cannot happen with lambda > 0): no step
             return np.zeros(self.nq)
         dq = np.dot(y, J5)
