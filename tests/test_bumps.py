@@ -104,14 +104,17 @@ def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at)
     assert r["info"]["coverages"] == max(2, math.ceil(e["peak_depth_m"] / per - 1e-9)) == e["coverages_planned"]
 
 
-def test_a_move_between_coverages_takes_no_forecast_time():
+@pytest.mark.parametrize("moves", [False, True], ids=["no-move-layer", "move-layer"])
+def test_a_move_between_coverages_takes_no_lane_time(moves):
     """The raster's diagonal move from one coverage to the next is no lane of the forecast: the time spent on it leaves
     the forecast's remainder alone. On a 3-coverage raster (the default bump's), once the pad has run coverages 1 and 2
     and both moves, the time the field still counts on along x is the third coverage's own forecast
     (``raster_forecast(3) - raster_forecast(2)``, an independent computation) in every cell of the part's core (5 cm
     inside the lane ends, where the pad runs at the plan's speed). Booked to the nearest layer (-x, its tie), the moves
     took 21 % of it (11.9 s of 15.1 s in the core, whole cells along the diagonal): the re-plan then counted on less
-    sanding along x than the third coverage made, and its guard cut through the slow loop (docs/target.md, "Bumps")."""
+    sanding along x than the third coverage made, and its guard cut through the slow loop (docs/target.md, "Bumps").
+    With the moves in the forecast (``moves``) they are booked to their own layer, and after both its time along the
+    diagonal is used up (the path ran it at the plan's speed)."""
     import numpy as np
 
     from robosand.config import load_config
@@ -126,7 +129,8 @@ def test_a_move_between_coverages_takes_no_forecast_time():
     cg, _ = coarse_of(sc.grid, R / 4)
 
     def fc(n):
-        return raster_forecast(cg, i["center"], i["half"], i["lane"], i["speed"], n, by_direction=True, lanes=True)
+        return raster_forecast(cg, i["center"], i["half"], i["lane"], i["speed"], n, by_direction=True, lanes=True,
+                               moves=moves)
 
     F = ForceField(cg, fc(3), R=R, max_force=35.0, used_radius=R / 4, along_lanes=True)
     v, t = p.velocity, p.t
@@ -141,3 +145,45 @@ def test_a_move_between_coverages_takes_no_forecast_time():
     left, third = F.tau_rem()[:2][:, core], (fc(3).time - fc(2).time)[:2][:, core]
     assert left.sum() == pytest.approx(third.sum(), rel=1e-3)  # 15.147 s both (11.889 s with the moves booked)
     assert np.abs(left - third).max() <= 0.01 * third.max()  # cell by cell (3e-5 s of 0.107 s)
+    if moves:  # the move layer: both moves run, its time in the core used up (the path crosses it at the plan's speed)
+        assert len(F.directions) == 5
+        mv, rem = fc(3).time[4][core], F.tau_rem()[4][core]
+        assert rem.sum() <= 0.02 * mv.sum()
+
+
+def test_the_moves_forecast_lies_on_their_line():
+    """The raster's moves between coverages in the forecast (``moves``): one layer for the diagonal from the last lane
+    of one coverage to the first of the next (an odd number of lanes), holding ``length / speed`` for each move (the
+    length from the raster's geometry, written here) with its time on the line itself (each cell's time-weighted
+    distance from the line within a cell's width, the centroid on it); the lanes' layers unchanged. With an even number
+    of lanes the move runs along an edge, a lane's direction: no layer added."""
+    import numpy as np
+
+    from robosand.depthmap.forecast import raster_forecast
+    from robosand.removal import Grid
+
+    for (cx, cy), half, cov in (((0.0, 0.0), 0.18, 3), ((0.05, 0.03), 0.12, 4), ((-0.04, 0.025), 0.135, 3), ((0.02, -0.01), 0.1, 3)):
+        g = Grid(cx - 0.2, cy - 0.2, 0.004, 101, 101)
+        a = raster_forecast(g, (cx, cy), half, 0.03, 0.15, cov, by_direction=True, lanes=True, moves=True)
+        b = raster_forecast(g, (cx, cy), half, 0.03, 0.15, cov, by_direction=True, lanes=True)
+        assert np.array_equal(a.time[:4], b.time)
+        n = int(2 * half / 0.03 + 1e-9) + 1
+        if n % 2 == 0:
+            assert len(a.directions) == 4
+            continue
+        e = (n - 1) / 2 * 0.03  # the outer lanes' offset: the moves from (half, e) to (-e, -half), (e, half) to (-half, -e)
+        L = math.hypot(half + e, half + e)
+        assert a.directions[4] == pytest.approx((-1 / math.sqrt(2), -1 / math.sqrt(2)), abs=1e-6)
+        assert a.time[4].sum() == pytest.approx((cov - 1) * L / 0.15, rel=1e-9)
+        X, Y = np.meshgrid(g.x - cx, g.y - cy)
+        ux, uy = a.directions[4]
+        d1 = (X - half) * uy - (Y - e) * ux  # signed distances from the moves' lines (through (half, e), (e, half))
+        d2 = (X - e) * uy - (Y - half) * ux
+        w = a.time[4]
+        one = abs(half - e) < 1e-12  # the outer lanes on the square's edge: both moves on one line
+        for d, near in (((d1, True),) if one else ((d1, np.abs(d1) <= np.abs(d2)), (d2, np.abs(d2) < np.abs(d1)))):
+            wn = w * near
+            assert wn.sum() == pytest.approx(w.sum() * (1.0 if one else 0.5), rel=0.02)  # each move its share
+            assert abs((wn * d).sum() / wn.sum()) <= 0.05 * g.dx  # the centroid on its line
+            assert (wn * np.abs(d)).sum() / wn.sum() <= 0.5 * g.dx  # and the time on it (bilinear: within a cell)
+

@@ -21,7 +21,7 @@ import numpy as np
 from ..removal import Grid
 from ..scenarios import stroke_period
 
-__all__ = ["Forecast", "as_forecast", "raster_forecast", "raster_lanes", "stroke_forecast", "stroke_speed", "coarse_of",
+__all__ = ["Forecast", "as_forecast", "raster_forecast", "raster_lanes", "raster_moves", "stroke_forecast", "stroke_speed", "coarse_of",
            "block_mean", "AXES"]
 
 AXES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))  # +x, -x, +y, -y
@@ -98,8 +98,43 @@ def _on_lines(coord: np.ndarray, x0: float, d: float, lines: np.ndarray) -> np.n
     return w
 
 
+def raster_moves(center, half: float, lane: float, coverages: int) -> list:
+    """The raster's moves between coverages (:func:`~.paths.raster_path`): ``(start, end)`` pairs (m), from the
+    last lane's end of each coverage to the first lane's start of the next."""
+    cx, cy = float(center[0]), float(center[1])
+    offs = raster_lanes(half, lane)
+    b = half if (offs.size - 1) % 2 == 0 else -half  # where the last lane of a coverage ends
+    out = []
+    for c in range(coverages - 1):
+        if c % 2 == 0:  # x lanes, then y lanes from -half
+            out.append(((cx + b, cy + offs[-1]), (cx + offs[0], cy - half)))
+        else:
+            out.append(((cx + offs[-1], cy + b), (cx - half, cy + offs[0])))
+    return out
+
+
+def _on_segment(grid: Grid, a, b, speed: float) -> np.ndarray:
+    """``1 / speed`` per metre of the segment ``a -> b`` laid on the grid's cells (bilinear, so that its centroid is
+    on the line), s per cell."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    L = float(np.hypot(*(b - a)))
+    n = max(1, int(math.ceil(8 * L / grid.dx)))
+    s = (np.arange(n) + 0.5) / n
+    p = a[None] + s[:, None] * (b - a)[None]
+    out = np.zeros(grid.shape)
+    fx, fy = (p[:, 0] - grid.x0) / grid.dx, (p[:, 1] - grid.y0) / grid.dx
+    ix, iy = np.floor(fx).astype(int), np.floor(fy).astype(int)
+    ax, ay = fx - ix, fy - iy
+    w = L / n / speed
+    for dx_, dy_, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)), (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
+        i, j = ix + dx_, iy + dy_
+        ok = (i >= 0) & (i < grid.nx) & (j >= 0) & (j < grid.ny)
+        np.add.at(out, (j[ok], i[ok]), w * ww[ok])
+    return out
+
+
 def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, coverages: int, *,
-                    by_direction: bool = False, lanes: bool = False):
+                    by_direction: bool = False, lanes: bool = False, moves: bool = False):
     """Pad-centre time per cell (s) of a raster plan: ``coverages / (lane speed)`` per m^2 over the square.
 
     A raster of lanes ``lane`` apart at ``speed`` spends ``1 / (lane speed)`` seconds per
@@ -112,6 +147,9 @@ def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, 
     lane of a coverage toward +x or +y and the next back) instead of spread evenly between them, and the
     :class:`Forecast` keeps the plan (``lanes``), so that a coarser grid lays the lanes on its own cells the
     same way (:class:`~.choice.FieldChoice`): a curved part's contact (docs/target.md "Curved parts").
+    With ``lanes`` and ``moves`` the moves between coverages (:func:`raster_moves`) more than 30 degrees off every
+    lane get layers of their own, one per direction, their time (``1 / speed`` per metre) laid on their own line:
+    the plan then plans the field the pad reads along them and counts what they sand (docs/target.md "Bumps").
     """
     cx, cy = float(center[0]), float(center[1])
     d = grid.dx
@@ -135,7 +173,22 @@ def raster_forecast(grid: Grid, center, half: float, lane: float, speed: float, 
                 layers[3] += oy[:, None] * wx[1::2].sum(0)[None, :] / speed
         plan = {"center": (cx, cy), "half": float(half), "lane": float(lane), "speed": float(speed),
                 "coverages": int(coverages)}
-        return Forecast(layers, AXES, plan) if by_direction else layers.sum(0)
+        dirs = list(AXES)
+        if moves:
+            plan["moves"] = True
+            extra = []
+            for a, b in raster_moves((cx, cy), half, lane, coverages):
+                u = np.subtract(b, a) / max(float(np.hypot(*np.subtract(b, a))), 1e-300)
+                if max(abs(u[0]), abs(u[1])) >= math.cos(math.radians(30.0)):
+                    continue  # along a lane's direction: read (and booked) as that lane's layer
+                key = (round(float(u[0]), 6), round(float(u[1]), 6))
+                if key not in dirs:
+                    dirs.append(key)
+                    extra.append(np.zeros(grid.shape))
+                extra[dirs.index(key) - len(AXES)] += _on_segment(grid, a, b, speed)
+            if extra:
+                layers = np.concatenate([layers, np.stack(extra)])
+        return Forecast(layers, tuple(dirs), plan) if by_direction else layers.sum(0)
     per = oy[:, None] * ox[None, :] / (lane * speed)  # one coverage
     if not by_direction:
         return coverages * per

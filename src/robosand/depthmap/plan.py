@@ -37,7 +37,10 @@ A :class:`Forecast` splits the time by the direction of motion (a raster's +x, -
 +y, -y lanes) and the field has one layer ``g_l`` per direction, all adding to the
 one removal, ``Phi g = rho K * sum_l M(tau_rem,l) g_l``; each layer's slew penalty
 acts along its own direction only. With the time on the raster's lanes (``along_lanes``), each layer's
-field is interpolated along its lanes only: the pad centre never reads it between them.
+field is interpolated along its lanes only: the pad centre never reads it between them. A raster's moves between
+coverages, off every lane, have layers of their own (their time on their line, :func:`~.forecast.raster_forecast`
+with ``moves``), interpolated both ways and slew-penalised along both axes: the plan then plans what the pad reads
+on a move and its prediction counts what the move sands.
 
 On a curved part ``K`` is the pad's contact footprint on the part's shape (the relative pressure
 of :func:`~robosand.removal.contact_footprint`, normalized as the flat disk's), taken where the
@@ -65,6 +68,11 @@ from ..removal import Grid, RemovalMap, pad_kernel
 from .forecast import as_forecast
 
 __all__ = ["ForceField", "FieldChoice"]
+
+def _oblique(d) -> bool:
+    """A direction off both axes (a raster's move between coverages), not a lane's."""
+    return abs(d[0]) > 1e-6 and abs(d[1]) > 1e-6
+
 
 class _Conv:
     """Same-size 2-D convolution with a fixed symmetric kernel, by cached real FFTs."""
@@ -168,7 +176,8 @@ class ForceField:
         self.directions = tuple(None if d is None else (float(d[0]), float(d[1])) for d in fc.directions)
         self.tau_tot = np.asarray(fc.time, dtype=float)
         # layers along one axis measure their used share together
-        key = ["any%d" % i if d is None else ("x" if abs(d[0]) >= abs(d[1]) else "y")
+        # (a layer off both axes, a raster's move between coverages, measures its own)
+        key = ["any%d" % i if d is None else "d%d" % i if _oblique(d) else ("x" if abs(d[0]) >= abs(d[1]) else "y")
                for i, d in enumerate(self.directions)]
         self._groups = [[i for i, k in enumerate(key) if k == kk] for kk in dict.fromkeys(key)]
         self._uexp_tot = [uconv(self.tau_tot[g].sum(axis=0)) for g in self._groups]
@@ -197,7 +206,7 @@ class ForceField:
         # direction is interpolated along it and not across (the mass stencil on its axis alone)
         self._axes = None
         if along_lanes:
-            ax = ["xy" if d is None else ("x" if abs(d[0]) >= abs(d[1]) else "y") for d in self.directions]
+            ax = ["xy" if d is None or _oblique(d) else ("x" if abs(d[0]) >= abs(d[1]) else "y") for d in self.directions]
             self._axes = [[i for i, a in enumerate(ax) if a == k] for k in ("x", "y", "xy")]
 
     @staticmethod
@@ -382,17 +391,24 @@ class ForceField:
         return self.g
 
     def _slew_sets(self):
-        """Layers penalised together: ``(layers, axis, signs)``; ``signs`` None for either way (any direction)."""
+        """Layers penalised together: ``(layers, axis, signs, scale)``; ``signs`` None for either way (any
+        direction). A layer off both axes (direction ``u``) is penalised along both, each cell-to-cell step against
+        ``scale = 1 / (|u_x| + |u_y|)`` of the loop's: the change the pad meets along ``u`` is then within the
+        loop's."""
         sets = []
         anyl = [i for i, d in enumerate(self.directions) if d is None]
         for ax in (0, 1):
             if anyl:
-                sets.append((self._index(anyl), ax, None))
+                sets.append((self._index(anyl), ax, None, 1.0))
             lay = [i for i, d in enumerate(self.directions)
-                   if d is not None and (abs(d[0]) >= abs(d[1])) == (ax == 1)]
+                   if d is not None and not _oblique(d) and (abs(d[0]) >= abs(d[1])) == (ax == 1)]
             if lay:  # axis 1 is x (columns), axis 0 is y (rows)
                 sg = [math.copysign(1.0, self.directions[i][0 if ax == 1 else 1]) for i in lay]
-                sets.append((self._index(lay), ax, np.array(sg)[:, None, None]))
+                sets.append((self._index(lay), ax, np.array(sg)[:, None, None], 1.0))
+            for i, d in enumerate(self.directions):
+                if d is not None and _oblique(d):
+                    sets.append((slice(i, i + 1), ax, np.array([math.copysign(1.0, d[0 if ax == 1 else 1])])[:, None, None],
+                                 1.0 / (abs(d[0]) + abs(d[1]))))
         return sets
 
     @staticmethod
@@ -406,21 +422,21 @@ class ForceField:
             self._sets = self._slew_sets()
         out = np.zeros_like(g)
         fs = self.slew_step(g)  # each cell's step at its own level; a pair allows the lesser of its two
-        rs = self.rise_step(g) if any(sg is not None for _, _, sg in self._sets) else None
-        for lay, ax, sgn in self._sets:
+        rs = self.rise_step(g) if any(sg is not None for _, _, sg, _ in self._sets) else None
+        for lay, ax, sgn, sc in self._sets:
             def along(a):  # the layers' cells with the penalised axis last (a view)
                 return np.moveaxis(a[lay], ax + 1, -1)
 
             gl = along(g)
             fl = along(fs)
-            fc = np.minimum(fl[..., :-1], fl[..., 1:])
+            fc = sc * np.minimum(fl[..., :-1], fl[..., 1:])
             dd = gl[..., 1:] - gl[..., :-1]  # change from a cell to the next one up the axis
             if sgn is None:
                 ex = np.sign(dd) * np.maximum(np.abs(dd) - fc, 0.0)
             else:
                 rl = along(rs)
                 m = sgn * dd  # the change the moving pad meets
-                ex = sgn * (np.maximum(m - np.minimum(rl[..., :-1], rl[..., 1:]), 0.0) - np.maximum(-m - fc, 0.0))
+                ex = sgn * (np.maximum(m - sc * np.minimum(rl[..., :-1], rl[..., 1:]), 0.0) - np.maximum(-m - fc, 0.0))
             o = along(out)  # a view of out for consecutive layers (written in place), else a copy
             o[..., 1:] += ex
             o[..., :-1] -= ex

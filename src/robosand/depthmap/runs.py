@@ -188,7 +188,7 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
         resp = measure_response(loop if model_loop is None else model_loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
         forecast = sc.forecast
         if sc.path.kind == "raster" and forecast is not None:  # the plan's time on its lanes, where the field is read
-            forecast = plan_forecast(sc.grid, sc.path.info)
+            forecast = plan_forecast(sc.grid, sc.path.info, moves=surface is None)
         law = MapAwareLaw.from_config(cfg, sc.target, forecast=forecast, response=resp, plan_speed=sc.plan_speed,
                                       max_force=max_force, tolerance=tolerance, share=share, exact=exact,
                                       k_p=know.k_p, surface=surface, pad_stiffness=pad_stiffness, **(law_kw or {}))

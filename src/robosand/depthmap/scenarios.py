@@ -191,13 +191,14 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
                                                    path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
 
 
-def plan_forecast(grid: Grid, plan: dict):
+def plan_forecast(grid: Grid, plan: dict, *, moves: bool = False):
     """The map-aware law's forecast of a raster's plan (``center``, ``half``, ``lane``, ``speed``, ``coverages``):
     its time on the plan's lanes, by direction (:func:`.forecast.raster_forecast` with ``lanes``), where the
     pad centre reads the field (docs/target.md, "Bumps"; a curved part's narrow contact: "Curved parts").
-    One rule for ``simulate target`` and the live operator loop."""
+    One rule for ``simulate target`` and the live operator loop. With ``moves`` (a flat part) the moves between
+    coverages get layers of their own (:func:`.forecast.raster_forecast`)."""
     return raster_forecast(grid, plan["center"], plan["half"], plan["lane"], plan["speed"], plan["coverages"],
-                           by_direction=True, lanes=True)
+                           by_direction=True, lanes=True, moves=moves)
 
 
 def raster_coverages(cfg: Config, target: TargetMap, half: float, lane: float, speed: float, *, know,
