@@ -23,7 +23,8 @@ import pytest
 from odd_twin import odd_toml
 
 # (height, sigma, centre) on the odd twin's profile (seed 3), measured law / optimum / loop optimum (um), on the 2
-# coverages the raster makes: the shallower bump 0.135 / 0.082 / 0.086 (1.64x); the off-centre 30 um / 45 mm bump at
+# coverages the raster makes: the shallower bump 0.125 / 0.082 / 0.086 (1.51x; 0.135 before the moves between coverages
+# were in the forecast); the off-centre 30 um / 45 mm bump at
 # (-40, 25) mm 0.397 / 0.352 / 0.368 (1.13x); the sharper bump, narrower than the pad, 2.412 / 2.215 / 2.334 (1.09x:
 # the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all within 2x on this
 # twin (docs/target.md, "Bumps"); on the default twin two miss, one of them recorded below
