@@ -229,28 +229,33 @@ class FieldChoice:
                 return f
             f = min(f, memory_bound(room, self._tol, a, b))
         if self.response is not None:
+            from .guard import fall_times
+
+            # the look-ahead's times, the guard's and the field brake's alike (every half plan cell)
+            tj = fall_times(self.response, f_prev, math.hypot(vx, vy), s.dt, self.plan_cell / 2.0)
             stride = max(1, int(round(self.R / 16.0 / estimate.grid.dx)))
             lower = lambda px, py: estimate.room_lower(self._ceiling, px, py, stride, peak=self._guard_peak)  # noqa: E731
             rooms = (lambda px, py: estimate.rooms(self._ceiling, px, py, stride, self._guard_K, self._guard_peak)) \
                 if self._guard_K is not None else None
             f = min(f, brake_bound(lambda px, py: self._room(estimate, px, py, stride), self.response, f_prev,
                                    x, y, vx, vy, a, s.dt, self._tol, self.max_force, self.plan_cell / 2.0,
-                                   lower_at=lower, cap=f, rooms_at=rooms))
+                                   lower_at=lower, cap=f, rooms_at=rooms, tj=tj))
             if self.field_brake:
-                f = min(f, self._field_brake(x, y, vx, vy, s.dt, f_prev, f))
+                f = min(f, self._field_brake(x, y, vx, vy, s.dt, f_prev, f, tj))
         return f
 
     def _field_brake(self, x: float, y: float, vx: float, vy: float, dt: float, f_prev: float,
-                     cap: float = math.inf) -> float:
+                     cap: float = math.inf, tj=False) -> float:
         """The largest force now from which the loop's fastest fall meets the field ahead: the field ``g_j`` at the
         positions ``p + u t_j`` the pad reaches (constant velocity, every half plan cell) while the force could still
         be falling from ``f_prev``, ``F <= fall_level(fall_time(g_j) - t_j)`` (as :func:`.guard.brake_bound` does
         with the guard's room). Every term is at least ``fall_level(fall_time(0) - t_1)``: a ``cap`` at or below
-        that returns at once (the bound cannot bring it lower)."""
+        that returns at once (the bound cannot bring it lower). ``tj``: those times, if the caller has them."""
         from .guard import fall_cap, fall_times
 
         r = self.response
-        tj = fall_times(r, f_prev, math.hypot(vx, vy), dt, 0.5 * self.plan_cell)
+        if tj is False:
+            tj = fall_times(r, f_prev, math.hypot(vx, vy), dt, 0.5 * self.plan_cell)
         if tj is None or cap <= float(fall_cap(r, 0.0, tj[0])):
             return math.inf
         gj = np.minimum(self.field.at_many(x + vx * tj, y + vy * tj, vx, vy), self.max_force)

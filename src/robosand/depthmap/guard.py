@@ -90,6 +90,33 @@ def pressed(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: int
     return got[1:]
 
 
+_OFFSETS: dict = {}  # pressed_offsets' answers, by the same keys and the arrays' row strides
+
+
+def pressed_offsets(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: int, peak: float | None,
+                    strides: tuple):
+    """The cells of :func:`pressed` as offsets from the window's first cell in arrays whose rows are ``strides``
+    cells apart (one int64 array per stride), and the footprint at them (a 1-D array, the same order); None when none
+    is pressed. Kept per footprint, layout and strides: a look-up at a position is then a ``take`` of the pressed
+    cells (:meth:`~.removed.RemovalEstimate.rooms`)."""
+    key = (id(weight), peak, step, ix.tobytes(), iy.tobytes(), strides)
+    got = _OFFSETS.get(key)
+    if got is None or got[0]() is not weight:
+        import weakref
+
+        under, W, box = pressed(weight, ix, iy, shape, step, peak)
+        if box is None:
+            got = (weakref.ref(weight), None)
+        else:
+            pr, pc = np.nonzero(under)
+            r, c = step * (box[0].start + pr), step * (box[1].start + pc)
+            got = (weakref.ref(weight), (tuple(r * int(S) + c for S in strides), W[pr, pc]))
+        if len(_OFFSETS) >= 256:
+            _OFFSETS.clear()
+        _OFFSETS[key] = got
+    return got[1]
+
+
 def _pressed(weight: np.ndarray, ix: np.ndarray, iy: np.ndarray, shape, step: int, peak: float | None):
     """``(a weak reference to weight, the window's pressed cells, the footprint there (1 elsewhere), the box of the
     window's cells around them (None: none pressed))``, the last three over that box, for a window whose cells fall on the footprint's cells ``iy x ix``. A window's layout repeats from tick to tick
@@ -186,7 +213,7 @@ def memory_bound(room: float, tolerance: float, a: float, b: float) -> float:
 
 def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float, vy: float, a: float, dt: float,
                 tolerance: float, max_force: float, spacing: float, *, lower_at=None, cap: float = math.inf,
-                rooms_at=None) -> float:
+                rooms_at=None, tj=None) -> float:
     """The largest force now from which the loop's fastest fall still meets the guard ahead.
 
     ``room_at(x, y)``: the guard's room at a pad position (None off the map). The bound
@@ -202,11 +229,14 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
 
     ``rooms_at(xs, ys)``: the rooms at many positions at once, NaN where it does not say (then ``room_at`` is asked):
     the same rooms, fewer calls.
+
+    ``tj``: the look-ahead's times (:func:`fall_times` with these arguments), if the caller has them.
     """
-    tj = fall_times(response, f_prev, math.hypot(vx, vy), dt, spacing) if a > 0 else None
     if tj is None:
+        tj = fall_times(response, f_prev, math.hypot(vx, vy), dt, spacing) if a > 0 else None
+    if tj is None or not a > 0:
         return math.inf
-    look = range(tj.size)
+    look = np.arange(tj.size)
     known_least = math.inf  # the least term of the positions whose bound settles them (module docstring)
     if lower_at is not None:
         lb = np.asarray(lower_at(x + vx * tj, y + vy * tj), dtype=float)
@@ -218,24 +248,18 @@ def brake_bound(room_at, response, f_prev: float, x: float, y: float, vx: float,
         if settled.any():
             known_least = float(np.min(term[settled]))
             look = np.flatnonzero(~settled)
-    bounds = np.full(tj.size, math.inf)
-    look = np.asarray(look, dtype=np.int64)
-    known = np.full(look.size, np.nan)
-    if rooms_at is not None and look.size:
-        known = np.asarray(rooms_at(x + vx * tj[look], y + vy * tj[look]), dtype=float)
-    for i, r in zip(look.tolist(), known.tolist()):
-        if r == r:
-            room = r
-        else:
-            t = tj[i]
-            room = room_at(x + vx * t, y + vy * t)
-        if room is not None:
-            bounds[i] = max((room + tolerance) / a, 0.0)
-    ok = np.isfinite(bounds)
-    if not ok.any():
+    if not look.size:
         return known_least
-    gb = np.minimum(bounds[ok], max_force)
-    return min(float(np.min(fall_cap(response, gb, tj[ok]))), known_least)
+
+    # the terms the rooms give at the positions looked up (inf where none: off the map, a NaN room)
+    px, py = x + vx * tj[look], y + vy * tj[look]
+    known = np.asarray(rooms_at(px, py), dtype=float) if rooms_at is not None else np.full(look.size, np.nan)
+    for k in np.flatnonzero(known != known).tolist():
+        room = room_at(float(px[k]), float(py[k]))
+        known[k] = math.nan if room is None else room
+    term = fall_cap(response, np.minimum(np.maximum((known + tolerance) / a, 0.0), max_force), tj[look])
+    term[known != known] = math.inf
+    return min(float(np.min(term)), known_least)
 
 
 def fall_times(response, f_prev: float, speed: float, dt: float, spacing: float):

@@ -460,6 +460,13 @@ class ForceField:
         fx, fy = (np.asarray(xs, dtype=float) - g.x0) / g.dx, (np.asarray(ys, dtype=float) - g.y0) / g.dx
         ix, iy = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
         ax, ay = fx - ix, fy - iy
+        if ix.size and ix.min() >= 0 and ix.max() < g.nx - 1 and iy.min() >= 0 and iy.max() < g.ny - 1:
+            # every point's four cells on the grid: the same sums, in the same order, from the layer's flat cells
+            f, k, bx, by = gl.reshape(-1), iy * g.nx + ix, 1 - ax, 1 - ay
+            s = 0.0 + bx * by * f.take(k)
+            s += ax * by * f.take(k + 1)
+            s += bx * ay * f.take(k + g.nx)
+            return s + ax * ay * f.take(k + g.nx + 1)
         s = np.zeros(fx.shape)
         for dx_, dy_, ww in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)), (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
             i, j = ix + dx_, iy + dy_

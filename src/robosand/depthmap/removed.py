@@ -16,7 +16,7 @@ import numpy as np
 from ..control.laws import LawInput
 from ..model import mean_velocity, mean_velocity_simple, pad_area, removal_rate
 from ..removal import RemovalMap, tick_depth
-from .guard import RoomBound, pressed  # (at import: a function's own import is ~2 us on each tick's call)
+from .guard import RoomBound, pressed_offsets  # (at import: a function's own import is ~2 us on each tick's call)
 from .maps import TargetMap
 
 __all__ = ["RemovalEstimate"]
@@ -167,33 +167,69 @@ class RemovalEstimate:
             return w
         return out
 
+    # a pad this far (in cells) from a cell's edge has its window's cells on the footprint's cells at their plain
+    # offsets (least_room's rounding of each cell's offset cannot go the other way: its round-off is ~1e-13 cells)
+    _edge_margin = 1e-6
+
+    def _layout(self, ceiling: np.ndarray, step: int, weight: np.ndarray, peak: float):
+        """``((ceiling's offsets, the depth buffer's offsets), the footprint there)`` of the cells the footprint presses
+        in a whole window at every ``step``-th cell, from the window's first cell, for a pad at least
+        :attr:`_edge_margin` from a cell's edge (:func:`~.guard.pressed_offsets`); None: no such gather here (no
+        cell pressed, a ceiling not C-contiguous or not the map's shape)."""
+        if not (ceiling.flags.c_contiguous and ceiling.shape == self.grid.shape):
+            return None
+        h, hk = self.map.h + 1, weight.shape[0] // 2
+        a = np.arange(0, 2 * h + 1, step) - h + hk  # each window cell's offset on the footprint's cells
+        return pressed_offsets(weight, a, a, (a.size, a.size), step, peak, (self.grid.nx, self.map._buf.shape[1]))
+
+    def room_at(self, ceiling: np.ndarray, x: float, y: float, step: int, weight: np.ndarray, peak: float) -> float:
+        """:func:`~.guard.least_room` under the contact footprint ``weight`` at one pad position, the same number, from
+        the pressed cells alone (:meth:`rooms`); NaN where it does not say (then ask least_room)."""
+        g, h = self.grid, self.map.h + 1
+        u, v = (x - g.x0) / g.dx, (y - g.y0) / g.dx
+        i, j = round(u), round(v)
+        m = 0.5 - self._edge_margin
+        if not (abs(u - i) < m and abs(v - j) < m and h <= i <= g.nx - h - 1 and h <= j <= g.ny - h - 1):
+            return math.nan
+        got = self._layout(ceiling, step, weight, peak)
+        if got is None:
+            return math.nan
+        (oc, od), W = got
+        buf, p = self.map._buf, self.map._pad
+        d = buf.reshape(-1).take(od + ((j - h + p) * buf.shape[1] + i - h + p))
+        if self._held is not None:  # the outstanding stamp's bound, cell by cell as _Raised adds it
+            d += self._held.extra
+        room = ceiling.reshape(-1).take(oc + ((j - h) * g.nx + i - h))
+        room -= d
+        return float(np.divide(room, W, out=room).min())
+
     def rooms(self, ceiling: np.ndarray, x, y, step: int, weight: np.ndarray, peak: float) -> np.ndarray:
         """:func:`~.guard.least_room` under the contact footprint ``weight`` (peak ``peak``) at many pad positions
-        (arrays) in one gather, the same numbers; NaN where it does not say (a window the map's edge cuts, a layout of
-        cells unlike the first position's, no cell pressed, a NaN room): look those up one by one."""
+        (arrays) in one gather, the same numbers; NaN where it does not say (a window the map's edge cuts, a pad within
+        :attr:`_edge_margin` of a cell's edge, no cell pressed, a NaN room): look those up one by one.
+
+        The pressed cells are read by their offsets in the arrays' memory (:meth:`_layout`, kept per footprint):
+        two ``take`` of those cells only, each cell's room the same subtraction and division as least_room's."""
         g, h = self.grid, self.map.h + 1
-        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        out = np.full(x.shape, np.nan)
-        i = np.rint((x - g.x0) / g.dx).astype(np.int64)
-        j = np.rint((y - g.y0) / g.dx).astype(np.int64)
-        ok = np.flatnonzero((i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny))
-        if not ok.size:
+        u = (np.asarray(x, dtype=float) - g.x0) / g.dx
+        v = (np.asarray(y, dtype=float) - g.y0) / g.dx
+        out = np.full(u.shape, np.nan)
+        i, j = np.rint(u), np.rint(v)
+        m = 0.5 - self._edge_margin
+        ok = np.flatnonzero((np.abs(u - i) < m) & (np.abs(v - j) < m) & (i >= h) & (i <= g.nx - h - 1)
+                            & (j >= h) & (j <= g.ny - h - 1))
+        got = self._layout(ceiling, step, weight, peak) if ok.size else None
+        if got is None:
             return out
-        n, hk = weight.shape[0], weight.shape[0] // 2
-        a = np.arange(0, 2 * h + 1, step)
-        c0, r0 = i[ok] - h, j[ok] - h
-        # each window's cells' offsets from its pad, on the footprint's cells (as least_room rounds them)
-        ix = np.rint((self.gx[c0[:, None] + a[None, :]] - x[ok, None]) / g.dx).astype(np.int64) + hk
-        iy = np.rint((self.gy[r0[:, None] + a[None, :]] - y[ok, None]) / g.dx).astype(np.int64) + hk
-        same = np.all(ix == ix[0], axis=1) & np.all(iy == iy[0], axis=1)
-        under, W, box = pressed(weight, ix[0], iy[0], (a.size, a.size), step, peak)
-        if box is None:
-            return out
-        pr, pc = np.nonzero(under)
-        rows = r0[same, None] + step * (box[0].start + pr)[None, :]
-        cols = c0[same, None] + step * (box[1].start + pc)[None, :]
-        room = ceiling[rows, cols] - self.depth[rows, cols]
-        out[ok[same]] = np.min(np.divide(room, W[pr, pc][None, :], out=room), axis=1)
+        (oc, od), W = got
+        c0, r0 = i[ok].astype(np.int64) - h, j[ok].astype(np.int64) - h
+        buf, p = self.map._buf, self.map._pad
+        d = buf.reshape(-1).take(((r0 + p) * buf.shape[1] + c0 + p)[:, None] + od)
+        if self._held is not None:
+            d += self._held.extra
+        room = ceiling.reshape(-1).take((r0 * g.nx + c0)[:, None] + oc)
+        room -= d
+        out[ok] = np.min(np.divide(room, W, out=room), axis=1)
         return out
 
     @property
