@@ -665,6 +665,45 @@ def test_the_rooms_of_many_look_ahead_positions_at_once_are_each_positions_room(
         j = np.rint((ys - g.y0) / g.dx)
         whole = (i - h >= 0) & (i + h + 1 <= g.nx) & (j - h >= 0) & (j + h + 1 <= g.ny)
         assert not np.any(said & ~whole)
+    # with a stamp outstanding (a stamp worker late: RemovalEstimate.hold), the room of the map read deeper by its
+    # bound, cell by cell, as least_room reads it
+    from robosand.depthmap.removed import _Raised
+
+    est._held = _Raised(est.map.depth, 2.5e-7)
+    try:
+        got = est.rooms(ch._ceiling, xs, ys, 4, ch._guard_K, ch._guard_peak)
+        plain = est._held.base[0, 0]
+        assert est.depth[0, 0] == plain + 2.5e-7
+        for x, y, r in zip(xs, ys, got):
+            assert (r == ch._room(est, x, y, 4)) if r == r else True, (x, y, r)
+        assert np.isfinite(got).sum() > 100
+    finally:
+        est._held = None
+    # a pad on a cell's edge (its cells' offsets could round either way): left to least_room
+    i0, j0 = g.nx // 2, g.ny // 2
+    edge = est.rooms(ch._ceiling, np.array([g.x0 + (i0 + 0.5) * g.dx, g.x0 + i0 * g.dx]),
+                     np.array([g.y0 + j0 * g.dx] * 2), 4, ch._guard_K, ch._guard_peak)
+    assert np.isnan(edge[0]) and edge[1] == ch._room(est, g.x0 + i0 * g.dx, g.y0 + j0 * g.dx, 4)
+
+
+def test_the_field_read_at_many_points_is_the_field_read_at_each(sidewall_run):
+    # ForceField.at_many, the field brake's look-ahead: where all four cells of every point are on the grid, summed
+    # from the layer's flat cells; otherwise each corner on the grid only. Either way each point's number is at()'s,
+    # to the bit, on a field of random numbers (a field that differs from the planned one), inside and across the edges
+    import copy
+
+    field = copy.copy(sidewall_run.map_law.choice.field)
+    g, rng = field.grid, np.random.default_rng(5)
+    field.g = rng.uniform(0.0, 35.0, field.g.shape)
+    inside = (rng.uniform(g.x0, g.x0 + (g.nx - 1.001) * g.dx, 40), rng.uniform(g.y0, g.y0 + (g.ny - 1.001) * g.dx, 40))
+    across = (rng.uniform(g.x0 - 2 * g.dx, g.x0 + (g.nx + 1) * g.dx, 40),
+              rng.uniform(g.y0 - 2 * g.dx, g.y0 + (g.ny + 1) * g.dx, 40))
+    for xs, ys in (inside, across):
+        for vx, vy in ((0.15, 0.0), (0.0, -0.15)):
+            many = field.at_many(xs, ys, vx, vy)
+            each = [field.at(x, y, vx, vy) for x, y in zip(xs, ys)]
+            assert np.array_equal(many, each), (vx, vy)
+            assert many.max() > 1.0  # (the points read the field, not the zeros off it)
 
 
 # ---- the fork's shared pages: copied before the clock starts, not on the tick --------------------------------

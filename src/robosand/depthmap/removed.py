@@ -182,27 +182,6 @@ class RemovalEstimate:
         a = np.arange(0, 2 * h + 1, step) - h + hk  # each window cell's offset on the footprint's cells
         return pressed_offsets(weight, a, a, (a.size, a.size), step, peak, (self.grid.nx, self.map._buf.shape[1]))
 
-    def room_at(self, ceiling: np.ndarray, x: float, y: float, step: int, weight: np.ndarray, peak: float) -> float:
-        """:func:`~.guard.least_room` under the contact footprint ``weight`` at one pad position, the same number, from
-        the pressed cells alone (:meth:`rooms`); NaN where it does not say (then ask least_room)."""
-        g, h = self.grid, self.map.h + 1
-        u, v = (x - g.x0) / g.dx, (y - g.y0) / g.dx
-        i, j = round(u), round(v)
-        m = 0.5 - self._edge_margin
-        if not (abs(u - i) < m and abs(v - j) < m and h <= i <= g.nx - h - 1 and h <= j <= g.ny - h - 1):
-            return math.nan
-        got = self._layout(ceiling, step, weight, peak)
-        if got is None:
-            return math.nan
-        (oc, od), W = got
-        buf, p = self.map._buf, self.map._pad
-        d = buf.reshape(-1).take(od + ((j - h + p) * buf.shape[1] + i - h + p))
-        if self._held is not None:  # the outstanding stamp's bound, cell by cell as _Raised adds it
-            d += self._held.extra
-        room = ceiling.reshape(-1).take(oc + ((j - h) * g.nx + i - h))
-        room -= d
-        return float(np.divide(room, W, out=room).min())
-
     def rooms(self, ceiling: np.ndarray, x, y, step: int, weight: np.ndarray, peak: float) -> np.ndarray:
         """:func:`~.guard.least_room` under the contact footprint ``weight`` (peak ``peak``) at many pad positions
         (arrays) in one gather, the same numbers; NaN where it does not say (a window the map's edge cuts, a pad within
