@@ -293,6 +293,97 @@ def compare_seeds(seeds: int, rate: float = 100.0, fifo: bool = False, first: in
                 ("seed", "simulated", "real time", "difference", "real-time tick p99 (ms)", "overruns"))
 
 
+# the map-aware law's tick in simulated time, part by part (--law-profile): (label, owner, attribute), owner one of
+# "law", "estimate", "choice", "field", "guard" (the module)
+LAW_PARTS = (("command", "law", "command"), ("choose", "choice", "choose"), ("hold", "estimate", "hold"),
+             ("field read", "field", "at"), ("block bound", "estimate", "room_lower"),
+             ("pad's room", "guard", "least_room"), ("look-ahead", "guard", "brake_bound"),
+             ("look-ahead rooms", "estimate", "rooms"), ("field brake", "choice", "_field_brake"),
+             ("field brake read", "field", "at_many"), ("fall times", "guard", "fall_times"))
+
+
+def law_profile(scenario: str, duration: float, repeats: int = 2, calls: bool = True) -> dict:
+    """The map-aware law's command in simulated time (deterministic): each part's thread CPU per tick (µs, the
+    per-tick minimum of ``repeats`` identical runs: what the tick's work costs, less what the machine's other load
+    adds), and, in one more run, the Python-level calls per tick (``sys.setprofile``) and the ticks where the guard
+    binds (its pad's room looked up)."""
+    import functools
+
+    from robosand.depthmap import guard
+    from robosand.depthmap.replan import blas_single_thread
+
+    def one(count: bool):
+        with blas_single_thread():
+            run = build_twin_run(Config(), mode="map-aware", rate=100.0, **MAP_AWARE[scenario])
+            law = run.map_law
+            owners = {"law": law, "estimate": law.estimate, "choice": law.choice, "guard": guard,
+                      "field": getattr(law.choice, "field", None)}
+            ticks, cur, n = [], {}, [0]
+
+            def counter(frame, event, arg):
+                if event in ("call", "c_call"):
+                    n[0] += 1
+
+            def wrap(label, fn, outer=False):
+                @functools.wraps(fn)
+                def timed(*a, **k):
+                    if outer:
+                        cur.clear()
+                        n[0] = 0
+                        if count:
+                            sys.setprofile(counter)
+                    t0 = time.thread_time_ns()
+                    try:
+                        return fn(*a, **k)
+                    finally:
+                        cur[label] = cur.get(label, 0) + time.thread_time_ns() - t0
+                        if outer:
+                            sys.setprofile(None)
+                            ticks.append(dict(cur, calls=n[0]))
+                return timed
+
+            saved = []
+            for label, owner, attr in LAW_PARTS:
+                obj = owners[owner]
+                if obj is not None and hasattr(obj, attr):
+                    saved.append((obj, attr, getattr(obj, attr)))
+                    setattr(obj, attr, wrap(label, getattr(obj, attr), outer=label == "command"))
+            try:
+                run.loop.run(duration, realtime=False)
+            finally:
+                for obj, attr, fn in reversed(saved):
+                    setattr(obj, attr, fn) if obj is guard else delattr(obj, attr) if attr in vars(obj) else None
+        return ticks
+
+    runs = [one(False) for _ in range(repeats)]
+    counted = one(True) if calls else None
+    k = min(len(r) for r in runs)
+    out = {}
+    for label, _, _ in LAW_PARTS:
+        v = np.min([[r[i].get(label, 0) for i in range(k)] for r in runs], axis=0) / 1e3
+        if v.any():
+            out[label] = tuple(float(np.percentile(v, q)) for q in (50, 90, 99))
+    if counted:
+        c = np.array([t["calls"] for t in counted])
+        bind = np.array(["pad's room" in t for t in counted])
+        out["calls"] = (float(np.median(c[bind])) if bind.any() else 0.0, float(np.median(c[~bind])) if (~bind).any()
+                        else 0.0, float(bind.mean()))
+    return out
+
+
+def law_profile_table(duration: float, repeats: int) -> None:
+    for scenario in MAP_AWARE:
+        r = law_profile(scenario, duration, repeats)
+        calls = r.pop("calls", None)
+        print_table(f"The map-aware law's command in simulated time, {scenario} ({duration:g} s; thread CPU per tick, "
+                    f"µs, the per-tick minimum of {repeats} runs)",
+                    [(k, f"{v[0]:.0f}", f"{v[1]:.0f}", f"{v[2]:.0f}") for k, v in r.items()],
+                    ("part", "p50", "p90", "p99"))
+        if calls:
+            print(f"  Python-level calls per tick: {calls[0]:.0f} where the guard binds ({100 * calls[2]:.0f} % of the "
+                  f"ticks), {calls[1]:.0f} elsewhere")
+
+
 def _med(values) -> str:
     v = np.asarray(values, dtype=float)
     return f"{np.median(v):.3f} ({v.min():.3f}-{v.max():.3f})" if v.size > 1 else f"{v[0]:.3f}"
@@ -311,7 +402,12 @@ def main(argv=None):
     ap.add_argument("--map-aware-only", action="store_true", help="only the map-aware table (and --compare-seeds)")
     ap.add_argument("--compare-seeds", type=int, default=0, help="the whole bump raster on N seeds, real vs simulated time")
     ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--law-profile", action="store_true", help="only the map-aware law's command in simulated time, "
+                    "part by part, per scenario (--map-aware-duration s, the per-tick minimum of --repeats runs)")
     a = ap.parse_args(argv)
+    if a.law_profile:
+        law_profile_table(a.map_aware_duration, a.repeats)
+        return
     if a.stages:
         stages_table(a)
         return
