@@ -32,6 +32,9 @@ page faults (in the first 0.5 s and over the run: a worker's fork shares the loo
 copies them, ``depthmap.replan.own_pages``), and the load average; a run whose sanding ended early prints why (the supervisor's fault, the late tick's period). ``--compare-seeds N`` also
 runs the whole bump raster (78.5 s) in real time and in simulated time on N seeds and prints the RMS
 error to the target of each (the re-plan's cadence in real time is the worker's, not the tick's).
+``--law-profile`` profiles the map-aware law's command in simulated time instead (deterministic), part by part per
+scenario: each part's thread CPU per tick (the per-tick minimum of ``--repeats`` identical runs) and the Python-level
+calls per tick where the guard binds and elsewhere.
 """
 
 from __future__ import annotations
