@@ -32,7 +32,7 @@ the law's bookkeeping too), overruns, the late ticks and what made each late, pe
 worker's time per step and the age of the field the tick swapped in (median of ``--repeats``), on the curved part
 the stamp worker's time per stamp and the ticks that read the map with the last stamp outstanding, the loop thread's
 page faults (in the first 0.5 s and over the run: a worker's fork shares the loop's pages copy-on-write until the law
-copies them, ``depthmap.replan.own_pages``), and the load average; a run whose sanding ended early prints why (the supervisor's fault, the late tick's period). ``--compare-seeds N`` also
+copies them, ``depthmap.process.own_pages``), and the load average; a run whose sanding ended early prints why (the supervisor's fault, the late tick's period). ``--compare-seeds N`` also
 runs the whole bump raster (78.5 s) in real time and in simulated time on N seeds and prints the RMS
 error to the target of each (the re-plan's cadence in real time is the worker's, not the tick's).
 ``--law-profile`` profiles the map-aware law's command in simulated time instead (deterministic), part by part per
@@ -337,7 +337,7 @@ def law_profile(scenario: str, duration: float, repeats: int = 2, calls: bool = 
     import functools
 
     from robosand.depthmap import guard
-    from robosand.depthmap.replan import blas_single_thread
+    from robosand.depthmap.process import blas_single_thread
 
     def one(count: bool):
         with blas_single_thread():

@@ -11,7 +11,8 @@ import pytest
 from robosand.app.franka import LOOP_PRIORITY, loop_priority
 from robosand.app.session import build_twin_run, run_target_metrics
 from robosand.config import Config
-from robosand.depthmap.replan import ProcessReplan, SharedField, blas_single_thread
+from robosand.depthmap.process import blas_single_thread
+from robosand.depthmap.replan import ProcessReplan, SharedField
 
 FLAT_BUMP = dict(input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0))
 SIDEWALL_BUMP = dict(input_spec="script:raster", bump=(50e-6, 0.06, 0.0, 0.0), panel="sidewall")
@@ -44,7 +45,7 @@ def test_the_map_aware_tick_fits_the_100hz_loop_in_real_time(name, kw, duration)
     # the 4th-longest of ~350 ticks and its start weighs six times more (docs/realtime.md, "The test and the bench";
     # the pytest process itself measured as a plain one). The start's ticks were the longest of a raster (1.1-2 ms)
     # while the loop copied the pages its worker's fork shared one write at a time: now copied before the clock starts
-    # (replan.own_pages), which the faults of the loop's thread in the first 0.5 s check. Measured in this test, three
+    # (process.own_pages), which the faults of the loop's thread in the first 0.5 s check. Measured in this test, three
     # runs each: see docs/realtime.md.
     run = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **kw)
     clocks = _thread_clocks(run.loop)
@@ -728,7 +729,7 @@ def test_after_a_fork_the_loop_owns_its_pages_and_its_writes_fault_no_more():
     # them at once, without changing a byte, so a write after it faults on no page
     import multiprocessing as mp
 
-    from robosand.depthmap.replan import own_pages, shared_private_runs
+    from robosand.depthmap.process import own_pages, shared_private_runs
 
     pages = 4096  # 16 MiB, 512 float64 a page
     ctx = mp.get_context("fork")

@@ -305,7 +305,7 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     from ..profile import knowledge
 
     law.plan(float((know if know is not None else knowledge(None, cfg)).rpm.omega(0.0)))
-    from ..depthmap.replan import blas_controller
+    from ..depthmap.process import blas_controller
 
     blas_controller()  # the BLAS libraries found now, not when the run starts (40-150 ms)
     return law

@@ -105,7 +105,7 @@ class MapAwareLaw:
         self.replan_period = float(replan_period)
         self.replan = None  # the worker (ProcessReplan) while a real-time run holds the law; None: on the tick
         self.replan_stats = None  # what the last real-time run's worker did (ProcessReplan.stats)
-        self.own_pages = None  # the pages copied after the last run's forks (replan.own_pages)
+        self.own_pages = None  # the pages copied after the last run's forks (process.own_pages)
         self._blas = None
         self.target = target
         self.max_force = float(max_force)
@@ -154,9 +154,9 @@ class MapAwareLaw:
         round-off only, 1e-13 N in the reference) and, in real time, the field's re-plan in a worker process.
         An unplanned field is planned first then, at orbit speed ``omega`` (rad/s; :meth:`plan` before the loop
         starts is better: 0.1-0.5 s); without ``omega`` it stays on the tick. Once a worker is forked the law's
-        process takes its own copy of the pages the fork shares (:func:`~.replan.own_pages`, :attr:`own_pages`), so
+        process takes its own copy of the pages the fork shares (:func:`~.process.own_pages`, :attr:`own_pages`), so
         the ticks do not copy them one write at a time."""
-        from .replan import blas_single_thread, own_pages
+        from .process import blas_single_thread, own_pages
 
         if self._blas is None:
             self._blas = blas_single_thread().__enter__()

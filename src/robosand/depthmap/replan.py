@@ -33,17 +33,8 @@ footprint for the shape under the pad, 3-5 ms of a core on a scanned part, where
 tick books the stamp in a ring in shared memory; the worker makes it into the map's cells, also shared, and the guard
 reads them once every earlier stamp is made (or with the last one bounded: :meth:`~.removed.RemovalEstimate.hold`).
 
-A fork shares the loop's pages with the worker copy-on-write: the loop's first write to each page after it (a
-Python object's reference count, a cell of a map, the twin's arrays) faults and copies that page, some 6,000 faults
-of about 3 us in a run's first 3.5 s (430 in the first tick, 165 on the first press: 1-2 ms ticks). Once its workers
-are forked the law's process copies every shared page at once (:func:`own_pages`, ``madvise(MADV_POPULATE_WRITE)``:
-41,000 pages, 160 MB, in 95 ms on the sidewall raster, before the loop's clock starts); the run's ticks then fault
-some 80 times in 3.5 s.
-
-numpy's OpenBLAS would run the law's small matrix and vector products on a pool of threads: on this
-machine under load a 13,000-cell dot product of the footprint choice then took 15 ms (median; 0.6 ms on one
-thread). While a real-time run holds the law, BLAS runs on one thread (``threadpoolctl``), in the loop's
-process and the worker's.
+Around the forks (BLAS on one thread, the fork's shared pages copied before the clock starts):
+:mod:`.process`.
 """
 
 from __future__ import annotations
@@ -54,93 +45,9 @@ import time
 
 import numpy as np
 
-__all__ = ["ProcessReplan", "ProcessStamp", "SharedField", "blas_controller", "blas_single_thread", "own_pages"]
+from .process import blas_single_thread
 
-
-_CONTROLLER = None
-
-
-def blas_controller():
-    """The ``threadpoolctl`` controller of the BLAS libraries loaded now (found once: 40-150 ms, so before a
-    run starts, :func:`robosand.app.session.build_twin_run`; a limit through it then costs 10 us)."""
-    global _CONTROLLER
-    if _CONTROLLER is None:
-        from threadpoolctl import ThreadpoolController
-
-        _CONTROLLER = ThreadpoolController()
-    return _CONTROLLER
-
-
-class blas_single_thread:
-    """While held, the BLAS libraries numpy and scipy loaded run on one thread (``threadpoolctl``)."""
-
-    def __enter__(self):
-        self._limits = blas_controller().limit(limits=1, user_api="blas")
-        return self
-
-    def __exit__(self, *exc):
-        self._limits.restore_original_limits()
-        return False
-
-
-_MADV_POPULATE_WRITE = 23  # Linux 5.14+: fault pages in writable, as a write would, without writing
-_PM_PRESENT, _PM_EXCLUSIVE = 1 << 63, 1 << 56  # /proc/PID/pagemap: the page is in memory / mapped only here
-
-
-def shared_private_runs(pid: str = "self"):
-    """``(start, length)`` in bytes of the runs of this process's pages that a fork left shared with another
-    process: in a private writable mapping, present, and not mapped exclusively (``/proc/PID/pagemap``). The
-    first write to each such page faults and copies it (copy-on-write)."""
-    page = os.sysconf("SC_PAGE_SIZE")
-    runs = []
-    with open(f"/proc/{pid}/maps") as maps, open(f"/proc/{pid}/pagemap", "rb", buffering=0) as pm:
-        for line in maps:
-            parts = line.split()
-            if len(parts) < 2 or parts[1] != "rw-p":
-                continue
-            lo, hi = (int(v, 16) for v in parts[0].split("-"))
-            n = (hi - lo) // page
-            raw = os.pread(pm.fileno(), 8 * n, 8 * (lo // page))
-            if len(raw) < 8 * n:
-                continue
-            e = np.frombuffer(raw, dtype=np.uint64)
-            shared = ((e & np.uint64(_PM_PRESENT)) != 0) & ((e & np.uint64(_PM_EXCLUSIVE)) == 0)
-            if not shared.any():
-                continue
-            d = np.diff(np.concatenate(([0], shared.view(np.int8), [0])))
-            for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
-                runs.append((lo + int(a) * page, int(b - a) * page))
-    return runs
-
-
-def own_pages() -> dict:
-    """Take this process's own copy of every page a fork left shared (:func:`shared_private_runs`), now, with
-    ``madvise(MADV_POPULATE_WRITE)``: the data is not written, the kernel makes the copies. Called once the
-    workers are forked and before the loop's clock starts: without it the loop's first write to each shared page
-    (a counter of a Python object, a cell of a map) faults and copies it on the tick, some 3,000 faults of ~3 us
-    in a run's first 0.5 s (the first press 1.7 ms later). What it costs: the shared pages' memory once more (the
-    worker keeps the originals), and the copy (a few ms per 100 MB) before the run starts. Returns ``{"pages":
-    copied, "failed": runs the kernel refused, "s": the time taken}``; where madvise is missing (not Linux, a kernel before 5.14)
-    nothing is done."""
-    import ctypes
-
-    t0 = time.perf_counter()
-    out = {"pages": 0, "failed": 0, "s": 0.0}
-    try:
-        runs = shared_private_runs()
-        libc = ctypes.CDLL(None, use_errno=True)
-    except (OSError, AttributeError):
-        return out
-    madvise = libc.madvise
-    madvise.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)
-    page = os.sysconf("SC_PAGE_SIZE")
-    for start, length in runs:
-        if madvise(start, length, _MADV_POPULATE_WRITE) == 0:
-            out["pages"] += length // page
-        else:
-            out["failed"] += 1
-    out["s"] = time.perf_counter() - t0
-    return out
+__all__ = ["ProcessReplan", "ProcessStamp", "SharedField"]
 
 
 class SharedField:
