@@ -2,13 +2,13 @@
 
 As a user runs it: ``robosand commission --backend twin --out DIR`` once, then for each bump
 ``robosand simulate target --scenario bump --profile DIR`` (4 mm cells, 30 mm lanes at 0.15 m/s; the
-raster's 2 coverages, or as many as the job estimate says the bump needs at the force bound): the law
+count whose plan predicts the least residual, from the capacity's at the force bound up to two more): the law
 plans with the profile's knowledge and measures the profile's model of its loop, the twin's truth
 sands. With the optimum (no force-rate limit) and the loop optimum (under the slew limits of the loop
 the run steps) on the same cells: RMS error (um), the law's ratio to each, and the coverages needed
 and made. The table of docs/target.md ("Bumps").
 
-    python bench/bumps.py [--profile DIR] [--config CELL.toml] [--no-profile] [--jobs 2] [--passes N]
+    python bench/bumps.py [--profile DIR] [--config CELL.toml] [--no-profile] [--jobs 2] [--passes N] [--outside]
 """
 
 from __future__ import annotations
@@ -35,6 +35,13 @@ BUMPS = [
     ("taller", "70um", "60mm", "0", "0"),
     ("taller, narrow, off centre", "60um", "40mm", "50mm", "30mm"),
 ]
+# bumps outside the table (other widths, heights and positions): --outside
+OUTSIDE = [
+    ("40 um / 50 mm off centre", "40um", "50mm", "30mm", "-20mm"),
+    ("25 um / 70 mm", "25um", "70mm", "0", "0"),
+    ("45 um / 30 mm off centre", "45um", "30mm", "-20mm", "-30mm"),
+    ("35 um / 40 mm off centre", "35um", "40mm", "20mm", "20mm"),
+]
 
 
 def commission(out: Path, config=None, seed: int = 0) -> Path:
@@ -53,6 +60,7 @@ def run_bump(height, sigma, x, y, grid="4mm", profile=None, config=None, extra=(
     m = {k: r["metrics"] for k, r in out["modes"].items()}
     m["coverages"] = (out["job_estimate"]["coverages_needed"], out["info"]["coverages"])
     m["profile"] = out["profile"]
+    m["coverage_plan"] = out["info"].get("coverage_plan")
     return m
 
 
@@ -61,7 +69,8 @@ def row(name, h, s, x, y, m):
     need, made = m["coverages"]
     left = m["map-aware"]["residual_max_m"] * 1e6
     print(json.dumps({"bump": name, "profile": m["profile"], "coverages_needed": need, "coverages": made,
-                      "map_aware_um": law, "optimum_um": opt, "optimum_loop_um": lopt, "left_um": left}),
+                      "map_aware_um": law, "optimum_um": opt, "optimum_loop_um": lopt, "left_um": left,
+                      "coverage_plan": m["coverage_plan"]}),
           file=sys.stderr)
     return (name, h, s, f"{x},{y}", f"{need:.2f} / {made}", f"{law:.3f}", f"{opt:.3f}", f"{lopt:.3f}",
             f"{law / opt:.2f}", f"{law / lopt:.2f}", f"{lopt / opt:.2f}", f"{left:.2f}",
@@ -76,8 +85,9 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2, help="bumps run at once (default 2)")
     ap.add_argument("--only", nargs="*", help="names of the bumps to run (default all)")
     ap.add_argument("--passes", type=int, help="coverages every raster makes (default: the job estimate's)")
+    ap.add_argument("--outside", action="store_true", help="the bumps outside the table instead")
     a = ap.parse_args(argv)
-    bumps = [b for b in BUMPS if not a.only or b[0] in a.only]
+    bumps = [b for b in (OUTSIDE if a.outside else BUMPS) if not a.only or b[0] in a.only]
     with tempfile.TemporaryDirectory() as tmp:
         prof = None if a.no_profile else (Path(a.profile) if a.profile else commission(Path(tmp) / "cell", a.config))
         with ThreadPoolExecutor(max(1, a.jobs)) as ex:

@@ -6,9 +6,10 @@ bump --profile DIR`` (4 mm cells): the law's RMS error within 2x the optimum's (
 The law plans with the profile's knowledge and measures the profile's model of its loop; the twin's truth
 sands. Both optimums are non-causal least-squares solutions over the same cells with the same force bound, so
 each bounds what any force law can reach: the law is never better than the optimum, and the loop optimum (the
-optimum under the slew limits of the loop the run steps) never better than the optimum either. On the default
-twin, whose loop slews about half as fast, the off-centre 30 um / 45 mm bump misses 2x: kept as an expected failure with
-its measured numbers.
+optimum under the slew limits of the loop the run steps) never better than the optimum either. Each raster makes
+the count its plan predicts best (the least RMS residual of the capacity's count at the force bound and two more).
+On the default twin, whose loop slews about half as fast, the off-centre 30 um / 45 mm bump missed 2x on the
+capacity's 2 coverages and meets it on the plan's 4.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import pytest
 from odd_twin import odd_toml
 
 # (height, sigma, centre) on the odd twin's profile (seed 3), measured law / optimum / loop optimum (um), on the 2
-# coverages the raster makes: the shallower bump 0.125 / 0.082 / 0.086 (1.51x; 0.135 before the moves between coverages
+# coverages the plan chooses for the first two (the sharper bump: 3, below): the shallower bump 0.125 / 0.082 / 0.086 (1.51x; 0.135 before the moves between coverages
 # were in the forecast); the off-centre 30 um / 45 mm bump at
 # (-40, 25) mm 0.397 / 0.352 / 0.368 (1.13x); the sharper bump, narrower than the pad, 2.412 / 2.215 / 2.334 (1.09x:
 # the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all within 2x on this
@@ -66,24 +67,38 @@ def default_cell(tmp_path_factory):
     return d
 
 
-def target_run(cell, height, sigma, at, config=None):
+def target_run(cell, height, sigma, at, config=None, loop_optimum=True):
     code, out, err = run("simulate", "target", "--scenario", "bump", "--bump-height", height, "--bump-sigma", sigma,
-                         f"--bump-at={at}", "--mode", "map-aware", "--mode", "optimum", "--mode", "optimum-loop",
+                         f"--bump-at={at}", "--mode", "map-aware", "--mode", "optimum",
+                         *(("--mode", "optimum-loop") if loop_optimum else ()),
                          "--grid", "4mm", "--profile", cell / "cell", *(("--config", config) if config else ()), "--json")
     assert code == 0, err
     r = json.loads(out)
     assert r["ideal"] is False and r["profile"] == str(cell / "cell")  # the twin's closed loop, the profile's knowledge
-    law, opt, lopt = (r["modes"][m]["metrics"]["rms_error_m"] for m in ("map-aware", "optimum", "optimum-loop"))
+    law, opt = (r["modes"][m]["metrics"]["rms_error_m"] for m in ("map-aware", "optimum"))
+    lopt = r["modes"]["optimum-loop"]["metrics"]["rms_error_m"] if loop_optimum else math.inf
     assert opt <= lopt * (1 + 1e-6) and opt <= law  # the optimum bounds both
     return r, law, opt, lopt
 
 
-@pytest.mark.xfail(strict=True, reason="measured on the default twin's profile (seed 0): law 0.787 um, optimum 0.356 um "
-                   "(2.21x), loop optimum 0.620 um (1.74x): the slewing loop (docs/target.md, Bumps)")
-def test_the_default_twins_slower_loop_misses_2x_on_the_off_centre_bump(default_cell):
+def plan_count(r):
+    """The count the plan chose, checked against its own predicted residuals: of the capacity's whole coverages at the
+    force bound and two more, the least predicted, the fewest within 2 % of it."""
+    cp = r["info"]["coverage_plan"]
+    first = max(2, math.ceil(r["job_estimate"]["coverages_needed"] - 1e-9))
+    assert cp["counts"] == [first, first + 1, first + 2]
+    least = min(cp["predicted_rms_m"])
+    pick = min(n for n, p in zip(cp["counts"], cp["predicted_rms_m"]) if p <= 1.02 * least)
+    assert r["info"]["coverages"] == cp["coverages"] == pick == r["job_estimate"]["coverages_planned"]
+    return pick
+
+
+def test_the_default_twins_slower_loop_meets_2x_on_the_off_centre_bump_on_the_plans_count(default_cell):
     """The off-centre 30 um / 45 mm bump at (-40, 25) mm on the default twin, whose loop rises and falls half as fast
-    as the odd twin's: recorded as a miss of 2x the optimum (on the odd twin's profile the same bump is 1.12x)."""
-    r, law, opt, lopt = target_run(default_cell, "30um", "45mm", "-40mm,25mm")
+    as the odd twin's: on the capacity's 2 coverages it missed 2x (0.787 um against the optimum's 0.356, 2.21x); its
+    plan predicts 0.685 / 0.589 / 0.536 um on 2 / 3 / 4 coverages, and on 4 the law meets 2x (0.434 um, 1.23x measured)."""
+    r, law, opt, _ = target_run(default_cell, "30um", "45mm", "-40mm,25mm", loop_optimum=False)
+    assert plan_count(r) == 4
     assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
 
 
@@ -94,15 +109,16 @@ def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at)
     m = r["modes"]["map-aware"]["metrics"]  # the law's reported ratios are these numbers
     assert m["rms_over_optimum"] == pytest.approx(law / opt, rel=1e-9)
     assert m["rms_over_loop_optimum"] == pytest.approx(law / lopt, rel=1e-9)
-    # the coverages: target.coverages (2), or the capacity at the force bound where the peak needs more (the job
-    # estimate: Preston's k_p F E omega / (lane v) a coverage at the profile's k_p and rpm line)
+    # the coverages: from target.coverages (2), or the capacity at the force bound where the peak needs more (the job
+    # estimate: Preston's k_p F E omega / (lane v) a coverage at the profile's k_p and rpm line), the plan's count
     e, c = r["job_estimate"], json.loads((cell / "commission.json").read_text())
     assert e["k_p"] == pytest.approx(c["k_p"], rel=1e-12)  # the profile's, not the twin's 2.05e-9
     rpm = c["rpm"]["intercept_rpm"] + c["rpm"]["slope_rpm_per_n"] * 35.0  # the profile's rpm line at the bound (5.2)
     assert e["orbit_speed_rad_s"] == pytest.approx(rpm * 2 * math.pi / 60, rel=1e-9)
     per = 35.0 * e["orbit_speed_rad_s"] * 4.7625e-3 * c["k_p"] / (0.030 * 0.15)
     assert e["depth_per_coverage_m"] == pytest.approx(per, rel=1e-9)
-    assert r["info"]["coverages"] == max(2, math.ceil(e["peak_depth_m"] / per - 1e-9)) == e["coverages_planned"]
+    assert r["info"]["coverage_plan"]["counts"][0] == max(2, math.ceil(e["peak_depth_m"] / per - 1e-9))
+    plan_count(r)
 
 
 @pytest.mark.parametrize("moves", [False, True], ids=["no-move-layer", "move-layer"])

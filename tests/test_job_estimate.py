@@ -226,10 +226,15 @@ def test_cli_json_has_the_object(run_cli, cfg, tmp_path):
     assert e["depth_per_coverage_m"] == pytest.approx(per, rel=1e-9)
     assert e["coverages_needed"] == pytest.approx(e["peak_depth_m"] / per, rel=1e-9)
     assert e["peak_depth_m"] == pytest.approx(200e-6, rel=0.02)
-    # no --passes: the raster makes the whole coverages the target needs (200 um over 44.5 um a coverage: 5)
+    # no --passes: from the whole coverages the target needs (200 um over 44.5 um a coverage: 5), the count whose plan
+    # predicts the least residual (the fewest within 2 % of it), up to two more
     need = e["peak_depth_m"] / per
-    assert e["coverages_planned"] == max(2, math.ceil(need)) == 5 and e["reachable"] is True
-    assert json.loads(out)["info"]["coverages"] == 5
+    cp = e["coverage_plan"]
+    assert cp["counts"] == [5, 6, 7] and max(2, math.ceil(need)) == 5
+    least = min(cp["predicted_rms_m"])
+    pick = min(n for n, r in zip(cp["counts"], cp["predicted_rms_m"]) if r <= 1.02 * least)
+    assert e["coverages_planned"] == cp["coverages"] == pick == json.loads(out)["info"]["coverages"]
+    assert e["reachable"] is True
     assert e["volume_m3"] == pytest.approx(2 * math.pi * 0.03 ** 2 * 200e-6, rel=0.02)
     # --passes 2 named: the run makes 2, and the estimate says up front what they leave
     code, out, err = run_cli("simulate", "target", "--scenario", "bump", "--bump-sigma", "30mm", "--grid", "4mm",
@@ -246,13 +251,16 @@ def test_the_raster_makes_the_coverages_the_target_needs(cfg, know, H):
     """Without named coverages a bump's raster makes ``target.coverages`` (2) or the whole coverages the
     target's peak needs at the force bound, Preston's k_p F E omega / (lane v) a coverage, whichever is more;
     named ones are kept."""
+    from robosand.depthmap.scenarios import raster_coverages
+
     tc = cfg.target
-    sc = bump_scenario(cfg, height=H, sigma=0.03, dx=4e-3, know=know)
+    sc = bump_scenario(cfg, height=H, sigma=0.03, dx=4e-3, know=know, passes=2)
+    assert sc.info["coverages"] == 2 and "coverage_plan" not in sc.info  # named ones are kept
     per = know.k_p * tc.max_force * cfg.sander.eccentricity * _omega(know.rpm, tc.max_force) / (tc.lane * tc.raster_speed)
     want = max(2, math.ceil(float(sc.target.depth.max()) / per))
-    assert sc.info["coverages"] == want and sc.path.info["coverages"] == want
-    assert _estimate(cfg, sc, know, tc.max_force)["reachable"] is True
-    assert bump_scenario(cfg, height=H, sigma=0.03, dx=4e-3, know=know, passes=2).info["coverages"] == 2
+    i = sc.path.info
+    assert raster_coverages(cfg, sc.target, i["half"], i["lane"], i["speed"], know=know, center=i["center"]) == want
+    assert want * per >= float(sc.target.depth.max())  # whole coverages enough for the peak at the bound
     assert bump_scenario(cfg, height=H, sigma=0.03, dx=4e-3).info["coverages"] == 2  # no knowledge: the setting
 
 
@@ -284,7 +292,18 @@ def test_teleop_raster_makes_the_coverages_the_target_needs(cfg):
     f, tc = cfg.safety.max_force, cfg.target
     per = know.k_p * f * cfg.sander.eccentricity * _omega(know.rpm, f) / (tc.lane * tc.raster_speed)
     want = max(2, math.ceil(float(np.nanmax(run.map_law.target.depth)) / per))
-    assert want == 3 and run.script.plan["coverages"] == want
+    assert want == 3
+    # on the flat panel, from there the count whose plan predicts the least residual (the same rule as simulate target's)
+    from robosand.depthmap.forceloop import ClosedForceLoop, measure_response
+    from robosand.depthmap.scenarios import plan_coverages
+
+    dt = 1.0 / cfg.teleop.rate
+    resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=cfg.teleop.rate_feedforward),
+                            f, dt)
+    plan = {k: run.script.plan[k] for k in ("center", "half", "lane", "speed")}
+    n, res = plan_coverages(cfg, run.map_law.target, run.map_law.target.grid, plan, want, know=know, response=resp,
+                            max_force=f)
+    assert list(res) == [3, 4, 5] and run.script.plan["coverages"] == n
 
 
 # --- curved parts: the contact footprint at the target's peak, and the margin of a loop that slews ---------------
@@ -454,3 +473,41 @@ def test_moose_nose_panel_coverage_is_its_paraboloids(cfg):
     factor = (J(py - offs, kx, ky).sum() + J(px - offs, ky, kx).sum()) / (chord(py - offs).sum() + chord(px - offs).sum())
     e = job_estimate(target, plan, k_p=know.k_p, rpm=know.rpm, R=R, E=E, max_force=f, **con)
     assert e["footprint_factor"] == pytest.approx(factor, rel=0.01)
+
+
+@pytest.mark.parametrize("know,H,sigma,at", [(thesis_defaults(Config()), 50e-6, 0.06, (0.0, 0.0)),
+                                             (ODD, 30e-6, 0.045, (-0.04, 0.025))], ids=["thesis", "odd-profile"])
+def test_the_count_is_the_plans_least_predicted_residual(cfg, know, H, sigma, at):
+    """A flat raster's count without --passes: of the capacity's whole coverages at the force bound and two more, the
+    one whose plan (the map-aware law's own, as the run builds it: ``make_law`` on the scenario of that count, on the
+    stack's model of its loop) predicts the least RMS residual over the raster's square, the fewest within 2 %. The
+    residual here is recomputed from the law the run builds, cell by cell on the plan's 16 mm cells."""
+    from robosand.depthmap.runs import make_law, make_loop
+
+    sc = bump_scenario(cfg, height=H, sigma=sigma, at=at, dx=4e-3, know=know)
+    cp = sc.info["coverage_plan"]
+    first = cp["counts"][0]
+    assert cp["counts"] == [first, first + 1, first + 2] and first >= cfg.target.coverages
+    for n, pred in zip(cp["counts"], cp["predicted_rms_m"]):
+        s = bump_scenario(cfg, height=H, sigma=sigma, at=at, dx=4e-3, know=know, passes=n)
+        dt = 1.0 / cfg.target.rate
+        law, _ = make_law(cfg, s, "map-aware", make_loop(cfg, False, dt, know), max_force=cfg.target.max_force, dt=dt,
+                          know=know)
+        rho = law.estimate.rho(cfg.sander.orbit_speed, 0.0)
+        law.plan(cfg.sander.orbit_speed)
+        ch = law.choice
+        cg = ch._field_args[0]  # the plan's cells
+        e = ch._Tc - ch.field.predicted(rho)  # nothing removed yet
+        i = s.path.info
+        inside = ((np.abs(cg.x[None, :] - i["center"][0]) <= i["half"] * (1 + 1e-9))
+                  & (np.abs(cg.y[:, None] - i["center"][1]) <= i["half"] * (1 + 1e-9)))
+        assert pred == pytest.approx(float(np.sqrt(np.mean(e[inside] ** 2))), rel=1e-9)
+        assert 0.0 < pred < float(np.sqrt(np.mean(ch._Tc[inside] ** 2)))  # the plan takes some of the target off
+    least = min(cp["predicted_rms_m"])
+    pick = min(n for n, r in zip(cp["counts"], cp["predicted_rms_m"]) if r <= 1.02 * least)
+    assert sc.info["coverages"] == sc.path.info["coverages"] == cp["coverages"] == pick
+    from robosand.depthmap.estimate import estimate_text
+
+    text = "\n".join(estimate_text(_estimate(cfg, sc, know, cfg.target.max_force)))
+    pred = " / ".join(f"{v * 1e6:.3g}" for v in cp["predicted_rms_m"])
+    assert f"predicts an RMS residual of {pred} um on {first} / {first + 1} / {first + 2} coverages: this run makes {pick}" in text

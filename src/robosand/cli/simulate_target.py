@@ -118,10 +118,10 @@ def target(scenario, modes, ideal, max_force, target_depth, periods, bump_height
 
         with busy(as_json, "simulate target", f"the part from {scan_path}"):  # the scan's surface and target
             sc = scan_scenario(cfg, scan_path, nominal=nominal_path, lane=lane, speed=speed, passes=passes, dx=dx,
-                               names=OPTIONS, know=know, max_force=max_force, contact=contact)
+                               names=OPTIONS, know=know, max_force=max_force, contact=contact, ideal=ideal)
     else:
         sc = bump_scenario(cfg, height=bump_height, sigma=bump_sigma, at=_xy(bump_at), lane=lane, speed=speed,
-                           passes=passes, dx=dx, names=OPTIONS, know=know, max_force=max_force, contact=contact)
+                           passes=passes, dx=dx, names=OPTIONS, know=know, max_force=max_force, contact=contact, ideal=ideal)
     chosen = ((IDEAL_MODES if ideal else MODES) if "all" in modes else tuple(m for m in MODES if m in modes))
     from ..depthmap.estimate import estimate_text, job_estimate, scenario_plan
 

@@ -31,9 +31,10 @@ fastest rise before each point and fall after, at the plan's speed, never above 
 delivers, weighted by the footprint's pressure along the lane (:func:`robosand.contact.mrr.line_pressure`), is
 the ``slew_efficiency`` ``eta_n``. The loop's count, the fewest ``n`` with ``n eta_n`` at least the peak over the
 depth per coverage (``coverages_loop``; an ideal loop has ``eta = 1``), is reported beside the count at the
-force bound, which a raster runs (``coverages``): measured on the twin's curved parts, the loop's count cut
-the moose nose's error 1.8-3.2x, missed its target still and cost the sidewall its own (docs/target.md,
-"Curved parts").
+force bound, which a raster on a curved part runs (``coverages``): measured on the twin's curved parts, the
+loop's count cut the moose nose's error 1.8-3.2x, missed its target still and cost the sidewall its own
+(docs/target.md, "Curved parts"). A flat raster runs, from the count at the force bound, the count its plan
+predicts best (:func:`.scenarios.plan_coverages`; ``coverage_plan``: the predicted residual per count).
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ class CoveragePlan:
     ``length`` (m) and ``time`` (s, with the turnarounds), ``coverages`` this run makes (None: open) and
     ``link`` (s): the move from one coverage to the next; ``center`` (m) and ``offsets`` (m): where its lanes run
     (a raster's lanes at these offsets from the centre, along x in the first coverage and along y in the
-    second; the stroke's one line along x through the centre)."""
+    second; the stroke's one line along x through the centre); ``by_plan``: how the count was chosen from the
+    plan (``coverages``, ``counts``, ``predicted_rms_m``, ``tie``), if it was."""
 
     kind: str
     speed: float
@@ -68,6 +70,7 @@ class CoveragePlan:
     link: float = 0.0
     center: tuple = (0.0, 0.0)
     offsets: tuple = (0.0,)
+    by_plan: dict | None = None  # a flat raster's count from its plan (.scenarios.plan_coverages): residual per count
 
     def lanes(self, point) -> list[tuple[float, np.ndarray]]:
         """``(heading, centres)`` per lane direction: the pad's centre on each lane abeam of ``point``."""
@@ -109,8 +112,12 @@ def scenario_plan(sc, cfg) -> CoveragePlan | None:
     """The plan of a :class:`~.scenarios.TargetScenario` (from its path's plan parameters, not its samples)."""
     info = sc.path.info or {}
     if sc.path.kind == "raster":
-        return raster_plan(info["half"], info["lane"], info["speed"], cfg.motion.max_acceleration,
+        from dataclasses import replace
+
+        plan = raster_plan(info["half"], info["lane"], info["speed"], cfg.motion.max_acceleration,
                            cfg.sander.pad_radius, info["coverages"], center=info["center"])
+        by_plan = (sc.info or {}).get("coverage_plan")
+        return plan if by_plan is None else replace(plan, by_plan=dict(by_plan))
     if sc.path.kind == "stroke":
         return stroke_plan(info["amplitude"], info["peak_speed"], info["periods"])
     return None
@@ -169,6 +176,8 @@ def job_estimate(target, plan: CoveragePlan | None, *, k_p: float, rpm, R: float
     if planned is not None:
         out["reachable"] = bool(need <= planned * (1.0 + 1e-9))
         out["left_m"] = max(peak - planned * per, 0.0)
+    if plan.by_plan is not None:
+        out["coverage_plan"] = plan.by_plan
     return out
 
 
@@ -282,6 +291,12 @@ def estimate_text(e: dict) -> list[str]:
         lines.append(f"  the force loop slews: on {_count(run, 'coverage')} it follows {100 * e['slew_efficiency']:.0f} % of "
                      f"the force the peak asks; on {m:g} it follows {100 * e['slew_efficiency_loop']:.0f} %, enough "
                      f"for the peak ({_n(e['time_loop_s'])} s)")
+    cp = e.get("coverage_plan")
+    if cp:
+        pred = " / ".join(f"{v * 1e6:.3g}" for v in cp["predicted_rms_m"])
+        counts = " / ".join(f"{c:g}" for c in cp["counts"])
+        lines.append(f"  the plan predicts an RMS residual of {pred} um on {counts} coverages: this run makes "
+                     f"{cp['coverages']:g} (the least predicted; within {100 * cp['tie']:g} % of it, the fewest)")
     if e.get("reachable") is False and e["coverages_planned"] is not None:
         lines.append(f"the target needs about {whole_coverages(e['coverages_needed']):g} coverages; this run makes "
                      f"{e['coverages_planned']:g}: expect {_n(e['left_m'] * 1e6)} um left")

@@ -1,8 +1,9 @@
 """Target scenarios: the thesis's stroke over a uniform target, a Bondo bump under a raster, a scanned part.
 
 Each is a :class:`TargetScenario`: a path, a target depth map and the cells the pad sweeps; a raster makes
-the coverages the job estimate says its target needs (:func:`raster_coverages`). :mod:`.runs` runs the
-force laws and the optimums over one.
+the coverages the job estimate says its target needs (:func:`raster_coverages`), or on a flat part the count
+whose plan predicts the least residual (:func:`plan_coverages`). :mod:`.runs` runs the force laws and the
+optimums over one.
 """
 
 from __future__ import annotations
@@ -20,7 +21,10 @@ from .paths import Path, raster_path, stroke_target_path
 from .forecast import raster_forecast, stroke_forecast, stroke_speed
 
 __all__ = ["TargetScenario", "swept_cells", "stroke_scenario", "bump_scenario", "scan_scenario", "raster_coverages",
-           "plan_forecast"]
+           "plan_forecast", "plan_coverages", "planned_residual", "COVERAGES_ABOVE", "COVERAGE_TIE"]
+
+COVERAGES_ABOVE = 2  # the plan's count: from the capacity's whole coverages up to this many more
+COVERAGE_TIE = 0.02  # predicted residuals within 2 % of the least: the fewer coverages
 
 
 @dataclass
@@ -83,14 +87,16 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
                   lane: float | None = None, speed: float | None = None, passes: int | None = None,
                   dx: float | None = None, rate: float | None = None, half: float | None = None,
                   order: int | None = None, names=None, know=None, max_force: float | None = None,
-                  contact=None) -> TargetScenario:
+                  contact=None, ideal: bool = False) -> TargetScenario:
     """A flat panel with a Gaussian Bondo bump, swept by an operator's raster.
 
     The raster covers the square of half-size ``half`` (default 3 sigma) around the
     bump; the target is the bump, recovered from the bumped heights by
     :func:`target_from_heights` with a robustly fitted nominal surface. It makes ``passes``
     coverages; without them ``target.coverages``, or with the stack's knowledge ``know`` as many
-    as the target needs (:func:`raster_coverages`; ``contact``: its ``surface``, ``pad_stiffness``, ``response``).
+    as the target needs (:func:`raster_coverages`; ``contact``: its ``surface``, ``pad_stiffness``, ``response``),
+    and on a flat part the count of :func:`plan_coverages` from there (its plan on the stack's model of its loop;
+    ``ideal``: on the ideal loop), its predicted residual per count in ``info["coverage_plan"]``.
     """
     tc = cfg.target
     H = tc.bump_height if height is None else height
@@ -111,12 +117,14 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     X, Y = np.meshgrid(grid.x, grid.y)
     heights = H * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * s * s))  # flat panel at z = 0 plus the bump
     target = target_from_heights(grid, heights, order=tc.fit_order if order is None else order)
+    by_plan = None
     if passes is None and know is not None:
-        path = _with_coverages(cfg, path, target, know, max_force, rate, names, contact)
+        path, by_plan = _with_coverages(cfg, path, target, know, max_force, rate, names, contact, grid, ideal)
     return TargetScenario("bump", grid, path, target, swept_cells(grid, path.t, path.xy, cfg), heights,
                           info={"bump_height_m": H, "bump_sigma_m": s, "bump_at_m": [cx, cy],
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
-                                "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
+                                "coverages": path.info["coverages"], "lanes": path.info["lanes"],
+                                **({} if by_plan is None else {"coverage_plan": by_plan})},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
                                                    path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
 
@@ -124,7 +132,7 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
 def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None, speed: float | None = None,
                   passes: int | None = None, dx: float | None = None, rate: float | None = None,
                   order: int | None = None, smooth: float | None = None, names=None, know=None,
-                  max_force: float | None = None, contact=None) -> TargetScenario:
+                  max_force: float | None = None, contact=None, ideal: bool = False) -> TargetScenario:
     """A scanned part (a point cloud file: PLY, PCD or NPY in the part's frame, z up), swept by a raster.
 
     The scan's heights on the grid (:func:`heights_on_grid`: the mean z per cell) less the
@@ -178,15 +186,17 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
     m = half + R + 0.01
     grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
     heights, target = target_on(grid)
+    by_plan = None
     if passes is None and know is not None:
-        path = _with_coverages(cfg, path, target, know, max_force, rate, names, contact)
+        path, by_plan = _with_coverages(cfg, path, target, know, max_force, rate, names, contact, grid, ideal)
     swept = swept_cells(grid, path.t, path.xy, cfg) & np.isfinite(heights)
     return TargetScenario("scan", grid, path, target, swept, heights,
                           info={"scan": str(scan), "nominal": None if nominal is None else str(nominal),
                                 "points": int(pts.shape[0]), "raster_center_m": [float(cx), float(cy)],
                                 "raster_half_m": float(half), "target_max_m": target.max,
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
-                                "coverages": path.info["coverages"], "lanes": path.info["lanes"]},
+                                "coverages": path.info["coverages"], "lanes": path.info["lanes"],
+                                **({} if by_plan is None else {"coverage_plan": by_plan})},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
                                                    path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
 
@@ -221,13 +231,75 @@ def raster_coverages(cfg: Config, target: TargetMap, half: float, lane: float, s
     return max(int(tc.coverages), int(need)) if math.isfinite(need) else int(tc.coverages)
 
 
-def _with_coverages(cfg: Config, path: Path, target: TargetMap, know, max_force, rate, names, contact=None) -> Path:
-    """``path``, the raster of ``target.coverages``, again with :func:`raster_coverages` coverages."""
+def planned_residual(cfg: Config, target: TargetMap, grid: Grid, plan: dict, *, know, response=None,
+                     max_force: float | None = None) -> float:
+    """The RMS residual (m) the map-aware law's own plan predicts for a flat raster's ``plan`` (``center``,
+    ``half``, ``lane``, ``speed``, ``coverages``) before the pad touches: the law as the runs build it (the plan's
+    forecast with its moves, :func:`plan_forecast`; the stack's knowledge ``know``; ``response``: what the stack's
+    model of its loop can follow, None for the ideal loop), its field planned for the whole job, and the target less
+    what the field predicts on the plan's cells whose centres lie in the raster's square."""
+    from .law import MapAwareLaw
+
+    fmax = cfg.target.max_force if max_force is None else max_force
+    law = MapAwareLaw.from_config(cfg, target, forecast=plan_forecast(grid, plan, moves=True), response=response,
+                                  plan_speed=plan["speed"], max_force=fmax, k_p=know.k_p)
+    rho = law.estimate.rho(cfg.sander.orbit_speed, 0.0)
+    ch = law.choice
+    ch.plan(law.estimate, rho)
+    cg = ch._field_args[0]
+    e = ch._Tc - ch._coarse.depth - ch.field.predicted(rho)
+    X, Y = np.meshgrid(cg.x, cg.y)
+    h = float(plan["half"]) * (1.0 + 1e-9)
+    inside = (np.abs(X - plan["center"][0]) <= h) & (np.abs(Y - plan["center"][1]) <= h)
+    return float(np.sqrt(np.mean(e[inside] ** 2))) if inside.any() else 0.0
+
+
+def plan_coverages(cfg: Config, target: TargetMap, grid: Grid, plan: dict, first: int, *, know, response=None,
+                   max_force: float | None = None, above: int = COVERAGES_ABOVE,
+                   tie: float = COVERAGE_TIE) -> tuple[int, dict]:
+    """A flat raster's coverage count from its plan: of ``first`` (the capacity's whole coverages at the force
+    bound, :func:`raster_coverages`) to ``first + above`` coverages, the one whose plan predicts the least RMS
+    residual over the raster's square (:func:`planned_residual`); of those within ``tie`` (relative) of the least,
+    the fewest. Returns the count and the predicted residual (m) per count. The cap: beyond the capacity's count
+    each coverage adds a whole coverage's time to the job, and two more were enough on every bump measured
+    (docs/target.md, "Bumps")."""
+    first = max(int(first), 1)
+    res = {n: planned_residual(cfg, target, grid, {**plan, "coverages": n}, know=know, response=response,
+                               max_force=max_force) for n in range(first, first + max(int(above), 0) + 1)}
+    least = min(res.values())
+    n = min(k for k, v in res.items() if v <= least * (1.0 + tie))
+    return n, res
+
+
+def model_response(cfg: Config, know, rate: float, ideal: bool = False, max_force: float | None = None):
+    """What the stack's model of its loop (:meth:`.forceloop.ClosedForceLoop.from_knowledge`) can follow at the tick
+    ``1 / rate``; None on the ideal loop."""
+    if ideal:
+        return None
+    from .forceloop import ClosedForceLoop, measure_response
+
+    dt = 1.0 / float(rate)
+    return measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt),
+                            cfg.target.max_force if max_force is None else max_force, dt)
+
+
+def _with_coverages(cfg: Config, path: Path, target: TargetMap, know, max_force, rate, names, contact=None,
+                    grid: Grid | None = None, ideal: bool = False) -> tuple[Path, dict | None]:
+    """``path``, the raster of ``target.coverages``, again with :func:`raster_coverages` coverages; on a flat part
+    (no ``contact`` surface, a ``grid``) with :func:`plan_coverages`' count from there. Also the predicted residual
+    per count (None where the count is the capacity's)."""
     i = path.info
     n = raster_coverages(cfg, target, i["half"], i["lane"], i["speed"], know=know, max_force=max_force,
                          center=i["center"], **(contact or {}))
+    by_plan = None
+    if grid is not None and (contact or {}).get("surface") is None:
+        r = cfg.target.rate if rate is None else rate
+        n, res = plan_coverages(cfg, target, grid, {"center": tuple(i["center"]), "half": i["half"], "lane": i["lane"],
+                                                    "speed": i["speed"]}, n, know=know,
+                                response=model_response(cfg, know, r, ideal, max_force), max_force=max_force)
+        by_plan = {"coverages": n, "counts": list(res), "predicted_rms_m": list(res.values()), "tie": COVERAGE_TIE}
     if n == i["coverages"]:
-        return path
+        return path, by_plan
     return raster_path(tuple(i["center"]), i["half"], i["lane"], i["speed"], cfg.motion.max_acceleration,
                        cfg.target.rate if rate is None else rate, n,
-                       names={"coverages": option_name(names, "passes"), **(names or {})})
+                       names={"coverages": option_name(names, "passes"), **(names or {})}), by_plan
