@@ -29,10 +29,12 @@ from odd_twin import odd_toml
 # (-40, 25) mm 0.397 / 0.352 / 0.368 (1.13x); the sharper bump, narrower than the pad, 2.412 / 2.215 / 2.334 (1.09x:
 # the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all within 2x on this
 # twin (docs/target.md, "Bumps"); on the default twin two miss, one of them recorded below
+# (the loop optimum, a slew-limited solve over the whole path, only on the off-centre row: on the sharper bump's 3
+# coverages it costs most of the run)
 BUMPS = [
-    pytest.param("20um", "60mm", "0,0", id="shallower"),
-    pytest.param("30um", "45mm", "-40mm,25mm", id="off-centre-30um-45mm"),
-    pytest.param("50um", "35mm", "0,0", id="sharper"),
+    pytest.param("20um", "60mm", "0,0", False, id="shallower"),
+    pytest.param("30um", "45mm", "-40mm,25mm", True, id="off-centre-30um-45mm"),
+    pytest.param("50um", "35mm", "0,0", False, id="sharper"),
 ]
 
 
@@ -102,13 +104,14 @@ def test_the_default_twins_slower_loop_meets_2x_on_the_off_centre_bump_on_the_pl
     assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
 
 
-@pytest.mark.parametrize("height,sigma,at", BUMPS)
-def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at):
-    r, law, opt, lopt = target_run(cell, height, sigma, at, cell / "odd.toml")
+@pytest.mark.parametrize("height,sigma,at,loop_optimum", BUMPS)
+def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at, loop_optimum):
+    r, law, opt, lopt = target_run(cell, height, sigma, at, cell / "odd.toml", loop_optimum)
     assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
     m = r["modes"]["map-aware"]["metrics"]  # the law's reported ratios are these numbers
     assert m["rms_over_optimum"] == pytest.approx(law / opt, rel=1e-9)
-    assert m["rms_over_loop_optimum"] == pytest.approx(law / lopt, rel=1e-9)
+    if loop_optimum:
+        assert m["rms_over_loop_optimum"] == pytest.approx(law / lopt, rel=1e-9)
     # the coverages: from target.coverages (2), or the capacity at the force bound where the peak needs more (the job
     # estimate: Preston's k_p F E omega / (lane v) a coverage at the profile's k_p and rpm line), the plan's count
     e, c = r["job_estimate"], json.loads((cell / "commission.json").read_text())

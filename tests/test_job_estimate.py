@@ -292,18 +292,7 @@ def test_teleop_raster_makes_the_coverages_the_target_needs(cfg):
     f, tc = cfg.safety.max_force, cfg.target
     per = know.k_p * f * cfg.sander.eccentricity * _omega(know.rpm, f) / (tc.lane * tc.raster_speed)
     want = max(2, math.ceil(float(np.nanmax(run.map_law.target.depth)) / per))
-    assert want == 3
-    # on the flat panel, from there the count whose plan predicts the least residual (the same rule as simulate target's)
-    from robosand.depthmap.forceloop import ClosedForceLoop, measure_response
-    from robosand.depthmap.scenarios import plan_coverages
-
-    dt = 1.0 / cfg.teleop.rate
-    resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=cfg.teleop.rate_feedforward),
-                            f, dt)
-    plan = {k: run.script.plan[k] for k in ("center", "half", "lane", "speed")}
-    n, res = plan_coverages(cfg, run.map_law.target, run.map_law.target.grid, plan, want, know=know, response=resp,
-                            max_force=f)
-    assert list(res) == [3, 4, 5] and run.script.plan["coverages"] == n
+    assert want == 3 and run.script.plan["coverages"] == want  # the live raster keeps the capacity's count
 
 
 # --- curved parts: the contact footprint at the target's peak, and the margin of a loop that slews ---------------

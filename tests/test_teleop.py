@@ -239,10 +239,12 @@ def test_map_aware_raster_on_a_bump_in_the_live_loop(commissioned):
     m = run_target_metrics(run, cfg, optimum=True)
     # the law's forecast is the operator's plan with its time on the lanes (as simulate target's): 3 sigma around
     # the bump, the configured lanes and speed, and 2 coverages (the job estimate: the 50 um peak needs 1.64 at
-    # 35 N on this profile); the field is read along the lanes only
+    # 35 N on this profile; the live raster keeps the capacity's count, docs/target.md "Bumps"); the field is read
+    # along the lanes only
     tg = cfg.target
     assert run.map_law.choice.forecast.lanes == {"center": (0.0, 0.0), "half": pytest.approx(3 * 0.06),
-                                                 "lane": tg.lane, "speed": tg.raster_speed, "coverages": 2}
+                                                 "lane": tg.lane, "speed": tg.raster_speed, "coverages": 2,
+                                                 "moves": True}  # and its moves between coverages (a flat part)
     T = run.map_law.target.depth
     d = run.backend.removal.depth
     g = run.backend.grid

@@ -201,15 +201,6 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
         half = 3.0 * (bump[1] if bump is not None else tg.bump_sigma)
         n = tg.coverages if target is None else raster_coverages(cfg, target, half, tg.lane, tg.raster_speed, know=know,
                                                                  max_force=cfg.safety.max_force, accel=tc.max_acceleration)
-        if target is not None and (panel or tc.panel) == "flat":  # from there, the count its plan predicts best
-            from ..depthmap.forceloop import ClosedForceLoop, measure_response
-            from ..depthmap.scenarios import plan_coverages
-
-            fmax = cfg.safety.max_force
-            resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=rff), fmax, dt)
-            n, _ = plan_coverages(cfg, target, backend.grid, {"center": center, "half": half, "lane": tg.lane,
-                                                              "speed": tg.raster_speed}, n, know=know, response=resp,
-                                  max_force=fmax)
         path = raster_path(center, half, tg.lane, tg.raster_speed, tc.max_acceleration, rate, n)
         return PathScript(path, cfg.motion.max_speed, trigger=1.0,
                           plan={"center": center, "half": half, "lane": tg.lane, "speed": tg.raster_speed,
