@@ -23,18 +23,17 @@ import pytest
 
 from odd_twin import odd_toml
 
-# (height, sigma, centre) on the odd twin's profile (seed 3), measured law / optimum / loop optimum (um), on the 2
-# coverages the plan chooses for the first two (the sharper bump: 3, below): the shallower bump 0.125 / 0.082 / 0.086 (1.51x; 0.135 before the moves between coverages
-# were in the forecast); the off-centre 30 um / 45 mm bump at
-# (-40, 25) mm 0.397 / 0.352 / 0.368 (1.13x); the sharper bump, narrower than the pad, 2.412 / 2.215 / 2.334 (1.09x:
-# the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all within 2x on this
-# twin (docs/target.md, "Bumps"); on the default twin two miss, one of them recorded below
-# (the loop optimum, a slew-limited solve over the whole path, only on the off-centre row: on the sharper bump's 3
-# coverages it costs most of the run)
+# (height, sigma, centre) on the odd twin's profile (seed 3), measured law / optimum / loop optimum (um), on the count
+# the plan chooses: the shallower bump (2 coverages) 0.125 / 0.082 / 0.086 (1.51x); the off-centre 30 um / 45 mm bump
+# at (-40, 25) mm (2) 0.397 / 0.352 / 0.368 (1.13x); the sharper bump, narrower than the pad (3), 2.315 / 2.208 / 2.259
+# (1.05x; 1.09x on 2: the optimum itself leaves 16 um of its peak). The benchmark (bench/bumps.py) runs eight, all
+# within 2x on this twin and on the default twin (docs/target.md, "Bumps"). The loop optimum, a slew-limited solve over
+# the whole path, only on the off-centre row; the sharper bump runs its capacity's 2 coverages, named (its optimum's
+# solve on 3 costs minutes), and its plan's count is checked without the run
 BUMPS = [
-    pytest.param("20um", "60mm", "0,0", False, id="shallower"),
-    pytest.param("30um", "45mm", "-40mm,25mm", True, id="off-centre-30um-45mm"),
-    pytest.param("50um", "35mm", "0,0", False, id="sharper"),
+    pytest.param("20um", "60mm", "0,0", False, None, id="shallower"),
+    pytest.param("30um", "45mm", "-40mm,25mm", True, None, id="off-centre-30um-45mm"),
+    pytest.param("50um", "35mm", "0,0", False, 2, id="sharper"),
 ]
 
 
@@ -69,10 +68,11 @@ def default_cell(tmp_path_factory):
     return d
 
 
-def target_run(cell, height, sigma, at, config=None, loop_optimum=True):
+def target_run(cell, height, sigma, at, config=None, loop_optimum=True, passes=None):
     code, out, err = run("simulate", "target", "--scenario", "bump", "--bump-height", height, "--bump-sigma", sigma,
                          f"--bump-at={at}", "--mode", "map-aware", "--mode", "optimum",
                          *(("--mode", "optimum-loop") if loop_optimum else ()),
+                         *(("--passes", passes) if passes else ()),
                          "--grid", "4mm", "--profile", cell / "cell", *(("--config", config) if config else ()), "--json")
     assert code == 0, err
     r = json.loads(out)
@@ -104,9 +104,9 @@ def test_the_default_twins_slower_loop_meets_2x_on_the_off_centre_bump_on_the_pl
     assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
 
 
-@pytest.mark.parametrize("height,sigma,at,loop_optimum", BUMPS)
-def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at, loop_optimum):
-    r, law, opt, lopt = target_run(cell, height, sigma, at, cell / "odd.toml", loop_optimum)
+@pytest.mark.parametrize("height,sigma,at,loop_optimum,passes", BUMPS)
+def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at, loop_optimum, passes):
+    r, law, opt, lopt = target_run(cell, height, sigma, at, cell / "odd.toml", loop_optimum, passes)
     assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
     m = r["modes"]["map-aware"]["metrics"]  # the law's reported ratios are these numbers
     assert m["rms_over_optimum"] == pytest.approx(law / opt, rel=1e-9)
@@ -120,8 +120,22 @@ def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at,
     assert e["orbit_speed_rad_s"] == pytest.approx(rpm * 2 * math.pi / 60, rel=1e-9)
     per = 35.0 * e["orbit_speed_rad_s"] * 4.7625e-3 * c["k_p"] / (0.030 * 0.15)
     assert e["depth_per_coverage_m"] == pytest.approx(per, rel=1e-9)
-    assert r["info"]["coverage_plan"]["counts"][0] == max(2, math.ceil(e["peak_depth_m"] / per - 1e-9))
-    plan_count(r)
+    first = max(2, math.ceil(e["peak_depth_m"] / per - 1e-9))
+    if passes is None:
+        assert r["info"]["coverage_plan"]["counts"][0] == first
+        plan_count(r)
+        return
+    assert r["info"]["coverages"] == passes == e["coverages_planned"] and "coverage_plan" not in r["info"]
+    from robosand.config import load_config
+    from robosand.depthmap.scenarios import bump_scenario
+    from robosand.profile import knowledge
+    from robosand.units import parse_quantity
+
+    cfg = load_config(cell / "odd.toml")
+    sc = bump_scenario(cfg, height=parse_quantity(height, "length"), sigma=parse_quantity(sigma, "length"), dx=0.004,
+                       know=knowledge(cell / "cell", cfg))
+    cp = sc.info["coverage_plan"]
+    assert cp["counts"][0] == first and cp["coverages"] == 3  # measured 3.73 / 3.60 / 3.56 um on 2 / 3 / 4 (1.05x on 3)
 
 
 @pytest.mark.parametrize("moves", [False, True], ids=["no-move-layer", "move-layer"])
