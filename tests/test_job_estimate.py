@@ -464,7 +464,7 @@ def test_moose_nose_panel_coverage_is_its_paraboloids(cfg):
     assert e["footprint_factor"] == pytest.approx(factor, rel=0.01)
 
 
-@pytest.mark.parametrize("know,H,sigma,at", [(thesis_defaults(Config()), 50e-6, 0.06, (0.0, 0.0)),
+@pytest.mark.parametrize("know,H,sigma,at", [(thesis_defaults(Config()), 50e-6, 0.04, (0.0, 0.0)),
                                              (ODD, 30e-6, 0.045, (-0.04, 0.025))], ids=["thesis", "odd-profile"])
 def test_the_count_is_the_plans_least_predicted_residual(cfg, know, H, sigma, at):
     """A flat raster's count without --passes: of the capacity's whole coverages at the force bound and two more, the
