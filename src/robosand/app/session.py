@@ -293,7 +293,8 @@ def _map_law(cfg: Config, backend, part, target_depth, plan=None, dt: float = 0.
     target = _map_target(backend, part, target_depth) if target is None else target
     forecast = None
     if plan:
-        forecast = plan_forecast(g, plan)  # the plan's time on its lanes, as ``simulate target``'s
+        forecast = plan_forecast(g, plan, moves=contact is None)  # the plan's time on its lanes (and its moves
+        # between coverages on a flat part), as ``simulate target``'s
     fmax = cfg.safety.max_force
     resp = measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt, rate_feedforward=rate_feedforward), fmax, dt)
     speed = plan["speed"] if plan else None
