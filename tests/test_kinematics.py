@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robosand.errors import InputError
-from robosand.kinematics import NormalizationFit, Robot, tilt_axis
+from robosand.kinematics import Robot
+from robosand.normalization import NormalizationFit, tilt_axis
 
 
 @pytest.fixture(scope="module")

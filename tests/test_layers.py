@@ -104,8 +104,8 @@ def test_base_imports_nothing_above_itself():
     assert not bad, "\n".join(bad)
 
 
-KNOWLEDGE = ("removal", "rpm", "config", "perception", "kinematics", "calibration", "identification", "control",
-             "closedloop")
+KNOWLEDGE = ("removal", "rpm", "config", "perception", "kinematics", "normalization", "calibration", "identification",
+             "control", "closedloop", "profile")
 
 
 def test_physics_and_knowledge_never_import_the_world_the_loop_or_above():

@@ -50,7 +50,7 @@ def test_the_offsets_undo_the_deflection_exactly():
     """The arm's deflection is the inverse of the offsets' rotation (kinematics.tilt_axis): commanding the
     offsets at the force the pad presses with puts the pad's axis back on the normal, to round-off."""
     from robosand.config import Config
-    from robosand.kinematics import tilt_axis
+    from robosand.normalization import tilt_axis
     from robosand.twin.tilt import PadDeflection
 
     dfl = PadDeflection(Config())

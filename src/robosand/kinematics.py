@@ -1,10 +1,10 @@
-"""The sanding robot's kinematics: URDF model, FK, fast IK, goal pose and normalization offsets.
+"""The sanding robot's kinematics: URDF model, FK, fast IK and the goal pose.
 
 Thesis 2.1 describes the robot (a three-axis gantry, a four-degree-of-freedom arm of series
 elastic actuators, a 6-axis F/T sensor and a 5 in random-orbit sander); 2.2.2 the loop that
 turns a surface point, its normal and a push depth into a goal pose, then joint angles by
-inverse kinematics; 6.3 the normalization angle offsets, linear in force, that compensate the
-actuators' deflection. The thesis gives no link lengths: the shipped URDF
+inverse kinematics, the sander's axis tilted by the normalization offsets of 6.3
+(:mod:`robosand.normalization`). The thesis gives no link lengths: the shipped URDF
 (``robosand/data/sander_robot.urdf``) uses illustrative, documented dimensions.
 
 Tool frame convention (used everywhere in robosand): the ``pad`` frame sits at the centre of
@@ -13,8 +13,7 @@ in contact it equals the surface's outward normal and the pad presses along ``-z
 "axis" is the direction the pad's +z should point. The rotation about the axis is free (a
 random-orbit sander is axisymmetric): the IK task is 5-D (3 position + 2 axis rows).
 
-Pinocchio is imported lazily, inside :meth:`Robot.load`: importing this module (e.g. for
-:class:`NormalizationFit`) stays cheap.
+Pinocchio is imported lazily, inside :meth:`Robot.load`: importing this module stays cheap.
 """
 
 from __future__ import annotations
@@ -28,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .normalization import tilt_axis
 
 JOINT_NAMES = ("gantry_x", "gantry_y", "gantry_z", "arm_yaw", "arm_shoulder", "arm_wrist_pitch", "arm_wrist_roll")
 TOOL_FRAME = "pad"
@@ -38,75 +38,11 @@ def default_urdf_path() -> Path:
     return Path(str(resources.files("robosand") / "data" / "sander_robot.urdf"))
 
 
-# --------------------------------------------------------------------------------------------
-# Normalization offsets (thesis 6.3)
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class NormalizationFit:
-    """Sander normalization angle offsets, linear in the applied normal force (thesis 6.3, Fig. 6.9).
-
-    The series elastic actuators deflect under load and tilt the sander off the surface
-    normal; the thesis normalized the sander by hand at a range of forces and fitted a line to
-    each angle offset. ``angle_x = slope_x * f + intercept_x`` (rotation about world x, rad)
-    and likewise for y. The default is zero offsets (no correction). The one class for these
-    offsets: :func:`robosand.identification.normalization.fit_normalization` returns it with the
-    fits' ``r2_x`` / ``r2_y`` (NaN when the offsets were not fitted).
-
-    Parameters
-    ----------
-    slope_x, slope_y : float
-        rad per N.
-    intercept_x, intercept_y : float
-        rad.
-    r2_x, r2_y : float
-        Coefficients of determination of the two line fits.
-    """
-
-    slope_x: float = 0.0
-    intercept_x: float = 0.0
-    slope_y: float = 0.0
-    intercept_y: float = 0.0
-    r2_x: float = math.nan
-    r2_y: float = math.nan
-
-    def offsets(self, force):
-        """Angle offsets ``(angle_x_rad, angle_y_rad)`` at normal force ``force`` (N; scalar or array)."""
-        return (self.slope_x * force + self.intercept_x, self.slope_y * force + self.intercept_y)
-
-    def to_json(self) -> dict:
-        return {"x": {"slope_rad_per_n": self.slope_x, "intercept_rad": self.intercept_x, "r2": self.r2_x},
-                "y": {"slope_rad_per_n": self.slope_y, "intercept_rad": self.intercept_y, "r2": self.r2_y}}
-
-
 def rotation_quaternion(R) -> list[float]:
     """Unit quaternion ``[x, y, z, w]`` of a rotation matrix (pinocchio's ``Quaternion``), for pose messages."""
     import pinocchio as pin
 
     return [float(c) for c in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
-
-
-def tilt_axis(axis, angle_x: float, angle_y: float, *, inverse: bool = False) -> np.ndarray:
-    """Rotate a direction by ``angle_x`` about world x, then by ``angle_y`` about world y.
-
-    ``R_y(angle_y) @ R_x(angle_x) @ axis``: the normalization offsets of thesis 6.3. With ``inverse``
-    the inverse rotation, ``R_x(-angle_x) @ R_y(-angle_y) @ axis`` (the deflection the offsets undo).
-    """
-    ax, ay, az = float(axis[0]), float(axis[1]), float(axis[2])
-    cx, sx = math.cos(angle_x), math.sin(angle_x)
-    cy, sy = math.cos(angle_y), math.sin(angle_y)
-    if inverse:
-        # R_y(-angle_y): (x cy - z sy, y, x sy + z cy)
-        x1 = ax * cy - az * sy
-        z1 = ax * sy + az * cy
-        # R_x(-angle_x): (x, y cx + z sx, -y sx + z cx)
-        return np.array([x1, ay * cx + z1 * sx, -ay * sx + z1 * cx])
-    # R_x: (x, y cx - z sx, y sx + z cx)
-    y1 = ay * cx - az * sx
-    z1 = ay * sx + az * cx
-    # R_y: (x cy + z sy, y, -x sy + z cy)
-    return np.array([ax * cy + z1 * sy, y1, -ax * sy + z1 * cy])
 
 
 def _limits(value) -> tuple[np.ndarray, list]:

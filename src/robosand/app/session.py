@@ -138,7 +138,8 @@ def build_twin_run(cfg: Config, *, mode: str = "constant-mrr", input_spec: str =
     from ..control import MrrLaw
     from ..control.laws import ConstantForceLaw, ConstantMrrLaw
     from .contoured import operator_contact, operator_mrr
-    from ..kinematics import NormalizationFit, Robot
+    from ..kinematics import Robot
+    from ..normalization import NormalizationFit
     from ..perception import SurfaceMap
     from ..perception.pipeline import ProcessParams, process_cloud
     from ..twin.backend import TwinBackend

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kinematics import NormalizationFit
+from ..normalization import NormalizationFit
 
 __all__ = ["NormalizationFit", "fit_normalization"]
 

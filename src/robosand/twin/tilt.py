@@ -37,7 +37,7 @@ from collections import OrderedDict
 import numpy as np
 
 from ..config import Config
-from ..kinematics import tilt_axis
+from ..normalization import tilt_axis
 from ..contact.pad import SortedGap
 from ..removal import RemovalMap, contact_footprint, pad_kernel
 
