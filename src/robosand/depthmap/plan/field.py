@@ -1,60 +1,6 @@
-r"""The force field the map-aware law follows, planned over a coverage forecast (:mod:`.forecast`).
+"""The planned force field: :class:`ForceField` (the package's docstring gives its problem and method).
 
-A per-tick law that only sees the pad's footprint must assume that whatever a
-cell still needs is delivered on this visit (or at this tick's force on every
-later one). On a raster that is wrong twice over: each point is crossed by some
-``2R / lane`` lanes per coverage, at forces chosen elsewhere. The cure is to plan
-over where the pad will still go, *not when*: a **coverage forecast** ``tau_tot``,
-the time the pad centre is expected to spend over each cell of the part in the
-whole job (s per cell), from the operator's plan (area, lane spacing, speed,
-coverages; or the stroke's amplitude, speed, periods), never from the path itself.
-The law subtracts the time already spent there (measured, tick by tick) to get
-the remaining coverage ``tau_rem = max(tau_tot - tau_past, 0)``.
-
-The removal the rest of the job will add is then, at a force *field* ``g`` (N, a
-function of where the pad centre is),
-
-    Phi g = rho * (K * (tau_rem g)),
-
-``K`` the pad's footprint (:func:`~robosand.removal.pad_kernel`), ``rho`` the
-removal per newton-second (Eqs. 3.1, 3.9). The field solves the bounded least
-squares
-
-    min_g || Phi g - r ||^2 over the reachable cells,  0 <= g <= f_max,
-
-with ``r = T - D`` the remaining now: the yardstick's problem
-(:mod:`~robosand.depthmap.optimum`), but causal (no order of visits, only the
-forecast) and re-solved as the measured removal comes in. It is solved by
-projected gradient with Nesterov momentum on a coarse grid (cells R/4):
-to convergence before the job (planning), then one iteration every tick,
-warm-started, so the field follows the measured map within a fixed cost.
-
-A force loop that slews (the twin's rises about 65 N/s and falls 22-40 N/s) can
-follow a field along the pad's motion only as steeply as its rates allow, and
-what it can follow depends on the direction: moving along +x it may climb onto a
-bump steeply and must tail off slowly beyond it; along -x the other way round.
-A :class:`Forecast` splits the time by the direction of motion (a raster's +x, -x,
-+y, -y lanes) and the field has one layer ``g_l`` per direction, all adding to the
-one removal, ``Phi g = rho K * sum_l M(tau_rem,l) g_l``; each layer's slew penalty
-acts along its own direction only. With the time on the raster's lanes (``along_lanes``), each layer's
-field is interpolated along its lanes only: the pad centre never reads it between them. A raster's moves between
-coverages, off every lane, have layers of their own (their time on their line, :func:`~.forecast.raster_forecast`
-with ``moves``), interpolated both ways and slew-penalised along both axes: the plan then plans what the pad reads
-on a move and its prediction counts what the move sands.
-
-On a curved part ``K`` is the pad's contact footprint on the part's shape (the relative pressure
-of :func:`~robosand.removal.contact_footprint`, normalized as the flat disk's), taken where the
-target is (its depth-weighted centre). In partial contact the footprint narrows as the force falls,
-so ``Phi`` is not linear in ``g``. It is linearized around the planned force itself: footprints at
-force nodes ``f_max 2^-j`` (j = 0..5), each cell's force split linearly between the two nodes
-around it (hat weights, as :func:`~robosand.removal.removal_map` splits a sample), the weights taken
-at the current field at every gradient step (a Gauss-Newton step: their derivative is left out).
-With ``plan_force`` given, one footprint at that force instead. Each footprint is the cell mean of the
-pressure (:func:`cell_footprint`), the plan cell matched to the contact patch, and the guard reads the
-footprint at the plan's time-weighted mean force with each cell's tolerance divided by the pressure
-there, like its room. On a curved part the plan is followed as planned (no per-tick re-solve) and a
-motion the forecast has no layer for (the raster's move between coverages) sands nothing: measured
-better than re-solving against the estimate (docs/target.md, "Curved parts").
+Its footprints at force nodes are in :mod:`.nodes`, its slew penalty in :mod:`.slew`.
 """
 
 from __future__ import annotations
@@ -64,14 +10,12 @@ import math
 import numpy as np
 import scipy.fft as _fft
 
-from ..removal import Grid, RemovalMap, pad_kernel
-from .forecast import as_forecast
+from ...removal import Grid, RemovalMap, pad_kernel
+from ..forecast import as_forecast
+from .nodes import forward_nodes, hat_weights
+from .slew import _oblique, slew_grad, slew_sets
 
-__all__ = ["ForceField", "FieldChoice"]
-
-def _oblique(d) -> bool:
-    """A direction off both axes (a raster's move between coverages), not a lane's."""
-    return abs(d[0]) > 1e-6 and abs(d[1]) > 1e-6
+__all__ = ["ForceField"]
 
 
 class _Conv:
@@ -89,29 +33,6 @@ class _Conv:
         h = self.h
         return out[h:h + self.shape[0], h:h + self.shape[1]]
 
-
-def cell_footprint(surface, centre, force, R: float, dx: float, k: float, fine: float = 2e-3) -> np.ndarray:
-    """The contact footprint (:func:`~robosand.removal.contact_footprint`) on cells of ``dx``, each cell the
-    mean of the pressure over it: solved on a lattice ``m`` times finer (``m`` odd, ``dx / m <= fine``) and
-    summed ``m x m`` into the cells, so that a contact patch no wider than a cell or two (a curved part at a
-    low force) keeps its force balance and its spread into the neighbouring cells. Same shape and
-    normalization as :func:`~robosand.removal.pad_kernel` on ``dx``; ``force`` may be an array."""
-    from ..removal import contact_footprint
-
-    m = int(math.ceil(dx / fine))
-    m += 1 - m % 2
-    if m <= 1:
-        return contact_footprint(surface, centre, force, R, dx, k)
-    Kf = contact_footprint(surface, centre, np.atleast_1d(np.asarray(force, dtype=float)), R, dx / m, k)
-    n = pad_kernel(R, dx).shape[0]
-    hf, big = Kf.shape[-1] // 2, n * m
-    if Kf.shape[-1] > big:
-        raise ValueError(f"cell_footprint: fine kernel {Kf.shape[-1]} wider than {n} cells of {m}")
-    pad = np.zeros(Kf.shape[:1] + (big, big))
-    o = big // 2 - hf
-    pad[:, o:o + Kf.shape[-1], o:o + Kf.shape[-1]] = Kf
-    out = pad.reshape(-1, n, m, n, m).sum(axis=(2, 4)) / (m * m)  # mean relative pressure per cell
-    return out[0] if np.ndim(force) == 0 else out
 
 
 class ForceField:
@@ -244,41 +165,14 @@ class ForceField:
         # interpolation (symmetric), what a path spending tau per cell deposits when the force is the field
         # read bilinearly at each position; summed over the layers, the second half needs one smoothing
         if self._nodes is not None:
-            return self._forward_nodes(tau, g, rho)
+            return forward_nodes(tau, g, rho, self._nodes, self._convs, self._mass, self.grid.shape)
         return rho * self.conv(self._mass(tau, g))
-
-    def _weights(self, g: np.ndarray) -> np.ndarray:
-        """Hat weights (nodes, layers, ny, nx) of each cell's force between the force nodes (summing to 1;
-        below the lowest node all on it, above the highest on that one)."""
-        nodes = self._nodes
-        j = np.clip(np.searchsorted(nodes, g) - 1, 0, nodes.size - 2) if nodes.size > 1 else np.zeros(g.shape, int)
-        w = np.zeros((nodes.size,) + g.shape)
-        if nodes.size == 1:
-            w[0] = 1.0
-            return w
-        lo, hi = nodes[j], nodes[j + 1]
-        a = np.clip((g - lo) / (hi - lo), 0.0, 1.0)
-        np.put_along_axis(w, j[None], (1.0 - a)[None], axis=0)
-        np.put_along_axis(w, (j + 1)[None], a[None], axis=0)
-        return w
-
-    def _forward_nodes(self, tau, g, rho):
-        # the footprint at each cell's own force: g split between the force nodes around it, each part
-        # deposited with its node's footprint (the weights taken at the current field: a Gauss-Newton step)
-        w = self._weights(g)
-        out = 0.0
-        for b, conv in enumerate(self._convs):
-            gb = g * w[b]
-            if not gb.any():
-                continue
-            out = out + conv(self._mass(tau, gb))
-        return rho * out if not np.isscalar(out) else np.zeros(self.grid.shape)
 
     def _adjoint(self, tau: np.ndarray, e: np.ndarray, rho: float) -> np.ndarray:
         """The forward's transpose applied to a depth error ``e`` (m per cell): one gradient per layer."""
         if self._nodes is not None:
-            w = self._weights(self._y if getattr(self, "_y", None) is not None and self._y.shape == tau.shape
-                              else np.zeros(tau.shape))
+            w = hat_weights(self._nodes, self._y if getattr(self, "_y", None) is not None
+                            and self._y.shape == tau.shape else np.zeros(tau.shape))
             out = np.zeros(tau.shape)
             for b, conv in enumerate(self._convs):
                 if not w[b].any():
@@ -383,66 +277,14 @@ class ForceField:
                 lap[:, :, :-1] -= dx_
                 grad += self._lam * lap
             if self._mu:
-                grad += self._mu * self._slew_grad(self._y)
+                if self._sets is None:
+                    self._sets = slew_sets(self.directions)
+                grad += self._mu * slew_grad(self._y, self._sets, self.slew_step, self.rise_step)
             g_new = np.clip(self._y - step * grad, 0.0, self.max_force)
             t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * self._t * self._t))
             self._y = g_new + ((self._t - 1.0) / t_new) * (g_new - self.g)
             self.g, self._t = g_new, t_new
         return self.g
-
-    def _slew_sets(self):
-        """Layers penalised together: ``(layers, axis, signs, scale)``; ``signs`` None for either way (any
-        direction). A layer off both axes (direction ``u``) is penalised along both, each cell-to-cell step against
-        ``scale = 1 / (|u_x| + |u_y|)`` of the loop's: the change the pad meets along ``u`` is then within the
-        loop's."""
-        sets = []
-        anyl = [i for i, d in enumerate(self.directions) if d is None]
-        for ax in (0, 1):
-            if anyl:
-                sets.append((self._index(anyl), ax, None, 1.0))
-            lay = [i for i, d in enumerate(self.directions)
-                   if d is not None and not _oblique(d) and (abs(d[0]) >= abs(d[1])) == (ax == 1)]
-            if lay:  # axis 1 is x (columns), axis 0 is y (rows)
-                sg = [math.copysign(1.0, self.directions[i][0 if ax == 1 else 1]) for i in lay]
-                sets.append((self._index(lay), ax, np.array(sg)[:, None, None], 1.0))
-            for i, d in enumerate(self.directions):
-                if d is not None and _oblique(d):
-                    sets.append((slice(i, i + 1), ax, np.array([math.copysign(1.0, d[0 if ax == 1 else 1])])[:, None, None],
-                                 1.0 / (abs(d[0]) + abs(d[1]))))
-        return sets
-
-    @staticmethod
-    def _index(lay: list):
-        """Layers as a slice when they are consecutive (views, no copies), else an index array."""
-        return slice(lay[0], lay[-1] + 1) if lay == list(range(lay[0], lay[-1] + 1)) else np.array(lay)
-
-    def _slew_grad(self, g: np.ndarray) -> np.ndarray:
-        """Gradient of the slew penalty (per unit weight) at ``g``: the excess steps, pushed apart."""
-        if self._sets is None:
-            self._sets = self._slew_sets()
-        out = np.zeros_like(g)
-        fs = self.slew_step(g)  # each cell's step at its own level; a pair allows the lesser of its two
-        rs = self.rise_step(g) if any(sg is not None for _, _, sg, _ in self._sets) else None
-        for lay, ax, sgn, sc in self._sets:
-            def along(a):  # the layers' cells with the penalised axis last (a view)
-                return np.moveaxis(a[lay], ax + 1, -1)
-
-            gl = along(g)
-            fl = along(fs)
-            fc = sc * np.minimum(fl[..., :-1], fl[..., 1:])
-            dd = gl[..., 1:] - gl[..., :-1]  # change from a cell to the next one up the axis
-            if sgn is None:
-                ex = np.sign(dd) * np.maximum(np.abs(dd) - fc, 0.0)
-            else:
-                rl = along(rs)
-                m = sgn * dd  # the change the moving pad meets
-                ex = sgn * (np.maximum(m - sc * np.minimum(rl[..., :-1], rl[..., 1:]), 0.0) - np.maximum(-m - fc, 0.0))
-            o = along(out)  # a view of out for consecutive layers (written in place), else a copy
-            o[..., 1:] += ex
-            o[..., :-1] -= ex
-            if not isinstance(lay, slice):
-                out[lay] = np.moveaxis(o, -1, ax + 1)
-        return out
 
     def spent(self):
         """The time spent so far, as :meth:`spend` accumulates it: ``(buffers, totals)`` (the buffers are the
