@@ -167,7 +167,8 @@ def test_only_the_twin_reads_the_twin_config():
     outside = [str(p.relative_to(SRC)) for p, text in _sources()
                if p.relative_to(SRC).parts[0] not in ("twin", "config") and reads.search(text)]
     assert outside == []
-    for rel in ("profile.py", "app/commission.py", "report/commission.py", "cli/commission.py", "cli/profile_cmd.py"):
+    for rel in ("profile/__init__.py", "profile/cell.py", "profile/files.py", "app/commission.py", "report/commission.py",
+                "cli/commission.py", "cli/profile_cmd.py"):
         text = (SRC / rel).read_text()
         hits = [m.group(0) for m in legacy.finditer(text)]
         allowed = ["truth_table"] * 3 if rel == "app/commission.py" else []

@@ -48,7 +48,7 @@ class CommissionResult:
         """The identified values (``robosand commission --json`` without ``truth``)."""
         cal = self.calibration.to_json()
         d = self.design.to_json()
-        from ..profile import _gains
+        from ..profile.files import _gains
 
         kp, ki = _gains(d)
         return {"profile": str(self.profile), "k_p": cal["k_p"], "k_p_sigma": cal["sigma"],
@@ -134,8 +134,9 @@ def commission_twin(cfg: Config, out: str | Path, *, seed: int = 0,
     work is done; the profile's files are written only after every step succeeded.
     """
     from ..io import ensure_out_dir
-    from ..profile import (CHECKS, _manifest_for_update, calibration_document, controller_document,
-                           normalization_document, pad_document, plant_document, rpm_document, save)
+    from ..profile import (CHECKS, calibration_document, controller_document, normalization_document, pad_document,
+                           plant_document, rpm_document, save)
+    from ..profile.files import _manifest_for_update
 
     out = Path(out)
     if out.exists() and not out.is_dir():

@@ -200,7 +200,8 @@ def commission_arm(cfg, host: str, out, *, base=None, progress=None, **sweep_opt
     ``out`` and ``base`` are checked before the arm moves; the files are written only after every
     step succeeded."""
     from ..io import ensure_out_dir
-    from ..profile import CHECKS, _manifest_for_update, controller_document, plant_document, save
+    from ..profile import CHECKS, controller_document, plant_document, save
+    from ..profile.files import _manifest_for_update
     from .commission import design_step
     from ..identification.plant import identify_plant
 
