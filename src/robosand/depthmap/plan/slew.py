@@ -21,7 +21,6 @@ def _oblique(d) -> bool:
     return abs(d[0]) > 1e-6 and abs(d[1]) > 1e-6
 
 
-
 def slew_sets(directions) -> list:
     """Layers penalised together: ``(layers, axis, signs, scale)``; ``signs`` None for either way (any
     direction). A layer off both axes (direction ``u``) is penalised along both, each cell-to-cell step against
