@@ -784,10 +784,20 @@ def _footprint_force_as_written(X, Y, remaining, vx, vy, force, rho, *, R, tau, 
     AA = float(np.dot(Af, Af))
     f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
     pos = A > 0
+    cap_err = 0.0
     if np.any(pos):
-        f = min(f, float(np.min((r[pos] + tolerance - (B[pos] if np.ndim(B) else B)) / A[pos])))
+        Bp = B[pos] if np.ndim(B) else B
+        cap = (r[pos] + tolerance - Bp) / A[pos]
+        f = min(f, float(np.min(cap)))
+        # each cell's cap N / A, N = r + tol - B, computed with exp(-tc / tau) an ulp off (another exp): phi =
+        # tau (1 - exp) by tau eps, B by rho f0 tau eps, A by -rho tau eps, so the cap by up to eps tau rho (f0 +
+        # |cap|) / A (large where A is small: a cell just leaving the pad), plus its own operations' round-off; the
+        # least cap moves by at most the largest such error among the cells that can be the least
+        err = 4 * np.finfo(float).eps * (tau * rho * (max(force, 0.0) + np.abs(cap)) / A[pos]
+                                         + (np.abs(r[pos]) + tolerance + np.abs(Bp)) / A[pos] + np.abs(cap))
+        cap_err = float(np.max(err[cap - err <= np.min(cap + err)]))
     # the scale of the sum's round-off: sum |Af aim| / AA
-    return f, (float(np.dot(np.abs(Af), np.abs(aim))) / AA if AA > 0 else 0.0), int(s.size)
+    return f, (float(np.dot(np.abs(Af), np.abs(aim))) / AA if AA > 0 else 0.0), int(s.size), cap_err
 
 
 def test_the_footprint_law_in_place_gives_the_numbers_of_its_expressions():
@@ -795,13 +805,13 @@ def test_the_footprint_law_in_place_gives_the_numbers_of_its_expressions():
     # expressions (the same operations in the same order); only the two dot products may sum in another order (BLAS
     # splits a sum by the arrays' alignment), so the reference differs by at most the sums' round-off, n eps times
     # the sum's scale, and is the same to the bit where the over-sand cap binds
-    from robosand.depthmap.footprint import footprint_force
+    from robosand.depthmap.footprint import compiled_footprint_force, footprint_force
 
     cfg = Config()
     R = cfg.sander.pad_radius
     with blas_single_thread():  # (OpenBLAS's pool on a loaded 2-core machine: 15 ms a 13,000-cell dot)
         rng = np.random.default_rng(21)
-        same = by_sums = 0
+        same = by_sums = same_fast = 0
         for k in range(120):
             dx = (1e-3, 0.7e-3)[k % 2]  # the default map's 1 mm cell, and a finer one (2x the cells)
             h = int(np.ceil(R / dx)) + 1
@@ -817,11 +827,22 @@ def test_the_footprint_law_in_place_gives_the_numbers_of_its_expressions():
             th = rng.uniform(0.0, 2.0 * np.pi)
             kw = dict(R=R, tau=(0.0, 0.03, 0.2)[k % 3], horizon=0.5, share=rng.uniform(0.3, 1.0),
                       tolerance=1e-6 * (k % 2), visit=("rest", "crossing")[k % 4 == 0])
+            # the remaining as a law reads it: the target less the depth so far, each window a view into its map
+            depth = np.zeros((Y.size + 2, X.size + 3))[1:-1, 2:-1]
+            depth[:] = rng.uniform(0.0, 1e-6, depth.shape)
+            target = rem + depth
+            rem = target - depth
             args = (X, Y, rem, v * np.cos(th), v * np.sin(th), rng.uniform(0.0, 30.0), 2e-8 * rng.uniform(0.5, 2.0))
             got = footprint_force(*args, **kw)
-            want, scale, n = _footprint_force_as_written(*args, **kw)
+            want, scale, n, cap_err = _footprint_force_as_written(*args, **kw)
             assert abs(got - want) <= 2 * n * np.finfo(float).eps * scale, (k, got, want, scale)
             same += got == want
-            free, _, _ = _footprint_force_as_written(*args, **dict(kw, tolerance=1.0))  # no cap: the sums' ratio
+            # the compiled pass (real time): the same steps cell by cell, the sums in the cells' order and libm's exp
+            # (within an ulp of numpy's): within the same round-off of the expressions
+            fast = compiled_footprint_force(X, Y, target, depth, *args[3:], **kw)
+            assert abs(fast - want) <= 2 * n * np.finfo(float).eps * scale + cap_err, (k, fast, want, scale, cap_err)
+            same_fast += fast == want
+            free, _, _, _ = _footprint_force_as_written(*args, **dict(kw, tolerance=1.0))  # no cap: the sums' ratio
             by_sums += free <= want
-    assert by_sums >= 30 and same >= 60, (by_sums, same)  # (the sums decide in many; most are the same to the bit)
+    assert by_sums >= 30 and same >= 60 and same_fast >= 30, (by_sums, same, same_fast)  # (the sums decide in many;
+    # most are the same to the bit)
