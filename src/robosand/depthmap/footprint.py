@@ -219,8 +219,8 @@ class FootprintChoice:
         results are the reference's to the bit); compiled and loaded here, before a real-time run's clock starts."""
         if on:  # loaded, and called once (the dispatcher's first call resolves its types: 0.3 ms)
             cells, X = np.zeros((3, 3)), np.arange(3.0)
-            compiled_footprint_force(X, X, cells, cells, 0.0, 0.0, 0.0, 1.0, R=self.R, tau=self.tau, horizon=self.horizon,
-                                     share=self.share, tolerance=self.tolerance, visit=self.visit)
+            compiled_footprint_force(X, X, cells, cells, 0.0, 0.0, 0.0, 1.0, R=self.R, tau=self.tau,
+                                     horizon=self.horizon, share=self.share, tolerance=self.tolerance, visit=self.visit)
         self.compiled = bool(on)
 
     def reset(self, estimate) -> None:
