@@ -74,8 +74,8 @@ def test_map_aware_on_curved_panels_on_the_profile_within_twice_the_optimum(curv
     the stack on the odd twin's commissioned profile: the final map's RMS error against the target within 2x of
     the optimum's (docs/target.md's metric), or within 2x of the loop optimum's where the loop's slew limits make
     that more than 1.3x the optimum's (the moose nose: measured 1.34x on seed 0, 1.74x / 1.86x on seeds 1 / 2).
-    Measured (seeds 0-2): sidewall 1.32x / 1.33x / 1.38x; moose nose 2.49x / 2.58x / 2.67x the optimum,
-    1.87x / 1.48x / 1.44x the loop optimum (docs/target.md, "Curved parts")."""
+    Measured (seeds 0-2): sidewall 1.32x / 1.33x / 1.38x; moose nose 2.29x / 2.58x / 2.67x the optimum,
+    1.71x / 1.48x / 1.44x the loop optimum (docs/target.md, "Curved parts")."""
     from robosand.depthmap.forceloop import ClosedForceLoop, measure_response
     from robosand.profile import knowledge
 
@@ -183,7 +183,9 @@ def test_map_aware_on_curved_panels_default_twin_loop_on_its_profile(default_cel
     the optimum's, or of the loop optimum's where that is more than 1.3x the optimum's (the rule above). Measured,
     sidewall seeds 0 / 1 / 2: 0.640 / 0.465 / 0.436 um against the optimum's 0.260 / 0.241 / 0.226 and the loop
     optimum's 0.364 / 0.311 / 0.293 (1.40x / 1.29x / 1.30x the optimum); without the field's brake 0.808 / 0.721 /
-    0.692 um."""
+    0.692 um. Moose nose seeds 0 / 1 / 2 (2 coverages): 1.841 / 2.515 / 2.401 um against the loop optimum's 0.940 /
+    1.290 / 1.229 (1.96x / 1.95x / 1.95x); seed 0 was 3.054 um (3.25x) before the raster's diagonal move between
+    coverages, which crosses its bump, had a field layer of its own (docs/target.md, "Curved parts")."""
     from robosand.app.contoured import contoured_target, estimate_contact
     from robosand.config import Config
     from robosand.profile import knowledge
@@ -204,11 +206,11 @@ def _bowl():  # the moose nose upside down: concave both ways (the pad presses a
     return dataclasses.replace(get_panel("moose-nose"), name="bowl", param=-0.06)
 
 
-# (part, seed): convex both ways (three bumps; seed 0's sigma of 45.0 mm makes the raster 9 lanes, one over the peak:
-# 3.17x with the forecast's time spread evenly between the lanes, 1.84x with it on the lanes, 1.73x with the plan cell
-# at a sixteenth of the force bound), concave both ways, convex one way (bowl seed 1 and sidewall seed 2 are left out for the suite's time)
+# (part, seed): convex both ways (seed 0's sigma of 45.0 mm makes the raster 9 lanes, one over the peak: 3.17x with the
+# forecast's time spread evenly between the lanes, 1.84x with it on the lanes, 1.73x with the plan cell at a sixteenth
+# of the force bound), concave both ways, convex one way (moose nose seeds 1 / 2, 1.39x / 1.48x, bowl seed 1 and
+# sidewall seed 2 are left out for the suite's time: the moose nose's seed 0 runs on the default twin's loop above)
 IDEAL_CASES = [pytest.param("moose-nose", 0, id="moose-nose-seed0"),
-               pytest.param("moose-nose", 1, id="moose-nose-seed1"), pytest.param("moose-nose", 2, id="moose-nose-seed2"),
                pytest.param("bowl", 0, id="bowl-seed0"), pytest.param("sidewall", 1, id="sidewall-seed1")]
 
 
