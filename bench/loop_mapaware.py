@@ -18,8 +18,7 @@ real time and in simulated time on N seeds and prints the RMS error to the targe
 real time is the worker's, not the tick's).
 ``--law-profile`` profiles the map-aware law's command in simulated time instead (deterministic), part by part per
 scenario: each part's thread CPU per tick (the per-tick minimum of ``--repeats`` identical runs) and the
-Python-level calls per tick where the guard binds and elsewhere; the stroke twice, with numpy's arrays (simulated
-time's) and with the compiled pass a real-time run takes (``depthmap.footprint.compiled_footprint_force``).
+Python-level calls per tick where the guard binds and elsewhere.
 """
 
 from __future__ import annotations
@@ -261,7 +260,7 @@ LAW_PARTS = (("command", "law", "command"), ("choose", "choice", "choose"), ("ho
              ("field brake read", "field", "at_many"), ("fall times", "guard", "fall_times"))
 
 
-def law_profile(scenario: str, duration: float, repeats: int = 2, calls: bool = True, compiled: bool = False) -> dict:
+def law_profile(scenario: str, duration: float, repeats: int = 2, calls: bool = True) -> dict:
     """The map-aware law's command in simulated time (deterministic): each part's thread CPU per tick (µs, the
     per-tick minimum of ``repeats`` identical runs: what the tick's work costs, less what the machine's other load
     adds), and, in one more run, the Python-level calls per tick (``sys.setprofile``) and the ticks where the guard
@@ -275,8 +274,6 @@ def law_profile(scenario: str, duration: float, repeats: int = 2, calls: bool = 
         with blas_single_thread():
             run = build_twin_run(Config(), mode="map-aware", rate=100.0, **MAP_AWARE[scenario])
             law = run.map_law
-            if compiled:  # the footprint choice as a real-time run takes it (until the run's end)
-                law.choice.use_compiled(True)
             owners = {"law": law, "estimate": law.estimate, "choice": law.choice, "guard": guard,
                       "field": getattr(law.choice, "field", None)}
             ticks, cur, n = [], {}, [0]
@@ -333,12 +330,10 @@ def law_profile(scenario: str, duration: float, repeats: int = 2, calls: bool = 
 
 
 def law_profile_table(duration: float, repeats: int) -> None:
-    runs = [(scenario, False) for scenario in MAP_AWARE] + [(next(iter(MAP_AWARE)), True)]
-    for scenario, compiled in runs:
-        r = law_profile(scenario, duration, repeats, compiled=compiled)
+    for scenario in MAP_AWARE:
+        r = law_profile(scenario, duration, repeats)
         calls = r.pop("calls", None)
-        how = ", the compiled pass (real time's)" if compiled else ""
-        print_table(f"The map-aware law's command in simulated time, {scenario}{how} ({duration:g} s; thread CPU per "
+        print_table(f"The map-aware law's command in simulated time, {scenario} ({duration:g} s; thread CPU per "
                     f"tick, µs, the per-tick minimum of {repeats} runs)",
                     [(k, f"{v[0]:.0f}", f"{v[1]:.0f}", f"{v[2]:.0f}") for k, v in r.items()],
                     ("part", "p50", "p90", "p99"))

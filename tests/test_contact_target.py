@@ -421,38 +421,3 @@ def test_the_field_brake_lets_a_slewing_loop_meet_the_field_ahead():
     for cap in np.linspace(0.1, 35.0, 40):
         full = FieldChoice._field_brake(me, -0.1, 0.0, -v, 0.0, 0.01, 30.0)
         assert min(cap, FieldChoice._field_brake(me, -0.1, 0.0, -v, 0.0, 0.01, 30.0, cap)) == min(cap, full)
-
-
-def test_the_followable_field_is_the_least_squares_one_within_the_loops_rates():
-    """The field a slewing loop can follow (``depthmap.follow.project``): along a layer's motion no cell-to-cell step
-    rises more than the loop's rise or falls more than its fall in the time the pad takes across a cell (here 0.063 s
-    at 55 N/s up and 30 N/s down, the default twin's loop at 0.15 m/s on 9.4 mm cells), and the field is the nearest
-    such one: against an independent least-squares solution (the layer's first cell and its steps as unknowns, the
-    steps bounded, ``scipy.optimize.lsq_linear``) within 2 % of the peak, the -x layer the +x one mirrored, and a
-    layer off both axes held along each axis to ``1 / (|u_x| + |u_y|)`` of the loop's step."""
-    from scipy.optimize import lsq_linear
-
-    from robosand.depthmap.follow import project
-
-    cell_t = 9.4e-3 / 0.15
-    up, down = 55.0 * cell_t, 30.0 * cell_t
-    n = 48
-    x = np.arange(n)
-    row = 6.0 + 24.0 * np.exp(-0.5 * ((x - 20) / 2.0) ** 2)  # a peak the loop cannot follow (2 N floor: no bound binds)
-    g = np.stack([np.tile(row, (3, 1)), np.tile(row[::-1], (3, 1)), np.tile(row, (3, 1))])
-    u = (math.sqrt(0.5), math.sqrt(0.5))
-    p = project(g, [(1.0, 0.0), (-1.0, 0.0), u], lambda f: np.full(np.shape(f), up), lambda f: np.full(np.shape(f), down),
-                35.0)
-    d = np.diff(p[0], axis=-1)
-    assert d.max() <= up + 1e-9 and -d.min() <= down + 1e-9
-    assert np.diff(g[0], axis=-1).max() > 1.5 * up  # the peak was not followable
-    A = np.tril(np.ones((n, n)))  # x = x0 + cumulative steps
-    lo = np.r_[-np.inf, np.full(n - 1, -down)]
-    hi = np.r_[np.inf, np.full(n - 1, up)]
-    ref = A @ lsq_linear(A, row, bounds=(lo, hi)).x
-    assert np.abs(p[0] - ref[None]).max() <= 0.02 * row.max()
-    np.testing.assert_allclose(p[1], p[0][:, ::-1], atol=1e-9)
-    s = 1.0 / (abs(u[0]) + abs(u[1]))
-    for ax in (0, 1):
-        dd = np.diff(p[2], axis=ax)
-        assert dd.max() <= s * up + 1e-9 and -dd.min() <= s * down + 1e-9

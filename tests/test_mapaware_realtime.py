@@ -327,16 +327,6 @@ def test_the_loop_clock_says_real_time_and_the_law_forks_its_worker_only_then():
     finally:
         on_clock.use_clock(None)
     assert law.replan is None
-    # the stroke's footprint choice: its compiled pass only while a real-time run holds the law
-    stroke = build_twin_run(_cfg(), mode="map-aware", rate=100.0, **STROKE).map_law
-    on_clock = LawOnTheClock(stroke)
-    on_clock.use_clock(Pacer(100.0, realtime=False).now)
-    assert not stroke.choice.compiled
-    on_clock.use_clock(None)
-    on_clock.use_clock(Pacer(100.0, realtime=True).now)
-    assert stroke.choice.compiled and stroke.replan is None  # (no field: no worker)
-    on_clock.use_clock(None)
-    assert not stroke.choice.compiled
 
 
 class _SlowSetUp:

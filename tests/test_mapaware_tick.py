@@ -394,18 +394,18 @@ def _footprint_force_as_written(X, Y, remaining, vx, vy, force, rho, *, R, tau, 
     return f, (float(np.dot(np.abs(Af), np.abs(aim))) / AA if AA > 0 else 0.0), int(s.size), cap_err
 
 
-def test_the_footprint_law_in_place_gives_the_numbers_of_its_expressions():
-    # footprint_force writes its steps into arrays made before them: each cell's numbers are those of the
-    # expressions (the same operations in the same order); only the two dot products may sum in another order (BLAS
-    # splits a sum by the arrays' alignment), so the reference differs by at most the sums' round-off, n eps times
-    # the sum's scale, and is the same to the bit where the over-sand cap binds
-    from robosand.depthmap.footprint import compiled_footprint_force, footprint_force
+def test_the_compiled_footprint_law_gives_the_numbers_of_its_expressions():
+    # footprint_force is one compiled pass over the cells: each cell's steps are the expressions', but for the C
+    # library's exp (within an ulp of numpy's), a product by 1 / v for the quotient and the sums in the cells' order,
+    # so the reference is within the sums' round-off (n eps times the sum's scale) of the expressions as written here
+    # with numpy's arrays, and the over-sand cap within its cells' round-off
+    from robosand.depthmap.footprint import footprint_force
 
     cfg = Config()
     R = cfg.sander.pad_radius
     with blas_single_thread():  # (OpenBLAS's pool on a loaded 2-core machine: 15 ms a 13,000-cell dot)
         rng = np.random.default_rng(21)
-        same = by_sums = same_fast = 0
+        by_sums = same_fast = 0
         for k in range(120):
             dx = (1e-3, 0.7e-3)[k % 2]  # the default map's 1 mm cell, and a finer one (2x the cells)
             h = int(np.ceil(R / dx)) + 1
@@ -427,16 +427,11 @@ def test_the_footprint_law_in_place_gives_the_numbers_of_its_expressions():
             target = rem + depth
             rem = target - depth
             args = (X, Y, rem, v * np.cos(th), v * np.sin(th), rng.uniform(0.0, 30.0), 2e-8 * rng.uniform(0.5, 2.0))
-            got = footprint_force(*args, **kw)
             want, scale, n, cap_err = _footprint_force_as_written(*args, **kw)
-            assert abs(got - want) <= 2 * n * np.finfo(float).eps * scale, (k, got, want, scale)
-            same += got == want
-            # the compiled pass (real time): the same steps cell by cell, the sums in the cells' order and libm's exp
-            # (within an ulp of numpy's): within the same round-off of the expressions
-            fast = compiled_footprint_force(X, Y, target, depth, *args[3:], **kw)
+            fast = footprint_force(X, Y, target, depth, *args[3:], **kw)
             assert abs(fast - want) <= 2 * n * np.finfo(float).eps * scale + cap_err, (k, fast, want, scale, cap_err)
             same_fast += fast == want
             free, _, _, _ = _footprint_force_as_written(*args, **dict(kw, tolerance=1.0))  # no cap: the sums' ratio
             by_sums += free <= want
-    assert by_sums >= 30 and same >= 60 and same_fast >= 30, (by_sums, same, same_fast)  # (the sums decide in many;
+    assert by_sums >= 30 and same_fast >= 30, (by_sums, same_fast)  # (the sums decide in many;
     # most are the same to the bit)

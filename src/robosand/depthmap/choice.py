@@ -35,7 +35,7 @@ class FieldChoice:
                  slew_weight: float = 0.3, surface=None, pad_stiffness: float | None = None,
                  plan_force: float | None = None, fine_footprint: bool = True, off_plan_zero: bool | None = None,
                  contact_slew_factor: float = 10.0, cell_force: float = 1.0 / 16.0, along_lanes: bool | None = None,
-                 field_brake: bool | None = None, follow: bool = False):
+                 field_brake: bool | None = None):
         g = target.grid
         self.cell_force = float(cell_force)
         self.surface = surface
@@ -81,11 +81,8 @@ class FieldChoice:
             raise ValueError("a slew-limited loop needs plan_speed > 0")
         self.plan_speed = plan_speed
         # braked under a loop that slews, the raster's moves between coverages get layers of their own, as on a flat
-        # part; ``follow``: the field planned as the loop can follow it (.follow; docs/target.md, "Curved parts")
+        # part (docs/target.md, "Curved parts")
         self._moves = self.field_brake and self.response is not None
-        self.follow = bool(follow) and self._moves and not np.ndim(plan_speed)
-        if self.follow:  # (the projection in place of the slew penalty)
-            self.slew_weight = 0.0
 
     def _contact_cell(self) -> float:
         """The plan cell on a curved part: ``R / 4`` scaled by the contact patch's size at ``cell_force`` times the
@@ -176,12 +173,7 @@ class FieldChoice:
         from scipy.ndimage import maximum_filter
 
         F = self.field
-        if self.follow:  # the field as the loop can follow it
-            from .follow import follow_plan
-
-            follow_plan(F, self._Tc - self._coarse.depth, rho, self.plan_iterations)
-        else:
-            F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
+        F.iterate(self._Tc - self._coarse.depth, rho, self.plan_iterations)
         if self.surface is not None and self.plan_force is None:  # the guard's force: the plan's own mean
             self.linearized_at = self._mean_planned_force()
             self._guard_K, self._guard_peak = self._guard_kernel(self.linearized_at)

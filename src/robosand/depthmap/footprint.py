@@ -19,95 +19,16 @@ import math
 
 import numpy as np
 
-__all__ = ["footprint_force", "compiled_footprint_force", "FootprintChoice"]
-
-
-def footprint_force(X: np.ndarray, Y: np.ndarray, remaining: np.ndarray, vx: float, vy: float, force: float,
-                    rho: float, *, R: float, tau: float, horizon: float, share: float, tolerance: float,
-                    visit: str = "rest") -> float:
-    """The reference (N, before the force limits) for the cells under the pad.
-
-    ``X``, ``Y``: the window's cell coordinates relative to the pad centre (m, 1-D along x and y);
-    ``remaining``: ``T - D`` on that window (m); ``vx``, ``vy``: the pad's velocity; ``force``: the
-    actual force now; ``rho``: the depth rate per newton (m/(N s)); ``visit``: aim over the rest of
-    this visit (``"rest"``) or over a whole crossing (``"crossing"``).
-    """
-    v_l = float(np.hypot(vx, vy))
-    if v_l > 1e-9:
-        ux, uy = vx / v_l, vy / v_l
-    else:
-        ux, uy = 1.0, 0.0
-    X = np.asarray(X, dtype=float)
-    Y = np.asarray(Y, dtype=float)
-    # the cells under the pad, once: s^2 + q^2 (along and across the motion) is the distance squared, so the
-    # chord's half length a = sqrt(R^2 - q^2) = sqrt(R^2 - d^2 + s^2) needs no q. Each step below writes into an
-    # array made before it (some 13,000 cells under a 63.5 mm pad on a 1 mm map): the same numbers as the
-    # expressions in the comments, with fewer arrays made and walked on the tick.
-    X2, Y2 = X * X, Y * Y
-    d2 = np.add.outer(Y2, X2)
-    under = d2 <= R * R
-    d2 = d2[under]
-    s = np.add.outer(Y * uy, X * ux)[under]  # along the motion
-    a = R * R - d2
-    a += s * s
-    np.maximum(a, 0.0, out=a)
-    np.sqrt(a, out=a)  # a = sqrt(max(R^2 - d^2 + s^2, 0))
-    crossing = visit == "crossing"
-    if v_l > 1e-9:
-        tc = s
-        tc += a
-        tc /= v_l
-        np.minimum(tc, horizon, out=tc)  # Eq. 3.12 from now, capped: min((s + a) / v_l, H)
-        tfull = None
-        if crossing:  # Eq. 3.13: a whole crossing, min(2 a / v_l, H)
-            tfull = np.multiply(a, 2.0, out=a)
-            tfull /= v_l
-            np.minimum(tfull, horizon, out=tfull)
-    else:
-        tc = np.full(s.size, horizon)
-        tfull = tc
-    if tau > 0:  # phi = tau (1 - exp(-tc / tau)), A = rho (tc - phi)
-        phi = np.divide(tc, -tau, out=d2)
-        np.exp(phi, out=phi)
-        np.subtract(1.0, phi, out=phi)
-        phi *= tau
-        A = np.subtract(tc, phi)
-        A *= rho
-    else:
-        phi = 0.0
-        A = tc * rho
-    B = rho * max(force, 0.0) * phi
-    r = np.asarray(remaining, dtype=float)[under]
-    aim = np.maximum(r, 0.0)
-    aim *= share
-    if crossing:
-        Af = np.multiply(tfull, rho, out=tfull) if tfull is not tc else tc * rho  # aim: remove share * r over a
-        # whole crossing at this force
-    else:
-        Af = A
-        aim -= B  # share * r^+ - B
-    AA = float(np.dot(Af, Af))
-    f = float(np.dot(Af, aim)) / AA if AA > 0 else 0.0
-    pos = A > 0
-    if pos.all():  # the usual case: no copies
-        if A.size:
-            cap = r + tolerance
-            cap -= B
-            cap /= A  # (r + tol - B) / A
-            f = min(f, float(np.min(cap)))
-    elif np.any(pos):
-        cap = float(np.min((r[pos] + tolerance - (B[pos] if np.ndim(B) else B)) / A[pos]))
-        f = min(f, cap)
-    return f
-
+__all__ = ["footprint_force", "FootprintChoice"]
 
 
 _KERNEL = None
 
 
 def _kernel():
-    """:func:`footprint_force`'s per-cell steps in one compiled pass over the window (numba, built on first use and
-    cached on disk; about 1-3 s to import and load, so only real-time runs use it, set up before the clock starts)."""
+    """The footprint law's per-cell steps (module docstring) in one compiled pass over the window (numba, built on
+    first use and cached on disk: 0.3-1 s to import and load, 4-5 s the first time, when it is compiled; a real-time
+    run loads it before the clock starts, :meth:`FootprintChoice.warm`)."""
     global _KERNEL
     if _KERNEL is None:
         from numba import njit
@@ -118,10 +39,10 @@ def _kernel():
               "float64, float64, float64, float64, float64, float64, float64, boolean)", cache=True, nogil=True,
               error_model="numpy")
         def sums(X, Y, T, D, ux, uy, v_l, RR, horizon, tau, rho, f0, share, tol, crossing):  # pragma: no cover
-            # per cell, the same operations in the same order as footprint_force's arrays, but for a product by
-            # 1 / v_l where it divides by v_l; a capped cell's phi (tc = H) is the one value every such cell computes;
-            # each row's cells from just outside its chord (X ascends), the cell test itself unchanged; the least cap
-            # found by comparing N A' < N' A (A, A' > 0) and divided once. Returns sum Af^2, sum Af aim and the least
+            # per cell, the module docstring's expressions (a product by 1 / v_l for the quotient by v_l); a capped
+            # cell's phi (tc = H) is the one value every such cell computes; each row's cells from just outside its
+            # chord (X ascends), the cell test itself on every one; the least cap found by comparing N A' < N' A
+            # (A, A' > 0) and divided once. Returns sum Af^2, sum Af aim and the least
             # cap over the cells with A > 0 (NaN if none)
             moving = v_l > 1e-9
             inv_v = 1.0 / v_l if moving else 0.0
@@ -177,13 +98,16 @@ def _kernel():
     return _KERNEL
 
 
-def compiled_footprint_force(X: np.ndarray, Y: np.ndarray, target: np.ndarray, depth: np.ndarray, vx: float,
-                             vy: float, force: float, rho: float, *, R: float, tau: float, horizon: float,
-                             share: float, tolerance: float, visit: str = "rest") -> float:
-    """:func:`footprint_force` in one compiled pass, the remaining ``target - depth`` read cell by cell from the
-    window's two maps. The same operations per cell, except ``exp`` (the C library's, within an ulp of numpy's), a
-    product by ``1 / v_l`` for a quotient, and the sums' order (cell by cell): the reference within the sums'
-    round-off, n eps times their scale, and the over-sand cap within its cells' round-off."""
+def footprint_force(X: np.ndarray, Y: np.ndarray, target: np.ndarray, depth: np.ndarray, vx: float, vy: float,
+                    force: float, rho: float, *, R: float, tau: float, horizon: float, share: float, tolerance: float,
+                    visit: str = "rest") -> float:
+    """The reference (N, before the force limits) for the cells under the pad, in one compiled pass.
+
+    ``X``, ``Y``: the window's cell coordinates relative to the pad centre (m, 1-D along x and y); ``target``,
+    ``depth``: the target and the removal so far on that window (m; the remaining ``target - depth`` is read cell by
+    cell); ``vx``, ``vy``: the pad's velocity; ``force``: the actual force now; ``rho``: the depth rate per newton
+    (m/(N s)); ``visit``: aim over the rest of this visit (``"rest"``) or over a whole crossing (``"crossing"``).
+    """
     v_l = float(np.hypot(vx, vy))
     if v_l > 1e-9:
         ux, uy = vx / v_l, vy / v_l
@@ -212,16 +136,13 @@ class FootprintChoice:
             raise ValueError(f"visit: expected 'rest' or 'crossing', got {visit!r}")
         self.R, self.tau, self.horizon = float(R), float(tau), float(horizon)
         self.share, self.tolerance, self.visit = float(share), float(tolerance), visit
-        self.compiled = False  # real time: compiled_footprint_force (use_compiled)
 
-    def use_compiled(self, on: bool) -> None:
-        """The compiled pass (:func:`compiled_footprint_force`) from now on, or numpy's arrays (simulated time: its
-        results are the reference's to the bit); compiled and loaded here, before a real-time run's clock starts."""
-        if on:  # loaded, and called once (the dispatcher's first call resolves its types: 0.3 ms)
-            cells, X = np.zeros((3, 3)), np.arange(3.0)
-            compiled_footprint_force(X, X, cells, cells, 0.0, 0.0, 0.0, 1.0, R=self.R, tau=self.tau,
-                                     horizon=self.horizon, share=self.share, tolerance=self.tolerance, visit=self.visit)
-        self.compiled = bool(on)
+    def warm(self) -> None:
+        """The compiled pass loaded, and called once (the dispatcher's first call resolves its types: 0.3 ms): a
+        real-time run does this before its clock starts."""
+        cells, X = np.zeros((3, 3)), np.arange(3.0)
+        footprint_force(X, X, cells, cells, 0.0, 0.0, 0.0, 1.0, R=self.R, tau=self.tau, horizon=self.horizon,
+                        share=self.share, tolerance=self.tolerance, visit=self.visit)
 
     def reset(self, estimate) -> None:
         return None
@@ -236,11 +157,7 @@ class FootprintChoice:
         Y = estimate.gy[sy] - s.y
         if X.size == 0 or Y.size == 0:  # off the map: nothing to sand
             return 0.0
-        if self.compiled:
-            return compiled_footprint_force(X, Y, estimate.target[sy, sx], estimate.depth[sy, sx], s.vx, s.vy, s.force,
-                                            rho, R=self.R, tau=self.tau, horizon=self.horizon, share=self.share,
-                                            tolerance=self.tolerance, visit=self.visit)
-        return footprint_force(X, Y, estimate.target[sy, sx] - estimate.depth[sy, sx], s.vx, s.vy, s.force, rho,
+        return footprint_force(X, Y, estimate.target[sy, sx], estimate.depth[sy, sx], s.vx, s.vy, s.force, rho,
                                R=self.R, tau=self.tau, horizon=self.horizon, share=self.share,
                                tolerance=self.tolerance, visit=self.visit)
 

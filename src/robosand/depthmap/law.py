@@ -152,7 +152,7 @@ class MapAwareLaw:
     def start_run(self, realtime: bool = False, omega: float | None = None) -> None:
         """A loop's run holds the law until :meth:`end_run`: BLAS on one thread (:mod:`.replan`; results change by
         round-off only, 1e-13 N in the reference) and, in real time, the field's re-plan in a worker process, or the
-        footprint choice's compiled pass (:func:`~.footprint.compiled_footprint_force`: round-off only).
+        footprint choice's compiled pass loaded (:meth:`~.footprint.FootprintChoice.warm`).
         An unplanned field is planned first then, at orbit speed ``omega`` (rad/s; :meth:`plan` before the loop
         starts is better: 0.1-0.5 s); without ``omega`` it stays on the tick. Once a worker is forked the law's
         process takes its own copy of the pages the fork shares (:func:`~.process.own_pages`, :attr:`own_pages`), so
@@ -163,8 +163,8 @@ class MapAwareLaw:
             self._blas = blas_single_thread().__enter__()
         if not realtime:
             return
-        if hasattr(self.choice, "use_compiled"):  # the footprint choice's compiled pass, loaded before the clock starts
-            self.choice.use_compiled(True)
+        if hasattr(self.choice, "warm"):  # the footprint choice's compiled pass, loaded before the clock starts
+            self.choice.warm()
         stamper = self.estimate._stamper
         self.estimate.start_stamps()
         replan = self.replan
@@ -189,8 +189,6 @@ class MapAwareLaw:
         kept as :attr:`replan_stats`), if it ran."""
         stats = None
         self._post = None
-        if hasattr(self.choice, "use_compiled"):
-            self.choice.use_compiled(False)  # simulated time: numpy's arrays, the reference's bits
         try:
             self.estimate.end_stamps()  # (raises if its worker died: stamps were lost)
         finally:
