@@ -615,7 +615,7 @@ def test_the_virtual_parts_press_in_sorts_nothing_on_the_tick(monkeypatch):
     assert sorts[0] == 0
     backend.use_clock(Pacer(1000, realtime=True).now)
     tf = backend.removal.tilted
-    assert sorts[0] == 2 * round(math.pi / tilt._DIRECTION_STEP) + 1  # atan2 in [-pi, pi] over the node step
+    assert sorts[0] == tilt._OCTANT + 1  # the first octant's nodes (atan2 in [-pi, pi]: the others are mirror images)
     cold = tilt.TiltedFootprints(tf.R, tf.dx, tf.k)
     rng = np.random.default_rng(7)
     for a in np.concatenate([[math.pi, -math.pi, 0.0, math.pi / 2], rng.uniform(-math.pi, math.pi, 24)]):

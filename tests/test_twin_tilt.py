@@ -243,3 +243,88 @@ def test_the_tilt_moves_the_removal_not_the_force_nor_the_volume(tmp_path):
     assert np.all(k * np.hypot(ax, ay) * R > f / (math.pi * R * R))  # partial contact throughout
     share = float(np.min(np.abs(ax) / np.hypot(ax, ay)))
     assert R / 4 * share < shift < R, shift
+
+
+def _per_cell_partial(R_, dx, k, gx, gy, F):
+    """The partial footprint and its centroid the long way: each of the two direction nodes around the slope's
+    direction sorted on its own (the contact model's SortedGap on the unit gap u . r), W.1 on every cell, the
+    volume summed, the footprints blended linearly, the centroid summed over the blended kernel."""
+    from robosand.contact.pad import SortedGap
+    from robosand.removal import pad_kernel
+    from robosand.twin.tilt import _DIRECTION_STEP
+
+    A = pad_kernel(R_, dx) * dx * dx
+    n = A.shape[0]
+    off = (np.arange(n) - n // 2) * dx
+    X, Y = np.meshgrid(off, off)
+    ins = A > 0
+    bx, by = k * gx / F, k * gy / F
+    a = math.atan2(by, bx) / _DIRECTION_STEP
+    i = math.floor(a)
+    w = a - i
+    b = math.hypot(bx, by)
+    K = np.zeros(A.shape)
+    for node, wt in ((i, 1.0 - w), (i + 1, w)):
+        t = node * _DIRECTION_STEP
+        u = X[ins] * math.cos(t) + Y[ins] * math.sin(t)
+        d = float(SortedGap(u, A[ins], k).approach(k / b))
+        p = np.maximum(d - u, 0.0) * A[ins]
+        K[ins] += wt * p * (math.pi * R_ * R_ / (dx * dx) / p.sum())
+    return K, (float((K * X).sum() / K.sum()), float((K * Y).sum() / K.sum()))
+
+
+@pytest.mark.parametrize("dx", [2e-3, 1.7e-3])
+def test_partial_footprint_from_the_octants_sums_is_the_per_cell_one(dx):
+    """The partial footprint comes from the first octant's 91 sorted nodes (the lattice's mirror images give the
+    other seven) and its centroid (the F/T torque) from the nodes' cumulative sums, with no work per cell: the
+    same footprint as each node sorted on its own and summed cell by cell, within round-off (1e-12 of the peak;
+    centroid 1e-13 m), in every octant and on the octants' edges, at 0.3-30 N and 1.05-300x the full-contact
+    limit."""
+    from robosand.twin.tilt import TiltedFootprints
+
+    tf = TiltedFootprints(R, dx, PAD_K)
+    rng = np.random.default_rng(11)
+    edges = [j * math.pi / 4 for j in range(-4, 5)]
+    for q in range(40):
+        F = rng.uniform(0.3, 30.0)
+        m = rng.uniform(1.05, 300.0) * F / (math.pi * R ** 2) / (PAD_K * R)
+        a = edges[q] if q < len(edges) else rng.uniform(-math.pi, math.pi)
+        gx, gy = m * math.cos(a), m * math.sin(a)
+        assert not tf.full_contact(gx, gy, F)
+        K_ref, c_ref = _per_cell_partial(R, dx, PAD_K, gx, gy, F)
+        K = tf.footprint(gx, gy, F)
+        assert np.max(np.abs(K - K_ref)) <= 1e-12 * K_ref.max(), (F, m, a)
+        c = tf.centroid(gx, gy, F)
+        assert abs(c[0] - c_ref[0]) <= 1e-13 and abs(c[1] - c_ref[1]) <= 1e-13, (c, c_ref)
+        assert tf.moment(gx, gy, F) == (F * c[1], -F * c[0])
+    assert len(tf._dirs) <= 91
+
+
+def test_the_stamp_worker_makes_the_per_tick_map_bit_for_bit():
+    """A real-time run's stamps go to a worker process (the tick books x, y, w, force and slope in a ring): the map
+    it makes is the one stamped on the tick bit for bit, over 1,500 stamps in partial and full contact, untilted
+    and flat, across the map's edge; the live preview never waits and the worker ends with the run."""
+    from robosand.removal import Grid
+    from robosand.twin.tilt import TiltedRemovalMap
+
+    grid = Grid.covering(-0.2, 0.2, -0.15, 0.15, 2e-3)
+    tick, worker = TiltedRemovalMap(grid, R, PAD_K), TiltedRemovalMap(grid, R, PAD_K)
+    worker.start_worker()
+    rng = np.random.default_rng(3)
+    lim = 1.0 / (math.pi * R ** 2) / (PAD_K * R)  # the full-contact limit of |g| per newton
+    for k in range(1500):
+        x, y = -0.25 + k * 3.4e-4, 0.12 * math.sin(k / 400.0)
+        F, a = rng.uniform(0.5, 30.0), rng.uniform(-math.pi, math.pi)
+        g = F * lim * rng.choice([0.0, 0.5, 4.0, 40.0])
+        w = rng.uniform(0.0, 2e-8)
+        for m in (tick, worker):
+            if k % 7 == 0:
+                m.add(x, y, w)
+            else:
+                m.add_tilted(x, y, w, F, g * math.cos(a), g * math.sin(a))
+    now = worker.depth_now
+    assert now.shape == tick.depth.shape
+    stats = worker.stop_worker()
+    assert stats["stamps"] == 1500
+    assert np.array_equal(worker.depth, tick.depth) and worker.total_weight == tick.total_weight
+    assert worker._worker is None and tick.depth.max() > 0.0

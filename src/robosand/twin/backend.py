@@ -92,6 +92,7 @@ class TwinBackend:
         self.removal = TiltedRemovalMap(self.grid, R, pad_modulus(cfg))
         self.tilt_slope = (0.0, 0.0)  # the backing's slope across the part (m/m), robosand.twin.tilt
         self.torque_true = (0.0, 0.0)  # its pressure's moment about the pad's centre (N m, x and y)
+        self.stamp_stats = None  # a real-time run's stamp worker: its numbers (TiltedRemovalMap.stop_worker)
         self._torque_noise = _Noise(rng.spawn(1)[0])  # its own stream: the force's noise stays as it was
         self._k_p, self._R, self._E = cfg.twin.material.k_p, R, cfg.sander.eccentricity  # the part's own k_p
         self._ft_sigma = cfg.twin.plant.ft_noise
@@ -103,7 +104,7 @@ class TwinBackend:
         A strided view costs microseconds (a block mean of a 1 mm map costs milliseconds: a missed
         tick at 500 Hz); the map is smooth on the pad's 127 mm scale, so the samples show it well.
         """
-        d = self.removal.depth
+        d = self.removal.depth_now  # as far as the stamps are made (a real-time run's worker may be a few behind)
         if factor <= 1:
             return self.grid, d
         o = factor // 2
@@ -118,16 +119,23 @@ class TwinBackend:
     def use_clock(self, clock) -> None:
         """Stamp the F/T samples on the loop's clock (``None``: on the twin's own time). Before a real-time clock
         starts, the work a first contact would do in a tick is done: the tilted pad's partial-contact directions
-        are sorted (``TiltedFootprints.warm``) and the removal map's pages written once (``touch``)."""
+        are sorted (``TiltedFootprints.warm``) and the removal map's pages written once (``touch``); and the
+        removal's stamps go to a worker process for the run (``TiltedRemovalMap.start_worker``: the tick books
+        them, the map is the same bit for bit). ``None`` ends the worker (every stamp made)."""
         self.clock = clock
         realtime = bool(getattr(clock, "realtime", False))
         if realtime:
             self.removal.touch()
         if self.deflection.enabled:
             self.removal.tilted.warm(realtime)
+        if realtime:
+            self.removal.start_worker()
+        else:
+            self.stamp_stats = self.removal.stop_worker() or self.stamp_stats
 
     def close(self) -> None:
-        """Nothing to release: the twin's state stays readable after the run (maps, record)."""
+        """The stamp worker ended (if a run left it); the twin's state stays readable after the run (maps, record)."""
+        self.stamp_stats = self.removal.stop_worker() or self.stamp_stats
 
     # Manipulator
     def command(self, q: np.ndarray) -> None:

@@ -23,10 +23,12 @@ the rim lifts (partial contact).
 solved once by the contact model at a small tilt (summed, one stamp a tick, no solve); in partial
 contact each footprint is the contact model's W.1 and W.2 on the tilted plane's gap, exact in the
 slope's magnitude (one sort of the gap per direction, kept; a bisection per tick) and linear between
-direction nodes half a degree apart. A direction's sort costs about 0.3 ms (0.5-1.5 ms in a tick beside the arm's
-simulator), and a press-in on the arm visits dozens of new directions while the pressure's tilt swings through zero
-(93 nodes over 46 degrees in one, 137 sorts with 32 kept): a real-time run sorts every direction before its clock
-starts (:meth:`TiltedFootprints.warm`; the same sorts, so the same footprints bit for bit).
+direction nodes half a degree apart. The disk's lattice has the square's eight symmetries, so the first
+octant's 91 nodes serve every direction (mirrored cell indices), and each node keeps the cumulative sums of
+its sorted cells' areas and first moments: a footprint's volume and centroid (the F/T torque) cost two
+bisections and no work per cell; only the stamp itself visits the cells in contact. A real-time run sorts the
+91 nodes before its clock starts (:meth:`TiltedFootprints.warm`, about 0.1-0.2 s) and stamps in a worker
+process (:meth:`TiltedRemovalMap.start_worker`; the same stamps in the same order, so the same map bit for bit).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from ..contact.pad import SortedGap
 from ..removal import RemovalMap, contact_footprint, pad_kernel
 
 _DIRECTION_STEP = math.pi / 360  # rad: the direction nodes of the partial-contact footprints (half a degree)
+_OCTANT = 90  # the direction nodes in 45 degrees
 #: The most memory (bytes) :meth:`TiltedFootprints.warm` keeps for the direction nodes (0.5 MB each on a 127 mm pad
 #: in 1 mm cells: 370 MB for all 721)
 WARM_BYTES = 1 << 30
@@ -97,6 +100,41 @@ class TiltPlane:
         return np.broadcast_to(g, (np.asarray(centres).reshape(-1, 2).shape[0], g.size))
 
 
+def _reduce(i: int):
+    """Direction node ``i`` (``atan2`` over the step: -360..360) as a node ``c`` of the first octant (0..90) and the
+    signed permutation ``T = (a, b, c, d)`` (the matrix ``[[a, b], [c, d]]``) of the pad's lattice with
+    ``u_i(r) = u_c(T r)``: the disk's lattice is symmetric under the square's eight symmetries, so eight directions
+    share one node's sort (``-t``: y mirrored; ``pi - t``: x mirrored; ``pi/2 - t``: x and y swapped)."""
+    a, b, c, d = 1, 0, 0, 1
+    k = int(i)
+    if k < 0:
+        k, (a, b, c, d) = -k, (a, b, -c, -d)
+    if k > 2 * _OCTANT:
+        k, (a, b, c, d) = 4 * _OCTANT - k, (-a, -b, c, d)
+    if k > _OCTANT:
+        k, (a, b, c, d) = 2 * _OCTANT - k, (c, d, a, b)
+    return k, (a, b, c, d)
+
+
+class _Node:
+    """One first-octant direction node: the contact model's W.2 on the unit gap ``u . r`` over the disk's cells
+    (:class:`~robosand.contact.pad.SortedGap`: the sorted gaps ``gs``, the cumulative areas ``S`` and area-weighted
+    gaps ``G``, the breakpoint forces ``Fb``), and in the same order the cells' kernel indices and areas and the
+    cumulative first moments ``Mx = sum A x``, ``Nx = sum A u x`` (and y): a footprint's volume and centroid at
+    any approach are a few of these sums at its segment, no work per cell."""
+
+    __slots__ = ("gs", "S", "G", "Fb", "As", "idx", "Mx", "My", "Nx", "Ny")
+
+    def __init__(self, u, area, cells, xy, k: float):
+        solver = SortedGap(u, area, k)
+        order = np.argsort(u, kind="stable")  # SortedGap's own order (every cell of the disk has area)
+        self.gs, self.S, self.G, self.Fb = solver.gs, solver.S, solver.G, solver.Fb
+        self.As, self.idx = area[order], cells[order]
+        ax, ay = self.As * xy[order, 0], self.As * xy[order, 1]
+        self.Mx, self.My = np.cumsum(ax), np.cumsum(ay)
+        self.Nx, self.Ny = np.cumsum(ax * self.gs), np.cumsum(ay * self.gs)
+
+
 class TiltedFootprints:
     """Removal footprints of a pad of radius ``R`` tilted by slope ``g`` (:func:`backing_slope`), on
     ``dx`` cells, for a compliant layer of modulus ``k`` (Pa/m): see the module."""
@@ -105,8 +143,9 @@ class TiltedFootprints:
         self.R, self.dx, self.k = float(R), float(dx), float(k)
         f0 = 1.0
         self.flat = contact_footprint(TiltPlane(0.0, 0.0), (0.0, 0.0), f0, self.R, self.dx, self.k)
-        h = self.flat.shape[0] // 2
-        off = (np.arange(self.flat.shape[0]) - h) * self.dx
+        n = self.flat.shape[0]
+        h = n // 2
+        off = (np.arange(n) - h) * self.dx
         X, Y = np.meshgrid(off, off)
         inside = self.flat > 0
         self.r_max = float(np.sqrt(X[inside] ** 2 + Y[inside] ** 2).max())
@@ -123,76 +162,155 @@ class TiltedFootprints:
         self._cxx = float(self.moment_x.sum(0) @ off) / s0
         self._cyy = float(self.moment_y.sum(1) @ off) / s0
         self._off = off
-        # partial contact: the disk's cells and areas, and the W.2 solver of the unit gap u . r per direction
+        # partial contact: the disk's cells (kernel indices), their places and areas
         self._cells = inside
+        self._cell_idx = np.flatnonzero(inside)
         self._xy = np.column_stack([X[inside], Y[inside]])
         self._area = pad_kernel(self.R, self.dx)[inside] * self.dx * self.dx
+        self._volume = math.pi * self.R ** 2 / (self.dx * self.dx)  # a footprint's sum
+        self._n = n
+        # the lattice's symmetries (index maps of the kernel's cells), by T: the disk must be symmetric for them
+        k_ = pad_kernel(self.R, self.dx)
+        self._symmetric = bool(np.array_equal(k_, k_.T) and np.array_equal(k_, k_[::-1]))
+        self._perms: dict = {}
         self._dirs: OrderedDict = OrderedDict()
-        self._last = None  # the last partial footprint, by its k g / F
+        self._last = None  # the last partial footprint's terms, by its k g / F
         self._cache_size = self._cache = int(cache)
 
     def full_contact(self, gx: float, gy: float, force: float) -> bool:
         """Whether the whole disk presses at slope ``(gx, gy)`` and ``force`` (N)."""
         return self.k * math.hypot(gx, gy) <= self.beta_full * force
 
-    def _direction(self, i: int):
-        """The unit gap ``u . r`` of direction node ``i`` over the disk's cells, and its W.2 solver (kept for
-        the last ``cache`` directions, or all of them after :meth:`warm`)."""
-        hit = self._dirs.get(i)
+    def _perm(self, T):
+        """Kernel index of the cell ``T^T r'`` for each kernel index of ``r'`` (node ``c``'s cells seen from node
+        ``i``: :func:`_reduce`)."""
+        p = self._perms.get(T)
+        if p is None:
+            a, b, c, d = T
+            n, h = self._n, self._n // 2
+            rr, cc = np.divmod(np.arange(n * n), n)
+            xs, ys = cc - h, rr - h
+            x, y = a * xs + c * ys, b * xs + d * ys
+            p = self._perms[T] = (y + h) * n + (x + h)
+        return p
+
+    def _node(self, c: int) -> _Node:
+        """First-octant node ``c`` (kept for the last ``cache`` nodes, or all 91 after :meth:`warm`)."""
+        hit = self._dirs.get(c)
         if hit is None:
-            a = i * _DIRECTION_STEP
+            a = c * _DIRECTION_STEP
             u = self._xy @ np.array([math.cos(a), math.sin(a)])
-            hit = (u, SortedGap(u, self._area, self.k))
-            self._dirs[i] = hit
+            hit = self._dirs[c] = _Node(u, self._area, self._cell_idx, self._xy, self.k)
             if len(self._dirs) > self._cache_size:
                 self._dirs.popitem(last=False)
         else:
-            self._dirs.move_to_end(i)
+            self._dirs.move_to_end(c)
+        return hit
+
+    def _direction(self, i: int):
+        """Direction node ``i`` as ``(node, T)``: :func:`_reduce` (the octant's symmetry; on a lattice without it,
+        node ``i`` itself)."""
+        if not self._symmetric:
+            return self._node_any(i), (1, 0, 0, 1)
+        c, T = _reduce(i)
+        return self._node(c), T
+
+    def _node_any(self, i: int) -> _Node:
+        key = ("any", i)
+        hit = self._dirs.get(key)
+        if hit is None:
+            a = i * _DIRECTION_STEP
+            u = self._xy @ np.array([math.cos(a), math.sin(a)])
+            hit = self._dirs[key] = _Node(u, self._area, self._cell_idx, self._xy, self.k)
+            if len(self._dirs) > self._cache_size:
+                self._dirs.popitem(last=False)
+        else:
+            self._dirs.move_to_end(key)
         return hit
 
     def warm(self, on: bool = True) -> bool:
-        """Sort every direction node a partial footprint can ask for (``atan2`` over the step: -360..360) and keep
-        them all, so no tick sorts one (about 0.2 s on a 127 mm pad in 1 mm cells; at most :data:`WARM_BYTES` of
-        memory, else nothing is done and False returned); ``on=False`` keeps the last ``cache`` again."""
+        """Sort every direction node a partial footprint can ask for and keep them all, so no tick sorts one: the
+        first octant's 91 nodes (the other seven are its mirror images), about 0.05 s and 90 MB on a 127 mm pad in
+        1 mm cells; at most :data:`WARM_BYTES` of memory, else nothing is done and False returned. ``on=False``
+        keeps the last ``cache`` again."""
         if not on:
             self._cache_size = self._cache
             while len(self._dirs) > self._cache_size:
                 self._dirs.popitem(last=False)
             return True
-        n = int(math.ceil(math.pi / _DIRECTION_STEP))
-        if (2 * n + 1) * 5 * self._xy.shape[0] * 8 > WARM_BYTES:  # u and the solver's four arrays per node
+        if self._symmetric:
+            keys = range(_OCTANT + 1)
+        else:
+            n = int(math.ceil(math.pi / _DIRECTION_STEP))
+            keys = range(-n, n + 1)
+        if len(keys) * 10 * self._xy.shape[0] * 8 > WARM_BYTES:  # a node's ten arrays
             return False
-        self._cache_size = max(self._cache, 2 * n + 1)
-        for i in range(-n, n + 1):
-            if i not in self._dirs:  # warm already: nothing to do
-                self._direction(i)
+        self._cache_size = max(self._cache, len(keys))
+        for key in keys:
+            if self._symmetric:
+                self._node(key)
+            else:
+                self._node_any(key)
+        for T in {_reduce(i)[1] for i in range(-4 * _OCTANT, 4 * _OCTANT + 1)} if self._symmetric else ():
+            self._perm(T)
         return True
 
-    def _partial_at(self, i: int, b: float) -> np.ndarray:
-        """The footprint's cell values at direction node ``i`` and ``|k g / F|`` = ``b`` (1/m): W.1 on the gap
-        ``(b / k) u . r`` at 1 N, normalized to ``pi R^2 / dx^2``."""
-        u, solver = self._direction(i)
-        # the gap (b/k) u at 1 N is the unit gap u at (k/b) N scaled by b/k: the same footprint
-        p = np.maximum(float(solver.approach(self.k / b)) - u, 0.0) * self._area
-        return p * (math.pi * self.R ** 2 / (self.dx * self.dx) / p.sum())
+    def _solve(self, i: int, b: float):
+        """Node ``i`` at ``|k g / F|`` = ``b`` (1/m): W.2 on the gap ``(b / k) u . r`` at 1 N (the unit gap ``u`` at
+        ``k / b`` N scaled by ``b / k``: the same footprint), from the node's sums. Returns ``(node, T, d, m, P)``:
+        the approach, the cells in contact (the first ``m`` in the node's order) and their volume
+        ``sum A (d - u)``."""
+        node, T = self._direction(i)
+        F = self.k / b
+        j = int(np.searchsorted(node.Fb, F, side="right")) - 1
+        j = min(max(j, 0), node.gs.size - 1)
+        d = (F / self.k + float(node.G[j])) / float(node.S[j])  # SortedGap.approach's segment
+        P = d * float(node.S[j]) - float(node.G[j])
+        return node, T, d, j + 1, P
 
-    def partial(self, gx: float, gy: float, force: float) -> np.ndarray:
-        """The footprint in partial contact, solved by the contact model (W.1, W.2) for the slope's magnitude
-        exactly and interpolated linearly between direction nodes ``_DIRECTION_STEP`` apart (the footprint
-        depends on ``k g / F`` only; each node's sort is kept, so a tick costs two bisections). The last one is
-        kept and returned again for the same ``k g / F`` (do not modify it)."""
+    def _terms(self, gx: float, gy: float, force: float):
+        """The partial footprint's two direction nodes and weights, and its centroid (m; one solve a ``k g / F``)."""
         bx, by = self.k * gx / force, self.k * gy / force
-        if self._last is not None and self._last[0] == (bx, by):  # the tick's removal and its moment: one solve
-            return self._last[1]
+        last = self._last
+        if last is not None and last[0] == (bx, by):
+            return last[1]
         a = math.atan2(by, bx) / _DIRECTION_STEP
         i = math.floor(a)
         w = a - i
         b = math.hypot(bx, by)
-        cells = (1.0 - w) * self._partial_at(i, b) + w * self._partial_at(i + 1, b) if w else self._partial_at(i, b)
-        K = np.zeros(self.flat.shape)
-        K[self._cells] = cells
-        self._last = ((bx, by), K)
-        return K
+        nodes = [(1.0, self._solve(i, b))] if not w else [(1.0 - w, self._solve(i, b)), (w, self._solve(i + 1, b))]
+        cx = cy = 0.0
+        for wt, (node, T, d, m, P) in nodes:
+            # the node's centroid sum A (d - u) r / sum A (d - u), in its octant's frame, turned back by T^T
+            ux = (d * float(node.Mx[m - 1]) - float(node.Nx[m - 1])) / P
+            uy = (d * float(node.My[m - 1]) - float(node.Ny[m - 1])) / P
+            ta, tb, tc, td = T
+            cx += wt * (ta * ux + tc * uy)
+            cy += wt * (tb * ux + td * uy)
+        terms = (nodes, (cx, cy))
+        self._last = ((bx, by), terms)
+        return terms
+
+    def partial(self, gx: float, gy: float, force: float) -> np.ndarray:
+        """The footprint in partial contact, solved by the contact model (W.1, W.2) for the slope's magnitude
+        exactly and interpolated linearly between direction nodes ``_DIRECTION_STEP`` apart (the footprint
+        depends on ``k g / F`` only; each node's sort is kept, so a footprint costs two bisections and its cells
+        in contact)."""
+        nodes, _ = self._terms(gx, gy, force)
+        K = np.zeros(self._n * self._n)
+        first = True
+        for wt, (node, T, d, m, P) in nodes:
+            v = (d - node.gs[:m]) * node.As[:m]
+            v *= self._volume / P
+            if wt != 1.0:
+                v *= wt
+            idx = node.idx[:m] if T == (1, 0, 0, 1) else self._perm(T)[node.idx[:m]]
+            if first:
+                K[idx] = v
+                first = False
+            else:
+                K[idx] += v
+        return K.reshape(self._n, self._n)
 
     def footprint(self, gx: float, gy: float, force: float) -> np.ndarray:
         """The relative footprint (sums to ``pi R^2 / dx^2``) at slope ``(gx, gy)`` and ``force`` (N > 0)."""
@@ -205,9 +323,7 @@ class TiltedFootprints:
         if self.full_contact(gx, gy, force):
             c = self.k / force
             return c * gx * self._cxx, c * gy * self._cyy
-        K = self.partial(gx, gy, force)
-        s = float(K.sum())
-        return float(K.sum(0) @ self._off) / s, float(K.sum(1) @ self._off) / s
+        return self._terms(gx, gy, force)[1]
 
     def moment(self, gx: float, gy: float, force: float) -> tuple[float, float]:
         """The moment (N m) about the pad's centre, x and y, of the part's pressure on the pad pressed with
@@ -220,7 +336,13 @@ class TiltedFootprints:
 
 class TiltedRemovalMap(RemovalMap):
     """The twin's removal map: a square pad stamps the flat footprint (as :class:`RemovalMap`), a tilted
-    one the footprint of :class:`TiltedFootprints` (one stamp a tick)."""
+    one the footprint of :class:`TiltedFootprints` (one stamp a tick).
+
+    In a real-time run (:meth:`start_worker`) the stamps are made by a worker process into the map's cells, shared
+    with it: the tick only writes ``(x, y, w, force, gx, gy)`` into a ring in shared memory (the worker makes the
+    same stamps, in the same order, with the same arithmetic: the map is the per-tick one bit for bit). Reading
+    :attr:`depth` waits for the stamps posted; :attr:`depth_now` is the map as far as the worker has come (a live
+    preview, a few ticks behind at most on an idle core)."""
 
     def __init__(self, grid, R: float, pad_stiffness: float):
         super().__init__(grid, R)
@@ -228,6 +350,7 @@ class TiltedRemovalMap(RemovalMap):
         # below this slope the moment stamps change the map by < 1e-9 of its depth: not stamped
         self._g_min = 1e-9 * self.tilted.beta_full / pad_stiffness
         self._combined = np.empty_like(self.kernel)
+        self._worker = None
 
     def touch(self) -> None:
         """Write every page of the map's buffer once (its values unchanged: the depths are >= 0), so the first
@@ -235,13 +358,41 @@ class TiltedRemovalMap(RemovalMap):
         stamp on a part of the map not stamped before, 1 mm cells)."""
         self._buf += 0.0
 
+    @property
+    def depth(self) -> np.ndarray:
+        """The accumulated depth map (a view: do not modify), every stamp posted made."""
+        if self._worker is not None:
+            self._worker.sync()
+        return super().depth
+
+    @property
+    def depth_now(self) -> np.ndarray:
+        """The map as the stamps made so far have it (never waits: for a live preview)."""
+        p = self._pad
+        return self._buf[p:p + self.grid.ny, p:p + self.grid.nx]
+
+    def add(self, x: float, y: float, w: float, force: float | None = None) -> None:
+        if self._worker is not None and w:
+            self._worker.post(x, y, w, 0.0, 0.0, 0.0)
+            self.total_weight += w
+            return
+        super().add(x, y, w, force)
+
     def add_tilted(self, x: float, y: float, w: float, force: float, gx: float, gy: float) -> None:
         """Add depth ``w`` (m, the flat pad's mean) under the pad at ``(x, y)`` pressing with ``force`` (N)
         at backing slope ``(gx, gy)``."""
         if not w or not force > 0.0:
             return
+        if self._worker is not None:
+            self._worker.post(x, y, w, force, gx, gy)
+        else:
+            self._stamp_tilted(x, y, w, force, gx, gy)
+        self.total_weight += w
+
+    def _stamp_tilted(self, x: float, y: float, w: float, force: float, gx: float, gy: float) -> None:
+        """The stamp of :meth:`add_tilted` (``force`` 0: the flat pad's, as :meth:`add`)."""
         tf = self.tilted
-        if abs(gx) + abs(gy) <= self._g_min * force:
+        if not force > 0.0 or abs(gx) + abs(gy) <= self._g_min * force:
             self.stamp(x, y, w, self.kernel)
         elif tf.full_contact(gx, gy, force):
             # W.1 affine in the slope: the flat footprint plus the two moment footprints, summed first, one stamp
@@ -252,4 +403,118 @@ class TiltedRemovalMap(RemovalMap):
             self.stamp(x, y, w, K)
         else:
             self.stamp(x, y, w, tf.partial(gx, gy, force))
-        self.total_weight += w
+
+    def start_worker(self, nice: int = 5) -> None:
+        """Stamp in a worker process from now on (:class:`_StampWorker`); :meth:`stop_worker` ends it."""
+        if self._worker is None:
+            self._worker = _StampWorker(self, nice=nice)
+
+    def stop_worker(self) -> dict | None:
+        """Every stamp made, the worker ended, the map's cells in its own array again; the worker's numbers."""
+        w, self._worker = self._worker, None
+        return None if w is None else w.stop()
+
+
+_RING = 1 << 16  # a real-time run's stamps that may wait for the worker (65 s at 1 kHz)
+
+
+class _StampWorker:
+    """The stamps of a :class:`TiltedRemovalMap` in a forked worker process: the map's cells and a ring of
+    ``(x, y, w, force, gx, gy)`` in anonymous shared memory, a pipe to wake the worker (and, closed, to end it:
+    also when the loop's process dies)."""
+
+    def __init__(self, m: TiltedRemovalMap, nice: int = 5):
+        import mmap
+        import multiprocessing as mp
+        import os
+
+        self.map = m
+        self._mm = mmap.mmap(-1, m._buf.nbytes)
+        shared = np.frombuffer(self._mm, dtype=np.float64).reshape(m._buf.shape)
+        np.copyto(shared, m._buf)
+        self._own, m._buf = m._buf, shared
+        self._ring_mm = mmap.mmap(-1, 8 * (4 + 6 * _RING))
+        flat = np.frombuffer(self._ring_mm, dtype=np.float64)
+        self._meta, self._ring = flat[:4], flat[4:].reshape(_RING, 6)  # [posted, made, worker's busy s, -]
+        self.posted = 0
+        self.waited = 0
+        rfd, wfd = os.pipe()
+        os.set_blocking(wfd, False)
+        self._proc = mp.get_context("fork").Process(target=_stamp_serve, args=(m, self._meta, self._ring, rfd, wfd,
+                                                                               nice),
+                                                    name="robosand-twin-stamp", daemon=True)
+        self._proc.start()
+        os.close(rfd)
+        self._wfd = wfd
+
+    def post(self, x, y, w, force, gx, gy) -> None:
+        import os
+
+        k = self.posted
+        if k - int(self._meta[1]) >= _RING:  # a worker this far behind: wait for room (never in a stroke)
+            self.waited += 1
+            self.sync(_RING // 2)
+        self._ring[k % _RING] = (x, y, w, force, gx, gy)
+        self.posted = k + 1
+        self._meta[0] = float(k + 1)  # after the entry (x86 keeps stores in order)
+        try:
+            os.write(self._wfd, b".")
+        except OSError:  # the pipe is full (the worker is awake and behind) or gone (sync names it)
+            pass
+
+    def sync(self, stale: int = 0, timeout: float = 30.0) -> None:
+        import time
+
+        t_end = time.perf_counter() + timeout
+        while self.posted - int(self._meta[1]) > stale:
+            if self._proc.exitcode is not None or time.perf_counter() > t_end:
+                raise RuntimeError(f"the twin's removal stamps: the worker made {int(self._meta[1])} of "
+                                   f"{self.posted} (exit code {self._proc.exitcode})")
+            time.sleep(2e-4)
+
+    def stop(self) -> dict:
+        import os
+
+        try:
+            self.sync()
+        finally:
+            try:
+                os.close(self._wfd)
+            except OSError:
+                pass
+            self._proc.join(5.0)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(5.0)
+            np.copyto(self._own, self.map._buf)
+            self.map._buf = self._own
+        return {"stamps": self.posted, "worker_busy_s": float(self._meta[2]), "waited": self.waited}
+
+
+def _stamp_serve(m: TiltedRemovalMap, meta, ring, rfd: int, wfd: int, nice: int) -> None:
+    """The worker: every posted stamp, in order, into the shared map, until the pipe closes."""
+    import os
+    import time
+
+    os.close(wfd)
+    m._worker = None
+    try:  # never at the loop's real-time priority (a fork inherits it)
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        os.nice(nice)
+    except (OSError, AttributeError):
+        pass
+    cap = ring.shape[0]
+    made = int(meta[1])
+    busy = 0.0
+    while True:
+        t0 = time.perf_counter()
+        while made < int(meta[0]):
+            x, y, w, force, gx, gy = (float(v) for v in ring[made % cap])
+            m._stamp_tilted(x, y, w, force, gx, gy)
+            made += 1
+            meta[1] = float(made)
+        busy += time.perf_counter() - t0
+        meta[2] = busy
+        if not os.read(rfd, 4096) and made >= int(meta[0]):
+            os._exit(0)
