@@ -388,7 +388,8 @@ def run_on_arm(cfg, host: str, *, ft: str = "twin", panel_at=DEFAULT_PANEL_AT, d
     summary["arm"] = {"host": host, "ft": ft, "loop_sched_fifo": LOOP_PRIORITY if realtime else None, "cycles": arm.cycles, "missed_cycles": arm.missed_cycles,
                       "cycles_at_acceleration_bound": arm.cycles_at_bound,
                       "fault": arm.fault, "panel_at_m": [float(v) for v in panel_at],
-                      "peak_command": peak_command(arm.max_command_step)}
+                      "peak_command": peak_command(arm.max_command_step),
+                      "world_stamps": run.backend.stamp_stats}
     return run, summary
 
 

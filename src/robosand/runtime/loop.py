@@ -139,6 +139,9 @@ class OperatorLoop:
                     break
             else:
                 self._end_off_the_part(st, pacer)
+            # the ticks are over: the full map may wait for the world's stamps still being made (the twin's
+            # stamp worker), which is no loop stall
+            wd.stop()
             if self.logger is not None and self.world is not None:
                 self.logger.log_depth(st.t, *self.world.depth_map())
         finally:

@@ -438,6 +438,7 @@ class _StampWorker:
         self._meta, self._ring = flat[:4], flat[4:].reshape(_RING, 6)  # [posted, made, worker's busy s, -]
         self.posted = 0
         self.waited = 0
+        self.max_behind = 0  # the most stamps the worker was behind at a tick
         rfd, wfd = os.pipe()
         os.set_blocking(wfd, False)
         self._proc = mp.get_context("fork").Process(target=_stamp_serve, args=(m, self._meta, self._ring, rfd, wfd,
@@ -446,12 +447,20 @@ class _StampWorker:
         self._proc.start()
         os.close(rfd)
         self._wfd = wfd
+        from ..depthmap.process import own_pages
+
+        # the loop's own copy of every page the fork left shared, now: else its first write to each faults and
+        # copies it on a tick (thousands in a run's first second: the 1 kHz loop stalled at 0.02 s)
+        self.pages = own_pages()
 
     def post(self, x, y, w, force, gx, gy) -> None:
         import os
 
         k = self.posted
-        if k - int(self._meta[1]) >= _RING:  # a worker this far behind: wait for room (never in a stroke)
+        behind = k - int(self._meta[1])
+        if behind > self.max_behind:
+            self.max_behind = behind
+        if behind >= _RING:  # a worker this far behind: wait for room (never in a stroke)
             self.waited += 1
             self.sync(_RING // 2)
         self._ring[k % _RING] = (x, y, w, force, gx, gy)
@@ -474,7 +483,9 @@ class _StampWorker:
 
     def stop(self) -> dict:
         import os
+        import time
 
+        behind, t0 = self.posted - int(self._meta[1]), time.perf_counter()
         try:
             self.sync()
         finally:
@@ -488,7 +499,8 @@ class _StampWorker:
                 self._proc.join(5.0)
             np.copyto(self._own, self.map._buf)
             self.map._buf = self._own
-        return {"stamps": self.posted, "worker_busy_s": float(self._meta[2]), "waited": self.waited}
+        return {"stamps": self.posted, "worker_busy_s": float(self._meta[2]), "waited": self.waited,
+                "max_behind": self.max_behind, "behind_at_stop": behind, "stop_s": time.perf_counter() - t0}
 
 
 def _stamp_serve(m: TiltedRemovalMap, meta, ring, rfd: int, wfd: int, nice: int) -> None:
