@@ -719,9 +719,14 @@ def arm_cell(fr3_model, tmp_path_factory):
     (a 30 s sweep): ``(base, profile, its --json)``."""
     d = tmp_path_factory.mktemp("armcell")
     base, prof = d / "base", d / "arm"
-    code, out, err, _ = _cli("commission", "--backend", "twin", "--out", base, "--json", timeout=120)
-    assert code == 0, err
-    sim = Sim(_sim_venv(), fr3_model, d / "sim.log")
+    # the twin's commissioning and the simulator's start-up at once (each a process of its own)
+    twin = subprocess.Popen([*ROBOSAND, "commission", "--backend", "twin", "--out", str(base), "--json"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        sim = Sim(_sim_venv(), fr3_model, d / "sim.log")
+    finally:
+        out, err = twin.communicate(timeout=120)
+    assert twin.returncode == 0, err
     try:
         code, out, err, _ = _cli("commission", "--backend", "franka", "--robot-ip", "127.0.0.1", "--profile", base,
                                  "--out", prof, "--sweep-duration", "30s", "--sweep-f0", "0.1Hz", "--json", timeout=150)
@@ -792,9 +797,9 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell, rate
         # the machine did not hold the loop's rate (nothing injected a stall): the watchdog, or more than
         # safety.max_overruns late ticks in a row together more than safety.stall_time behind, and the
         # supervisor retracted, as it must, ending the stroke off the part (the loop thread preempted on the
-        # two cores it shares with the simulator, the arm's control process and other work; in partial contact, at
-        # the press-in and the turnaround near 7 s, the virtual part's world step takes 0.5-0.6 ms of the tick, so
-        # the 1 kHz ticks run 1.4-1.5 ms; docs/franka.md, "The press-in: the virtual part's footprints")
+        # two cores it shares with the simulator and the arm's control process, both at higher priority, and
+        # other work: since the virtual part's stamps went to a worker, 3 stalls in 15 strokes at load 4-7, at
+        # 0.54, 5.2 and 7.7 s; docs/franka.md, "The press-in: the virtual part's footprints")
         assert s["final_state"] != "sanding" and s["final_force_n"] < 2.0, s
         pytest.xfail(f"the loop stalled on this machine at {stalls[0].get('t_s')} s (a loop-stall retract)")
     assert "aborting the motion" not in sim.text() and "violation" not in sim.text().lower(), sim.text()[-3000:]
@@ -824,12 +829,7 @@ def test_teleop_stroke_on_the_arm_with_ft_twin(new_sim, tmp_path, arm_cell, rate
     assert run.force.t.size == s["ticks"]
     assert float(np.max(run.force.measured_n)) == pytest.approx(s["max_force_n"], rel=1e-6)
     assert s["profile"] == str(arm_cell[1])
-    if s["force_tracking_rmse_n"] > 2.0 and s["overruns"] > 0.05 * s["ticks"]:
-        # the loop ran, but missed more than 1 in 20 of its deadlines (the ticks in contact over 1 ms at 1 kHz on
-        # this machine: the virtual part's world step in them; 2.08 and 2.38 N with 534 and 970 of 10,000 late)
-        pytest.xfail(f"the loop did not hold {rate} Hz on this machine ({s['overruns']} of {s['ticks']} ticks late): "
-                     f"force tracking RMSE {s['force_tracking_rmse_n']:.2f} N")
-    assert s["force_tracking_rmse_n"] <= 2.0, s  # the target (measured 1.73-1.80 N at 1 kHz; docs/franka.md)
+    assert s["force_tracking_rmse_n"] <= 2.0, s  # the target (measured 1.76-1.78 N at 1 kHz; docs/franka.md)
 
 
 def test_teleop_simulator_killed_mid_run_exit_1_log_closed(new_sim, tmp_path):
@@ -872,13 +872,17 @@ def test_teleop_simulator_killed_mid_run_exit_1_log_closed(new_sim, tmp_path):
 def test_teleop_franka_options_are_checked_before_anything_runs():
     """Bad --robot-ip / --ft / --panel-at: one line naming the option, exit 2; an unreachable
     robot: exit 1 within 5 s, naming the host."""
-    for args, option in [(("--backend", "franka"), "--robot-ip"),
-                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--ft", "ati"), "--ft"),
-                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,0"), "--panel-at"),
-                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,0,0,90,1"), "--panel-at"),
-                         (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,nan,0"), "--panel-at"),
-                         (("--ft", "franka"), "--ft")]:
-        code, out, err, _ = _cli("teleop", *args)
+    cases = [(("--backend", "franka"), "--robot-ip"),
+             (("--backend", "franka", "--robot-ip", "127.0.0.1", "--ft", "ati"), "--ft"),
+             (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,0"), "--panel-at"),
+             (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,0,0,90,1"), "--panel-at"),
+             (("--backend", "franka", "--robot-ip", "127.0.0.1", "--panel-at", "0.5,nan,0"), "--panel-at"),
+             (("--ft", "franka"), "--ft")]
+    cases = [(args, option, subprocess.Popen([*ROBOSAND, "teleop", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                                             stderr=subprocess.PIPE, text=True)) for args, option in cases]
+    for args, option, p in cases:  # the six at once: each a CLI of its own
+        out, err = p.communicate(timeout=60)
+        code = p.returncode
         assert code == 2 and option in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, (args, err)
     pytest.importorskip("pylibfranka")
     _wait_port_free()

@@ -439,6 +439,7 @@ class _StampWorker:
         self.posted = 0
         self.waited = 0
         self.max_behind = 0  # the most stamps the worker was behind at a tick
+        self.sync_max_s = 0.0  # the longest wait for the worker to catch up (a read of the whole map)
         rfd, wfd = os.pipe()
         os.set_blocking(wfd, False)
         self._proc = mp.get_context("fork").Process(target=_stamp_serve, args=(m, self._meta, self._ring, rfd, wfd,
@@ -474,18 +475,18 @@ class _StampWorker:
     def sync(self, stale: int = 0, timeout: float = 30.0) -> None:
         import time
 
-        t_end = time.perf_counter() + timeout
+        t0 = time.perf_counter()
+        t_end = t0 + timeout
         while self.posted - int(self._meta[1]) > stale:
             if self._proc.exitcode is not None or time.perf_counter() > t_end:
                 raise RuntimeError(f"the twin's removal stamps: the worker made {int(self._meta[1])} of "
                                    f"{self.posted} (exit code {self._proc.exitcode})")
             time.sleep(2e-4)
+        self.sync_max_s = max(self.sync_max_s, time.perf_counter() - t0)
 
     def stop(self) -> dict:
         import os
-        import time
 
-        behind, t0 = self.posted - int(self._meta[1]), time.perf_counter()
         try:
             self.sync()
         finally:
@@ -500,7 +501,7 @@ class _StampWorker:
             np.copyto(self._own, self.map._buf)
             self.map._buf = self._own
         return {"stamps": self.posted, "worker_busy_s": float(self._meta[2]), "waited": self.waited,
-                "max_behind": self.max_behind, "behind_at_stop": behind, "stop_s": time.perf_counter() - t0}
+                "max_behind": self.max_behind, "sync_max_s": self.sync_max_s}
 
 
 def _stamp_serve(m: TiltedRemovalMap, meta, ring, rfd: int, wfd: int, nice: int) -> None:
