@@ -719,14 +719,9 @@ def arm_cell(fr3_model, tmp_path_factory):
     (a 30 s sweep): ``(base, profile, its --json)``."""
     d = tmp_path_factory.mktemp("armcell")
     base, prof = d / "base", d / "arm"
-    # the twin's commissioning and the simulator's start-up at once (each a process of its own)
-    twin = subprocess.Popen([*ROBOSAND, "commission", "--backend", "twin", "--out", str(base), "--json"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        sim = Sim(_sim_venv(), fr3_model, d / "sim.log")
-    finally:
-        out, err = twin.communicate(timeout=120)
-    assert twin.returncode == 0, err
+    code, out, err, _ = _cli("commission", "--backend", "twin", "--out", base, "--json", timeout=120)
+    assert code == 0, err
+    sim = Sim(_sim_venv(), fr3_model, d / "sim.log")
     try:
         code, out, err, _ = _cli("commission", "--backend", "franka", "--robot-ip", "127.0.0.1", "--profile", base,
                                  "--out", prof, "--sweep-duration", "30s", "--sweep-f0", "0.1Hz", "--json", timeout=150)

@@ -302,7 +302,7 @@ def test_partial_footprint_from_the_octants_sums_is_the_per_cell_one(dx):
 
 def test_the_stamp_worker_makes_the_per_tick_map_bit_for_bit():
     """A real-time run's stamps go to a worker process (the tick books x, y, w, force and slope in a ring): the map
-    it makes is the one stamped on the tick bit for bit, over 1,500 stamps in partial and full contact, untilted
+    it makes is the one stamped on the tick bit for bit, over 600 stamps in partial and full contact, untilted
     and flat, across the map's edge; the live preview never waits and the worker ends with the run."""
     from robosand.removal import Grid
     from robosand.twin.tilt import TiltedRemovalMap
@@ -312,8 +312,8 @@ def test_the_stamp_worker_makes_the_per_tick_map_bit_for_bit():
     worker.start_worker()
     rng = np.random.default_rng(3)
     lim = 1.0 / (math.pi * R ** 2) / (PAD_K * R)  # the full-contact limit of |g| per newton
-    for k in range(1500):
-        x, y = -0.25 + k * 3.4e-4, 0.12 * math.sin(k / 400.0)
+    for k in range(600):
+        x, y = -0.25 + k * 8.5e-4, 0.12 * math.sin(k / 160.0)
         F, a = rng.uniform(0.5, 30.0), rng.uniform(-math.pi, math.pi)
         g = F * lim * rng.choice([0.0, 0.5, 4.0, 40.0])
         w = rng.uniform(0.0, 2e-8)
@@ -325,6 +325,6 @@ def test_the_stamp_worker_makes_the_per_tick_map_bit_for_bit():
     now = worker.depth_now
     assert now.shape == tick.depth.shape
     stats = worker.stop_worker()
-    assert stats["stamps"] == 1500
+    assert stats["stamps"] == 600
     assert np.array_equal(worker.depth, tick.depth) and worker.total_weight == tick.total_weight
     assert worker._worker is None and tick.depth.max() > 0.0

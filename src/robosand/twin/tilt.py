@@ -404,7 +404,7 @@ class TiltedRemovalMap(RemovalMap):
         else:
             self.stamp(x, y, w, tf.partial(gx, gy, force))
 
-    def start_worker(self, nice: int = 5) -> None:
+    def start_worker(self, nice: int = 0) -> None:
         """Stamp in a worker process from now on (:class:`_StampWorker`); :meth:`stop_worker` ends it."""
         if self._worker is None:
             self._worker = _StampWorker(self, nice=nice)
@@ -423,7 +423,7 @@ class _StampWorker:
     ``(x, y, w, force, gx, gy)`` in anonymous shared memory, a pipe to wake the worker (and, closed, to end it:
     also when the loop's process dies)."""
 
-    def __init__(self, m: TiltedRemovalMap, nice: int = 5):
+    def __init__(self, m: TiltedRemovalMap, nice: int = 0):
         import mmap
         import multiprocessing as mp
         import os
