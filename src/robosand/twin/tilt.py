@@ -5,7 +5,7 @@ that deflection into a tilt of the sander off the commanded axis. The thesis cor
 angle offsets linear in force, found by normalizing the sander by hand at a range of forces
 (6.3). The twin's truth for it is ``[twin.normalization]``: at normal force ``f`` the offsets
 that put the pad square are ``a(f) = slope f + intercept`` about world x and y (the rotation
-``R_y(a_y) R_x(a_x)`` of :func:`robosand.kinematics.tilt_axis`), so the deflection is the inverse
+``R_y(a_y) R_x(a_x)`` of :func:`robosand.normalization.tilt_axis`), so the deflection is the inverse
 rotation ``R_x(-a_x) R_y(-a_y)`` applied to whatever axis the stack commands. Commanding the right
 offsets cancels it; commanding none leaves the pad tilted by ``a(f)``.
 
@@ -71,7 +71,7 @@ class PadDeflection:
     def axis(self, commanded, force: float) -> np.ndarray:
         """The pad's real axis under ``force`` (N) when the joints point it along ``commanded``:
         ``R_x(-a_x) R_y(-a_y) commanded``, the inverse of the offsets' rotation (6.3,
-        :func:`robosand.kinematics.tilt_axis`)."""
+        :func:`robosand.normalization.tilt_axis`)."""
         return tilt_axis(commanded, *self.offsets(force), inverse=True)
 
 
