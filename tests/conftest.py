@@ -4,6 +4,14 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
+import contextlib
+import fcntl
+import hashlib
+import io
+import json
+import shutil
+from pathlib import Path
+
 import pytest
 
 
@@ -25,3 +33,80 @@ def run_cli(capsys):
         return code, out, err
 
     return run
+
+
+def _shared_root(tmp_path_factory) -> Path:
+    """The folder every worker of this test session sees: the session's base temp dir (with pytest-xdist, each
+    worker's base temp dir is a folder of it)."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    with open(path, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+@pytest.fixture(scope="session")
+def commissioned_twin(tmp_path_factory):
+    """``get(toml, seed)``: a folder holding ``robosand commission --backend twin [--config twin.toml] --out cell/
+    --seed SEED --json`` run once for this session, as a user runs it: ``twin.toml`` (the configuration, when
+    ``toml`` is given), ``cell/`` (the profile and its report) and ``commission.json`` (its stdout). Commissioning is
+    deterministic in its configuration and seed, so every test file and every xdist worker that asks for the same
+    pair reads the same folder (computed by the first under a file lock; the others wait for it). Read only: a test
+    that changes a profile copies it first."""
+    root = _shared_root(tmp_path_factory) / "commissioned"
+    root.mkdir(exist_ok=True)
+
+    def get(toml: str | None = None, seed: int = 0) -> Path:
+        key = hashlib.sha256(json.dumps([toml, int(seed)]).encode()).hexdigest()[:16]
+        d = root / key
+        with _locked(root / f"{key}.lock"):
+            if (d / "commission.json").exists():
+                return d
+            if d.exists():  # a run that died half way
+                shutil.rmtree(d)
+            d.mkdir()
+            from robosand.cli import main
+
+            args = ["commission", "--backend", "twin", "--out", str(d / "cell"), "--seed", str(int(seed)), "--json"]
+            if toml is not None:
+                (d / "twin.toml").write_text(toml)
+                args[3:3] = ["--config", str(d / "twin.toml")]
+            out, err = io.StringIO(), io.StringIO()
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                code = main(args)
+            assert code == 0, err.getvalue()
+            (d / "commission.tmp").write_text(out.getvalue())
+            (d / "commission.tmp").rename(d / "commission.json")  # last: the folder is complete
+            return d
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def quick_demo(tmp_path_factory):
+    """``robosand demo --out demo/ --quick --json`` run once for this session (its folder and its JSON), as
+    tests/test_demo.py runs it, shared with tests/test_sweep_study.py (the demo's study section): deterministic in
+    its options, computed by the first worker that asks under a file lock. Read only."""
+    root = _shared_root(tmp_path_factory) / "quick-demo"
+    root.mkdir(exist_ok=True)
+    with _locked(root.parent / "quick-demo.lock"):
+        if (root / "demo.json").exists():
+            return root / "demo", json.loads((root / "demo.json").read_text())
+        if (root / "demo").exists():  # a run that died half way
+            shutil.rmtree(root / "demo")
+        from robosand.cli import main
+
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(["demo", "--out", str(root / "demo"), "--quick", "--json"])
+        assert code == 0, err.getvalue()
+        (root / "demo.tmp").write_text(out.getvalue())
+        (root / "demo.tmp").rename(root / "demo.json")
+        return root / "demo", json.loads(out.getvalue())

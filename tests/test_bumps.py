@@ -47,25 +47,17 @@ def run(*args):
 
 
 @pytest.fixture(scope="module")
-def cell(tmp_path_factory):
-    """The odd twin commissioned once: its configuration (the twin's truth) and the profile the stack knows."""
-    d = tmp_path_factory.mktemp("bumps")
-    (d / "odd.toml").write_text(odd_toml(delay_s=0.010))
-    code, out, err = run("commission", "--backend", "twin", "--config", d / "odd.toml", "--out", d / "cell",
-                         "--seed", "3", "--json")
-    assert code == 0, err
-    (d / "commission.json").write_text(out)
-    return d
+def cell(commissioned_twin):
+    """The odd twin commissioned once (seed 3; shared with tests/test_profile_runs.py): its configuration
+    (``twin.toml``, the twin's truth) and the profile the stack knows (``cell/``)."""
+    return commissioned_twin(odd_toml(delay_s=0.010), seed=3)
 
 
 @pytest.fixture(scope="module")
-def default_cell(tmp_path_factory):
-    """The default twin commissioned once (no configuration: its truth is the defaults)."""
-    d = tmp_path_factory.mktemp("bumps-default")
-    code, out, err = run("commission", "--backend", "twin", "--out", d / "cell", "--seed", "0", "--json")
-    assert code == 0, err
-    (d / "commission.json").write_text(out)
-    return d
+def default_cell(commissioned_twin):
+    """The default twin commissioned once (no configuration: its truth is the defaults; seed 0, shared with
+    tests/test_teleop.py)."""
+    return commissioned_twin(None, seed=0)
 
 
 def target_run(cell, height, sigma, at, config=None, loop_optimum=True, passes=None):
@@ -106,7 +98,7 @@ def test_the_default_twins_slower_loop_meets_2x_on_the_off_centre_bump_on_the_pl
 
 @pytest.mark.parametrize("height,sigma,at,loop_optimum,passes", BUMPS)
 def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at, loop_optimum, passes):
-    r, law, opt, lopt = target_run(cell, height, sigma, at, cell / "odd.toml", loop_optimum, passes)
+    r, law, opt, lopt = target_run(cell, height, sigma, at, cell / "twin.toml", loop_optimum, passes)
     assert law <= 2.0 * opt, f"law {law * 1e6:.3f} um vs optimum {opt * 1e6:.3f} um ({law / opt:.2f}x)"
     m = r["modes"]["map-aware"]["metrics"]  # the law's reported ratios are these numbers
     assert m["rms_over_optimum"] == pytest.approx(law / opt, rel=1e-9)
@@ -131,7 +123,7 @@ def test_map_aware_on_the_profile_within_2x_the_optimum(cell, height, sigma, at,
     from robosand.profile import knowledge
     from robosand.units import parse_quantity
 
-    cfg = load_config(cell / "odd.toml")
+    cfg = load_config(cell / "twin.toml")
     sc = bump_scenario(cfg, height=parse_quantity(height, "length"), sigma=parse_quantity(sigma, "length"), dx=0.004,
                        know=knowledge(cell / "cell", cfg))
     cp = sc.info["coverage_plan"]

@@ -1,14 +1,10 @@
 """`robosand demo`: one self-contained report with every chapter."""
 
-import json
 import re
 
 
-def test_demo_writes_a_self_contained_report(run_cli, tmp_path):
-    out = tmp_path / "demo"
-    code, stdout, err = run_cli("demo", "--out", out, "--quick", "--json")
-    assert code == 0, err
-    res = json.loads(stdout)
+def test_demo_writes_a_self_contained_report(quick_demo):
+    out, res = quick_demo  # `robosand demo --out DIR --quick --json`, exit 0 (tests/conftest.py)
     html = (out / "report.html").read_text()
     # every chapter the thesis has a figure for, in one file
     for fig in ("fig_3_2", "fig_4_1", "fig_4_6", "fig_5_1", "fig_5_4", "fig_6_1", "fig_6_5", "fig_6_9",

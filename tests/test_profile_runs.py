@@ -37,15 +37,18 @@ def run(*args):
 
 
 @pytest.fixture(scope="module")
-def cell(tmp_path_factory):
-    d = tmp_path_factory.mktemp("odd")
-    (d / "odd.toml").write_text(ODD_TOML)
-    (d / "rigid.toml").write_text(RIGID_TOML)
-    code, out, err = run("commission", "--backend", "twin", "--config", str(d / "odd.toml"), "--out", str(d / "cell"),
-                         "--seed", "3", "--json")
-    assert code == 0, err
-    (d / "commission.json").write_text(out)
-    return d
+def cell(commissioned_twin):
+    """The odd twin with its delay commissioned once (seed 3; shared with tests/test_bumps.py): ``twin.toml``,
+    ``cell/``, ``commission.json``."""
+    return commissioned_twin(ODD_TOML, seed=3)
+
+
+@pytest.fixture(scope="module")
+def rigid(tmp_path_factory):
+    """RIGID_TOML as a file."""
+    f = tmp_path_factory.mktemp("rigid") / "rigid.toml"
+    f.write_text(RIGID_TOML)
+    return f
 
 
 def test_identification_through_the_delay_keeps_the_dc_gain(cell):
@@ -60,14 +63,14 @@ def test_identification_through_the_delay_keeps_the_dc_gain(cell):
 
 
 @pytest.fixture(scope="module")
-def stroke_runs(cell):
+def stroke_runs(cell, rigid):
     """teleop on the constant-MRR stroke, on the profile and on the thesis's defaults, over three seeds (the
     arm rigid: see RIGID_TOML)."""
     runs = {}
     for seed in (0, 1, 2):
         for which in ("profile", "defaults"):
             extra = ("--profile", str(cell / "cell")) if which == "profile" else ()
-            code, out, err = run("teleop", "--config", str(cell / "rigid.toml"), "--input", "script:stroke", "--fast",
+            code, out, err = run("teleop", "--config", str(rigid), "--input", "script:stroke", "--fast",
                                  "--mode", "constant-mrr", "--seed", str(seed), "--json", *extra)
             assert code == 0, err
             runs[which, seed] = json.loads(out)
@@ -100,7 +103,7 @@ def test_the_defaults_over_sand_by_the_calibration_error(stroke_runs, seed):
 def test_simulate_plans_with_the_stack_and_removes_with_the_twin(cell):
     """simulate stroke --ideal: the force as commanded at the nominal orbit speed, so the depth scales exactly
     as the twin's k_p over the k_p the law planned with (the thesis's, or the profile's)."""
-    cfg = str(cell / "odd.toml")
+    cfg = str(cell / "twin.toml")
     args = ("simulate", "stroke", "--ideal", "--mode", "constant-mrr", "--grid", "2mm", "--json")
     _, out0, _ = run(*args)  # the default twin: its k_p is the thesis's
     _, out1, _ = run(*args, "--config", cfg)
@@ -115,7 +118,7 @@ def test_simulate_plans_with_the_stack_and_removes_with_the_twin(cell):
 
 def test_simulate_target_says_which_profile(cell):
     args = ("simulate", "target", "--scenario", "stroke", "--ideal", "--mode", "constant-mrr", "--json",
-            "--config", str(cell / "odd.toml"))
+            "--config", str(cell / "twin.toml"))
     code, out, err = run(*args, "--profile", str(cell / "cell"))
     assert code == 0, err
     assert json.loads(out)["profile"] == str(cell / "cell")

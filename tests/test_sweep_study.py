@@ -164,23 +164,22 @@ def test_sweep_report_numbers_are_the_rows(tmp_path, run_cli, layout, thresholds
         assert (out / "sweep_report.html").exists()
 
 
-def test_the_demos_one_sigma_study_is_the_laws_own_runs(tmp_path):
-    """The demo's small study (through `robosand sweep` in a child process): six cases, and at the true
-    k_p the stack believes, each law's numbers are those of the law run here directly on the same bump."""
+def test_the_demos_one_sigma_study_is_the_laws_own_runs(quick_demo):
+    """The demo's small study (through `robosand sweep` in a child process; the section of `robosand demo --quick`
+    itself, shared with tests/test_demo.py): six cases, and at the true k_p the stack believes, each law's numbers are
+    those of the law run here directly on the same bump."""
     from robosand.config import Config
     from robosand.depthmap.scenarios import bump_scenario
     from robosand.depthmap.runs import run_mode
-    from robosand.report.demo import DemoContext
-    from robosand.report.sections_sweep import MODES, section_sweep
+    from robosand.report.sections_sweep import MODES
 
     cfg = Config()
-    ctx = DemoContext(cfg, tmp_path, 0, quick=True)
-    ctx.fig_dir.mkdir(parents=True)
-    sec = section_sweep(ctx)
-    assert sorted(sec.metrics) == sorted(f"{m}/{n:+d}sigma" for m in MODES for n in (-1, 0, 1))
-    assert (ctx.fig_dir / "sweep_one_sigma.png").exists()
+    out, res = quick_demo
+    metrics = res["metrics"]["sweep_one_sigma"]
+    assert sorted(metrics) == sorted(f"{m}/{n:+d}sigma" for m in MODES for n in (-1, 0, 1))
+    assert (out / "figures" / "sweep_one_sigma.png").exists()
     sc = bump_scenario(cfg, sigma=0.03, dx=6e-3)
     for m in MODES:
         direct = run_mode(cfg, sc, m, ideal=True).metrics
         for k in ("rms_error_m", "residual_max_m", "oversand_max_m", "max_force_n"):
-            assert sec.metrics[f"{m}/+0sigma"][k] == pytest.approx(direct[k], rel=1e-9, abs=1e-12), (m, k)
+            assert metrics[f"{m}/+0sigma"][k] == pytest.approx(direct[k], rel=1e-9, abs=1e-12), (m, k)

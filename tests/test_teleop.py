@@ -181,16 +181,14 @@ def test_kill_9_during_a_run_leaves_a_readable_log(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def commissioned(tmp_path_factory):
-    """The default twin commissioned (seed 0): the map-aware runs plan on the cell's profile, as a user runs
-    them. Its arm tilts the pad by its deflection (6.3), which only the profile's normalization offsets cancel:
-    on the thesis's values (no offsets) the pad sands up to 2.3 degrees off square and the law's estimate,
-    a square pad's, misplaces the removal."""
-    from robosand.app.commission import commission_twin
+def commissioned(commissioned_twin):
+    """The default twin commissioned (seed 0; ``robosand commission --backend twin --seed 0``, shared with
+    tests/test_bumps.py): the map-aware runs plan on the cell's profile, as a user runs them. Its arm tilts the pad
+    by its deflection (6.3), which only the profile's normalization offsets cancel: on the thesis's values (no
+    offsets) the pad sands up to 2.3 degrees off square and the law's estimate, a square pad's, misplaces the removal."""
     from robosand.profile import load_profile
 
-    out = tmp_path_factory.mktemp("cell") / "cell"
-    commission_twin(Config(), out, seed=0)
+    out = commissioned_twin(None, seed=0) / "cell"
     return out, load_profile(out)
 
 
