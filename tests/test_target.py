@@ -501,3 +501,27 @@ def test_errors_name_the_parameter_or_the_callers_option():
     with pytest.raises(InputError, match=r"^mode: expected one of constant-force, constant-mrr, map-aware, optimum, "
                                          r"optimum-loop, got 'fast'$"):
         run_mode(cfg, sc, "fast")
+
+
+@pytest.mark.parametrize("ideal", [True, False], ids=["ideal", "model-loop"])
+def test_the_plans_chosen_count_is_handed_to_the_law_bit_for_bit(ideal):
+    """A flat raster's count is chosen by planning the map-aware law on each candidate count (plan_coverages); the
+    chosen count's planned law is handed to the run (TargetScenario.plan_law) instead of being planned again. The run
+    on the handed plan is the run of a law built and planned afresh, to the last bit (forces, orbit speeds, depth),
+    on the ideal loop and on the stack's model of its loop (whose slew limits the count's plans measured at the tick
+    the run steps)."""
+    import dataclasses
+
+    from robosand.profile import knowledge
+
+    cfg = Config()
+    know = knowledge(None, cfg)
+    sc = bump_scenario(cfg, sigma=0.02, dx=0.008, know=know, ideal=ideal)  # a small bump, coarse cells: 5 s of CPU
+    assert sc.plan_law["plan"]["coverages"] == sc.info["coverages"] == sc.info["coverage_plan"]["coverages"]
+    fresh = dataclasses.replace(sc, plan_law=None)
+    a = run_mode(cfg, sc, "map-aware", ideal=ideal, know=know)
+    assert sc.plan_law["law"] is None  # taken (and spent: a second run plans its own)
+    b = run_mode(cfg, fresh, "map-aware", ideal=ideal, know=know)
+    for k in ("force", "force_ref", "omega", "depth"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert a.metrics == b.metrics

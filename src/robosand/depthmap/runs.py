@@ -186,6 +186,10 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
     know = knowledge(None, cfg) if know is None else know
     if mode == "map-aware":
         resp = measure_response(loop if model_loop is None else model_loop, max_force, dt)  # what the loop can follow: lag, rise and fall rates
+        handed = _handed_law(cfg, sc, resp, max_force=max_force, tolerance=tolerance, share=share, exact=exact,
+                             law_kw=law_kw, k_p=know.k_p, surface=surface)
+        if handed is not None:  # the law plan_coverages planned for the chosen count: the same law, planned once
+            return handed, {"tau_s": resp.lag, "slew_limited": resp.limited}
         forecast = sc.forecast
         if sc.path.kind == "raster" and forecast is not None:  # the plan's time on its lanes, where the field is read
             forecast = plan_forecast(sc.grid, sc.path.info, moves=surface is None)
@@ -208,6 +212,38 @@ def make_law(cfg: Config, sc: TargetScenario, mode: str, loop: ForceLoop, *, max
     setting = _plan(cfg, sc, mode, mrr, exact, know.k_p, surface, pad_stiffness)
     return (ConstantMrrLaw(mrr, setting, max_force=max_force, force_rate=tc.force_rate),
             {"depth_per_pass_m": setting})
+
+
+def _effective_response(r):
+    """What a :class:`~.law.MapAwareLaw` keeps of a loop response: the slew limits (None when not limited), the lag."""
+    return (None, 0.0) if r is None else (r if r.limited else None, float(r.lag))
+
+
+def _handed_law(cfg: Config, sc: TargetScenario, resp, *, max_force: float, tolerance, share, exact: bool, law_kw,
+                k_p: float, surface) -> ForceLaw | None:
+    """The map-aware law :func:`.scenarios.plan_coverages` planned for the scenario's chosen count
+    (``sc.plan_law``), where it is the law :func:`make_law` would build here (the same configuration, target,
+    grid, plan, loop response, force bound, k_p and law parameters); taken once (the run spends it). None otherwise."""
+    h = sc.plan_law
+    if not h or h.get("law") is None or surface is not None or sc.path.kind != "raster" or law_kw:
+        return None
+    if h["cfg"] is not cfg or h["target"] is not sc.target or h["grid"] is not sc.grid or not exact:
+        return None
+    if tolerance not in (None, cfg.target.tolerance) or share not in (None, cfg.target.share):
+        return None
+    i, p = sc.path.info, h["plan"]
+    if (tuple(map(float, i["center"])) != tuple(map(float, p["center"])) or
+            any(float(i[k]) != float(p[k]) for k in ("half", "lane", "speed")) or int(i["coverages"]) != p["coverages"]):
+        return None
+    if float(max_force) != float(h["max_force"]) or float(k_p) != float(h["k_p"]) or sc.plan_speed != p["speed"]:
+        return None
+    (a, lag_a), (b, lag_b) = _effective_response(resp), _effective_response(h["response"])
+    if lag_a != lag_b or (a is None) != (b is None):
+        return None
+    if a is not None and not all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("levels", "rise", "fall")):
+        return None
+    law, h["law"] = h["law"], None
+    return law
 
 
 def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, loop: ForceLoop | None = None,
@@ -291,12 +327,15 @@ def run_mode(cfg: Config, sc: TargetScenario, mode: str, *, ideal: bool = True, 
     speed = np.hypot(vel[:, 0], vel[:, 1])
     t_, xy, vx, vy, sp, dl = p.t.tolist(), p.xy.tolist(), vel[:, 0].tolist(), vel[:, 1].tolist(), speed.tolist(), \
         dts.tolist()
-    law.reset()
+    f_now, w_now = 0.0, float(sd.orbit_speed)
+    planned = (sc.plan_law is not None and isinstance(law, MapAwareLaw) and getattr(law.choice, "planned", False)
+               and law.estimate.rho(w_now, sp[0]) == sc.plan_law["rho"])
+    if not planned:  # (a law plan_coverages planned, untouched since, at the first tick's rho: its plan is this run's)
+        law.reset()
     loop.reset()
     f_ref = np.zeros(n)
     f_act = np.zeros(n)
     om = np.zeros(n)
-    f_now, w_now = 0.0, float(sd.orbit_speed)
     tick = np.zeros(n - 1)
     clock = time.perf_counter
     every = max(1, (n - 1) // 200) if progress is not None else n

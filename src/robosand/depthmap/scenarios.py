@@ -40,6 +40,9 @@ class TargetScenario:
     info: dict = field(default_factory=dict)
     forecast: object = None  # pad-centre time per cell from the plan (s), by direction: see .forecast.Forecast
     plan_speed: object = None  # the pad's speed over the part in the plan (m/s; or per cell: stroke_speed)
+    # a flat raster's chosen count as planned by plan_coverages: the map-aware law planned for the whole job and what
+    # it was built from (:func:`plan_coverages`' ``handoff``); runs.make_law takes it instead of planning it again
+    plan_law: dict | None = field(default=None, repr=False, compare=False)
 
     @property
     def velocity(self) -> np.ndarray:
@@ -117,16 +120,18 @@ def bump_scenario(cfg: Config, *, height: float | None = None, sigma: float | No
     X, Y = np.meshgrid(grid.x, grid.y)
     heights = H * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * s * s))  # flat panel at z = 0 plus the bump
     target = target_from_heights(grid, heights, order=tc.fit_order if order is None else order)
-    by_plan = None
+    by_plan, handoff = None, {}
     if passes is None and know is not None:
-        path, by_plan = _with_coverages(cfg, path, target, know, max_force, rate, names, contact, grid, ideal)
+        path, by_plan = _with_coverages(cfg, path, target, know, max_force, rate, names, contact, grid, ideal,
+                                        handoff)
     return TargetScenario("bump", grid, path, target, swept_cells(grid, path.t, path.xy, cfg), heights,
                           info={"bump_height_m": H, "bump_sigma_m": s, "bump_at_m": [cx, cy],
                                 "lane_m": path.info["lane"], "speed_m_s": path.info["speed"],
                                 "coverages": path.info["coverages"], "lanes": path.info["lanes"],
                                 **({} if by_plan is None else {"coverage_plan": by_plan})},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
-                                                   path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
+                                                   path.info["coverages"], by_direction=True), plan_speed=path.info["speed"],
+                          plan_law=handoff or None)
 
 
 def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None, speed: float | None = None,
@@ -186,9 +191,10 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
     m = half + R + 0.01
     grid = Grid.covering(cx - m, cx + m, cy - m, cy + m, dx)
     heights, target = target_on(grid)
-    by_plan = None
+    by_plan, handoff = None, {}
     if passes is None and know is not None:
-        path, by_plan = _with_coverages(cfg, path, target, know, max_force, rate, names, contact, grid, ideal)
+        path, by_plan = _with_coverages(cfg, path, target, know, max_force, rate, names, contact, grid, ideal,
+                                        handoff)
     swept = swept_cells(grid, path.t, path.xy, cfg) & np.isfinite(heights)
     return TargetScenario("scan", grid, path, target, swept, heights,
                           info={"scan": str(scan), "nominal": None if nominal is None else str(nominal),
@@ -198,7 +204,8 @@ def scan_scenario(cfg: Config, scan, *, nominal=None, lane: float | None = None,
                                 "coverages": path.info["coverages"], "lanes": path.info["lanes"],
                                 **({} if by_plan is None else {"coverage_plan": by_plan})},
                           forecast=raster_forecast(grid, (cx, cy), half, path.info["lane"], path.info["speed"],
-                                                   path.info["coverages"], by_direction=True), plan_speed=path.info["speed"])
+                                                   path.info["coverages"], by_direction=True), plan_speed=path.info["speed"],
+                          plan_law=handoff or None)
 
 
 def plan_forecast(grid: Grid, plan: dict, *, moves: bool = False):
@@ -238,6 +245,12 @@ def planned_residual(cfg: Config, target: TargetMap, grid: Grid, plan: dict, *, 
     forecast with its moves, :func:`plan_forecast`; the stack's knowledge ``know``; ``response``: what the stack's
     model of its loop can follow, None for the ideal loop), its field planned for the whole job, and the target less
     what the field predicts on the plan's cells whose centres lie in the raster's square."""
+    return _planned(cfg, target, grid, plan, know=know, response=response, max_force=max_force)[0]
+
+
+def _planned(cfg: Config, target: TargetMap, grid: Grid, plan: dict, *, know, response=None,
+             max_force: float | None = None) -> tuple[float, dict]:
+    """:func:`planned_residual` and the law it planned, with what it was built from (a :attr:`TargetScenario.plan_law`)."""
     from .law import MapAwareLaw
 
     fmax = cfg.target.max_force if max_force is None else max_force
@@ -251,43 +264,52 @@ def planned_residual(cfg: Config, target: TargetMap, grid: Grid, plan: dict, *, 
     X, Y = np.meshgrid(cg.x, cg.y)
     h = float(plan["half"]) * (1.0 + 1e-9)
     inside = (np.abs(X - plan["center"][0]) <= h) & (np.abs(Y - plan["center"][1]) <= h)
-    return float(np.sqrt(np.mean(e[inside] ** 2))) if inside.any() else 0.0
+    res = float(np.sqrt(np.mean(e[inside] ** 2))) if inside.any() else 0.0
+    return res, {"law": law, "cfg": cfg, "target": target, "grid": grid, "plan": dict(plan), "response": response,
+                 "max_force": fmax, "k_p": know.k_p, "rho": rho}
 
 
 def plan_coverages(cfg: Config, target: TargetMap, grid: Grid, plan: dict, first: int, *, know, response=None,
                    max_force: float | None = None, above: int = COVERAGES_ABOVE,
-                   tie: float = COVERAGE_TIE) -> tuple[int, dict]:
+                   tie: float = COVERAGE_TIE, handoff: dict | None = None) -> tuple[int, dict]:
     """A flat raster's coverage count from its plan: of ``first`` (the capacity's whole coverages at the force
     bound, :func:`raster_coverages`) to ``first + above`` coverages, the one whose plan predicts the least RMS
     residual over the raster's square (:func:`planned_residual`); of those within ``tie`` (relative) of the least,
     the fewest. Returns the count and the predicted residual (m) per count. The cap: beyond the capacity's count
     each coverage adds a whole coverage's time to the job, and two more were enough on every bump measured
-    (docs/target.md, "Bumps")."""
+    (docs/target.md, "Bumps"). ``handoff``, a dict, receives the chosen count's planned law and what it was built from
+    (a :attr:`TargetScenario.plan_law`)."""
     first = max(int(first), 1)
-    res = {n: planned_residual(cfg, target, grid, {**plan, "coverages": n}, know=know, response=response,
-                               max_force=max_force) for n in range(first, first + max(int(above), 0) + 1)}
+    res, laws = {}, {}
+    for k in range(first, first + max(int(above), 0) + 1):
+        res[k], laws[k] = _planned(cfg, target, grid, {**plan, "coverages": k}, know=know, response=response,
+                                   max_force=max_force)
     least = min(res.values())
     n = min(k for k, v in res.items() if v <= least * (1.0 + tie))
+    if handoff is not None:
+        handoff.update(laws[n])
     return n, res
 
 
-def model_response(cfg: Config, know, rate: float, ideal: bool = False, max_force: float | None = None):
+def model_response(cfg: Config, know, rate: float, ideal: bool = False, max_force: float | None = None,
+                   dt: float | None = None):
     """What the stack's model of its loop (:meth:`.forceloop.ClosedForceLoop.from_knowledge`) can follow at the tick
-    ``1 / rate``; None on the ideal loop."""
+    ``dt`` (default ``1 / rate``); None on the ideal loop."""
     if ideal:
         return None
     from .forceloop import ClosedForceLoop, measure_response
 
-    dt = 1.0 / float(rate)
+    dt = 1.0 / float(rate) if dt is None else float(dt)
     return measure_response(ClosedForceLoop.from_knowledge(cfg, know, dt),
                             cfg.target.max_force if max_force is None else max_force, dt)
 
 
 def _with_coverages(cfg: Config, path: Path, target: TargetMap, know, max_force, rate, names, contact=None,
-                    grid: Grid | None = None, ideal: bool = False) -> tuple[Path, dict | None]:
+                    grid: Grid | None = None, ideal: bool = False,
+                    handoff: dict | None = None) -> tuple[Path, dict | None]:
     """``path``, the raster of ``target.coverages``, again with :func:`raster_coverages` coverages; on a flat part
-    (no ``contact`` surface, a ``grid``) with :func:`plan_coverages`' count from there. Also the predicted residual
-    per count (None where the count is the capacity's)."""
+    (no ``contact`` surface, a ``grid``) with :func:`plan_coverages`' count from there (its planned law into
+    ``handoff``). Also the predicted residual per count (None where the count is the capacity's)."""
     i = path.info
     n = raster_coverages(cfg, target, i["half"], i["lane"], i["speed"], know=know, max_force=max_force,
                          center=i["center"], **(contact or {}))
@@ -296,7 +318,10 @@ def _with_coverages(cfg: Config, path: Path, target: TargetMap, know, max_force,
         r = cfg.target.rate if rate is None else rate
         n, res = plan_coverages(cfg, target, grid, {"center": tuple(i["center"]), "half": i["half"], "lane": i["lane"],
                                                     "speed": i["speed"]}, n, know=know,
-                                response=model_response(cfg, know, r, ideal, max_force), max_force=max_force)
+                                # at the tick a run of the path steps (runs.run_mode: the median of its steps)
+                                response=model_response(cfg, know, r, ideal, max_force,
+                                                        dt=float(np.median(np.diff(path.t)))),
+                                max_force=max_force, handoff=handoff)
         by_plan = {"coverages": n, "counts": list(res), "predicted_rms_m": list(res.values()), "tie": COVERAGE_TIE}
     if n == i["coverages"]:
         return path, by_plan
