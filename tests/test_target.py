@@ -217,6 +217,21 @@ def bump_default():
     return _default_run(bump_scenario)
 
 
+@pytest.fixture(scope="module")
+def bump_closed(bump_default):
+    """``closed(mode)``: ``run_mode`` of the default bump without ``--ideal`` (the twin's closed loop of Fig. 6.6 as
+    the stack models it), run once per mode for the tests below that read it (deterministic)."""
+    cfg, sc, _ = bump_default
+    runs = {}
+
+    def closed(mode):
+        if mode not in runs:
+            runs[mode] = run_mode(cfg, sc, mode, ideal=False)
+        return runs[mode]
+
+    return closed
+
+
 def test_bump_map_aware_beats_constant_force_tenfold(bump_default):
     cfg, sc, res = bump_default
     ma, cf = res["map-aware"].metrics, res["constant-force"].metrics
@@ -288,13 +303,13 @@ def test_loop_response_measures_lag_and_the_slew_of_the_twins_depth_limits():
     assert not measure_response(IdealForceLoop(600.0), 35.0, 0.01).limited
 
 
-def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default):
+def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default, bump_closed):
     """On a closed loop the law commands only what the loop it knows can follow (the stack's model of its
     loop, here run as the loop itself), so it tracks its reference."""
     from robosand.depthmap.forceloop import ClosedForceLoop, measure_response
 
     cfg, sc, _ = bump_default
-    r = run_mode(cfg, sc, "map-aware", ideal=False)
+    r = bump_closed("map-aware")
     assert r.info["slew_limited"]
     resp = measure_response(ClosedForceLoop.from_knowledge(cfg, None, 0.01), cfg.target.max_force, 0.01)
     dfr = np.diff(r.force_ref) / 0.01
@@ -305,22 +320,21 @@ def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default):
     assert float(np.sqrt(np.mean(e * e))) <= 1.0  # the operator loop's tracking target (1 N)
 
 
-def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_default):
+def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_closed):
     """Without --ideal the twin's closed loop of Fig. 6.6 (FF + PI on the SEA plant at 1 kHz) is in the loop."""
-    cfg, sc, _ = bump_default
-    res = {m: run_mode(cfg, sc, m, ideal=False) for m in ("constant-force", "map-aware")}
+    res = {m: bump_closed(m) for m in ("constant-force", "map-aware")}
     assert res["map-aware"].info["loop"] == "ClosedForceLoop"
     assert res["map-aware"].metrics["rms_error_m"] <= res["constant-force"].metrics["rms_error_m"] / 10
 
 
-def test_bump_with_the_twin_force_loop_within_twice_the_optimum(bump_default):
+def test_bump_with_the_twin_force_loop_within_twice_the_optimum(bump_default, bump_closed):
     """The 2x target under the twin's closed loop, which slews (35 N takes about 1 s to unload)."""
     cfg, sc, res = bump_default
-    ma = run_mode(cfg, sc, "map-aware", ideal=False)
+    ma = bump_closed("map-aware")
     assert ma.metrics["rms_error_m"] <= 2.0 * res["optimum"].metrics["rms_error_m"]
 
 
-def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
+def test_slew_limited_optimum_respects_the_loops_rates(bump_default, bump_closed):
     """The yardstick for a loop that slews: its rates, fitted to the measured response, are the saturating
     first-order physics (a_r = K d_max / tau_1, a_f = -K d_min / tau_1, b = 1 / tau_1); the forces obey them
     between segments; more constraints can only cost (>= the optimum), and an unlimited loop's is the optimum."""
@@ -343,7 +357,7 @@ def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
     opt = res["optimum"].metrics["rms_error_m"]
     assert r.metrics["rms_error_m"] >= opt * 0.999
     # the map-aware law under that loop is measured against it (bench/target.py); here only that it is a bound
-    ma = run_mode(cfg, sc, "map-aware", ideal=False)
+    ma = bump_closed("map-aware")
     assert ma.metrics["rms_error_m"] >= 0.98 * r.metrics["rms_error_m"]
     from robosand.depthmap.forceloop import LoopResponse
     from robosand.depthmap.optimum import slew_limited_optimum
