@@ -15,6 +15,35 @@ from pathlib import Path
 import pytest
 
 
+# The test files that take longest (seconds of a 2-core CI run, longest first). `pytest -n 2 --dist loadfile` hands
+# whole files to the workers in the collection's order, each worker taking the next when it is free; left to itself
+# pytest-xdist orders the files by their number of tests, which put several of these (test_bumps' 7 tests, the fault
+# matrix's 6, test_demo's one) last, and one worker ran them while the other had finished (the parallel part 1455 s on
+# a loaded machine against 1348 s with the longest first; a simulation of the scheduler on the measured durations).
+# Longest first, the rest by their number of tests as before.
+SLOW_FILES = ["test_readme_commands.py", "test_contact_target.py", "test_bumps.py", "test_fault_matrix.py",
+              "test_target.py", "test_demo.py", "test_teleop.py", "test_progress.py", "test_sweep.py",
+              "test_twin_tilt.py", "test_sweep_study.py", "test_runlog.py", "test_analyze.py", "test_commission.py"]
+
+
+def pytest_configure(config):
+    if hasattr(config.option, "loadscopereorder"):  # pytest-xdist: keep the order below
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(SLOW_FILES)}
+    per_file: dict[str, int] = {}
+    for it in items:
+        per_file[it.nodeid.split("::")[0]] = per_file.get(it.nodeid.split("::")[0], 0) + 1
+
+    def key(it):
+        f = it.nodeid.split("::")[0]
+        return rank.get(Path(f).name, len(SLOW_FILES)), -per_file[f]
+
+    items.sort(key=key)  # stable: each file's tests keep their order
+
+
 @pytest.fixture
 def cfg():
     from robosand.config import Config
