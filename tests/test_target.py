@@ -217,6 +217,21 @@ def bump_default():
     return _default_run(bump_scenario)
 
 
+@pytest.fixture(scope="module")
+def bump_closed(bump_default):
+    """``closed(mode)``: ``run_mode`` of the default bump without ``--ideal`` (the twin's closed loop of Fig. 6.6 as
+    the stack models it), run once per mode for the tests below that read it (deterministic)."""
+    cfg, sc, _ = bump_default
+    runs = {}
+
+    def closed(mode):
+        if mode not in runs:
+            runs[mode] = run_mode(cfg, sc, mode, ideal=False)
+        return runs[mode]
+
+    return closed
+
+
 def test_bump_map_aware_beats_constant_force_tenfold(bump_default):
     cfg, sc, res = bump_default
     ma, cf = res["map-aware"].metrics, res["constant-force"].metrics
@@ -288,13 +303,13 @@ def test_loop_response_measures_lag_and_the_slew_of_the_twins_depth_limits():
     assert not measure_response(IdealForceLoop(600.0), 35.0, 0.01).limited
 
 
-def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default):
+def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default, bump_closed):
     """On a closed loop the law commands only what the loop it knows can follow (the stack's model of its
     loop, here run as the loop itself), so it tracks its reference."""
     from robosand.depthmap.forceloop import ClosedForceLoop, measure_response
 
     cfg, sc, _ = bump_default
-    r = run_mode(cfg, sc, "map-aware", ideal=False)
+    r = bump_closed("map-aware")
     assert r.info["slew_limited"]
     resp = measure_response(ClosedForceLoop.from_knowledge(cfg, None, 0.01), cfg.target.max_force, 0.01)
     dfr = np.diff(r.force_ref) / 0.01
@@ -305,22 +320,21 @@ def test_map_aware_reference_never_outruns_a_slewing_loop(bump_default):
     assert float(np.sqrt(np.mean(e * e))) <= 1.0  # the operator loop's tracking target (1 N)
 
 
-def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_default):
+def test_bump_with_the_twin_force_loop_beats_constant_force_tenfold(bump_closed):
     """Without --ideal the twin's closed loop of Fig. 6.6 (FF + PI on the SEA plant at 1 kHz) is in the loop."""
-    cfg, sc, _ = bump_default
-    res = {m: run_mode(cfg, sc, m, ideal=False) for m in ("constant-force", "map-aware")}
+    res = {m: bump_closed(m) for m in ("constant-force", "map-aware")}
     assert res["map-aware"].info["loop"] == "ClosedForceLoop"
     assert res["map-aware"].metrics["rms_error_m"] <= res["constant-force"].metrics["rms_error_m"] / 10
 
 
-def test_bump_with_the_twin_force_loop_within_twice_the_optimum(bump_default):
+def test_bump_with_the_twin_force_loop_within_twice_the_optimum(bump_default, bump_closed):
     """The 2x target under the twin's closed loop, which slews (35 N takes about 1 s to unload)."""
     cfg, sc, res = bump_default
-    ma = run_mode(cfg, sc, "map-aware", ideal=False)
+    ma = bump_closed("map-aware")
     assert ma.metrics["rms_error_m"] <= 2.0 * res["optimum"].metrics["rms_error_m"]
 
 
-def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
+def test_slew_limited_optimum_respects_the_loops_rates(bump_default, bump_closed):
     """The yardstick for a loop that slews: its rates, fitted to the measured response, are the saturating
     first-order physics (a_r = K d_max / tau_1, a_f = -K d_min / tau_1, b = 1 / tau_1); the forces obey them
     between segments; more constraints can only cost (>= the optimum), and an unlimited loop's is the optimum."""
@@ -343,7 +357,7 @@ def test_slew_limited_optimum_respects_the_loops_rates(bump_default):
     opt = res["optimum"].metrics["rms_error_m"]
     assert r.metrics["rms_error_m"] >= opt * 0.999
     # the map-aware law under that loop is measured against it (bench/target.py); here only that it is a bound
-    ma = run_mode(cfg, sc, "map-aware", ideal=False)
+    ma = bump_closed("map-aware")
     assert ma.metrics["rms_error_m"] >= 0.98 * r.metrics["rms_error_m"]
     from robosand.depthmap.forceloop import LoopResponse
     from robosand.depthmap.optimum import slew_limited_optimum
@@ -501,3 +515,27 @@ def test_errors_name_the_parameter_or_the_callers_option():
     with pytest.raises(InputError, match=r"^mode: expected one of constant-force, constant-mrr, map-aware, optimum, "
                                          r"optimum-loop, got 'fast'$"):
         run_mode(cfg, sc, "fast")
+
+
+@pytest.mark.parametrize("ideal", [True, False], ids=["ideal", "model-loop"])
+def test_the_plans_chosen_count_is_handed_to_the_law_bit_for_bit(ideal):
+    """A flat raster's count is chosen by planning the map-aware law on each candidate count (plan_coverages); the
+    chosen count's planned law is handed to the run (TargetScenario.plan_law) instead of being planned again. The run
+    on the handed plan is the run of a law built and planned afresh, to the last bit (forces, orbit speeds, depth),
+    on the ideal loop and on the stack's model of its loop (whose slew limits the count's plans measured at the tick
+    the run steps)."""
+    import dataclasses
+
+    from robosand.profile import knowledge
+
+    cfg = Config()
+    know = knowledge(None, cfg)
+    sc = bump_scenario(cfg, sigma=0.02, dx=0.008, know=know, ideal=ideal)  # a small bump, coarse cells: 5 s of CPU
+    assert sc.plan_law["plan"]["coverages"] == sc.info["coverages"] == sc.info["coverage_plan"]["coverages"]
+    fresh = dataclasses.replace(sc, plan_law=None)
+    a = run_mode(cfg, sc, "map-aware", ideal=ideal, know=know)
+    assert sc.plan_law["law"] is None  # taken (and spent: a second run plans its own)
+    b = run_mode(cfg, fresh, "map-aware", ideal=ideal, know=know)
+    for k in ("force", "force_ref", "omega", "depth"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert a.metrics == b.metrics
