@@ -21,7 +21,7 @@ import pytest
 # matrix's 6, test_demo's one) last, and one worker ran them while the other had finished (the parallel part 1455 s on
 # a loaded machine against 1348 s with the longest first; a simulation of the scheduler on the measured durations).
 # Longest first, the rest by their number of tests as before.
-SLOW_FILES = ["test_readme_commands.py", "test_contact_target.py", "test_bumps.py", "test_fault_matrix.py",
+SLOW_FILES = ["test_readme_commands.py", "test_contact_target.py", "test_bumps.py", "test_mapaware_tick.py", "test_fault_matrix.py",
               "test_target.py", "test_demo.py", "test_teleop.py", "test_progress.py", "test_sweep.py",
               "test_twin_tilt.py", "test_sweep_study.py", "test_runlog.py", "test_analyze.py", "test_commission.py"]
 
