@@ -208,9 +208,10 @@ def _bowl():  # the moose nose upside down: concave both ways (the pad presses a
 
 # (part, seed): convex both ways (seed 0's sigma of 45.0 mm makes the raster 9 lanes, one over the peak: 3.17x with the
 # forecast's time spread evenly between the lanes, 1.84x with it on the lanes, 1.73x with the plan cell at a sixteenth
-# of the force bound), concave both ways, convex one way (moose nose seeds 1 / 2, 1.39x / 1.48x, bowl seed 1 and
-# sidewall seed 2 are left out for the suite's time: the moose nose's seed 0 runs on the default twin's loop above)
+# of the force bound), concave both ways, convex one way (bowl seed 1 and sidewall seed 2 are left out for the suite's
+# time)
 IDEAL_CASES = [pytest.param("moose-nose", 0, id="moose-nose-seed0"),
+               pytest.param("moose-nose", 1, id="moose-nose-seed1"), pytest.param("moose-nose", 2, id="moose-nose-seed2"),
                pytest.param("bowl", 0, id="bowl-seed0"), pytest.param("sidewall", 1, id="sidewall-seed1")]
 
 
