@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-__all__ = ["blas_controller", "blas_single_thread", "shared_private_runs", "own_pages"]
+__all__ = ["blas_controller", "blas_single_thread", "shared_private_runs", "own_pages", "SharedCells", "end_worker",
+           "below_the_loop"]
 
 _CONTROLLER = None
 
@@ -106,3 +107,54 @@ def own_pages() -> dict:
             out["failed"] += 1
     out["s"] = time.perf_counter() - t0
     return out
+
+
+class SharedCells:
+    """A map's cells (its ``_buf``) in anonymous shared memory while a forked worker stamps into them: the map reads
+    and writes the shared block from now on, and :meth:`restore` copies it back into the map's own array."""
+
+    def __init__(self, m):
+        import mmap
+
+        self.map = m
+        self._mm = mmap.mmap(-1, m._buf.nbytes)
+        shared = np.frombuffer(self._mm, dtype=np.float64).reshape(m._buf.shape)
+        np.copyto(shared, m._buf)
+        self._own, m._buf = m._buf, shared
+
+    def restore(self) -> None:
+        np.copyto(self._own, self.map._buf)
+        self.map._buf = self._own
+
+
+def end_worker(proc, wfd: int, timeout: float) -> None:
+    """Close the pipe's write end (the worker reads its end and exits), wait ``timeout``, then terminate it."""
+    try:
+        os.close(wfd)
+    except OSError:
+        pass
+    proc.join(timeout)
+    if proc.is_alive():
+        proc.terminate()
+        proc.join(timeout)
+
+
+def below_the_loop(nice: int, fifo: bool = True) -> None:
+    """A worker never runs at the loop's real-time priority (a fork inherits it): beside a loop under SCHED_FIFO,
+    SCHED_FIFO 1 (``fifo``: the loop preempts it, processes at normal priority do not) or SCHED_OTHER; ``nice`` on
+    SCHED_OTHER."""
+    realtime_worker = False
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            realtime_worker = fifo
+            if fifo:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+            else:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+    if nice and not realtime_worker:
+        try:
+            os.nice(nice)
+        except OSError:
+            pass

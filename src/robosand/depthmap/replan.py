@@ -45,7 +45,7 @@ import time
 
 import numpy as np
 
-from .process import blas_single_thread
+from .process import SharedCells, below_the_loop, blas_single_thread, end_worker
 
 __all__ = ["ProcessReplan", "ProcessStamp", "SharedField"]
 
@@ -151,7 +151,7 @@ class ProcessReplan:
         """End the worker (it finishes the step it is on) and release the shared memory."""
         if self._proc is None:
             return
-        _end_worker(self._proc, self._wfd, timeout)
+        end_worker(self._proc, self._wfd, timeout)
         self._proc = None
 
     def check(self) -> None:
@@ -210,7 +210,7 @@ class ProcessReplan:
 def _serve(field, inbox: SharedField, outbox: SharedField, rfd: int, wfd: int, n: int, nice: int) -> None:
     """The worker: wait for a snapshot, iterate the field on it, publish; until the pipe closes."""
     os.close(wfd)
-    _below_the_loop(nice)
+    below_the_loop(nice)
     with blas_single_thread():
         seen = 0
         while True:
@@ -252,11 +252,7 @@ class ProcessStamp:
         m.flush()
         self.map, self.capacity, self.nice = m, int(capacity), int(nice)
         self._ctx = mp.get_context("fork")
-        self._mm = mmap.mmap(-1, m._buf.nbytes)
-        shared = np.frombuffer(self._mm, dtype=np.float64).reshape(m._buf.shape)
-        np.copyto(shared, m._buf)
-        self._own = m._buf
-        m._buf = shared  # the map's cells are the shared block's from now on
+        self._cells = SharedCells(m)  # the map's cells are the shared block's from now on
         self._ring_mm = mmap.mmap(-1, 8 * (8 + 4 * self.capacity + _TIMES))
         flat = np.frombuffer(self._ring_mm, dtype=np.float64)
         # [stamps posted, stamps made, the map's peak_force, ...]; the ring of (x, y, w, force); the worker's s per stamp
@@ -346,10 +342,9 @@ class ProcessStamp:
         try:
             self.sync(0, wait=timeout, timeout=timeout)
         finally:
-            _end_worker(self._proc, self._wfd, timeout)
+            end_worker(self._proc, self._wfd, timeout)
             self._proc = None
-            np.copyto(self._own, self.map._buf)
-            self.map._buf = self._own
+            self._cells.restore()
             self.map.peak_force = max(self.map.peak_force, self.peak_force)
 
     def stats(self) -> dict:
@@ -367,7 +362,7 @@ class ProcessStamp:
 def _stamp_serve(m, meta, ring, times, rfd: int, wfd: int, nice: int) -> None:
     """The stamp worker: make every posted stamp, in order, into the shared map; until the pipe closes."""
     os.close(wfd)
-    _below_the_loop(nice)
+    below_the_loop(nice)
     cap = ring.shape[0]
     with blas_single_thread():
         made = int(meta[1])
@@ -383,32 +378,3 @@ def _stamp_serve(m, meta, ring, times, rfd: int, wfd: int, nice: int) -> None:
                 meta[1] = float(made)
             if not os.read(rfd, 4096) and made >= int(meta[0]):
                 return
-
-
-def _end_worker(proc, wfd: int, timeout: float) -> None:
-    """Close the pipe's write end (the worker reads its end and exits), wait ``timeout``, then terminate it."""
-    try:
-        os.close(wfd)
-    except OSError:
-        pass
-    proc.join(timeout)
-    if proc.is_alive():
-        proc.terminate()
-        proc.join(timeout)
-
-
-def _below_the_loop(nice: int) -> None:
-    """A worker never runs at the loop's real-time priority (a fork inherits it): SCHED_FIFO 1 beside a loop under
-    SCHED_FIFO, ``nice`` beside one at normal priority (module docstring)."""
-    realtime_loop = False
-    try:
-        if os.sched_getscheduler(0) != os.SCHED_OTHER:
-            realtime_loop = True
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-    except (OSError, AttributeError):
-        pass
-    if nice and not realtime_loop:
-        try:
-            os.nice(nice)
-        except OSError:
-            pass

@@ -196,27 +196,19 @@ class TiltedFootprints:
 
     def _node(self, c: int) -> _Node:
         """First-octant node ``c`` (kept for the last ``cache`` nodes, or all 91 after :meth:`warm`)."""
-        hit = self._dirs.get(c)
-        if hit is None:
-            a = c * _DIRECTION_STEP
-            u = self._xy @ np.array([math.cos(a), math.sin(a)])
-            hit = self._dirs[c] = _Node(u, self._area, self._cell_idx, self._xy, self.k)
-            if len(self._dirs) > self._cache_size:
-                self._dirs.popitem(last=False)
-        else:
-            self._dirs.move_to_end(c)
-        return hit
+        return self._cached(c, c)
 
     def _direction(self, i: int):
         """Direction node ``i`` as ``(node, T)``: :func:`_reduce` (the octant's symmetry; on a lattice without it,
         node ``i`` itself)."""
         if not self._symmetric:
-            return self._node_any(i), (1, 0, 0, 1)
+            return self._cached(("any", i), i), (1, 0, 0, 1)
         c, T = _reduce(i)
         return self._node(c), T
 
-    def _node_any(self, i: int) -> _Node:
-        key = ("any", i)
+    def _cached(self, key, i: int) -> _Node:
+        """The node of direction ``i`` (``i`` half degrees), sorted once and kept under ``key`` (least recently used
+        out past ``cache``)."""
         hit = self._dirs.get(key)
         if hit is None:
             a = i * _DIRECTION_STEP
@@ -405,129 +397,13 @@ class TiltedRemovalMap(RemovalMap):
             self.stamp(x, y, w, tf.partial(gx, gy, force))
 
     def start_worker(self, nice: int = 0) -> None:
-        """Stamp in a worker process from now on (:class:`_StampWorker`); :meth:`stop_worker` ends it."""
+        """Stamp in a worker process from now on (:class:`~.stamps.StampWorker`); :meth:`stop_worker` ends it."""
         if self._worker is None:
-            self._worker = _StampWorker(self, nice=nice)
+            from .stamps import StampWorker
+
+            self._worker = StampWorker(self, nice=nice)
 
     def stop_worker(self) -> dict | None:
         """Every stamp made, the worker ended, the map's cells in its own array again; the worker's numbers."""
         w, self._worker = self._worker, None
         return None if w is None else w.stop()
-
-
-_RING = 1 << 16  # a real-time run's stamps that may wait for the worker (65 s at 1 kHz)
-
-
-class _StampWorker:
-    """The stamps of a :class:`TiltedRemovalMap` in a forked worker process: the map's cells and a ring of
-    ``(x, y, w, force, gx, gy)`` in anonymous shared memory, a pipe to wake the worker (and, closed, to end it:
-    also when the loop's process dies)."""
-
-    def __init__(self, m: TiltedRemovalMap, nice: int = 0):
-        import mmap
-        import multiprocessing as mp
-        import os
-
-        self.map = m
-        self._mm = mmap.mmap(-1, m._buf.nbytes)
-        shared = np.frombuffer(self._mm, dtype=np.float64).reshape(m._buf.shape)
-        np.copyto(shared, m._buf)
-        self._own, m._buf = m._buf, shared
-        self._ring_mm = mmap.mmap(-1, 8 * (4 + 6 * _RING))
-        flat = np.frombuffer(self._ring_mm, dtype=np.float64)
-        self._meta, self._ring = flat[:4], flat[4:].reshape(_RING, 6)  # [posted, made, worker's busy s, -]
-        self.posted = 0
-        self.waited = 0
-        self.max_behind = 0  # the most stamps the worker was behind at a tick
-        self.sync_max_s = 0.0  # the longest wait for the worker to catch up (a read of the whole map)
-        rfd, wfd = os.pipe()
-        os.set_blocking(wfd, False)
-        self._proc = mp.get_context("fork").Process(target=_stamp_serve, args=(m, self._meta, self._ring, rfd, wfd,
-                                                                               nice),
-                                                    name="robosand-twin-stamp", daemon=True)
-        self._proc.start()
-        os.close(rfd)
-        self._wfd = wfd
-        from ..depthmap.process import own_pages
-
-        # the loop's own copy of every page the fork left shared, now: else its first write to each faults and
-        # copies it on a tick (thousands in a run's first second: the 1 kHz loop stalled at 0.02 s)
-        self.pages = own_pages()
-
-    def post(self, x, y, w, force, gx, gy) -> None:
-        import os
-
-        k = self.posted
-        behind = k - int(self._meta[1])
-        if behind > self.max_behind:
-            self.max_behind = behind
-        if behind >= _RING:  # a worker this far behind: wait for room (never in a stroke)
-            self.waited += 1
-            self.sync(_RING // 2)
-        self._ring[k % _RING] = (x, y, w, force, gx, gy)
-        self.posted = k + 1
-        self._meta[0] = float(k + 1)  # after the entry (x86 keeps stores in order)
-        try:
-            os.write(self._wfd, b".")
-        except OSError:  # the pipe is full (the worker is awake and behind) or gone (sync names it)
-            pass
-
-    def sync(self, stale: int = 0, timeout: float = 30.0) -> None:
-        import time
-
-        t0 = time.perf_counter()
-        t_end = t0 + timeout
-        while self.posted - int(self._meta[1]) > stale:
-            if self._proc.exitcode is not None or time.perf_counter() > t_end:
-                raise RuntimeError(f"the twin's removal stamps: the worker made {int(self._meta[1])} of "
-                                   f"{self.posted} (exit code {self._proc.exitcode})")
-            time.sleep(2e-4)
-        self.sync_max_s = max(self.sync_max_s, time.perf_counter() - t0)
-
-    def stop(self) -> dict:
-        import os
-
-        try:
-            self.sync()
-        finally:
-            try:
-                os.close(self._wfd)
-            except OSError:
-                pass
-            self._proc.join(5.0)
-            if self._proc.is_alive():
-                self._proc.terminate()
-                self._proc.join(5.0)
-            np.copyto(self._own, self.map._buf)
-            self.map._buf = self._own
-        return {"stamps": self.posted, "worker_busy_s": float(self._meta[2]), "waited": self.waited,
-                "max_behind": self.max_behind, "sync_max_s": self.sync_max_s}
-
-
-def _stamp_serve(m: TiltedRemovalMap, meta, ring, rfd: int, wfd: int, nice: int) -> None:
-    """The worker: every posted stamp, in order, into the shared map, until the pipe closes."""
-    import os
-    import time
-
-    os.close(wfd)
-    m._worker = None
-    try:  # never at the loop's real-time priority (a fork inherits it)
-        if os.sched_getscheduler(0) != os.SCHED_OTHER:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        os.nice(nice)
-    except (OSError, AttributeError):
-        pass
-    cap = ring.shape[0]
-    made = int(meta[1])
-    busy = 0.0
-    while True:
-        t0 = time.perf_counter()
-        while made < int(meta[0]):
-            x, y, w, force, gx, gy = (float(v) for v in ring[made % cap])
-            m._stamp_tilted(x, y, w, force, gx, gy)
-            made += 1
-            meta[1] = float(made)
-        busy += time.perf_counter() - t0
-        meta[2] = busy
-        if not os.read(rfd, 4096) and made >= int(meta[0]):
-            os._exit(0)
